@@ -1,0 +1,115 @@
+"""The agrikb ontology namespace, as a typed rdflib namespace.
+
+Kept in step with ``ontology/agrikb.ttl`` by ``tests/test_ontology.py``: a term used here that the
+ontology does not define fails at import of the attribute, and a term the ontology adds fails the test.
+"""
+
+from rdflib.namespace import DefinedNamespace, Namespace
+from rdflib.term import URIRef
+
+
+class AGK(DefinedNamespace):
+    """Terms of ``https://w3id.org/agrikb/ontology#``."""
+
+    _fail = True
+    _NS = Namespace("https://w3id.org/agrikb/ontology#")
+
+    Action: URIRef
+    ActionSkill: URIRef
+    AnchorTargetConnection: URIRef
+    Arm: URIRef
+    Box: URIRef
+    Camera: URIRef
+    Derivation: URIRef
+    DerivedValue: URIRef
+    DetectionSkill: URIRef
+    Disturbance: URIRef
+    Effect: URIRef
+    EndEffector: URIRef
+    EnvironmentObject: URIRef
+    ForceBalance: URIRef
+    ForceTorqueSensor: URIRef
+    Frame: URIRef
+    Greenhouse: URIRef
+    Gripper: URIRef
+    Ground: URIRef
+    Joint: URIRef
+    JointEncoder: URIRef
+    Leaf: URIRef
+    Link: URIRef
+    locates: URIRef
+    MaximumPressure: URIRef
+    MeasuredValue: URIRef
+    NominalValue: URIRef
+    Origin: URIRef
+    Peduncle: URIRef
+    PhysicalModel: URIRef
+    PhysicalObject: URIRef
+    PhysicalRelation: URIRef
+    Plan: URIRef
+    Plant: URIRef
+    PlantOrgan: URIRef
+    Pot: URIRef
+    PriorKnowledge: URIRef
+    Relation: URIRef
+    RelationValue: URIRef
+    Robot: URIRef
+    RobotAtTarget: URIRef
+    RobotBase: URIRef
+    RobotComponent: URIRef
+    RobotTargetRelation: URIRef
+    Sensor: URIRef
+    Skill: URIRef
+    SkillExecution: URIRef
+    SpatialOcclusion: URIRef
+    Stem: URIRef
+    StemObstruction: URIRef
+    Task: URIRef
+    Tomato: URIRef
+    TopographicRelation: URIRef
+    TopologicalRelation: URIRef
+    Truss: URIRef
+    VisualOcclusion: URIRef
+    Wire: URIRef
+    WorldFrame: URIRef
+    actionTarget: URIRef
+    actions: URIRef
+    anchor: URIRef
+    appliesTo: URIRef
+    attachedTo: URIRef
+    blockedBy: URIRef
+    connection: URIRef
+    connects: URIRef
+    currentValue: URIRef
+    desiredState: URIRef
+    executedSkill: URIRef
+    executionTarget: URIRef
+    hasPart: URIRef
+    inFrame: URIRef
+    initialPlan: URIRef
+    initialState: URIRef
+    invariant: URIRef
+    model: URIRef
+    name: URIRef
+    obtains: URIRef
+    outcome: URIRef
+    partOf: URIRef
+    postcondition: URIRef
+    precondition: URIRef
+    revision: URIRef
+    skill: URIRef
+    source: URIRef
+    target: URIRef
+    taskObject: URIRef
+    usesSensor: URIRef
+    valueOf: URIRef
+    x: URIRef
+    y: URIRef
+    z: URIRef
+
+
+#: Namespace of the objects, relations and values of a world model.
+ID = Namespace("https://w3id.org/agrikb/id/")
+
+#: Named graphs that keep asserted facts, inferred facts, provenance and the ontology apart.
+GRAPH = Namespace("urn:agrikb:graph:")

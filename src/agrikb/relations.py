@@ -1,0 +1,77 @@
+"""Reified relations as the API sees them, and the checks on their vectors."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from rdflib import URIRef
+
+from .errors import IntegrityError
+from .namespace import AGK
+
+KINDS = {
+    "topographic": AGK.TopographicRelation,
+    "physical": AGK.PhysicalRelation,
+    "topological": AGK.TopologicalRelation,
+}
+KIND_NAME = {v: k for k, v in KINDS.items()}
+
+
+def as_vector(value: object, what: str = "vector") -> np.ndarray:
+    """``value`` as a 3-vector of finite floats, or an :class:`IntegrityError` naming ``what``."""
+    try:
+        items = list(value)  # type: ignore[call-overload]
+    except TypeError:
+        raise IntegrityError(f"{what}: expected three numbers, got {value!r}") from None
+    if len(items) != 3:
+        raise IntegrityError(f"{what}: expected three numbers, got {len(items)}: {items!r}")
+    out = []
+    for c in items:
+        if isinstance(c, bool):
+            raise IntegrityError(f"{what}: expected numbers, got {c!r}")
+        try:
+            f = float(c)
+        except (TypeError, ValueError):
+            raise IntegrityError(f"{what}: {c!r} is not a number") from None
+        if not math.isfinite(f):
+            raise IntegrityError(f"{what}: {c!r} is not a finite number")
+        out.append(f)
+    return np.array(out, dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class Relation:
+    """One reified relation, oriented as it was asked for (``source`` to ``target``).
+
+    ``stored_reversed`` says that the graph holds it the other way; a topographic vector read
+    backwards is negated, a physical relation cannot be read backwards at all.
+    """
+
+    iri: URIRef
+    kind: str
+    source: str
+    target: str
+    vector: np.ndarray | None = None
+    model: URIRef | None = None
+    origin: str | None = None
+    value: URIRef | None = None
+    stored_reversed: bool = False
+
+    def describe(self) -> str:
+        """One line for a person: ``robot -> truss [3.0, 3.0, 3.5] (derived)``."""
+        text = f"{self.source} -> {self.target}"
+        if self.vector is not None:
+            text += " " + format_vector(self.vector)
+        if self.model is not None:
+            text += f" model {self.model}"
+        if self.origin:
+            text += f" ({self.origin})"
+        return text
+
+
+def format_vector(v: Sequence[float] | np.ndarray) -> str:
+    """``[3.0, 3.0, 3.5]``, with -0.0 shown as 0.0 and float noise rounded away."""
+    return "[" + ", ".join(repr(round(float(c), 9) + 0.0) for c in v) + "]"

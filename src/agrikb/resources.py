@@ -1,0 +1,47 @@
+"""Where the packaged data lives: the ontology, the shapes, the scenarios and the SPARQL queries.
+
+In a wheel the top-level ``ontology/``, ``shapes/`` and ``scenarios/`` directories are installed as
+``agrikb/data/<name>``; in a source checkout (editable install, tests run from the tree) they are
+read where they stand. Either way they are reached through :mod:`importlib.resources`.
+"""
+
+from __future__ import annotations
+
+from importlib.resources import files
+from importlib.resources.abc import Traversable
+from pathlib import Path
+
+DATA_KINDS = ("ontology", "shapes", "scenarios")
+
+
+def data_dir(kind: str) -> Traversable:
+    """The directory of one kind of packaged data (``ontology``, ``shapes`` or ``scenarios``)."""
+    if kind not in DATA_KINDS:
+        raise ValueError(f"unknown data kind {kind!r}; expected one of {', '.join(DATA_KINDS)}")
+    packaged = files("agrikb") / "data" / kind
+    if packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parents[2] / kind
+
+
+def data_files(kind: str, suffix: str) -> list[Traversable]:
+    """The files of one kind of data with the given suffix, sorted by name (recursively)."""
+    found: list[Traversable] = []
+
+    def walk(node: Traversable) -> None:
+        for child in sorted(node.iterdir(), key=lambda c: c.name):
+            if child.is_dir():
+                walk(child)
+            elif child.name.endswith(suffix):
+                found.append(child)
+
+    walk(data_dir(kind))
+    return found
+
+
+def query_text(name: str) -> str:
+    """The text of a packaged SPARQL query, ``queries/<name>.rq``."""
+    resource = files("agrikb") / "queries" / f"{name}.rq"
+    if not resource.is_file():
+        raise KeyError(f"no packaged query named {name!r}")
+    return resource.read_text(encoding="utf-8")

@@ -1,0 +1,569 @@
+"""The world model: objects, their parts and connections, and reified relations with provenance.
+
+A :class:`WorldModel` is an object you pass around; it holds no global state. Its store keeps four
+named graphs apart: the ontology, the asserted facts, the facts inferred from them, and the
+provenance of every relation value. Every write goes through a transaction, so a write that fails
+its checks leaves all four exactly as they were.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from urllib.parse import quote, unquote
+
+import numpy as np
+from prov.model import ProvDocument
+from rdflib import RDF, RDFS, XSD, Dataset, Graph, Literal, URIRef
+from rdflib.namespace import PROV
+from rdflib.query import Result
+from rdflib.term import Node
+
+from . import provenance, sparql
+from .errors import IntegrityError, NotInvertibleError, UnknownTermError
+from .namespace import AGK, GRAPH, ID
+from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
+from .reasoning import Reasoner, owlrl_closure
+from .relations import KINDS, Relation, as_vector
+from .resources import data_files
+from .store import MemoryStore, Store, Triple
+
+ONTOLOGY = GRAPH.ontology
+ASSERTED = GRAPH.asserted
+INFERRED = GRAPH.inferred
+PROVENANCE = GRAPH.provenance
+WORLD_GRAPHS = (ASSERTED, INFERRED, PROVENANCE)
+# Predicates that hold a relation's current value. No ontology axiom reasons over them, so they are
+# kept out of the reasoner's input and changing a value does not make the inferred graph stale.
+VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.currentValue})
+
+
+def object_iri(name: str) -> URIRef:
+    """The IRI a world model gives an object it creates by name."""
+    return ID[quote(name, safe="")]
+
+
+def name_from_iri(iri: URIRef) -> str:
+    """A readable default name for an object IRI that carries no ``agk:name``."""
+    text = str(iri)
+    if text.startswith(str(ID)):
+        return unquote(text[len(str(ID)):])
+    for sep in ("#", "/", ":"):
+        if sep in text.rstrip(sep):
+            return unquote(text.rstrip(sep).rsplit(sep, 1)[1])
+    return text
+
+
+def _double(v: float) -> Literal:
+    return Literal(float(v), datatype=XSD.double)
+
+
+class WorldModel:
+    """A robot's beliefs about the greenhouse and itself.
+
+    ``store`` holds the quads (rdflib in memory by default), ``clock`` stamps provenance (wall clock
+    by default; scenarios pass a simulated one) and ``reasoner`` computes the inferred graph
+    (owlrl by default).
+    """
+
+    def __init__(self, store: Store | None = None, *, clock: Clock | None = None,
+                 reasoner: Reasoner | None = None) -> None:
+        self.store: Store = store or MemoryStore()
+        self.clock: Clock = clock or utc_now
+        self.reasoner: Reasoner = reasoner or owlrl_closure
+        self._stale = True
+        if len(self.store.graph(ONTOLOGY)) == 0:
+            g = Graph()
+            for f in data_files("ontology", ".ttl"):
+                g.parse(data=f.read_text(encoding="utf-8"), format="turtle")
+            self.store.add(ONTOLOGY, g)
+
+    # ----------------------------------------------------------------- graphs and transactions
+
+    def graph(self, name: URIRef) -> Graph:
+        """One of the named graphs (``ONTOLOGY``, ``ASSERTED``, ``INFERRED``, ``PROVENANCE``)."""
+        return self.store.graph(name)
+
+    @contextmanager
+    def transaction(self) -> Iterator[None]:
+        """Group writes: all of them happen, or (on an exception) none does."""
+        with self.store.transaction():
+            yield
+
+    def _write(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        triples = list(triples)
+        self.store.add(graph, triples)
+        if graph == ASSERTED and not self._stale:
+            self._stale = any(p not in VALUE_PREDICATES for _, p, _ in triples)
+
+    def _unwrite(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        triples = list(triples)
+        self.store.remove(graph, triples)
+        if graph == ASSERTED and not self._stale:
+            self._stale = any(p not in VALUE_PREDICATES for _, p, _ in triples)
+
+    def snapshot(self) -> dict[URIRef, frozenset[Triple]]:
+        """The content of the world graphs, for comparing before and after."""
+        return {g: frozenset(self.graph(g)) for g in WORLD_GRAPHS}
+
+    # ----------------------------------------------------------------- names and classes
+
+    def iri(self, name: str | URIRef) -> URIRef:
+        """The object called ``name`` (or the object IRI itself), or :class:`UnknownTermError`."""
+        if isinstance(name, URIRef):
+            if (name, AGK.name, None) in self.graph(ASSERTED):
+                return name
+            raise UnknownTermError(f"unknown object {name}")
+        found = list(self.graph(ASSERTED).subjects(AGK.name, Literal(name)))
+        if not found:
+            raise UnknownTermError(f"unknown object {name!r}")
+        return found[0]
+
+    def has_object(self, name: str) -> bool:
+        """Whether an object called ``name`` exists."""
+        return (None, AGK.name, Literal(name)) in self.graph(ASSERTED)
+
+    def name(self, iri: URIRef) -> str:
+        """The name of an object IRI."""
+        n = self.graph(ASSERTED).value(iri, AGK.name)
+        if n is None:
+            raise UnknownTermError(f"unknown object {iri}")
+        return str(n)
+
+    def objects(self) -> list[str]:
+        """The names of all objects, sorted."""
+        return sorted(str(n) for n in self.graph(ASSERTED).objects(None, AGK.name))
+
+    def classes_of(self, name: str) -> set[URIRef]:
+        """Every class of the object, asserted or inferred."""
+        iri = self.iri(name)
+        self.ensure_inferred()
+        return set(self.graph(ASSERTED).objects(iri, RDF.type)) | set(
+            self.graph(INFERRED).objects(iri, RDF.type))
+
+    def is_a(self, name: str, cls: URIRef) -> bool:
+        """Whether the object belongs to ``cls`` (through subclasses too)."""
+        return cls in self.classes_of(name)
+
+    def known_class(self, cls: URIRef) -> bool:
+        """Whether ``cls`` is a class of physical objects, in the ontology or asserted."""
+        return self._subclass_of(cls, AGK.PhysicalObject)
+
+    def _subclass_of(self, cls: URIRef, ancestor: URIRef) -> bool:
+        graphs = (self.graph(ONTOLOGY), self.graph(ASSERTED))
+        seen, todo = set(), [cls]
+        while todo:
+            c = todo.pop()
+            if c == ancestor:
+                return True
+            if c in seen:
+                continue
+            seen.add(c)
+            for g in graphs:
+                todo.extend(o for o in g.objects(c, RDFS.subClassOf) if isinstance(o, URIRef))
+        return False
+
+    def resolve_class(self, cls: str | URIRef) -> URIRef:
+        """``"Stem"``, ``"agk:Stem"`` or an IRI, as a known object class."""
+        if isinstance(cls, str) and not isinstance(cls, URIRef):
+            local = cls.removeprefix("agk:")
+            iri = URIRef(str(AGK._NS) + local) if ":" not in local else URIRef(local)
+        else:
+            iri = URIRef(cls)
+        if not self.known_class(iri):
+            raise UnknownTermError(f"unknown object class {cls!r}")
+        return iri
+
+    # ----------------------------------------------------------------- objects and mereology
+
+    def add_object(self, name: str, cls: str | URIRef, *, part_of: str | None = None) -> URIRef:
+        """Create an object of class ``cls`` called ``name``, optionally as a part of ``part_of``."""
+        if not isinstance(name, str) or not name or name != name.strip():
+            raise IntegrityError(f"object name {name!r}: expected a non-empty name without outer spaces")
+        klass = self.resolve_class(cls)
+        if self.has_object(name):
+            raise IntegrityError(f"an object called {name!r} exists already")
+        iri = object_iri(name)
+        if (iri, None, None) in self.graph(ASSERTED):
+            raise IntegrityError(f"object IRI {iri} is in use")
+        with self.transaction():
+            self._write(ASSERTED, [(iri, RDF.type, klass), (iri, AGK.name, Literal(name))])
+            if part_of is not None:
+                self.add_part(name, part_of)
+        return iri
+
+    def add_part(self, part: str, whole: str) -> None:
+        """Assert that ``part`` is part of ``whole``; refuses a part-whole cycle."""
+        p, w = self.iri(part), self.iri(whole)
+        if p == w or self._part_path(w, p):
+            raise IntegrityError(f"{part!r} part of {whole!r} would make a part-whole cycle")
+        self._write(ASSERTED, [(p, AGK.partOf, w)])
+
+    def _part_path(self, start: URIRef, goal: URIRef) -> bool:
+        g = self.graph(ASSERTED)
+        seen, todo = set(), [start]
+        while todo:
+            n = todo.pop()
+            if n == goal:
+                return True
+            if n in seen:
+                continue
+            seen.add(n)
+            todo.extend(g.objects(n, AGK.partOf))
+            todo.extend(g.subjects(AGK.hasPart, n))
+        return False
+
+    def parts(self, whole: str) -> list[str]:
+        """Every part of ``whole``, asserted or inferred, by name."""
+        w = self.iri(whole)
+        self.ensure_inferred()
+        found = set()
+        for g in (self.graph(ASSERTED), self.graph(INFERRED)):
+            found.update(g.subjects(AGK.partOf, w))
+        return sorted(self.name(p) for p in found if (p, AGK.name, None) in self.graph(ASSERTED))
+
+    # ----------------------------------------------------------------- reading relations
+
+    def relation(self, source: str, target: str, kind: str = "topographic") -> Relation | None:
+        """The relation of ``kind`` from ``source`` to ``target``, stored either way, or None.
+
+        A topographic relation stored the other way comes back with its vector negated; a physical
+        relation stored the other way raises :class:`NotInvertibleError`.
+        """
+        if kind not in KINDS:
+            raise UnknownTermError(f"unknown relation kind {kind!r}; expected one of {', '.join(KINDS)}")
+        a, b = self.iri(source), self.iri(target)
+        rows = list(sparql.run(self.store, "relation_between", {"a": a, "b": b, "kind": KINDS[kind]}))
+        if not rows:
+            return None
+        row = rows[0]
+        reverse = row.source != a
+        if reverse and kind == "physical":
+            raise NotInvertibleError(
+                f"the physical relation between {source!r} and {target!r} is stored from {target!r} "
+                f"to {source!r}; a physical model cannot be reversed")
+        vector = None
+        if row.x is not None:
+            vector = np.array([float(row.x), float(row.y), float(row.z)])
+            if reverse:
+                vector = -vector
+        return Relation(iri=row.relation, kind=kind, source=source, target=target, vector=vector,
+                        model=row.model, origin=self._origin_name(row.value), value=row.value,
+                        stored_reversed=reverse)
+
+    def _origin_name(self, value: Node | None) -> str | None:
+        if value is None:
+            return None
+        for t in self.graph(PROVENANCE).objects(value, RDF.type):
+            if t in provenance.ORIGIN_NAME:
+                return provenance.ORIGIN_NAME[t]
+        return None
+
+    def relations(self, kind: str = "topographic") -> list[Relation]:
+        """Every relation of ``kind`` in the direction it is stored, sorted by source and target."""
+        g = self.graph(ASSERTED)
+        out = []
+        for r in g.subjects(RDF.type, KINDS[kind]):
+            s, t = g.value(r, AGK.source), g.value(r, AGK.target)
+            rel = self.relation(self.name(s), self.name(t), kind)
+            if rel is not None:
+                out.append(rel)
+        return sorted(out, key=lambda r: (r.source, r.target))
+
+    def neighbours(self, name: str, kind: str = "topographic",
+                   excluding: Iterable[str] = ()) -> list[str]:
+        """Objects one hop away over relations of ``kind``, either direction, sorted by name."""
+        excluded = [self.iri(n) for n in excluding]
+        rows = sparql.run(self.store, "neighbours", {"object": self.iri(name), "kind": KINDS[kind]},
+                          values={"excluded": excluded})
+        return [str(r.name) for r in rows]
+
+    def reachable(self, source: str, target: str) -> bool:
+        """Whether a chain of topographic relations, walked either way, joins the two objects."""
+        res = sparql.run(self.store, "reachable", {"source": self.iri(source), "target": self.iri(target)})
+        return bool(res.askAnswer)
+
+    def path(self, source: str, target: str) -> list[Relation]:
+        """The shortest chain of topographic relations from ``source`` to ``target``, each oriented
+        along the way; empty when there is none (ties are broken by object name)."""
+        self.iri(source), self.iri(target)
+        if source == target:
+            return []
+        parent: dict[str, str] = {source: source}
+        todo = deque([source])
+        while todo:
+            here = todo.popleft()
+            for nxt in self.neighbours(here, "topographic"):
+                if nxt in parent:
+                    continue
+                parent[nxt] = here
+                if nxt == target:
+                    chain = [target]
+                    while chain[-1] != source:
+                        chain.append(parent[chain[-1]])
+                    chain.reverse()
+                    return [self.relation(a, b) for a, b in zip(chain, chain[1:])]  # type: ignore[misc]
+                todo.append(nxt)
+        return []
+
+    # ----------------------------------------------------------------- writing relations
+
+    def set_relation(self, source: str, target: str, vector: Sequence[float] | np.ndarray,
+                     origin: Origin, *, frame: URIRef = AGK.WorldFrame) -> Relation:
+        """Write the topographic relation ``source`` -> ``target`` with ``vector`` (metres).
+
+        An existing relation (stored either way) gets a new value that is a revision of the old.
+        """
+        vec = as_vector(vector, f"vector of {source!r} -> {target!r}")
+        s, t = self.iri(source), self.iri(target)
+        if s == t:
+            raise IntegrityError(f"a topographic relation from {source!r} to itself is meaningless")
+        self._check_origin(origin)
+        existing = self.relation(source, target, "topographic")
+        with self.transaction():
+            if existing is None:
+                rel = ID[f"relation/topographic/{quote(source, safe='')}/{quote(target, safe='')}"]
+                self._write(ASSERTED, [(rel, RDF.type, AGK.TopographicRelation), (rel, AGK.source, s),
+                                       (rel, AGK.target, t), (rel, AGK.inFrame, frame),
+                                       (s, AGK.locates, t)])
+                stored = vec
+            else:
+                rel = existing.iri
+                stored = -vec if existing.stored_reversed else vec
+            self._set_vector(rel, stored)
+            self._new_value(rel, stored, origin)
+        return self.relation(source, target, "topographic")  # type: ignore[return-value]
+
+    def _set_vector(self, rel: URIRef, vec: np.ndarray) -> None:
+        g = self.graph(ASSERTED)
+        for p in (AGK.x, AGK.y, AGK.z):
+            self._unwrite(ASSERTED, list(g.triples((rel, p, None))))
+        self._write(ASSERTED, [(rel, p, _double(c)) for p, c in zip((AGK.x, AGK.y, AGK.z), vec, strict=True)])
+
+    def _new_value(self, rel: URIRef, vec: np.ndarray | None, origin: Origin) -> URIRef:
+        g = self.graph(ASSERTED)
+        previous = g.value(rel, AGK.currentValue)
+        revision = 1
+        if previous is not None:
+            n = self.graph(PROVENANCE).value(previous, AGK.revision)
+            revision = int(n) + 1 if n is not None else 2
+            self._unwrite(ASSERTED, [(rel, AGK.currentValue, previous)])
+        value = URIRef(f"{rel}/value/{revision}")
+        while (value, None, None) in self.graph(PROVENANCE):
+            revision += 1
+            value = URIRef(f"{rel}/value/{revision}")
+        self._write(ASSERTED, [(rel, AGK.currentValue, value)])
+        self._write(PROVENANCE, provenance.value_triples(
+            value, rel, revision, vec, origin, previous, self.clock(), self._robot_of))
+        return value
+
+    def _robot_of(self, execution: URIRef) -> URIRef | None:
+        return self.graph(PROVENANCE).value(execution, PROV.wasAssociatedWith)
+
+    def _check_origin(self, origin: Origin) -> None:
+        if isinstance(origin, Measured):
+            if (origin.execution, RDF.type, AGK.SkillExecution) not in self.graph(PROVENANCE):
+                raise UnknownTermError(f"unknown skill execution {origin.execution}")
+        elif isinstance(origin, Derived):
+            for src in origin.sources:
+                if (src, RDF.type, AGK.RelationValue) not in self.graph(PROVENANCE):
+                    raise UnknownTermError(f"unknown relation value {src}")
+        elif not isinstance(origin, Nominal):
+            raise IntegrityError(f"origin must be Nominal, Measured or Derived, got {origin!r}")
+
+    def add_physical_relation(self, source: str, target: str, model: URIRef,
+                              origin: Origin) -> Relation:
+        """Write a physical relation (a force balance, a maximum pressure) from source to target."""
+        s, t = self.iri(source), self.iri(target)
+        if (model, RDF.type, AGK.PhysicalModel) not in self.graph(ONTOLOGY) and (
+                model, RDF.type, AGK.PhysicalModel) not in self.graph(ASSERTED):
+            raise UnknownTermError(f"unknown physical model {model}")
+        self._check_origin(origin)
+        rel = ID[f"relation/physical/{quote(source, safe='')}/{quote(target, safe='')}"]
+        with self.transaction():
+            if (rel, None, None) not in self.graph(ASSERTED):
+                self._write(ASSERTED, [(rel, RDF.type, AGK.PhysicalRelation), (rel, AGK.source, s),
+                                       (rel, AGK.target, t)])
+            self._unwrite(ASSERTED, list(self.graph(ASSERTED).triples((rel, AGK.model, None))))
+            self._write(ASSERTED, [(rel, AGK.model, model)])
+            self._new_value(rel, None, origin)
+        return self.relation(source, target, "physical")  # type: ignore[return-value]
+
+    def connect(self, a: str, b: str, *, attached: bool = False, origin: Origin | None = None) -> Relation:
+        """Connect two objects (``attached``: ``a`` grows on ``b``, a botanical attachment).
+
+        The connection is a plain triple, for reasoning, and a topological relation record, for its
+        provenance. Connecting again records a new value (say, a measured confirmation).
+        """
+        s, t = self.iri(a), self.iri(b)
+        if s == t:
+            raise IntegrityError(f"cannot connect {a!r} to itself")
+        origin = origin or Nominal()
+        self._check_origin(origin)
+        prop = AGK.attachedTo if attached else AGK.connects
+        existing = self.relation(a, b, "topological")
+        with self.transaction():
+            if existing is None:
+                rel = ID[f"relation/topological/{quote(a, safe='')}/{quote(b, safe='')}"]
+                self._write(ASSERTED, [(rel, RDF.type, AGK.TopologicalRelation), (rel, AGK.source, s),
+                                       (rel, AGK.target, t), (rel, AGK.connection, prop), (s, prop, t)])
+            else:
+                rel = existing.iri
+            self._new_value(rel, None, origin)
+        return self.relation(a, b, "topological")  # type: ignore[return-value]
+
+    def disconnect(self, a: str, b: str) -> None:
+        """Remove the connection between two objects; what was inferred from it goes at the next
+        inference, and its values stay in the provenance, invalidated."""
+        existing = self.relation(a, b, "topological")
+        if existing is None:
+            raise UnknownTermError(f"no connection between {a!r} and {b!r}")
+        g = self.graph(ASSERTED)
+        rel = existing.iri
+        s, t, prop = g.value(rel, AGK.source), g.value(rel, AGK.target), g.value(rel, AGK.connection)
+        with self.transaction():
+            self._unwrite(ASSERTED, list(g.triples((rel, None, None))) + [(s, prop, t)])
+            if existing.value is not None:
+                self._write(PROVENANCE, provenance.invalidation_triples(existing.value, self.clock()))
+
+    def derive(self, source: str, target: str, *, execution: URIRef | None = None) -> Relation:
+        """Write ``source`` -> ``target`` as the sum of the shortest topographic path between them,
+        derived from the values along it."""
+        chain = self.path(source, target)
+        if not chain:
+            raise IntegrityError(f"no chain of topographic relations joins {source!r} and {target!r}")
+        total = sum((r.vector for r in chain), np.zeros(3))
+        robot = self._robot_of(execution) if execution is not None else None
+        origin = Derived(sources=tuple(r.value for r in chain if r.value is not None),
+                         execution=execution, robot=robot)
+        return self.set_relation(source, target, total, origin)
+
+    def shift(self, name: str, displacement: Sequence[float] | np.ndarray, *,
+              execution: URIRef | None = None, skip: Iterable[str] = ()) -> list[Relation]:
+        """``name`` moved by ``displacement``: correct every topographic relation that touches it,
+        in either direction (the ones named in ``skip`` excepted). Each new value is derived from the
+        old one and the motion."""
+        d = as_vector(displacement, f"displacement of {name!r}")
+        me = self.iri(name)
+        skip = set(skip)
+        robot = self._robot_of(execution) if execution is not None else None
+        out = []
+        with self.transaction():
+            for row in list(sparql.run(self.store, "touching", {"object": me})):
+                other = row.target if row.source == me else row.source
+                other_name = self.name(other)
+                if other_name in skip:
+                    continue
+                rel = self.relation(name, other_name)
+                assert rel is not None and rel.vector is not None
+                origin = Derived(sources=(rel.value,) if rel.value is not None else (),
+                                 method=f"shifted by the displacement of {name}",
+                                 execution=execution, robot=robot)
+                out.append(self.set_relation(name, other_name, rel.vector - d, origin))
+        return out
+
+    def record_execution(self, skill: URIRef, target: str, robot: str, *,
+                         instruments: Sequence[str] = (), outcome: str = "successful") -> URIRef:
+        """Record one skill execution as a PROV activity; measured values then cite it."""
+        if outcome not in ("successful", "failed"):
+            raise IntegrityError(f"execution outcome must be successful or failed, got {outcome!r}")
+        t, r = self.iri(target), self.iri(robot)
+        tools = [self.iri(i) for i in instruments]
+        prov_graph = self.graph(PROVENANCE)
+        n = 1 + sum(1 for a in prov_graph.subjects(PROV.wasAssociatedWith, r)
+                    if (a, RDF.type, AGK.SkillExecution) in prov_graph)
+        execution = ID[f"execution/{quote(robot, safe='')}/{n}"]
+        now = self.clock()
+        self._write(PROVENANCE, provenance.execution_triples(execution, skill, t, r, tools, now, now, outcome))
+        return execution
+
+    # ----------------------------------------------------------------- inference and queries
+
+    def infer(self) -> int:
+        """Recompute the inferred graph from the ontology and the asserted facts; returns its size."""
+        abox = Graph()
+        for t in self.graph(ASSERTED):
+            if t[1] not in VALUE_PREDICATES:
+                abox.add(t)
+        closure = self.reasoner(self.graph(ONTOLOGY), abox)
+        self.store.replace(INFERRED, closure)
+        self._stale = False
+        return len(closure)
+
+    def ensure_inferred(self) -> None:
+        """Recompute the inferred graph if anything asserted changed since the last inference."""
+        if self._stale:
+            self.infer()
+
+    def query(self, text: str, bindings: Mapping[str, Node] | None = None) -> Result:
+        """Run a SPARQL 1.1 query over all graphs, with ``bindings`` as bound parameters."""
+        sparql.check_syntax(text)
+        self.ensure_inferred()
+        return self.store.query(text, dict(bindings or {}))
+
+    # ----------------------------------------------------------------- provenance
+
+    def history(self, source: str, target: str, kind: str = "topographic") -> list[URIRef]:
+        """The values the relation has had, newest first."""
+        rel = self.relation(source, target, kind)
+        if rel is None:
+            raise UnknownTermError(f"no {kind} relation between {source!r} and {target!r}")
+        out, v = [], rel.value
+        while v is not None:
+            out.append(v)
+            v = self.graph(PROVENANCE).value(v, PROV.wasRevisionOf)
+        return out
+
+    def prov_document(self, source: str | None = None, target: str | None = None) -> ProvDocument:
+        """The whole provenance, or that of one relation's history (with what it was derived from),
+        as a :class:`prov.model.ProvDocument` (``.get_provn()``, ``.serialize(format='json')``)."""
+        g = self.graph(PROVENANCE)
+        if source is None or target is None:
+            return provenance.to_prov_document(g)
+        todo, seen = list(self.history(source, target)), set()
+        while todo:
+            node = todo.pop()
+            if node in seen:
+                continue
+            seen.add(node)
+            for p, o in g.predicate_objects(node):
+                if p in (PROV.wasRevisionOf, PROV.wasDerivedFrom, PROV.wasGeneratedBy,
+                         PROV.wasAttributedTo, PROV.used, PROV.wasAssociatedWith, PROV.wasInformedBy):
+                    todo.append(o)
+        return provenance.to_prov_document(t for t in g if t[0] in seen)
+
+    # ----------------------------------------------------------------- files
+
+    def load(self, source: str | Path, *, data: str | None = None, fmt: str | None = None) -> None:
+        """Add a world file (Turtle, or TriG as saved by :meth:`save`); see :mod:`agrikb.loader`."""
+        from .loader import load_into
+
+        load_into(self, source, data=data, fmt=fmt)
+
+    def dataset(self, *, include_ontology: bool = False) -> Dataset:
+        """The world graphs as an rdflib dataset (a copy)."""
+        ds = Dataset()
+        ds.bind("agk", str(AGK._NS))
+        ds.bind("id", str(ID))
+        ds.bind("prov", str(PROV))
+        names = ((ONTOLOGY,) if include_ontology else ()) + WORLD_GRAPHS
+        for n in names:
+            g = ds.graph(n)
+            for t in self.graph(n):
+                g.add(t)
+        return ds
+
+    def serialize(self, fmt: str = "trig") -> str:
+        """The world model, provenance included, as TriG (or N-Quads)."""
+        self.ensure_inferred()
+        return self.dataset().serialize(format=fmt)
+
+    def save(self, path: str | Path) -> None:
+        """Write the world model, provenance included, as TriG."""
+        Path(path).write_text(self.serialize("trig"), encoding="utf-8")
+
+
+__all__ = ["WorldModel", "Nominal", "Measured", "Derived", "ASSERTED", "INFERRED", "PROVENANCE",
+           "ONTOLOGY", "object_iri", "name_from_iri"]

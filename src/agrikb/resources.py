@@ -1,8 +1,9 @@
 """Where the packaged data lives: the ontology, the shapes, the scenarios and the SPARQL queries.
 
 In a wheel the top-level ``ontology/``, ``shapes/`` and ``scenarios/`` directories are installed as
-``agrikb/data/<name>``; in a source checkout (editable install, tests run from the tree) they are
-read where they stand. Either way they are reached through :mod:`importlib.resources`.
+``agrikb/data/<name>`` and reached through :mod:`importlib.resources`; in a source checkout (an
+editable install, tests run from the tree) they are read where they stand, so that an edit is
+seen at once rather than a copy made at install time.
 """
 
 from __future__ import annotations
@@ -18,10 +19,10 @@ def data_dir(kind: str) -> Traversable:
     """The directory of one kind of packaged data (``ontology``, ``shapes`` or ``scenarios``)."""
     if kind not in DATA_KINDS:
         raise ValueError(f"unknown data kind {kind!r}; expected one of {', '.join(DATA_KINDS)}")
-    packaged = files("agrikb") / "data" / kind
-    if packaged.is_dir():
-        return packaged
-    return Path(__file__).resolve().parents[2] / kind
+    checkout = Path(__file__).resolve().parents[2]
+    if (checkout / "pyproject.toml").is_file() and (checkout / kind).is_dir():
+        return checkout / kind  # a source checkout or editable install: the files as they stand
+    return files("agrikb") / "data" / kind
 
 
 def data_files(kind: str, suffix: str) -> list[Traversable]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import quote, unquote
 
@@ -54,6 +55,20 @@ def name_from_iri(iri: URIRef) -> str:
         if sep in text.rstrip(sep):
             return unquote(text.rstrip(sep).rsplit(sep, 1)[1])
     return text
+
+
+@dataclass(frozen=True, eq=False)
+class ValueRecord:
+    """One value of a relation as its provenance records it."""
+
+    iri: URIRef
+    relation: URIRef
+    source: str | None
+    target: str | None
+    revision: int
+    vector: np.ndarray | None
+    origin: str
+    time: str | None
 
 
 def _double(v: float) -> Literal:
@@ -503,6 +518,12 @@ class WorldModel:
         self.ensure_inferred()
         return self.store.query(text, dict(bindings or {}))
 
+    def select(self, name: str, bindings: Mapping[str, Node] | None = None,
+               values: Mapping[str, Iterable[Node]] | None = None) -> Result:
+        """Run the packaged query ``name`` (``queries/<name>.rq``) on the inferred world."""
+        self.ensure_inferred()
+        return sparql.run(self.store, name, bindings, values)
+
     # ----------------------------------------------------------------- provenance
 
     def history(self, source: str, target: str, kind: str = "topographic") -> list[URIRef]:
@@ -514,6 +535,33 @@ class WorldModel:
         while v is not None:
             out.append(v)
             v = self.graph(PROVENANCE).value(v, PROV.wasRevisionOf)
+        return out
+
+    def value_record(self, value: URIRef) -> ValueRecord:
+        """What the provenance says about one value: its relation, revision, vector, origin, time."""
+        g, a = self.graph(PROVENANCE), self.graph(ASSERTED)
+        rel = g.value(value, AGK.valueOf)
+        comps = [g.value(value, p) for p in (AGK.x, AGK.y, AGK.z)]
+        vector = np.array([float(c) for c in comps]) if all(c is not None for c in comps) else None
+        src, tgt = a.value(rel, AGK.source), a.value(rel, AGK.target)
+        time = g.value(value, PROV.generatedAtTime)
+        return ValueRecord(
+            iri=value, relation=rel,  # type: ignore[arg-type]
+            source=self.name(src) if src is not None else None,  # type: ignore[arg-type]
+            target=self.name(tgt) if tgt is not None else None,  # type: ignore[arg-type]
+            revision=int(g.value(value, AGK.revision) or 0), vector=vector,
+            origin=self._origin_name(value) or "unknown", time=str(time) if time is not None else None)
+
+    def values(self, source: str, target: str, kind: str = "topographic") -> list[ValueRecord]:
+        """The values the relation has had, newest first, oriented from ``source`` to ``target``."""
+        rel = self.relation(source, target, kind)
+        out = []
+        for v in self.history(source, target, kind):
+            rec = self.value_record(v)
+            if rel is not None and rel.stored_reversed and rec.vector is not None:
+                rec = ValueRecord(rec.iri, rec.relation, source, target, rec.revision, -rec.vector,
+                                  rec.origin, rec.time)
+            out.append(rec)
         return out
 
     def prov_document(self, source: str | None = None, target: str | None = None) -> ProvDocument:

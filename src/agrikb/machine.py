@@ -1,0 +1,395 @@
+"""The query machine: the robot decides its next skill from the world model, step by step.
+
+It follows the query steps of the thesis' figure 3.3:
+
+* A: do the current action's preconditions hold?        yes: E   no: B
+* B: is there a detection skill for the object of interest whose preconditions hold?  yes: C  no: D
+* C: run it, write what it measured (and derive robot-target over a path).  successful: A  failed: D
+* D: one hop over topographic relations to an object not passed.  yes: B  no: F
+* E: run the action, write where the robot is now.  successful: next action (A) or done  failed: F
+* F: one hop over topological relations to an object not passed.  yes: G  no: the task fails
+* G: is there a plan starting at that object?  yes: its first action (A)  no: F
+
+Every question is a SPARQL query or a SHACL check on the world model; every answer that changes
+belief is written through the world model, with provenance. The simulator is asked only to run
+skills. Each step leaves a :class:`Step` in the trace; a step limit ends a loop in failure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from rdflib import RDFS, URIRef
+from rdflib.collection import Collection
+
+from .errors import IntegrityError, UnknownTermError
+from .namespace import AGK
+from .provenance import Measured
+from .relations import format_vector
+from .simulation import Simulator
+from .skills import Skill, SkillLibrary
+from .world import ASSERTED, WorldModel
+
+
+@dataclass
+class Step:
+    """One query step: which question, what was read or written, and the conclusion."""
+
+    step: int
+    query: str
+    conclusion: str
+    text: str = ""
+    skill: str | None = None
+    plan: str | None = None
+    object: str | None = None
+    relation: tuple[str, str] | None = None
+    vector: list[float] | None = None
+    derived: dict[str, Any] | None = None
+    reasons: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        """The step as the JSON trace contract of DESIGN.md has it (keys only where they apply)."""
+        out: dict[str, Any] = {"step": self.step, "query": self.query, "conclusion": self.conclusion}
+        for key in ("skill", "plan", "object"):
+            if getattr(self, key) is not None:
+                out[key] = getattr(self, key)
+        if self.relation is not None:
+            out["relation"] = list(self.relation)
+        if self.vector is not None:
+            out["vector"] = self.vector
+        if self.derived is not None:
+            out["derived"] = self.derived
+        if self.reasons:
+            out["reasons"] = self.reasons
+        if self.text:
+            out["text"] = self.text
+        return out
+
+    def headline(self) -> str:
+        """The conclusion as the thesis' tables write it: ``Yes: look``."""
+        value = self.skill if self.query in "BC" and self.conclusion == "yes" else None
+        value = self.plan if self.query == "G" and self.plan else value
+        value = self.object if self.query in "DF" and self.object and self.conclusion == "yes" else value
+        word = self.conclusion.capitalize()
+        return f"{word}: {value}" if value and self.conclusion == "yes" else word
+
+
+@dataclass(frozen=True)
+class Action:
+    """One step of a plan: an action skill on a target."""
+
+    skill: Skill
+    target: str
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A named, ordered list of actions; it starts at its first action's target."""
+
+    iri: URIRef
+    name: str
+    actions: tuple[Action, ...]
+
+    @property
+    def start(self) -> str:
+        return self.actions[0].target
+
+
+@dataclass(frozen=True)
+class Task:
+    """What to achieve: a desired state of the task object (and the plan to try first)."""
+
+    iri: URIRef
+    name: str
+    object: str
+    desired: URIRef | None
+    initial: URIRef | None
+    plan: URIRef | None
+
+
+@dataclass
+class Run:
+    """The outcome of a run and its trace."""
+
+    outcome: str
+    reason: str
+    steps: list[Step]
+
+
+def _vec(v: np.ndarray | None) -> list[float] | None:
+    return None if v is None else [round(float(c), 9) + 0.0 for c in v]
+
+
+class QueryMachine:
+    """Decides and runs skills for one task on one world model, with one simulated greenhouse."""
+
+    def __init__(self, world: WorldModel, library: SkillLibrary, simulator: Simulator, task: str | None = None,
+                 *, robot: str = "robot", max_steps: int = 100, tick: Callable[[], None] | None = None) -> None:
+        if max_steps < 1:
+            raise IntegrityError(f"max_steps must be at least 1, got {max_steps}")
+        self.world, self.library, self.sim = world, library, simulator
+        self.robot = robot
+        self.world.iri(robot)
+        self.max_steps = max_steps
+        self._tick = tick or (lambda: None)
+        library.attach(world)
+        self.task = self._task(task)
+        self.steps: list[Step] = []
+        # The machine's state: the plan, its current action, the object of interest, the objects passed.
+        self.plan: Plan | None = None
+        self.index = 0
+        self.interest = ""
+        self.passed: list[str] = []
+        self._action_key: tuple[URIRef, int] | None = None
+        self.tried: set[tuple[str, str]] = set()  # detections tried since the robot last moved
+        self.failed_plans: set[URIRef] = set()  # plans that failed since the robot last moved
+        self.f_from = ""
+        self.f_passed: list[str] = []
+        self.f_found: list[str] = []
+        self._detection: Skill | None = None
+
+    # ----------------------------------------------------------------- data
+
+    def _task(self, label: str | None) -> Task:
+        rows = list(self.world.select("tasks"))
+        if label is not None:
+            rows = [r for r in rows if str(r.label) == label or r.task == URIRef(label)]
+        if not rows:
+            known = ", ".join(str(r.label) for r in self.world.select("tasks")) or "none"
+            raise UnknownTermError(f"unknown task {label!r}; tasks in the world model: {known}")
+        r = rows[0]
+        return Task(r.task, str(r.label), self.world.name(r.object), r.desired, r.initial, r.plan)
+
+    def load_plan(self, iri: URIRef) -> Plan:
+        """A plan of the world model, with its actions in order."""
+        g = self.world.graph(ASSERTED)
+        label = g.value(iri, RDFS.label)
+        head = g.value(iri, AGK.actions)
+        if label is None or head is None:
+            raise UnknownTermError(f"unknown plan {iri} (a plan needs an rdfs:label and agk:actions)")
+        actions = []
+        for node in Collection(g, head):
+            skill = self.library.skill(g.value(node, AGK.skill))  # type: ignore[arg-type]
+            target = g.value(node, AGK.actionTarget)
+            if skill.kind != "action":
+                raise IntegrityError(f"plan {label}: {skill.name} is a detection skill, not an action")
+            if target is None:
+                raise IntegrityError(f"plan {label}: an action has no agk:actionTarget")
+            actions.append(Action(skill, self.world.name(target)))  # type: ignore[arg-type]
+        if not actions:
+            raise IntegrityError(f"plan {label} has no actions")
+        return Plan(iri, str(label), tuple(actions))
+
+    @property
+    def action(self) -> Action:
+        assert self.plan is not None
+        return self.plan.actions[self.index]
+
+    def _record(self, query: str, conclusion: str, **fields: Any) -> Step:
+        step = Step(len(self.steps) + 1, query, conclusion, **fields)
+        self.steps.append(step)
+        self._tick()
+        return step
+
+    def _instruments(self, skill: Skill) -> list[str]:
+        if skill.sensor is None:
+            return []
+        rows = self.world.select("sensors", {"robot": self.world.iri(self.robot), "class": skill.sensor})
+        return [str(r.name) for r in rows]
+
+    # ----------------------------------------------------------------- the run
+
+    def run(self) -> Run:
+        """Run the machine until the task is done, fails, or the step limit is reached."""
+        t = self.task
+        if t.initial is not None:
+            report = self.library.check_shape(self.world, t.initial, t.object)
+            if not report:
+                return Run("failed", f"the task's initial state does not hold: {'; '.join(report.failures)}", [])
+        plan_iri = t.plan
+        if plan_iri is None:
+            rows = list(self.world.select("plans_from", {"object": self.world.iri(t.object)}))
+            if not rows:
+                return Run("failed", f"no plan starts at {t.object} and the task names none", [])
+            plan_iri = rows[0].plan
+        self.plan = self.load_plan(plan_iri)
+        self.index = 0
+        steps: dict[str, Callable[[], str]] = {
+            "A": self.a_preconditions, "B": self.b_detection, "C": self.c_detect,
+            "D": self.d_related_object, "E": self.e_act, "F": self.f_connected_object, "G": self.g_plan,
+        }
+        state = "A"
+        while state in steps:
+            if len(self.steps) >= self.max_steps:
+                return Run("failed", f"step limit of {self.max_steps} reached", self.steps)
+            state = steps[state]()
+        outcome, _, reason = state.partition(":")
+        return Run(outcome, reason.strip(), self.steps)
+
+    # ----------------------------------------------------------------- query steps
+
+    def a_preconditions(self) -> str:
+        """A: do the current action's preconditions hold on its target?"""
+        act = self.action
+        key = (self.plan.iri, self.index)  # type: ignore[union-attr]
+        if key != self._action_key:
+            self._action_key = key
+            self.passed = []
+        rel = self.world.relation(self.robot, act.target)
+        report = self.library.check(self.world, act.skill, act.target)
+        reading = f"read topographic relation {self.robot} - {act.target}"
+        if rel is not None and rel.vector is not None:
+            reading += f": {format_vector(rel.vector)}"
+        if report:
+            self._record("A", "yes", skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
+                         vector=_vec(rel.vector) if rel else None, text=f"{reading}; preconditions of "
+                         f"{act.skill.name} hold")
+            return "E"
+        self._record("A", "no", skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
+                     vector=_vec(rel.vector) if rel else None, reasons=list(report.failures),
+                     text=f"{reading}; {'; '.join(report.failures)}")
+        self.interest = act.target
+        if act.target not in self.passed:
+            self.passed.append(act.target)
+        return "B"
+
+    def b_detection(self) -> str:
+        """B: a detection skill that obtains robot-interest and whose preconditions hold?"""
+        tried = [s.iri for s in self.library.skills.values() if (s.name, self.interest) in self.tried]
+        rows = self.world.select("detection_skills", {"object": self.world.iri(self.interest),
+                                                     "robot": self.world.iri(self.robot)},
+                                 values={"excluded": tried})
+        reasons = []
+        for row in rows:
+            skill = self.library.skill(row.skill)
+            report = self.library.check(self.world, skill, self.interest)
+            if report:
+                self._record("B", "yes", skill=skill.name, object=self.interest,
+                             text=f"detection skill for {self.interest}: {skill.name}")
+                self._detection = skill
+                return "C"
+            reasons += [f"{skill.name}: {f}" for f in report.failures]
+        if not reasons:
+            reasons = [f"no untried detection skill for {self.interest} that the robot can run"]
+        self._record("B", "no", object=self.interest, reasons=reasons,
+                     text=f"detection skill for {self.interest}: none ({'; '.join(reasons)})")
+        return "D"
+
+    def c_detect(self) -> str:
+        """C: run the detection; write its result and, if needed, derive robot-target."""
+        skill, obj, target = self._detection, self.interest, self.action.target
+        assert skill is not None
+        self.tried.add((skill.name, obj))
+        outcome = self.sim.detect(skill, obj)
+        with self.world.transaction():
+            execution = self.world.record_execution(
+                skill.iri, obj, self.robot, instruments=self._instruments(skill),
+                outcome="successful" if outcome.success else "failed")
+            if not outcome.success:
+                self._record("C", "failed", skill=skill.name, object=obj, relation=(self.robot, obj),
+                                    reasons=[outcome.reason],
+                                    text=f"write topographic relation {self.robot} - {obj}: {outcome.reason}")
+                return "D"
+            rel = self.world.set_relation(self.robot, obj, outcome.vector, Measured(execution))  # type: ignore[arg-type]
+            for a, b in outcome.connections:
+                self.world.connect(a, b, origin=Measured(execution))
+            text = f"write topographic relation {self.robot} - {obj}: {format_vector(rel.vector)} (measured)"
+            derived = None
+            if obj != target and self.world.relation(self.robot, target) is None:
+                d = self.world.derive(self.robot, target, execution=execution)
+                derived = {"relation": [self.robot, target], "vector": _vec(d.vector)}
+                text += f"; derive {self.robot} - {target}: {format_vector(d.vector)} (derived)"
+            self._record("C", "successful", skill=skill.name, object=obj, relation=(self.robot, obj),
+                         vector=_vec(rel.vector), derived=derived, text=text)
+        return "A"
+
+    def d_related_object(self) -> str:
+        """D: one hop over topographic relations to an object not passed."""
+        found = self.world.neighbours(self.interest, "topographic", excluding=[*self.passed, self.robot])
+        if found:
+            here, self.interest = self.interest, found[0]
+            self.passed.append(self.interest)
+            self._record("D", "yes", object=self.interest, relation=(here, self.interest),
+                         text=f"read topographic relation {here} - {self.interest}")
+            return "B"
+        self._record("D", "no", object=self.interest,
+                     text=f"read topographic relations of {self.interest}: none to an object not passed")
+        self._start_f()
+        return "F"
+
+    def e_act(self) -> str:
+        """E: run the action; on success the robot is at its target and its relations shift."""
+        act = self.action
+        rel = self.world.relation(self.robot, act.target)
+        assert rel is not None and rel.vector is not None
+        displacement = rel.vector
+        outcome = self.sim.act(act.skill, act.target, displacement)
+        with self.world.transaction():
+            execution = self.world.record_execution(
+                act.skill.iri, act.target, self.robot, instruments=self._instruments(act.skill),
+                outcome="successful" if outcome.success else "failed")
+            if not outcome.success:
+                self._record("E", "failed", skill=act.skill.name, object=act.target,
+                             relation=(self.robot, act.target), reasons=[outcome.reason],
+                             text=f"write topographic relation {self.robot} - {act.target}: {outcome.reason}")
+                self.failed_plans.add(self.plan.iri)  # type: ignore[union-attr]
+                self._start_f()
+                return "F"
+            self.world.shift(self.robot, displacement, execution=execution, skip=[act.target])
+            self.world.set_relation(self.robot, act.target, np.zeros(3), Measured(execution))
+        self._record("E", "successful", skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
+                     vector=[0.0, 0.0, 0.0],
+                     text=f"write topographic relation {self.robot} - {act.target}: [0.0, 0.0, 0.0]")
+        self.tried.clear()
+        self.failed_plans.clear()
+        self.index += 1
+        if self.index < len(self.plan.actions):  # type: ignore[union-attr]
+            return "A"
+        return self._finish()
+
+    def _finish(self) -> str:
+        t = self.task
+        if t.desired is None:
+            return f"success: plan {self.plan.name} completed"  # type: ignore[union-attr]
+        report = self.library.check_shape(self.world, t.desired, t.object)
+        if report:
+            return f"success: {t.name}: the desired state holds"
+        return f"failed: plan {self.plan.name} completed but {'; '.join(report.failures)}"  # type: ignore[union-attr]
+
+    def _start_f(self) -> None:
+        assert self.plan is not None
+        self.f_from = self.plan.start
+        self.f_passed = [self.f_from]
+        self.f_found = []
+
+    def f_connected_object(self) -> str:
+        """F: one hop over topological relations (from the last object found, backing up to earlier
+        ones and finally to where the failed plan started) to an object not passed."""
+        for here in [*reversed(self.f_found), self.f_from]:
+            found = self.world.neighbours(here, "topological", excluding=[*self.f_passed, self.robot])
+            if found:
+                self.f_found.append(found[0])
+                self.f_passed.append(found[0])
+                self._record("F", "yes", object=found[0], relation=(here, found[0]),
+                             text=f"read topological relation {here} - {found[0]}")
+                return "G"
+        self._record("F", "no", object=self.f_from,
+                     text=f"read topological relations around {self.f_from}: no object left to try")
+        return (f"failed: no plan starts at an object connected to {self.f_from}; "
+                "the task needs replanning")
+
+    def g_plan(self) -> str:
+        """G: is there a plan starting at the object F found?"""
+        obj = self.f_found[-1]
+        rows = list(self.world.select("plans_from", {"object": self.world.iri(obj)},
+                                      values={"excluded": sorted(self.failed_plans)}))
+        if rows:
+            self.plan = self.load_plan(rows[0].plan)
+            self.index = 0
+            self._record("G", "yes", plan=self.plan.name, object=obj, text=f"plan starting at {obj}: {self.plan.name}")
+            return "A"
+        self._record("G", "no", object=obj, text=f"plan starting at {obj}: none")
+        return "F"

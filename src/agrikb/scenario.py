@@ -1,0 +1,303 @@
+"""Scenarios: a world, a task, the true greenhouse with its disturbances, and what should happen.
+
+A scenario is one TOML file (format in the README). Running it builds a world model from its world
+files, a simulator from its ground truth and disturbances, runs the query machine, and compares
+the trace with the expected steps and relation values, if the file gives any.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rdflib import URIRef
+
+from .errors import InputError, IntegrityError, UnknownTermError
+from .machine import QueryMachine, Run, Step
+from .namespace import AGK
+from .relations import as_vector, format_vector
+from .resources import data_dir
+from .simulation import Disturbance, Simulator
+from .skills import SkillLibrary
+from .world import WorldModel
+
+TOP_KEYS = {"name", "title", "description", "world", "skills", "task", "robot", "max_steps", "truth",
+            "disturbances", "expect"}
+TRUTH_KEYS = {"positions", "connections", "noise", "seed"}
+DISTURBANCE_KEYS = {"name", "kinds", "p0", "u", "v"}
+EXPECT_KEYS = {"outcome", "steps", "relations"}
+RELATION_KEYS = {"relation", "vector", "origin", "current"}
+PRINCIPAL = {"A": "skill", "B": "skill", "C": "skill", "E": "skill", "D": "object", "F": "object", "G": "plan"}
+
+
+class SimClock:
+    """A simulated clock: provenance times that are the same on every run."""
+
+    def __init__(self, start: datetime = datetime(2026, 1, 1, 8, 0, tzinfo=UTC)) -> None:
+        self.now = start
+
+    def __call__(self) -> datetime:
+        return self.now
+
+    def tick(self) -> None:
+        self.now += timedelta(seconds=1)
+
+
+@dataclass
+class Scenario:
+    """A scenario file, checked and resolved."""
+
+    path: Path
+    name: str
+    title: str
+    description: str
+    worlds: list[Path]
+    skills: list[Path]
+    task: str | None
+    robot: str
+    max_steps: int
+    positions: dict[str, list[float]]
+    connections: list[list[str]] | None
+    noise: float
+    seed: int
+    disturbances: list[dict[str, Any]]
+    expect: dict[str, Any] | None
+
+    @property
+    def has_expectations(self) -> bool:
+        return self.expect is not None
+
+
+@dataclass
+class Result:
+    """A scenario's run and whether it met its expectations (None: it had none)."""
+
+    scenario: Scenario
+    run: Run
+    world: WorldModel
+    met: bool | None
+    mismatches: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON trace contract: scenario, outcome, steps (and more keys)."""
+        return {"scenario": self.scenario.name, "outcome": self.run.outcome, "reason": self.run.reason,
+                "title": self.scenario.title, "expectations_met": self.met, "mismatches": self.mismatches,
+                "steps": [s.to_json() for s in self.run.steps]}
+
+
+def _fail(path: Path, msg: str) -> InputError:
+    return InputError(f"{path}: {msg}")
+
+
+def _check_keys(path: Path, where: str, table: Any, allowed: set[str]) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise _fail(path, f"{where} must be a table")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise _fail(path, f"{where}: unknown key {unknown[0]!r}; expected one of {', '.join(sorted(allowed))}")
+    return table
+
+
+def _str_list(path: Path, where: str, value: Any) -> list[str]:
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise _fail(path, f"{where} must be a list of strings")
+    return value
+
+
+def _vector(path: Path, where: str, value: Any) -> list[float]:
+    try:
+        return [float(c) for c in as_vector(value, where)]
+    except IntegrityError as e:
+        raise _fail(path, str(e)) from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and check one scenario file; any problem is an :class:`InputError` naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such scenario file")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise _fail(path, f"malformed TOML: {e}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise _fail(path, f"cannot read: {e}") from None
+    _check_keys(path, "the scenario", data, TOP_KEYS)
+    base = path.parent
+    worlds = [base / w for w in _str_list(path, "world", data.get("world", []))]
+    if not worlds:
+        raise _fail(path, "world: a scenario needs at least one world file")
+    skills = [base / s for s in _str_list(path, "skills", data.get("skills", []))]
+    truth = _check_keys(path, "[truth]", data.get("truth", {}), TRUTH_KEYS)
+    positions = truth.get("positions")
+    if not isinstance(positions, dict) or not positions:
+        raise _fail(path, "[truth] positions: give the true position of each object, e.g. robot = [1, 1, 3]")
+    positions = {k: _vector(path, f"[truth] position of {k!r}", v) for k, v in positions.items()}
+    connections = truth.get("connections")
+    if connections is not None:
+        if not isinstance(connections, list) or not all(
+                isinstance(c, list) and len(c) == 2 and all(isinstance(x, str) for x in c) for c in connections):
+            raise _fail(path, "[truth] connections must be a list of [object, object] pairs")
+    noise, seed = truth.get("noise", 0.0), truth.get("seed", 0)
+    if isinstance(noise, bool) or not isinstance(noise, int | float) or not np.isfinite(noise) or noise < 0:
+        raise _fail(path, f"[truth] noise must be a non-negative number, got {noise!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise _fail(path, f"[truth] seed must be an integer, got {seed!r}")
+    disturbances = data.get("disturbances", [])
+    if not isinstance(disturbances, list):
+        raise _fail(path, "disturbances must be an array of tables ([[disturbances]])")
+    checked = []
+    for i, d in enumerate(disturbances, 1):
+        d = _check_keys(path, f"disturbance {i}", d, DISTURBANCE_KEYS)
+        for key in ("name", "kinds", "p0", "u", "v"):
+            if key not in d:
+                raise _fail(path, f"disturbance {i}: missing {key!r}")
+        if not isinstance(d["name"], str):
+            raise _fail(path, f"disturbance {i}: name must be a string")
+        kinds = [d["kinds"]] if isinstance(d["kinds"], str) else _str_list(path, f"disturbance {i} kinds", d["kinds"])
+        checked.append({"name": d["name"], "kinds": kinds,
+                        **{k: _vector(path, f"disturbance {d['name']!r} {k}", d[k]) for k in ("p0", "u", "v")}})
+    expect = data.get("expect")
+    if expect is not None:
+        expect = _check_keys(path, "[expect]", expect, EXPECT_KEYS)
+        if "outcome" in expect and expect["outcome"] not in ("success", "failed"):
+            raise _fail(path, "[expect] outcome must be \"success\" or \"failed\"")
+        steps = _str_list(path, "[expect] steps", expect.get("steps", []))
+        for s in steps:
+            parts = s.split()
+            if len(parts) < 2 or parts[0] not in PRINCIPAL:
+                raise _fail(path, f"[expect] step {s!r}: expected 'QUERY CONCLUSION [VALUE]', e.g. 'B yes look'")
+        rels = expect.get("relations", [])
+        if not isinstance(rels, list):
+            raise _fail(path, "[expect] relations must be an array of tables")
+        for r in rels:
+            _check_keys(path, "[[expect.relations]]", r, RELATION_KEYS)
+            rel = _str_list(path, "[[expect.relations]] relation", r.get("relation"))
+            if len(rel) != 2:
+                raise _fail(path, "[[expect.relations]] relation must be [source, target]")
+            if "vector" in r:
+                _vector(path, "[[expect.relations]] vector", r["vector"])
+            if r.get("origin", "nominal") not in ("nominal", "measured", "derived"):
+                raise _fail(path, "[[expect.relations]] origin must be nominal, measured or derived")
+    max_steps = data.get("max_steps", 100)
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+        raise _fail(path, f"max_steps must be a positive integer, got {max_steps!r}")
+    for key in ("name", "title", "description", "task", "robot"):
+        if key in data and not isinstance(data[key], str):
+            raise _fail(path, f"{key} must be a string")
+    return Scenario(path=path, name=data.get("name", path.stem), title=data.get("title", ""),
+                    description=data.get("description", ""), worlds=worlds, skills=skills,
+                    task=data.get("task"), robot=data.get("robot", "robot"), max_steps=max_steps,
+                    positions=positions, connections=connections, noise=float(noise), seed=seed,
+                    disturbances=checked, expect=expect)
+
+
+def disturbance_kind(world: WorldModel, kind: str, where: str) -> URIRef:
+    """A disturbance kind by its class name (``VisualOcclusion``) or IRI, which must be known."""
+    iri = URIRef(kind) if "://" in kind else URIRef(str(AGK._NS) + kind.removeprefix("agk:"))
+    if not world._subclass_of(iri, AGK.Disturbance):
+        raise UnknownTermError(f"{where}: unknown disturbance kind {kind!r}")
+    return iri
+
+
+def build(scenario: Scenario, clock: SimClock | None = None) -> tuple[WorldModel, SkillLibrary, Simulator]:
+    """The world model, skill library and simulator a scenario describes."""
+    world = WorldModel(clock=clock)
+    for w in scenario.worlds:
+        world.load(w)
+    library = SkillLibrary.load(scenario.skills)
+    library.attach(world)
+    for name in scenario.positions:
+        if not world.has_object(name):
+            raise UnknownTermError(f"{scenario.path}: [truth] names {name!r}, which no world file defines")
+    connections = scenario.connections
+    if connections is None:
+        connections = [[r.source, r.target] for r in world.relations("topological")]
+    for a, b in connections:
+        for n in (a, b):
+            if n not in scenario.positions:
+                raise UnknownTermError(f"{scenario.path}: [truth] connection {a}-{b}: {n!r} has no true position")
+    disturbances = [Disturbance(d["name"], frozenset(disturbance_kind(world, k, f"{scenario.path}: disturbance "
+                                                                      f"{d['name']!r}") for k in d["kinds"]),
+                                np.array(d["p0"]), np.array(d["u"]), np.array(d["v"]))
+                    for d in scenario.disturbances]
+    sim = Simulator.build(scenario.positions, robot=scenario.robot, disturbances=disturbances,
+                          connections=connections, noise=scenario.noise, seed=scenario.seed)
+    return world, library, sim
+
+
+def _step_matches(expected: str, step: Step) -> bool:
+    parts = expected.split()
+    if parts[0] != step.query or parts[1] != step.conclusion:
+        return False
+    if len(parts) > 2:
+        return " ".join(parts[2:]) == getattr(step, PRINCIPAL[step.query])
+    return True
+
+
+def _describe_step(step: Step) -> str:
+    value = getattr(step, PRINCIPAL[step.query])
+    return f"{step.query} {step.conclusion}" + (f" {value}" if value and step.conclusion in ("yes",) else "")
+
+
+def compare(scenario: Scenario, run: Run, world: WorldModel) -> list[str]:
+    """Where the run differs from the scenario's expectations (empty: it met them)."""
+    exp = scenario.expect or {}
+    out = []
+    if "outcome" in exp and exp["outcome"] != run.outcome:
+        out.append(f"outcome {run.outcome!r} ({run.reason}), expected {exp['outcome']!r}")
+    steps = exp.get("steps", [])
+    if steps:
+        for i, want in enumerate(steps):
+            if i >= len(run.steps):
+                out.append(f"step {i + 1}: expected {want!r}, the run ended after {len(run.steps)} steps")
+                break
+            if not _step_matches(want, run.steps[i]):
+                out.append(f"step {i + 1}: expected {want!r}, got {_describe_step(run.steps[i])!r}")
+                break
+        if len(run.steps) > len(steps) and not out:
+            out.append(f"the run took {len(run.steps)} steps, {len(steps)} expected")
+    for r in exp.get("relations", []):
+        src, tgt = r["relation"]
+        try:
+            values = world.values(src, tgt)
+        except (UnknownTermError, LookupError):
+            out.append(f"relation {src} - {tgt}: not in the world model")
+            continue
+        if r.get("current"):
+            values = values[:1]
+        want = np.array(r["vector"]) if "vector" in r else None
+        hit = [v for v in values if (want is None or (v.vector is not None and np.allclose(v.vector, want, atol=1e-9)))
+               and ("origin" not in r or v.origin == r["origin"])]
+        if not hit:
+            what = format_vector(want) if want is not None else "a value"
+            out.append(f"relation {src} - {tgt}: no {'current ' if r.get('current') else ''}{r.get('origin', '')} "
+                       f"value {what} (has: {', '.join(format_vector(v.vector) + ' ' + v.origin for v in values if v.vector is not None)})")
+    return out
+
+
+def run_scenario(scenario: Scenario) -> Result:
+    """Build and run one scenario, and compare it with its expectations."""
+    clock = SimClock()
+    world, library, sim = build(scenario, clock)
+    machine = QueryMachine(world, library, sim, scenario.task, robot=scenario.robot,
+                           max_steps=scenario.max_steps, tick=clock.tick)
+    run = machine.run()
+    if not scenario.has_expectations:
+        return Result(scenario, run, world, None)
+    mismatches = compare(scenario, run, world)
+    return Result(scenario, run, world, not mismatches, mismatches)
+
+
+def packaged_scenarios() -> list[Path]:
+    """The scenario files of the packaged suite, in order."""
+    root = data_dir("scenarios")
+    return [Path(str(f)) for f in sorted(root.iterdir(), key=lambda f: f.name) if f.name.endswith(".toml")]
+
+
+__all__ = ["Scenario", "Result", "load_scenario", "build", "run_scenario", "packaged_scenarios", "compare",
+           "SimClock"]

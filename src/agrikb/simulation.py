@@ -1,0 +1,158 @@
+"""The simulator: the real greenhouse that the world model only believes in.
+
+It alone knows where things truly are and which disturbances the world model has never heard of.
+Disturbances are parallelograms ``p0 + s*u + t*v`` (``s, t`` in [0, 1]); a skill fails when the
+segment it needs (from the robot to the target, or along the commanded motion) crosses a
+disturbance of a kind that blocks it. Detections measure true relative vectors, with optional
+seeded Gaussian noise; actions move the robot.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from rdflib import URIRef
+
+from .errors import IntegrityError, UnknownTermError
+from .namespace import AGK
+from .relations import as_vector
+from .skills import Skill
+
+EPS = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Disturbance:
+    """A flat obstacle of one or more kinds (visual occlusion, spatial occlusion, ...)."""
+
+    name: str
+    kinds: frozenset[URIRef]
+    p0: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+
+    def blocks(self, skill: Skill) -> bool:
+        """Whether this disturbance is of a kind that makes ``skill`` fail."""
+        return bool(self.kinds & set(skill.blocked_by))
+
+    def crosses(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the segment from ``a`` to ``b`` meets the parallelogram (edges included)."""
+        d = b - a
+        m = np.column_stack([d, -self.u, -self.v])
+        normal = np.cross(self.u, self.v)
+        if abs(np.linalg.det(m)) > EPS:
+            lam, s, t = np.linalg.solve(m, self.p0 - a)
+            return bool(-EPS <= lam <= 1 + EPS and -EPS <= s <= 1 + EPS and -EPS <= t <= 1 + EPS)
+        if abs(float(np.dot(normal, a - self.p0))) > EPS * max(1.0, float(np.linalg.norm(normal))):
+            return False  # parallel to the plane and off it
+        return self._crosses_in_plane(a, b)
+
+    def _crosses_in_plane(self, a: np.ndarray, b: np.ndarray) -> bool:
+        basis = np.column_stack([self.u, self.v])
+
+        def coords(p: np.ndarray) -> np.ndarray:
+            return np.linalg.lstsq(basis, p - self.p0, rcond=None)[0]
+
+        pa, pb = coords(a), coords(b)
+        # Clip the segment pa + lam*(pb - pa) to the unit square (Liang-Barsky).
+        lo, hi = 0.0, 1.0
+        for k in range(2):
+            delta = pb[k] - pa[k]
+            if abs(delta) < EPS:
+                if pa[k] < -EPS or pa[k] > 1 + EPS:
+                    return False
+                continue
+            t0, t1 = (-pa[k]) / delta, (1 - pa[k]) / delta
+            lo, hi = max(lo, min(t0, t1)), min(hi, max(t0, t1))
+        return lo <= hi + EPS
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a skill execution did in the simulated world."""
+
+    success: bool
+    reason: str = ""
+    vector: np.ndarray | None = None
+    connections: tuple[tuple[str, str], ...] = ()
+    blocked_by: str | None = None
+
+
+@dataclass
+class Simulator:
+    """Ground truth: positions (world frame, metres), true connections and disturbances."""
+
+    positions: dict[str, np.ndarray]
+    robot: str = "robot"
+    disturbances: list[Disturbance] = field(default_factory=list)
+    connections: set[frozenset[str]] = field(default_factory=set)
+    noise: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.robot not in self.positions:
+            raise UnknownTermError(f"the simulator has no true position for the robot {self.robot!r}")
+        self.positions = {k: as_vector(v, f"true position of {k!r}") for k, v in self.positions.items()}
+        if not (self.noise >= 0 and np.isfinite(self.noise)):
+            raise IntegrityError(f"noise must be a finite non-negative number, got {self.noise!r}")
+        self._rng = np.random.default_rng(self.seed)
+
+    @classmethod
+    def build(cls, positions: Mapping[str, Sequence[float]], *, robot: str = "robot",
+              disturbances: Iterable[Disturbance] = (), connections: Iterable[Sequence[str]] = (),
+              noise: float = 0.0, seed: int = 0) -> Simulator:
+        """A simulator from plain data (positions as lists)."""
+        pos = {k: np.asarray(v, dtype=float) for k, v in positions.items()}
+        conns = {frozenset(c) for c in connections}
+        return cls(pos, robot, list(disturbances), conns, noise, seed)
+
+    def where(self, name: str) -> np.ndarray:
+        """The true position of an object."""
+        if name not in self.positions:
+            raise UnknownTermError(f"the simulator has no true position for {name!r}")
+        return self.positions[name]
+
+    def _blocker(self, skill: Skill, a: np.ndarray, b: np.ndarray) -> Disturbance | None:
+        for d in self.disturbances:
+            if d.blocks(skill) and d.crosses(a, b):
+                return d
+        return None
+
+    def _noisy(self, v: np.ndarray) -> np.ndarray:
+        if self.noise == 0:
+            return v.copy()
+        return v + self._rng.normal(0.0, self.noise, size=3)
+
+    def at(self, tolerance: float = 1e-3) -> list[str]:
+        """The objects at the robot's true position (what it touches), sorted."""
+        here = self.positions[self.robot]
+        return sorted(n for n, p in self.positions.items()
+                      if n != self.robot and float(np.max(np.abs(p - here))) <= tolerance)
+
+    def detect(self, skill: Skill, target: str) -> Outcome:
+        """Run a detection skill on ``target``: the true robot-target vector, unless blocked.
+
+        A skill that obtains an anchor-target connection (shake) also reports the true connection
+        between the object the robot is at and the target."""
+        robot, goal = self.where(self.robot), self.where(target)
+        blocker = self._blocker(skill, robot, goal)
+        if blocker is not None:
+            return Outcome(False, f"{skill.name} of {target} blocked by {blocker.name}", blocked_by=blocker.name)
+        connections: list[tuple[str, str]] = []
+        if AGK.AnchorTargetConnection in skill.obtains:
+            connections = [(here, target) for here in self.at() if frozenset((here, target)) in self.connections]
+            if not connections:
+                return Outcome(False, f"{skill.name}: the robot is at nothing connected to {target}")
+        return Outcome(True, vector=self._noisy(goal - robot), connections=tuple(connections))
+
+    def act(self, skill: Skill, target: str, displacement: Sequence[float] | np.ndarray) -> Outcome:
+        """Run an action skill: move the robot by ``displacement`` unless the motion is blocked."""
+        d = as_vector(displacement, f"displacement of {skill.name} to {target}")
+        start = self.where(self.robot)
+        blocker = self._blocker(skill, start, start + d)
+        if blocker is not None:
+            return Outcome(False, f"{skill.name} to {target} blocked by {blocker.name}", blocked_by=blocker.name)
+        self.positions[self.robot] = start + d
+        return Outcome(True, vector=d)

@@ -1,0 +1,169 @@
+"""Skills as data: what each skill is, what it needs and what it brings about, checked with SHACL.
+
+A skill is described in Turtle beside its shapes (``shapes/skills/*.ttl``): its kind (detection or
+action), the classes it applies to, what it obtains, the sensor it uses, the object it must be at
+(its anchor) and the disturbances that block it, plus a precondition and a postcondition node shape
+evaluated with the skill's target as focus node. Adding a skill is adding a file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from importlib.resources.abc import Traversable
+from pathlib import Path
+
+from rdflib import RDF, RDFS, Graph, Namespace, URIRef
+from rdflib.namespace import SH
+
+from . import validation
+from .errors import IntegrityError, UnknownTermError
+from .loader import parse, read
+from .namespace import AGK, GRAPH
+from .resources import data_dir, data_files
+from .validation import Report
+from .world import ASSERTED, INFERRED, ONTOLOGY, WorldModel
+
+SKILL = Namespace("https://w3id.org/agrikb/skills#")
+KIND = {AGK.DetectionSkill: "detection", AGK.ActionSkill: "action"}
+
+
+@dataclass(frozen=True)
+class Skill:
+    """One skill as its data describes it."""
+
+    iri: URIRef
+    name: str
+    kind: str
+    applies_to: tuple[URIRef, ...]
+    obtains: frozenset[URIRef]
+    sensor: URIRef | None
+    anchor: URIRef | None
+    blocked_by: tuple[URIRef, ...]
+    precondition: URIRef
+    postcondition: URIRef | None
+    description: str = ""
+
+
+def packaged_shape_files() -> list[Traversable]:
+    """The packaged condition, skill and task shapes (not the integrity shapes, which have targets)."""
+    integrity = data_dir("shapes") / "integrity"
+    skip = {f.name for f in integrity.iterdir()} if integrity.is_dir() else set()
+    return [f for f in data_files("shapes", ".ttl") if f.name not in skip]
+
+
+def integrity_shapes() -> Graph:
+    """The shapes that every world model must conform to."""
+    g = Graph()
+    for f in (data_dir("shapes") / "integrity").iterdir():
+        if f.name.endswith(".ttl"):
+            g.parse(data=f.read_text(encoding="utf-8"), format="turtle")
+    return g
+
+
+class SkillLibrary:
+    """The skills a robot has, their shapes, and the condition and task shapes they build on."""
+
+    def __init__(self, graph: Graph) -> None:
+        self.graph = graph
+        self.skills: dict[str, Skill] = {}
+        for iri in sorted(set(graph.subjects(RDF.type, AGK.DetectionSkill)) |
+                          set(graph.subjects(RDF.type, AGK.ActionSkill))):
+            skill = self._describe(iri)  # type: ignore[arg-type]
+            if skill.name in self.skills:
+                raise IntegrityError(f"two skills are called {skill.name!r}")
+            self.skills[skill.name] = skill
+
+    @classmethod
+    def load(cls, extra: Iterable[str | Path] = ()) -> SkillLibrary:
+        """The packaged skills, plus skill or shape files of the user's (Turtle)."""
+        g = Graph()
+        for f in packaged_shape_files():
+            g.parse(data=f.read_text(encoding="utf-8"), format="turtle")
+        for path in extra:
+            label, text, fmt = read(path, None, None)
+            ds = parse(label, text, fmt)
+            for s, p, o, _ in ds.quads((None, None, None, None)):
+                g.add((s, p, o))
+        return cls(g)
+
+    def _describe(self, iri: URIRef) -> Skill:
+        g = self.graph
+        kinds = [KIND[k] for k in g.objects(iri, RDF.type) if k in KIND]
+        name = g.value(iri, RDFS.label)
+        pre = g.value(iri, AGK.precondition)
+        if len(kinds) != 1:
+            raise IntegrityError(f"skill {iri} must be either a detection or an action skill")
+        if name is None:
+            raise IntegrityError(f"skill {iri} has no rdfs:label to call it by")
+        if pre is None or (pre, RDF.type, SH.NodeShape) not in g:
+            raise IntegrityError(f"skill {name}: its precondition must be a sh:NodeShape in the skill files")
+        post = g.value(iri, AGK.postcondition)
+        if post is not None and (post, RDF.type, SH.NodeShape) not in g:
+            raise IntegrityError(f"skill {name}: its postcondition must be a sh:NodeShape in the skill files")
+        applies = tuple(sorted(g.objects(iri, AGK.appliesTo)))
+        if not applies:
+            raise IntegrityError(f"skill {name}: it applies to no class (agk:appliesTo)")
+        return Skill(iri=iri, name=str(name), kind=kinds[0], applies_to=applies,  # type: ignore[arg-type]
+                     obtains=frozenset(g.objects(iri, AGK.obtains)),  # type: ignore[arg-type]
+                     sensor=g.value(iri, AGK.usesSensor), anchor=g.value(iri, AGK.anchor),  # type: ignore[arg-type]
+                     blocked_by=tuple(sorted(g.objects(iri, AGK.blockedBy))),  # type: ignore[arg-type]
+                     precondition=pre, postcondition=post,  # type: ignore[arg-type]
+                     description=str(g.value(iri, RDFS.comment) or ""))
+
+    def skill(self, name: str | URIRef) -> Skill:
+        """The skill called ``name`` (or with that IRI)."""
+        for s in self.skills.values():
+            if name in (s.name, s.iri):
+                return s
+        raise UnknownTermError(f"unknown skill {str(name)!r}; known skills: {', '.join(sorted(self.skills))}")
+
+    def attach(self, world: WorldModel) -> None:
+        """Put the skill descriptions beside the world model, so queries can join the two."""
+        world.store.replace(GRAPH.skills, self.graph)
+
+    def check_shape(self, world: WorldModel, shape: URIRef, target: str) -> Report:
+        """Does ``target`` conform to ``shape`` in the world model as it is now?"""
+        focus = world.iri(target)
+        if (shape, RDF.type, SH.NodeShape) not in self.graph:
+            raise UnknownTermError(f"unknown shape {shape}")
+        world.ensure_inferred()
+        return validation.check(validation_graph(world), self.graph, focus, shape)
+
+    def check(self, world: WorldModel, skill: str | URIRef | Skill, target: str,
+              condition: str = "pre") -> Report:
+        """Do the skill's preconditions (or ``condition="post"``: postconditions) hold on ``target``?
+
+        A target outside the classes the skill applies to fails with that reason.
+        """
+        s = skill if isinstance(skill, Skill) else self.skill(skill)
+        focus = world.iri(target)
+        world.ensure_inferred()
+        types = set(world.graph(ASSERTED).objects(focus, RDF.type)) | set(
+            world.graph(INFERRED).objects(focus, RDF.type))
+        if not types & set(s.applies_to):
+            names = ", ".join(c.fragment or str(c) for c in s.applies_to)
+            return Report(False, (f"{s.name} applies to {names}; {target!r} is none of these",))
+        shape = s.precondition if condition == "pre" else s.postcondition
+        if shape is None:
+            return Report(True)
+        return validation.check(validation_graph(world), self.graph, focus, shape)
+
+
+def validation_graph(world: WorldModel) -> Graph:
+    """What shapes see: the ontology, the asserted and the inferred facts."""
+    g = Graph()
+    for name in (ONTOLOGY, ASSERTED, INFERRED):
+        for t in world.graph(name):
+            g.add(t)
+    return g
+
+
+def check_integrity(world: WorldModel, focus: Sequence[str] = ()) -> Report:
+    """Check the world model (or only the named objects) against the integrity shapes."""
+    world.ensure_inferred()
+    nodes = [world.iri(n) for n in focus]
+    return validation.check_targets(validation_graph(world), integrity_shapes(), nodes)
+
+
+__all__ = ["SKILL", "Skill", "SkillLibrary", "check_integrity", "integrity_shapes", "validation_graph"]

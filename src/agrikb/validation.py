@@ -1,0 +1,75 @@
+"""The validator seam: SHACL checks of one focus node against one shape, reported in words.
+
+pyshacl is the validator. A check names its focus node and its shape, so the cost is that of the
+nodes a decision touches, not of the whole greenhouse. The shape is aimed at the focus node with a
+``sh:targetNode`` added for the duration of the check, so the shapes graph given must declare no
+targets of its own. (pyshacl's ``use_shapes`` and ``focus_nodes`` options are not used for this:
+measured with pyshacl 0.40, the first leaves shapes reached through ``sh:node`` unloaded and the
+second also filters the value nodes of nested shapes, and both then report a false conformance.)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from pyshacl import validate
+from rdflib import RDF, Graph, URIRef
+from rdflib.namespace import SH
+from rdflib.term import Node
+
+
+@dataclass(frozen=True)
+class Report:
+    """Whether the focus node conforms, and each failed condition in words."""
+
+    conforms: bool
+    failures: tuple[str, ...] = field(default=())
+
+    def __bool__(self) -> bool:
+        return self.conforms
+
+
+def _messages(results: Graph, shapes: Graph) -> list[str]:
+    """The messages a person can read: those the shapes wrote themselves, else pyshacl's own."""
+    own, generic = [], []
+    for result in results.subjects(RDF.type, SH.ValidationResult):
+        source = results.value(result, SH.sourceShape)
+        for m in results.objects(result, SH.resultMessage):
+            bucket = own if source is not None and (source, SH.message, None) in shapes else generic
+            if str(m) not in bucket:
+                bucket.append(str(m))
+    return sorted(own) or sorted(generic) or ["the shape does not hold"]
+
+
+def check(data: Graph, shapes: Graph, focus: Node, shape: URIRef) -> Report:
+    """Validate the ``focus`` node of ``data`` against ``shape`` of ``shapes``."""
+    aim = (shape, SH.targetNode, focus)
+    added = aim not in shapes
+    shapes.add(aim)
+    try:
+        conforms, results, _ = validate(data, shacl_graph=shapes, inference="none")
+    finally:
+        if added:
+            shapes.remove(aim)
+    if conforms:
+        return Report(True)
+    return Report(False, tuple(_messages(results, shapes)))
+
+
+def check_targets(data: Graph, shapes: Graph, focus: Sequence[Node] = ()) -> Report:
+    """Validate ``data`` against the targets the ``shapes`` declare (integrity shapes), optionally
+    only for the ``focus`` nodes; each failure names its node. The shapes must not nest shapes
+    (``sh:node``, ``sh:qualifiedValueShape``, logical constraints) when ``focus`` is given."""
+    conforms, results, _ = validate(data, shacl_graph=shapes, inference="none",
+                                    focus_nodes=list(focus) or None)
+    if conforms:
+        return Report(True)
+    lines = []
+    for result in results.subjects(RDF.type, SH.ValidationResult):
+        node = results.value(result, SH.focusNode)
+        for m in results.objects(result, SH.resultMessage):
+            line = f"{node}: {m}"
+            if line not in lines:
+                lines.append(line)
+    return Report(False, tuple(sorted(lines)))

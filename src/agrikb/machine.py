@@ -317,6 +317,7 @@ class QueryMachine:
             return "B"
         self._record("D", "no", object=self.interest,
                      text=f"read topographic relations of {self.interest}: none to an object not passed")
+        self.failed_plans.add(self.plan.iri)  # type: ignore[union-attr]
         self._start_f()
         return "F"
 
@@ -378,8 +379,12 @@ class QueryMachine:
                 return "G"
         self._record("F", "no", object=self.f_from,
                      text=f"read topological relations around {self.f_from}: no object left to try")
-        return (f"failed: no plan starts at an object connected to {self.f_from}; "
-                "the task needs replanning")
+        failed = ", ".join(sorted(self._plan_name(p) for p in self.failed_plans))
+        return (f"failed: no other plan starts at an object connected to {self.f_from} "
+                f"(plans that failed: {failed}); the task needs replanning")
+
+    def _plan_name(self, iri: URIRef) -> str:
+        return str(self.world.graph(ASSERTED).value(iri, RDFS.label) or iri)
 
     def g_plan(self) -> str:
         """G: is there a plan starting at the object F found?"""

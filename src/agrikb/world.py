@@ -89,6 +89,8 @@ class WorldModel:
         self.clock: Clock = clock or utc_now
         self.reasoner: Reasoner = reasoner or owlrl_closure
         self._stale = True
+        for prefix, ns in (("agk", str(AGK._NS)), ("id", str(ID)), ("prov", str(PROV))):
+            self.store.dataset().bind(prefix, ns, replace=True)
         if len(self.store.graph(ONTOLOGY)) == 0:
             g = Graph()
             for f in data_files("ontology", ".ttl"):

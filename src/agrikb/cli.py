@@ -1,0 +1,322 @@
+"""The ``agrikb`` command line.
+
+Exit codes: 0 success; 1 a negative answer (an empty query result, a false ASK, preconditions
+that do not hold, a scenario that missed its expectations, no such relation); 2 bad input or
+usage (a malformed file, an unknown name, a SPARQL syntax error). Errors are one line on stderr,
+never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from rdflib import Literal, URIRef
+from rdflib.query import Result
+
+from .errors import AgrikbError, InputError
+
+EXIT_OK, EXIT_NO, EXIT_BAD = 0, 1, 2
+
+EPILOG = ("exit codes: 0 success; 1 a negative answer (no result, false, not met); "
+          "2 bad input or usage")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own exit code is 2 already; keep one line
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_BAD, f"agrikb: error: {message}\n")
+
+
+def default_world_files() -> list[Path]:
+    """The world used when no ``--world`` is given: the thesis' prior world set in its plant."""
+    from .resources import data_dir
+
+    worlds = data_dir("scenarios") / "worlds"
+    return [Path(str(worlds / n)) for n in ("thesis-prior.ttl", "thesis-plant.ttl", "thesis-task.ttl")]
+
+
+def open_world(files: Sequence[str] | None, scenario: str | None = None):  # noqa: ANN201
+    """A world model from ``--world`` files (or a scenario's, or the default world), inferred."""
+    from .world import WorldModel
+
+    world = WorldModel()
+    paths: list[Path] = []
+    if scenario is not None:
+        from .scenario import load_scenario
+
+        paths += load_scenario(scenario).worlds
+    paths += [Path(f) for f in files or []]
+    if not paths:
+        paths = default_world_files()
+    for p in paths:
+        world.load(p)
+    world.ensure_inferred()
+    return world
+
+
+def _short(world, term) -> str:  # noqa: ANN001
+    if term is None:
+        return ""
+    if isinstance(term, URIRef):
+        try:
+            return world.store.dataset().namespace_manager.normalizeUri(term)
+        except Exception:  # rdflib cannot always abbreviate; the full IRI is fine
+            return f"<{term}>"
+    if isinstance(term, Literal):
+        return str(term)
+    return term.n3()
+
+
+def _print_result(world, result: Result, fmt: str) -> int:  # noqa: ANN001
+    if result.type == "ASK":
+        if fmt == "json":
+            print(result.serialize(format="json").decode())
+        else:
+            print("yes" if result.askAnswer else "no")
+        return EXIT_OK if result.askAnswer else EXIT_NO
+    if result.type in ("CONSTRUCT", "DESCRIBE"):
+        graph = result.graph
+        print(graph.serialize(format="json-ld" if fmt == "json" else "turtle"))
+        return EXIT_OK if len(graph) else EXIT_NO
+    rows = list(result)
+    variables = [str(v) for v in result.vars or []]
+    if fmt == "json":
+        print(result.serialize(format="json").decode())
+    elif fmt == "csv":
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow(variables)
+        for row in rows:
+            writer.writerow(["" if v is None else str(v) for v in row])
+        sys.stdout.write(buf.getvalue())
+    else:
+        cells = [[_short(world, v) for v in row] for row in rows]
+        widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(variables)]
+        print("  ".join(h.ljust(w) for h, w in zip(variables, widths, strict=True)).rstrip())
+        print("  ".join("-" * w for w in widths))
+        for r in cells:
+            print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+        print(f"({len(rows)} row{'s' if len(rows) != 1 else ''})", file=sys.stderr)
+    return EXIT_OK if rows else EXIT_NO
+
+
+def cmd_query(args: argparse.Namespace) -> int:
+    if (args.query is None) == (args.file is None):
+        raise InputError("give either a QUERY or --file Q.rq, not both or neither")
+    if args.file is not None:
+        path = Path(args.file)
+        if not path.is_file():
+            raise InputError(f"{path}: no such query file")
+        text, where = path.read_text(encoding="utf-8"), str(path)
+    else:
+        text, where = args.query, "query"
+    from .sparql import check_syntax
+
+    check_syntax(text, where)
+    world = open_world(args.world)
+    return _print_result(world, world.query(text), args.format)
+
+
+def cmd_infer(args: argparse.Namespace) -> int:
+    world = open_world(args.world)
+    from .world import INFERRED
+
+    n = len(world.graph(INFERRED))
+    if args.out:
+        world.save(args.out)
+        print(f"inferred {n} triples; world model written to {args.out}", file=sys.stderr)
+    else:
+        sys.stdout.write(world.serialize("trig"))
+    return EXIT_OK
+
+
+def cmd_explain(args: argparse.Namespace) -> int:
+    from .explain import explain
+
+    world = open_world(args.world)
+    world.iri(args.source), world.iri(args.target)
+    if world.relation(args.source, args.target, args.kind) is None:
+        print(f"agrikb: no {args.kind} relation between {args.source!r} and {args.target!r}", file=sys.stderr)
+        return EXIT_NO
+    if args.format == "provn":
+        print(world.prov_document(args.source, args.target).get_provn())
+    elif args.format == "json":
+        print(world.prov_document(args.source, args.target).serialize(format="json"))
+    else:
+        print(explain(world, args.source, args.target, args.kind))
+    return EXIT_OK
+
+
+def _table(result) -> str:  # noqa: ANN001
+    s = result.scenario
+    lines = [f"{s.name}: {s.title}" if s.title else s.name]
+    rows = [(str(st.step), st.query, st.text, st.headline()) for st in result.run.steps]
+    head = ("step", "query", "read or written", "conclusion")
+    widths = [max(len(head[i]), *(len(r[i]) for r in rows)) if rows else len(head[i]) for i in range(4)]
+    widths[2] = min(widths[2], 100)
+    lines.append("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip())
+    for r in rows:
+        text = r[2] if len(r[2]) <= widths[2] else r[2][: widths[2] - 1] + "…"
+        lines.append("  ".join((r[0].rjust(widths[0]), r[1].ljust(widths[1]), text.ljust(widths[2]), r[3])))
+    verdict = {True: "expectations met", False: "EXPECTATIONS NOT MET", None: "no expectations"}[result.met]
+    lines.append(f"outcome: {result.run.outcome} ({result.run.reason}); {len(rows)} steps; {verdict}")
+    lines += [f"  - {m}" for m in result.mismatches]
+    return "\n".join(lines)
+
+
+def cmd_scenarios_run(args: argparse.Namespace) -> int:
+    from .scenario import load_scenario, packaged_scenarios, run_scenario
+
+    files = [Path(f) for f in args.files] or packaged_scenarios()
+    scenarios = [load_scenario(f) for f in files]  # check every file before running any
+    results = []
+    for sc in scenarios:
+        res = run_scenario(sc)
+        results.append(res)
+        if args.json:
+            print(json.dumps(res.to_json()))
+        else:
+            print(_table(res))
+            print()
+        if args.save:
+            target = Path(args.save)
+            if len(scenarios) > 1:
+                target = target.with_name(f"{target.stem}-{sc.name}{target.suffix or '.trig'}")
+            res.world.save(target)
+            print(f"world model of {sc.name} saved to {target}", file=sys.stderr)
+    met = sum(r.met is True for r in results)
+    missed = sum(r.met is False for r in results)
+    free = sum(r.met is None for r in results)
+    summary = (f"{len(results)} scenario{'s' if len(results) != 1 else ''}: {met} met their expectations, "
+               f"{missed} did not, {free} without expectations")
+    print(summary, file=sys.stderr if args.json else sys.stdout)
+    return EXIT_NO if missed else EXIT_OK
+
+
+def cmd_scenarios_list(args: argparse.Namespace) -> int:
+    from .scenario import load_scenario, packaged_scenarios
+
+    for f in packaged_scenarios():
+        sc = load_scenario(f)
+        print(f"{sc.name:12} {f.name:36} {sc.title}")
+    return EXIT_OK
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from .skills import SkillLibrary
+
+    extra: list[Path] = [Path(s) for s in args.skills or []]
+    if args.scenario:
+        from .scenario import load_scenario
+
+        extra = load_scenario(args.scenario).skills + extra
+    world = open_world(args.world, args.scenario)
+    library = SkillLibrary.load(extra)
+    skill = library.skill(args.skill)
+    report = library.check(world, skill, args.target, "post" if args.post else "pre")
+    which = "postconditions" if args.post else "preconditions"
+    if report:
+        print(f"{skill.name} on {args.target}: {which} hold")
+        return EXIT_OK
+    print(f"{skill.name} on {args.target}: {which} do not hold")
+    for f in report.failures:
+        print(f"  - {f}")
+    return EXIT_NO
+
+
+def cmd_skills(args: argparse.Namespace) -> int:
+    from .skills import SkillLibrary
+
+    library = SkillLibrary.load(args.skills or [])
+    for s in library.skills.values():
+        applies = ", ".join(c.fragment for c in s.applies_to)
+        print(f"{s.name:8} {s.kind:9} applies to {applies}; {s.description}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="agrikb", description="A knowledge-based world model for a tomato-harvesting robot.",
+                epilog=EPILOG)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    world_help = ("world file (Turtle, or TriG saved by --save/--out); repeatable; default: the thesis' "
+                  "prior world in its plant")
+
+    q = sub.add_parser("query", help="run SPARQL over a world model", epilog=EPILOG)
+    q.add_argument("query", nargs="?", help="the SPARQL query text")
+    q.add_argument("--file", "-f", help="read the query from a .rq file")
+    q.add_argument("--world", "-w", action="append", help=world_help)
+    q.add_argument("--format", choices=("table", "json", "csv"), default="table",
+                   help="json is the SPARQL 1.1 JSON results format")
+    q.set_defaults(func=cmd_query)
+
+    i = sub.add_parser("infer", help="compute the OWL 2 RL closure and print or save the world model",
+                       epilog=EPILOG)
+    i.add_argument("--world", "-w", action="append", help=world_help)
+    i.add_argument("--out", "-o", help="write the world model (TriG) here instead of stdout")
+    i.set_defaults(func=cmd_infer)
+
+    e = sub.add_parser("explain", help="say where a relation's value came from", epilog=EPILOG)
+    e.add_argument("source")
+    e.add_argument("target")
+    e.add_argument("--world", "-w", action="append", help=world_help)
+    e.add_argument("--kind", choices=("topographic", "physical", "topological"), default="topographic")
+    e.add_argument("--format", choices=("text", "provn", "json"), default="text",
+                   help="text, or the relation's history as PROV-N or PROV-JSON")
+    e.set_defaults(func=cmd_explain)
+
+    s = sub.add_parser("scenarios", help="run the scenario suite", epilog=EPILOG)
+    ssub = s.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    r = ssub.add_parser("run", help="run scenario files (default: the packaged suite)", epilog=EPILOG)
+    r.add_argument("files", nargs="*", metavar="FILE")
+    r.add_argument("--json", action="store_true", help="one JSON object per scenario, per line")
+    r.add_argument("--save", metavar="FILE", help="write the final world model, provenance included, as TriG")
+    r.set_defaults(func=cmd_scenarios_run)
+    ls = ssub.add_parser("list", help="list the packaged scenarios")
+    ls.set_defaults(func=cmd_scenarios_list)
+
+    v = sub.add_parser("validate", help="check a skill's preconditions on a target with SHACL", epilog=EPILOG)
+    v.add_argument("--world", "-w", action="append", help=world_help)
+    v.add_argument("--scenario", help="take the world and extra skills of this scenario file")
+    v.add_argument("--skills", action="append", help="extra skill file (Turtle); repeatable")
+    v.add_argument("--skill", required=True)
+    v.add_argument("--target", required=True)
+    v.add_argument("--post", action="store_true", help="check the postconditions instead")
+    v.set_defaults(func=cmd_validate)
+
+    k = sub.add_parser("skills", help="list the skills")
+    k.add_argument("--skills", action="append", help="extra skill file (Turtle); repeatable")
+    k.set_defaults(func=cmd_skills)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except AgrikbError as e:
+        print(f"agrikb: error: {e}", file=sys.stderr)
+        return EXIT_BAD
+    except LookupError as e:
+        print(f"agrikb: {e}", file=sys.stderr)
+        return EXIT_NO
+    except BrokenPipeError:
+        return EXIT_OK
+    except Exception as e:  # a bug; say so in one line unless asked for the traceback
+        if os.environ.get("AGRIKB_DEBUG"):
+            raise
+        print(f"agrikb: internal error: {type(e).__name__}: {e} (set AGRIKB_DEBUG=1 for the traceback)",
+              file=sys.stderr)
+        return EXIT_BAD
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -133,9 +133,10 @@ def _number(g: Graph, label: str, rel: Node, p: URIRef) -> float:
     if len(vals) != 1:
         raise IntegrityError(f"{what}: expected exactly one agk:{p.fragment}, found {len(vals)}")
     v = vals[0]
-    if not isinstance(v, Literal) or not isinstance(v.toPython(), int | float | Decimal) or isinstance(v.toPython(), bool):
+    value = v.toPython() if isinstance(v, Literal) else None
+    if not isinstance(value, int | float | Decimal) or isinstance(value, bool):
         raise IntegrityError(f"{what}: agk:{p.fragment} must be a number, got {v.n3()}")
-    f = float(v.toPython())
+    f = float(value)
     if not math.isfinite(f):
         raise IntegrityError(f"{what}: agk:{p.fragment} must be finite, got {v}")
     return f

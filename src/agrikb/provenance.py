@@ -22,7 +22,7 @@ import numpy as np
 from prov.model import ProvDocument
 from prov.serializers.provrdf import ProvRDFSerializer
 from rdflib import RDF, RDFS, XSD, Dataset, Literal, URIRef
-from rdflib.namespace import PROV
+from rdflib.namespace import PROV, NamespaceManager
 
 from .namespace import AGK, ID
 from .store import Triple
@@ -151,12 +151,13 @@ def invalidation_triples(value: URIRef, at: datetime) -> list[Triple]:
 def to_prov_document(triples: Iterable[Triple]) -> ProvDocument:
     """Turn PROV-O triples into a :class:`prov.model.ProvDocument` for PROV-N / PROV-JSON export."""
     ds = Dataset(default_union=True)
-    g = ds.graph(URIRef("urn:agrikb:graph:export"))
+    ds.namespace_manager = NamespaceManager(ds, bind_namespaces="none")  # only our prefixes
+    g = ds.default_graph
     for t in triples:
         g.add(t)
     ds.bind("agk", str(AGK._NS), replace=True)
     ds.bind("id", str(ID), replace=True)
     ds.bind("prov", str(PROV), replace=True)
     doc = ProvDocument()
-    ProvRDFSerializer().decode_document(ds, doc)
+    ProvRDFSerializer(doc).decode_document(ds, doc)
     return doc

@@ -138,10 +138,9 @@ def load_scenario(path: str | Path) -> Scenario:
         raise _fail(path, "[truth] positions: give the true position of each object, e.g. robot = [1, 1, 3]")
     positions = {k: _vector(path, f"[truth] position of {k!r}", v) for k, v in positions.items()}
     connections = truth.get("connections")
-    if connections is not None:
-        if not isinstance(connections, list) or not all(
-                isinstance(c, list) and len(c) == 2 and all(isinstance(x, str) for x in c) for c in connections):
-            raise _fail(path, "[truth] connections must be a list of [object, object] pairs")
+    if connections is not None and (not isinstance(connections, list) or not all(
+            isinstance(c, list) and len(c) == 2 and all(isinstance(x, str) for x in c) for c in connections)):
+        raise _fail(path, "[truth] connections must be a list of [object, object] pairs")
     noise, seed = truth.get("noise", 0.0), truth.get("seed", 0)
     if isinstance(noise, bool) or not isinstance(noise, int | float) or not np.isfinite(noise) or noise < 0:
         raise _fail(path, f"[truth] noise must be a non-negative number, got {noise!r}")
@@ -275,8 +274,9 @@ def compare(scenario: Scenario, run: Run, world: WorldModel) -> list[str]:
                and ("origin" not in r or v.origin == r["origin"])]
         if not hit:
             what = format_vector(want) if want is not None else "a value"
-            out.append(f"relation {src} - {tgt}: no {'current ' if r.get('current') else ''}{r.get('origin', '')} "
-                       f"value {what} (has: {', '.join(format_vector(v.vector) + ' ' + v.origin for v in values if v.vector is not None)})")
+            had = ", ".join(f"{format_vector(v.vector)} {v.origin}" for v in values if v.vector is not None)
+            current = "current " if r.get("current") else ""
+            out.append(f"relation {src} - {tgt}: no {current}{r.get('origin', '')} value {what} (has: {had})")
     return out
 
 

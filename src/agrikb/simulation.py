@@ -66,7 +66,7 @@ class Disturbance:
                 continue
             t0, t1 = (-pa[k]) / delta, (1 - pa[k]) / delta
             lo, hi = max(lo, min(t0, t1)), min(hi, max(t0, t1))
-        return lo <= hi + EPS
+        return bool(lo <= hi + EPS)
 
 
 @dataclass(frozen=True)

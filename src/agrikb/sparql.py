@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable, Mapping
-from functools import lru_cache
+from functools import cache
 
 from pyparsing import ParseException
 from rdflib import URIRef
@@ -34,7 +34,7 @@ def check_syntax(text: str, where: str = "query") -> None:
         raise InputError(f"{where}: SPARQL syntax error at line {e.lineno}, column {e.col}: {e.msg}") from None
 
 
-@lru_cache(maxsize=None)
+@cache
 def packaged(name: str) -> str:
     """The text of a packaged query, checked once."""
     text = query_text(name)

@@ -321,7 +321,7 @@ class WorldModel:
                     while chain[-1] != source:
                         chain.append(parent[chain[-1]])
                     chain.reverse()
-                    return [self.relation(a, b) for a, b in zip(chain, chain[1:])]  # type: ignore[misc]
+                    return [self.relation(a, b) for a, b in zip(chain, chain[1:], strict=False)]  # type: ignore[misc]
                 todo.append(nxt)
         return []
 

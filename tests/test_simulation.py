@@ -1,0 +1,83 @@
+"""The simulator's geometry: which segments a disturbance blocks, and what skills measure."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agrikb.errors import AgrikbError
+from agrikb.namespace import AGK
+from agrikb.simulation import Disturbance, Simulator
+from agrikb.skills import SkillLibrary
+
+THESIS = {"origin": [0, 0, 0], "robot": [1, 1, 3], "stem": [3, 5, 3], "peduncle": [3, 5, 7], "truss": [4, 4, 6.5]}
+
+
+def square(kinds: set, p0=(0, 0, 0), u=(1, 0, 0), v=(0, 1, 0)) -> Disturbance:
+    return Disturbance("square", frozenset(kinds), np.array(p0, float), np.array(u, float), np.array(v, float))
+
+
+@pytest.fixture(scope="module")
+def library() -> SkillLibrary:
+    return SkillLibrary.load()
+
+
+def a(*c: float) -> np.ndarray:
+    return np.array(c, dtype=float)
+
+
+@pytest.mark.parametrize(("start", "end", "hit"), [
+    (a(0.5, 0.5, -1), a(0.5, 0.5, 1), True),      # straight through the middle
+    (a(1.5, 0.5, -1), a(1.5, 0.5, 1), False),     # beside it
+    (a(1, 1, -1), a(1, 1, 1), True),              # through a corner
+    (a(0.5, 0.5, 0.5), a(0.5, 0.5, 2), False),    # stops short of the plane (above it)
+    (a(0.5, 0.5, -1), a(0.5, 0.5, 0), True),      # ends on the plane
+    (a(0.5, 0.5, 1), a(0.5, 0.5, 1), False),      # zero-length, off the plane
+    (a(0.5, 0.5, 0), a(0.5, 0.5, 0), True),       # zero-length, on it
+    (a(-1, 0.5, 0), a(2, 0.5, 0), True),          # lies in the plane, across it
+    (a(-1, 2, 0), a(2, 2, 0), False),             # lies in the plane, beside it
+    (a(-1, 0.5, 1), a(2, 0.5, 1), False),         # parallel, off the plane
+])
+def test_segment_crossing(start: np.ndarray, end: np.ndarray, hit: bool) -> None:
+    assert square(set()).crosses(start, end) is hit
+
+
+def test_thesis_disturbances_block_what_the_thesis_says(library: SkillLibrary) -> None:
+    leaves = Disturbance("leaves", frozenset({AGK.VisualOcclusion}), a(3.0, 3.8, 5.4), a(0.8, -0.8, 0), a(0, 0, 0.8))
+    other_stem = Disturbance("stem", frozenset({AGK.SpatialOcclusion}), a(3.0, 3.8, 4.0), a(0.8, -0.8, 0),
+                             a(0, 0, 3.0))
+    sim = Simulator.build(THESIS, disturbances=[leaves, other_stem],
+                          connections=[("stem", "peduncle"), ("peduncle", "truss")])
+    look, move, shake = (library.skill(n) for n in ("look", "move", "shake"))
+    assert not sim.detect(look, "truss").success
+    assert sim.detect(look, "stem").success
+    assert np.allclose(sim.detect(look, "stem").vector, [2, 4, 0])
+    assert not sim.act(move, "truss", [3, 3, 3.5]).success
+    assert np.allclose(sim.where("robot"), [1, 1, 3]), "a blocked motion leaves the robot where it was"
+    assert sim.act(move, "stem", [2, 4, 0]).success
+    assert np.allclose(sim.where("robot"), [3, 5, 3])
+    shaken = sim.detect(shake, "peduncle")
+    assert shaken.success and np.allclose(shaken.vector, [0, 0, 4])
+    assert shaken.connections == (("stem", "peduncle"),)
+    assert sim.act(move, "truss", [1, -1, 3.5]).success
+
+
+def test_shake_needs_the_robot_at_a_connected_object(library: SkillLibrary) -> None:
+    sim = Simulator.build(THESIS, connections=[("stem", "peduncle")])
+    assert not sim.detect(library.skill("shake"), "peduncle").success
+
+
+def test_noise_is_seeded(library: SkillLibrary) -> None:
+    look = library.skill("look")
+    one = Simulator.build(THESIS, noise=0.01, seed=7).detect(look, "truss").vector
+    two = Simulator.build(THESIS, noise=0.01, seed=7).detect(look, "truss").vector
+    other = Simulator.build(THESIS, noise=0.01, seed=8).detect(look, "truss").vector
+    assert np.array_equal(one, two)
+    assert not np.array_equal(one, other)
+    assert np.allclose(one, [3, 3, 3.5], atol=0.1)
+
+
+@pytest.mark.parametrize("bad", [{"robot": [1, 2]}, {"robot": [1, float("nan"), 3]}, {"stem": [0, 0, 0]}])
+def test_bad_truth_is_refused(bad: dict) -> None:
+    with pytest.raises(AgrikbError):
+        Simulator.build(bad)

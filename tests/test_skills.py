@@ -1,0 +1,127 @@
+"""Skills as data, checked with SHACL on a focus node, with the failed condition in words."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from rdflib import RDF, URIRef
+
+from agrikb.errors import InputError, IntegrityError, UnknownTermError
+from agrikb.namespace import AGK, ID
+from agrikb.provenance import Nominal
+from agrikb.resources import data_dir
+from agrikb.skills import SkillLibrary, check_integrity
+from agrikb.world import ASSERTED, WorldModel
+
+WORLDS = Path(str(data_dir("scenarios"))) / "worlds"
+
+
+@pytest.fixture(scope="module")
+def library() -> SkillLibrary:
+    return SkillLibrary.load()
+
+
+@pytest.fixture
+def world() -> WorldModel:
+    w = WorldModel()
+    w.load(WORLDS / "thesis-prior.ttl")
+    w.load(WORLDS / "thesis-task.ttl")
+    return w
+
+
+def test_the_thesis_skills_come_from_data(library: SkillLibrary) -> None:
+    assert sorted(library.skills) == ["follow", "look", "move", "shake"]
+    look, shake, move = library.skill("look"), library.skill("shake"), library.skill("move")
+    assert look.kind == "detection" and set(look.applies_to) == {AGK.Truss, AGK.Stem}
+    assert look.sensor == AGK.Camera and look.blocked_by == (AGK.VisualOcclusion,)
+    assert shake.anchor == AGK.Stem and AGK.AnchorTargetConnection in shake.obtains
+    assert move.kind == "action" and move.blocked_by == (AGK.SpatialOcclusion,)
+    assert library.skill("follow").blocked_by == (AGK.StemObstruction,)
+
+
+def test_preconditions_in_words(library: SkillLibrary, world: WorldModel) -> None:
+    assert library.check(world, "look", "truss")
+    move = library.check(world, "move", "truss")
+    assert not move
+    assert move.failures == ("no topographic relation between the robot and the target is known",)
+    shake = library.check(world, "shake", "peduncle")
+    assert shake.failures == ("the robot is not at a stem that the target is connected to",)
+    follow = library.check(world, "follow", "peduncle")
+    assert set(follow.failures) == {"no topographic relation between the robot and the target is known",
+                                    "the robot is not at a stem that the target is connected to"}
+    look_peduncle = library.check(world, "look", "peduncle")
+    assert "applies to" in look_peduncle.failures[0]
+
+
+def test_conditions_follow_the_world_model(library: SkillLibrary, world: WorldModel) -> None:
+    world.set_relation("robot", "stem", [0.0, 0.0, 0.0], Nominal("test"))
+    assert library.check(world, "shake", "peduncle")
+    assert not library.check(world, "follow", "peduncle")
+    world.set_relation("robot", "peduncle", [0.0, 0.0, 4.0], Nominal("test"))
+    assert library.check(world, "follow", "peduncle")
+    assert not library.check(world, "move", "peduncle", "post")
+    world.set_relation("robot", "stem", [0.0, 0.0, 0.002], Nominal("test"))
+    assert not library.check(world, "shake", "peduncle"), "2 mm is outside the 1 mm tolerance"
+
+
+def test_a_relation_stored_towards_the_robot_counts(library: SkillLibrary, world: WorldModel) -> None:
+    world.set_relation("truss", "robot", [-3.0, -3.0, -3.5], Nominal("test"))
+    assert library.check(world, "move", "truss")
+
+
+def test_unknown_skill_names_the_known_ones(library: SkillLibrary, world: WorldModel) -> None:
+    with pytest.raises(UnknownTermError, match="known skills: follow, look, move, shake"):
+        library.check(world, "grasp", "truss")
+    with pytest.raises(UnknownTermError, match="unknown object"):
+        library.check(world, "look", "tomato-42")
+
+
+SKILL_FILE = """
+@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix cond: <https://w3id.org/agrikb/conditions#> .
+@prefix sh: <http://www.w3.org/ns/shacl#> .
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+@prefix ex: <http://example.org/> .
+ex:probe a agk:DetectionSkill ; rdfs:label "probe" ; agk:appliesTo agk:Peduncle ;
+    agk:obtains agk:RobotTargetRelation ; agk:precondition ex:probe-pre .
+ex:probe-pre a sh:NodeShape ; sh:node cond:KnownObject .
+"""
+
+
+def test_a_new_skill_is_a_new_file(tmp_path: Path, world: WorldModel) -> None:
+    f = tmp_path / "probe.ttl"
+    f.write_text(SKILL_FILE)
+    library = SkillLibrary.load([f])
+    assert library.skill("probe").kind == "detection"
+    assert library.check(world, "probe", "peduncle")
+
+
+def test_broken_skill_files(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.ttl"
+    bad.write_text(SKILL_FILE.replace('rdfs:label "probe" ;', 'rdfs:label "probe" ;;;\n ] ['))
+    with pytest.raises(InputError, match=r"bad\.ttl, line \d+"):
+        SkillLibrary.load([bad])
+    nopre = tmp_path / "nopre.ttl"
+    nopre.write_text(SKILL_FILE.replace("agk:precondition ex:probe-pre", "agk:postcondition ex:probe-pre"))
+    with pytest.raises(IntegrityError, match="precondition"):
+        SkillLibrary.load([nopre])
+
+
+def test_integrity_shapes(world: WorldModel) -> None:
+    assert check_integrity(world)
+    world.store.add(ASSERTED, [(ID["dangling"], RDF.type, AGK.TopographicRelation)])
+    report = check_integrity(world)
+    assert not report
+    assert any("dangling" in f and "source" in f for f in report.failures)
+    assert any("dangling" in f and "x component" in f for f in report.failures)
+    assert check_integrity(world, ["truss"]), "a focused check looks only at the named object"
+
+
+def test_checks_do_not_change_the_world(library: SkillLibrary, world: WorldModel) -> None:
+    world.ensure_inferred()
+    before = world.snapshot()
+    for skill, target in [("look", "truss"), ("move", "truss"), ("shake", "peduncle"), ("follow", "peduncle")]:
+        library.check(world, skill, target)
+    assert world.snapshot() == before
+    assert (URIRef("https://w3id.org/agrikb/skills#look-pre"), None, None) in library.graph

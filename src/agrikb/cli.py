@@ -172,13 +172,14 @@ def _table(result) -> str:  # noqa: ANN001
 
 
 def cmd_scenarios_run(args: argparse.Namespace) -> int:
-    from .scenario import load_scenario, packaged_scenarios, run_scenario
+    from .scenario import load_scenario, packaged_scenarios, prepare, run_scenario
 
     files = [Path(f) for f in args.files] or packaged_scenarios()
-    scenarios = [load_scenario(f) for f in files]  # check every file before running any
+    scenarios = [load_scenario(f) for f in files]
+    machines = [prepare(sc) for sc in scenarios]  # read and check every file before running any
     results = []
-    for sc in scenarios:
-        res = run_scenario(sc)
+    for sc, machine in zip(scenarios, machines, strict=True):
+        res = run_scenario(sc, machine)
         results.append(res)
         if args.json:
             print(json.dumps(res.to_json()))

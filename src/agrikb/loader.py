@@ -26,6 +26,7 @@ from rdflib.term import Node
 from .errors import InputError, IntegrityError, UnknownTermError
 from .namespace import AGK, GRAPH
 from .provenance import Nominal
+from .sparql import plain_iri
 from .store import Triple
 
 if TYPE_CHECKING:
@@ -86,6 +87,8 @@ def load_into(world: WorldModel, source: str | Path, *, data: str | None = None,
     """Check a world file and add it to ``world``; on any error ``world`` is left as it was."""
     label, text, fmt = read(source, data, fmt)
     ds = parse(label, text, fmt)
+    for graph in ds.graphs():
+        _check_iris(label, graph)
     named = {c.identifier for c in ds.graphs() if len(c)}
     saved = {GRAPH.asserted, GRAPH.provenance, GRAPH.inferred} & named
     if saved:
@@ -95,6 +98,13 @@ def load_into(world: WorldModel, source: str | Path, *, data: str | None = None,
     for s, p, o, _ in ds.quads((None, None, None, None)):
         g.add((s, p, o))
     _load_world_graph(world, label, g)
+
+
+def _check_iris(label: str, g: Graph) -> None:
+    for triple in g:
+        for term in triple:
+            if isinstance(term, URIRef) and not plain_iri(term):
+                raise InputError(f"{label}: malformed IRI <{term}> (spaces and <>\"{{}}|^`\\ are not allowed)")
 
 
 def _known_terms(world: WorldModel) -> set[Node]:
@@ -151,21 +161,6 @@ def _one(g: Graph, label: str, rel: Node, p: URIRef, objects: set[Node]) -> Node
     return vals[0]
 
 
-def _is_class(world: WorldModel, g: Graph, cls: Node, ancestor: URIRef) -> bool:
-    seen, todo = set(), [cls]
-    graphs = (world.graph(GRAPH.ontology), world.graph(GRAPH.asserted), g)
-    while todo:
-        c = todo.pop()
-        if c == ancestor:
-            return True
-        if c in seen:
-            continue
-        seen.add(c)
-        for gr in graphs:
-            todo.extend(gr.objects(c, RDFS.subClassOf))
-    return False
-
-
 def _load_world_graph(world: WorldModel, label: str, g: Graph) -> None:
     from .world import ASSERTED, name_from_iri
 
@@ -179,11 +174,20 @@ def _load_world_graph(world: WorldModel, label: str, g: Graph) -> None:
         if cls not in known_classes and not str(cls).startswith(FOREIGN_OK):
             raise UnknownTermError(f"{label}: {s} has unknown class {cls}; define it with rdfs:subClassOf "
                                    "an agrikb class")
-        if _is_class(world, g, cls, AGK.PhysicalObject):
+        if world._subclass_of(cls, AGK.PhysicalObject, g):
             if isinstance(s, Literal):
                 raise IntegrityError(f"{label}: a literal cannot be an object")
             objects.add(s)
-    for s in sorted(o for o in objects if (o, AGK.name, None) not in world.graph(ASSERTED)):
+    for s in sorted(objects):
+        existing = world.graph(ASSERTED).value(s, AGK.name)
+        if existing is not None:
+            renamed = [str(n) for n in g.objects(s, AGK.name) if str(n) != str(existing)]
+            if renamed:
+                raise IntegrityError(f"{label}: {s} is called {str(existing)!r} already; "
+                                     f"cannot rename it {renamed[0]!r}")
+            for n in list(g.objects(s, AGK.name)):
+                g.remove((s, AGK.name, n))
+            continue
         given = list(g.objects(s, AGK.name))
         if len(given) > 1:
             raise IntegrityError(f"{label}: {s} has {len(given)} names")
@@ -198,6 +202,7 @@ def _load_world_graph(world: WorldModel, label: str, g: Graph) -> None:
         extra.append((s, AGK.name, Literal(name)))
 
     topo: list[tuple[Node, list[float] | None]] = []
+    restated: list[tuple[Node, list[float]]] = []
     for rel in set(g.subjects(RDF.type, AGK.TopographicRelation)):
         src = _one(g, label, rel, AGK.source, objects)
         tgt = _one(g, label, rel, AGK.target, objects)
@@ -206,6 +211,12 @@ def _load_world_graph(world: WorldModel, label: str, g: Graph) -> None:
         vec = [_number(g, label, rel, p) for p in (AGK.x, AGK.y, AGK.z)]
         for p in (AGK.x, AGK.y, AGK.z):
             g.remove((rel, p, None))
+        if world.graph(ASSERTED).value(rel, AGK.currentValue) is not None:
+            old = world.graph(ASSERTED)
+            if (old.value(rel, AGK.source), old.value(rel, AGK.target)) != (src, tgt):
+                raise IntegrityError(f"{label}: relation {rel} exists already between other objects")
+            restated.append((rel, vec))  # a new nominal value, if it differs from the current one
+            continue
         extra += [(rel, p, Literal(c, datatype=XSD.double)) for p, c in zip((AGK.x, AGK.y, AGK.z), vec, strict=True)]
         extra.append((src, AGK.locates, tgt))
         if (rel, AGK.inFrame, None) not in g:
@@ -238,6 +249,11 @@ def _load_world_graph(world: WorldModel, label: str, g: Graph) -> None:
         for rel, vec in topo:
             if world.graph(ASSERTED).value(rel, AGK.currentValue) is None:
                 world._new_value(rel, np.array(vec) if vec is not None else None, source)  # type: ignore[arg-type]
+        for rel, vec in restated:
+            current = [float(world.graph(ASSERTED).value(rel, p)) for p in (AGK.x, AGK.y, AGK.z)]  # type: ignore[arg-type]
+            if current != vec:
+                world._set_vector(rel, np.array(vec))  # type: ignore[arg-type]
+                world._new_value(rel, np.array(vec), source)  # type: ignore[arg-type]
         for a, b, prop in sorted(connections):
             an, bn = world.name(a), world.name(b)  # type: ignore[arg-type]
             if world.relation(an, bn, "topological") is None:

@@ -20,7 +20,7 @@ from urllib.parse import quote
 
 import numpy as np
 from prov.model import ProvDocument
-from prov.serializers.provrdf import ProvRDFSerializer
+from prov.serializers.provrdf import RELATION_MAP, ProvRDFSerializer
 from rdflib import RDF, RDFS, XSD, Dataset, Literal, URIRef
 from rdflib.namespace import PROV, NamespaceManager
 
@@ -159,5 +159,5 @@ def to_prov_document(triples: Iterable[Triple]) -> ProvDocument:
     ds.bind("id", str(ID), replace=True)
     ds.bind("prov", str(PROV), replace=True)
     doc = ProvDocument()
-    ProvRDFSerializer(doc).decode_document(ds, doc)
+    ProvRDFSerializer(doc).decode_document(ds, doc, relation_mapper={**RELATION_MAP, PROV.wasRevisionOf: "revision"})
     return doc

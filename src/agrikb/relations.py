@@ -20,8 +20,19 @@ KINDS = {
 KIND_NAME = {v: k for k, v in KINDS.items()}
 
 
+def kind_class(kind: str) -> URIRef:
+    """The class of a relation kind (``topographic``, ``physical``, ``topological``)."""
+    if kind not in KINDS:
+        from .errors import UnknownTermError
+
+        raise UnknownTermError(f"unknown relation kind {kind!r}; expected one of {', '.join(KINDS)}")
+    return KINDS[kind]
+
+
 def as_vector(value: object, what: str = "vector") -> np.ndarray:
     """``value`` as a 3-vector of finite floats, or an :class:`IntegrityError` naming ``what``."""
+    if isinstance(value, str | bytes):
+        raise IntegrityError(f"{what}: expected three numbers, got the text {value!r}")
     try:
         items = list(value)  # type: ignore[call-overload]
     except TypeError:

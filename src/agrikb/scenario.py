@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from rdflib import URIRef
 
-from .errors import InputError, IntegrityError, UnknownTermError
+from .errors import AgrikbError, InputError, IntegrityError, UnknownTermError
 from .machine import QueryMachine, Run, Step
 from .namespace import AGK
 from .relations import as_vector, format_vector
@@ -132,6 +132,9 @@ def load_scenario(path: str | Path) -> Scenario:
     if not worlds:
         raise _fail(path, "world: a scenario needs at least one world file")
     skills = [base / s for s in _str_list(path, "skills", data.get("skills", []))]
+    for f in worlds + skills:
+        if not f.is_file():
+            raise _fail(path, f"{'world' if f in worlds else 'skill'} file {f}: no such file")
     truth = _check_keys(path, "[truth]", data.get("truth", {}), TRUTH_KEYS)
     positions = truth.get("positions")
     if not isinstance(positions, dict) or not positions:
@@ -206,9 +209,12 @@ def disturbance_kind(world: WorldModel, kind: str, where: str) -> URIRef:
 def build(scenario: Scenario, clock: SimClock | None = None) -> tuple[WorldModel, SkillLibrary, Simulator]:
     """The world model, skill library and simulator a scenario describes."""
     world = WorldModel(clock=clock)
-    for w in scenario.worlds:
-        world.load(w)
-    library = SkillLibrary.load(scenario.skills)
+    try:
+        for w in scenario.worlds:
+            world.load(w)
+        library = SkillLibrary.load(scenario.skills)
+    except AgrikbError as e:
+        raise type(e)(f"{scenario.path}: {e}") from None
     library.attach(world)
     for name in scenario.positions:
         if not world.has_object(name):
@@ -280,12 +286,19 @@ def compare(scenario: Scenario, run: Run, world: WorldModel) -> list[str]:
     return out
 
 
-def run_scenario(scenario: Scenario) -> Result:
-    """Build and run one scenario, and compare it with its expectations."""
+def prepare(scenario: Scenario) -> QueryMachine:
+    """Build a scenario's world, skills and simulator, and the machine that will run it; every
+    file the scenario names is read and checked here, before anything runs."""
     clock = SimClock()
     world, library, sim = build(scenario, clock)
-    machine = QueryMachine(world, library, sim, scenario.task, robot=scenario.robot,
-                           max_steps=scenario.max_steps, tick=clock.tick)
+    return QueryMachine(world, library, sim, scenario.task, robot=scenario.robot,
+                        max_steps=scenario.max_steps, tick=clock.tick)
+
+
+def run_scenario(scenario: Scenario, machine: QueryMachine | None = None) -> Result:
+    """Run one scenario (prepared already, or now), and compare it with its expectations."""
+    machine = machine or prepare(scenario)
+    world = machine.world
     run = machine.run()
     if not scenario.has_expectations:
         return Result(scenario, run, world, None)
@@ -299,5 +312,5 @@ def packaged_scenarios() -> list[Path]:
     return [Path(str(f)) for f in sorted(root.iterdir(), key=lambda f: f.name) if f.name.endswith(".toml")]
 
 
-__all__ = ["Scenario", "Result", "load_scenario", "build", "run_scenario", "packaged_scenarios", "compare",
+__all__ = ["Scenario", "Result", "load_scenario", "build", "prepare", "run_scenario", "packaged_scenarios", "compare",
            "SimClock"]

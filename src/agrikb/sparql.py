@@ -42,8 +42,13 @@ def packaged(name: str) -> str:
     return text
 
 
+def plain_iri(term: Node) -> bool:
+    """Whether ``term`` is an IRI with none of the characters an IRI may not hold."""
+    return isinstance(term, URIRef) and bool(_SAFE_IRI.match(str(term)))
+
+
 def _render_iri(term: Node) -> str:
-    if not isinstance(term, URIRef) or not _SAFE_IRI.match(str(term)):
+    if not plain_iri(term):
         raise InputError(f"cannot bind {term!r} in a VALUES block: not a plain IRI")
     return f"<{term}>"
 

@@ -9,7 +9,7 @@ its checks leaves all four exactly as they were.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +27,7 @@ from .errors import IntegrityError, NotInvertibleError, UnknownTermError
 from .namespace import AGK, GRAPH, ID
 from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
 from .reasoning import Reasoner, owlrl_closure
-from .relations import KINDS, Relation, as_vector
+from .relations import Relation, as_vector, kind_class
 from .resources import data_files
 from .store import MemoryStore, Store, Triple
 
@@ -69,6 +69,20 @@ class ValueRecord:
     vector: np.ndarray | None
     origin: str
     time: str | None
+
+
+def reaches(start: Node, goal: Node, step: Callable[[Node], Iterable[Node]]) -> bool:
+    """Whether ``goal`` can be reached from ``start`` by repeated ``step``s (cycles are safe)."""
+    seen: set[Node] = set()
+    todo = [start]
+    while todo:
+        node = todo.pop()
+        if node == goal:
+            return True
+        if node not in seen:
+            seen.add(node)
+            todo.extend(step(node))
+    return False
 
 
 def _double(v: float) -> Literal:
@@ -168,19 +182,9 @@ class WorldModel:
         """Whether ``cls`` is a class of physical objects, in the ontology or asserted."""
         return self._subclass_of(cls, AGK.PhysicalObject)
 
-    def _subclass_of(self, cls: URIRef, ancestor: URIRef) -> bool:
-        graphs = (self.graph(ONTOLOGY), self.graph(ASSERTED))
-        seen, todo = set(), [cls]
-        while todo:
-            c = todo.pop()
-            if c == ancestor:
-                return True
-            if c in seen:
-                continue
-            seen.add(c)
-            for g in graphs:
-                todo.extend(o for o in g.objects(c, RDFS.subClassOf) if isinstance(o, URIRef))
-        return False
+    def _subclass_of(self, cls: Node, ancestor: URIRef, extra: Graph | None = None) -> bool:
+        graphs = [self.graph(ONTOLOGY), self.graph(ASSERTED)] + ([extra] if extra is not None else [])
+        return reaches(cls, ancestor, lambda c: [o for g in graphs for o in g.objects(c, RDFS.subClassOf)])
 
     def resolve_class(self, cls: str | URIRef) -> URIRef:
         """``"Stem"``, ``"agk:Stem"`` or an IRI, as a known object class."""
@@ -203,7 +207,7 @@ class WorldModel:
         if self.has_object(name):
             raise IntegrityError(f"an object called {name!r} exists already")
         iri = object_iri(name)
-        if (iri, None, None) in self.graph(ASSERTED):
+        if (iri, None, None) in self.graph(ASSERTED) or (None, None, iri) in self.graph(ASSERTED):
             raise IntegrityError(f"object IRI {iri} is in use")
         with self.transaction():
             self._write(ASSERTED, [(iri, RDF.type, klass), (iri, AGK.name, Literal(name))])
@@ -220,17 +224,7 @@ class WorldModel:
 
     def _part_path(self, start: URIRef, goal: URIRef) -> bool:
         g = self.graph(ASSERTED)
-        seen, todo = set(), [start]
-        while todo:
-            n = todo.pop()
-            if n == goal:
-                return True
-            if n in seen:
-                continue
-            seen.add(n)
-            todo.extend(g.objects(n, AGK.partOf))
-            todo.extend(g.subjects(AGK.hasPart, n))
-        return False
+        return reaches(start, goal, lambda n: [*g.objects(n, AGK.partOf), *g.subjects(AGK.hasPart, n)])
 
     def parts(self, whole: str) -> list[str]:
         """Every part of ``whole``, asserted or inferred, by name."""
@@ -249,10 +243,9 @@ class WorldModel:
         A topographic relation stored the other way comes back with its vector negated; a physical
         relation stored the other way raises :class:`NotInvertibleError`.
         """
-        if kind not in KINDS:
-            raise UnknownTermError(f"unknown relation kind {kind!r}; expected one of {', '.join(KINDS)}")
+        cls = kind_class(kind)
         a, b = self.iri(source), self.iri(target)
-        rows = list(sparql.run(self.store, "relation_between", {"a": a, "b": b, "kind": KINDS[kind]}))
+        rows = list(sparql.run(self.store, "relation_between", {"a": a, "b": b, "kind": cls}))
         if not rows:
             return None
         row = rows[0]
@@ -282,7 +275,7 @@ class WorldModel:
         """Every relation of ``kind`` in the direction it is stored, sorted by source and target."""
         g = self.graph(ASSERTED)
         out = []
-        for r in g.subjects(RDF.type, KINDS[kind]):
+        for r in g.subjects(RDF.type, kind_class(kind)):
             s, t = g.value(r, AGK.source), g.value(r, AGK.target)
             rel = self.relation(self.name(s), self.name(t), kind)
             if rel is not None:
@@ -293,7 +286,7 @@ class WorldModel:
                    excluding: Iterable[str] = ()) -> list[str]:
         """Objects one hop away over relations of ``kind``, either direction, sorted by name."""
         excluded = [self.iri(n) for n in excluding]
-        rows = sparql.run(self.store, "neighbours", {"object": self.iri(name), "kind": KINDS[kind]},
+        rows = sparql.run(self.store, "neighbours", {"object": self.iri(name), "kind": kind_class(kind)},
                           values={"excluded": excluded})
         return [str(r.name) for r in rows]
 
@@ -441,7 +434,7 @@ class WorldModel:
         rel = existing.iri
         s, t, prop = g.value(rel, AGK.source), g.value(rel, AGK.target), g.value(rel, AGK.connection)
         with self.transaction():
-            self._unwrite(ASSERTED, list(g.triples((rel, None, None))) + [(s, prop, t)])
+            self._unwrite(ASSERTED, list(g.triples((rel, None, None))) + [(s, prop, t), (t, prop, s)])
             if existing.value is not None:
                 self._write(PROVENANCE, provenance.invalidation_triples(existing.value, self.clock()))
 

@@ -42,18 +42,20 @@ def default_world_files() -> list[Path]:
     return [Path(str(worlds / n)) for n in ("thesis-prior.ttl", "thesis-plant.ttl", "thesis-task.ttl")]
 
 
-def open_world(files: Sequence[str] | None, scenario: str | None = None):  # noqa: ANN201
-    """A world model from ``--world`` files (or a scenario's, or the default world), inferred."""
+def open_world(files: Sequence[str] | None, scenario: str | None = None, store: str = "memory",
+               dataset: str | None = None):  # noqa: ANN201
+    """A world model on ``store`` with ``--world`` files (or a scenario's) added, inferred; an empty
+    in-memory store gets the default world."""
     from .world import WorldModel
 
-    world = WorldModel()
+    world = WorldModel.open(store, dataset=dataset)
     paths: list[Path] = []
     if scenario is not None:
         from .scenario import load_scenario
 
         paths += load_scenario(scenario).worlds
     paths += [Path(f) for f in files or []]
-    if not paths:
+    if not paths and store == "memory":
         paths = default_world_files()
     for p in paths:
         world.load(p)
@@ -120,12 +122,12 @@ def cmd_query(args: argparse.Namespace) -> int:
     from .sparql import check_syntax
 
     check_syntax(text, where)
-    world = open_world(args.world)
+    world = open_world(args.world, store=args.store, dataset=args.dataset)
     return _print_result(world, world.query(text), args.format)
 
 
 def cmd_infer(args: argparse.Namespace) -> int:
-    world = open_world(args.world)
+    world = open_world(args.world, store=args.store, dataset=args.dataset)
     from .world import INFERRED
 
     n = len(world.graph(INFERRED))
@@ -140,7 +142,7 @@ def cmd_infer(args: argparse.Namespace) -> int:
 def cmd_explain(args: argparse.Namespace) -> int:
     from .explain import explain
 
-    world = open_world(args.world)
+    world = open_world(args.world, store=args.store, dataset=args.dataset)
     world.iri(args.source), world.iri(args.target)
     if world.relation(args.source, args.target, args.kind) is None:
         print(f"agrikb: no {args.kind} relation between {args.source!r} and {args.target!r}", file=sys.stderr)
@@ -176,7 +178,7 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
 
     files = [Path(f) for f in args.files] or packaged_scenarios()
     scenarios = [load_scenario(f) for f in files]
-    machines = [prepare(sc) for sc in scenarios]  # read and check every file before running any
+    machines = [prepare(sc, args.store) for sc in scenarios]  # read and check every file before running any
     results = []
     for sc, machine in zip(scenarios, machines, strict=True):
         res = run_scenario(sc, machine)
@@ -192,6 +194,7 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
                 target = target.with_name(f"{target.stem}-{sc.name}{target.suffix or '.trig'}")
             res.world.save(target)
             print(f"world model of {sc.name} saved to {target}", file=sys.stderr)
+        res.world.close()
     met = sum(r.met is True for r in results)
     missed = sum(r.met is False for r in results)
     free = sum(r.met is None for r in results)
@@ -218,7 +221,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         from .scenario import load_scenario
 
         extra = load_scenario(args.scenario).skills + extra
-    world = open_world(args.world, args.scenario)
+    world = open_world(args.world, args.scenario, args.store, args.dataset)
     library = SkillLibrary.load(extra)
     skill = library.skill(args.skill)
     report = library.check(world, skill, args.target, "post" if args.post else "pre")
@@ -230,6 +233,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
     for f in report.failures:
         print(f"  - {f}")
     return EXIT_NO
+
+
+def cmd_load(args: argparse.Namespace) -> int:
+    world = open_world(args.files, store=args.store, dataset=args.dataset)
+    print(f"{len(world.objects())} objects, {len(world.relations())} topographic relations in {args.store}",
+          file=sys.stderr)
+    world.close()
+    return EXIT_OK
 
 
 def cmd_skills(args: argparse.Namespace) -> int:
@@ -249,18 +260,27 @@ def build_parser() -> argparse.ArgumentParser:
     world_help = ("world file (Turtle, or TriG saved by --save/--out); repeatable; default: the thesis' "
                   "prior world in its plant")
 
+    def store_options(cmd: argparse.ArgumentParser, dataset: bool = True) -> None:
+        cmd.add_argument("--store", default="memory", metavar="SPEC",
+                         help="memory (default), disk:PATH (an Oxigraph database) or sparql:URL (a SPARQL "
+                              "1.1 server, e.g. sparql:http://127.0.0.1:7878)")
+        if dataset:
+            cmd.add_argument("--dataset", metavar="NAME", help="which world model of a shared store")
+
     q = sub.add_parser("query", help="run SPARQL over a world model", epilog=EPILOG)
     q.add_argument("query", nargs="?", help="the SPARQL query text")
     q.add_argument("--file", "-f", help="read the query from a .rq file")
     q.add_argument("--world", "-w", action="append", help=world_help)
     q.add_argument("--format", choices=("table", "json", "csv"), default="table",
                    help="json is the SPARQL 1.1 JSON results format")
+    store_options(q)
     q.set_defaults(func=cmd_query)
 
     i = sub.add_parser("infer", help="compute the OWL 2 RL closure and print or save the world model",
                        epilog=EPILOG)
     i.add_argument("--world", "-w", action="append", help=world_help)
     i.add_argument("--out", "-o", help="write the world model (TriG) here instead of stdout")
+    store_options(i)
     i.set_defaults(func=cmd_infer)
 
     e = sub.add_parser("explain", help="say where a relation's value came from", epilog=EPILOG)
@@ -270,6 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--kind", choices=("topographic", "physical", "topological"), default="topographic")
     e.add_argument("--format", choices=("text", "provn", "json"), default="text",
                    help="text, or the relation's history as PROV-N or PROV-JSON")
+    store_options(e)
     e.set_defaults(func=cmd_explain)
 
     s = sub.add_parser("scenarios", help="run the scenario suite", epilog=EPILOG)
@@ -278,6 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("files", nargs="*", metavar="FILE")
     r.add_argument("--json", action="store_true", help="one JSON object per scenario, per line")
     r.add_argument("--save", metavar="FILE", help="write the final world model, provenance included, as TriG")
+    store_options(r, dataset=False)
     r.set_defaults(func=cmd_scenarios_run)
     ls = ssub.add_parser("list", help="list the packaged scenarios")
     ls.set_defaults(func=cmd_scenarios_list)
@@ -289,7 +311,13 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--skill", required=True)
     v.add_argument("--target", required=True)
     v.add_argument("--post", action="store_true", help="check the postconditions instead")
+    store_options(v)
     v.set_defaults(func=cmd_validate)
+
+    ld = sub.add_parser("load", help="add world files to a persistent or shared store", epilog=EPILOG)
+    ld.add_argument("files", nargs="+", metavar="FILE")
+    store_options(ld)
+    ld.set_defaults(func=cmd_load)
 
     k = sub.add_parser("skills", help="list the skills")
     k.add_argument("--skills", action="append", help="extra skill file (Turtle); repeatable")

@@ -24,7 +24,7 @@ from rdflib.namespace import PROV, SH, SKOS
 from rdflib.term import Node
 
 from .errors import InputError, IntegrityError, UnknownTermError
-from .namespace import AGK, GRAPH
+from .namespace import AGK, GRAPH, ID
 from .provenance import Nominal
 from .sparql import plain_iri
 from .store import Triple
@@ -97,7 +97,8 @@ def load_into(world: WorldModel, source: str | Path, *, data: str | None = None,
     g = Graph()
     for s, p, o, _ in ds.quads((None, None, None, None)):
         g.add((s, p, o))
-    _load_world_graph(world, label, g)
+    # Blank nodes (RDF lists, anonymous actions) become IRIs, so that every store can share them.
+    _load_world_graph(world, label, g.skolemize(authority=str(ID), basepath=".well-known/genid/"))
 
 
 def _check_iris(label: str, g: Graph) -> None:

@@ -225,6 +225,7 @@ class QueryMachine:
         while state in steps:
             if len(self.steps) >= self.max_steps:
                 return Run("failed", f"step limit of {self.max_steps} reached", self.steps)
+            self.world.refresh()  # on a shared store: what other robots wrote; one view per step
             state = steps[state]()
         outcome, _, reason = state.partition(":")
         return Run(outcome, reason.strip(), self.steps)

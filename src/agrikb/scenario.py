@@ -206,9 +206,12 @@ def disturbance_kind(world: WorldModel, kind: str, where: str) -> URIRef:
     return iri
 
 
-def build(scenario: Scenario, clock: SimClock | None = None) -> tuple[WorldModel, SkillLibrary, Simulator]:
-    """The world model, skill library and simulator a scenario describes."""
-    world = WorldModel(clock=clock)
+def build(scenario: Scenario, clock: SimClock | None = None,
+          store: str = "memory") -> tuple[WorldModel, SkillLibrary, Simulator]:
+    """The world model (on a fresh dataset of ``store``, named after the scenario), skill library
+    and simulator a scenario describes."""
+    world = WorldModel.open(store, dataset=scenario.name, clock=clock)
+    world.clear()
     try:
         for w in scenario.worlds:
             world.load(w)
@@ -286,11 +289,11 @@ def compare(scenario: Scenario, run: Run, world: WorldModel) -> list[str]:
     return out
 
 
-def prepare(scenario: Scenario) -> QueryMachine:
+def prepare(scenario: Scenario, store: str = "memory") -> QueryMachine:
     """Build a scenario's world, skills and simulator, and the machine that will run it; every
     file the scenario names is read and checked here, before anything runs."""
     clock = SimClock()
-    world, library, sim = build(scenario, clock)
+    world, library, sim = build(scenario, clock, store)
     return QueryMachine(world, library, sim, scenario.task, robot=scenario.robot,
                         max_steps=scenario.max_steps, tick=clock.tick)
 

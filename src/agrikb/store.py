@@ -1,8 +1,10 @@
 """The store seam: where the world model's quads live and how they are read, written and queried.
 
-The world model talks only to a :class:`Store`; swapping rdflib's in-memory dataset for a persistent
-or remote store changes this module, not its callers. Writes are grouped in transactions: if
-anything inside raises, every quad written since the transaction began is undone.
+The world model talks only to a :class:`Store`; which one is chosen by a spec string
+(:func:`open_store`): ``memory`` (rdflib in memory, the default), ``disk:PATH`` (an Oxigraph database)
+or ``sparql:URL`` (a SPARQL 1.1 server shared by several robots). Writes are grouped in
+transactions: if anything inside raises, every quad written since the transaction began is undone,
+and a persistent store receives each transaction whole or not at all.
 """
 
 from __future__ import annotations
@@ -11,13 +13,23 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from typing import Protocol
 
+from pathlib import Path
+from urllib.parse import quote
+
 from rdflib import Dataset, Graph, URIRef
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.plugins.sparql.sparql import Query
 from rdflib.query import Result
 from rdflib.term import Node
 
+from .backends import Backend, commit
+from .errors import InputError
+from .namespace import GRAPH
+
 Triple = tuple[Node, Node, Node]
+WORLD_GRAPHS = (GRAPH.asserted, GRAPH.inferred, GRAPH.provenance)
+# What a persistent or shared store keeps; the rest is derived again by each process.
+SHARED_GRAPHS = (GRAPH.asserted, GRAPH.provenance)
 
 
 class Store(Protocol):
@@ -30,9 +42,14 @@ class Store(Protocol):
     def query(self, text: str, bindings: dict[str, Node] | None = None) -> Result: ...
     def transaction(self) -> Iterator[None]: ...
     def dataset(self) -> Dataset: ...
+    def refresh(self) -> bool: ...
+    def clear(self) -> None: ...
+    def close(self) -> None: ...
 
 
 class MemoryStore:
+    shared = False
+
     """rdflib's in-memory dataset; queries see the union of all named graphs as default graph."""
 
     def __init__(self) -> None:
@@ -68,6 +85,18 @@ class MemoryStore:
         self.remove(name, old - new)
         self.add(name, new - old)
 
+    def refresh(self) -> bool:
+        """Bring the local view up to date with other writers; True if it changed."""
+        return False
+
+    def clear(self) -> None:
+        """Remove every world graph (not the ontology nor the skills)."""
+        for name in WORLD_GRAPHS:
+            self.replace(name, [])
+
+    def close(self) -> None:
+        """Release the store."""
+
     def query(self, text: str, bindings: dict[str, Node] | None = None) -> Result:
         prepared = self._prepared.get(text)
         if prepared is None:
@@ -95,3 +124,98 @@ class MemoryStore:
             raise
         finally:
             self._journal = None
+
+
+class MirrorStore(MemoryStore):
+    """A local in-memory copy of the world graphs kept in a :class:`~agrikb.backends.Backend`.
+
+    Reads and queries run on the copy; each transaction goes to the backend as one guarded update
+    (see :func:`agrikb.backends.commit`). The ontology, the skills and the inferred facts stay
+    local: every process derives them the same way. ``dataset`` names the graphs remotely, so that
+    one server can hold several world models.
+    """
+
+    def __init__(self, backend: Backend, dataset: str | None = None) -> None:
+        super().__init__()
+        self.backend = backend
+        self.shared = backend.shared
+        prefix = f"urn:agrikb:dataset:{quote(dataset, safe='')}:" if dataset else str(GRAPH)
+        self._remote = {g: URIRef(prefix + str(g)[len(str(GRAPH)):]) for g in SHARED_GRAPHS}
+        self._count = -1
+        self.refresh(force=True)
+
+    def refresh(self, force: bool = False) -> bool:
+        remote = list(self._remote.values())
+        if not force and not self.shared:
+            return False
+        if not force and self.backend.count(remote) == self._count:
+            return False
+        for local, name in self._remote.items():
+            g = self._ds.graph(local)
+            g.remove((None, None, None))
+            for t in self.backend.triples(name):
+                g.add(t)
+        self._count = sum(len(self._ds.graph(g)) for g in self._remote)
+        return True
+
+    def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
+        with self.transaction():
+            super().add(name, triples)
+
+    def remove(self, name: URIRef, triples: Iterable[Triple]) -> None:
+        with self.transaction():
+            super().remove(name, triples)
+
+    @contextmanager
+    def transaction(self) -> Iterator[None]:
+        if self._journal is not None:
+            yield
+            return
+        with super().transaction():
+            yield
+            journal = self._journal or []
+            self._push(journal)
+
+    def _push(self, journal: list[tuple[str, URIRef, Triple]]) -> None:
+        first: dict[tuple[URIRef, Triple], bool] = {}
+        last: dict[tuple[URIRef, Triple], bool] = {}
+        for op, name, t in journal:
+            if name not in self._remote:
+                continue
+            first.setdefault((name, t), op == "remove")  # present before the transaction?
+            last[(name, t)] = op == "add"
+        removes: dict[URIRef, list[Triple]] = {}
+        adds: dict[URIRef, list[Triple]] = {}
+        for key, was in first.items():
+            name, t = key
+            if was and not last[key]:
+                removes.setdefault(self._remote[name], []).append(t)
+            elif not was and last[key]:
+                adds.setdefault(self._remote[name], []).append(t)
+        if removes or adds:
+            commit(self.backend, removes, adds)
+            self._count += sum(map(len, adds.values())) - sum(map(len, removes.values()))
+
+    def clear(self) -> None:
+        self.backend.update(" ".join(f"DROP SILENT GRAPH <{g}> ;" for g in self._remote.values()).rstrip(" ;"))
+        for local in self._remote:
+            self._ds.graph(local).remove((None, None, None))
+        self._count = 0
+
+    def close(self) -> None:
+        self.backend.close()
+
+
+def open_store(spec: str = "memory", *, dataset: str | None = None) -> Store:
+    """The store a spec names: ``memory``, ``disk:PATH`` or ``sparql:URL``."""
+    from .backends import OxigraphFile, SparqlEndpoint
+
+    kind, _, where = spec.partition(":")
+    if kind == "memory" and not where:
+        return MemoryStore()
+    if kind == "disk" and where:
+        path = Path(where) / quote(dataset, safe="") if dataset else Path(where)
+        return MirrorStore(OxigraphFile(path))
+    if kind == "sparql" and where:
+        return MirrorStore(SparqlEndpoint(where), dataset)
+    raise InputError(f"unknown store {spec!r}; expected memory, disk:PATH or sparql:URL")

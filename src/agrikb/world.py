@@ -12,7 +12,10 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+import random
+import time
 from pathlib import Path
+from typing import Any, TypeVar
 from urllib.parse import quote, unquote
 
 import numpy as np
@@ -29,8 +32,10 @@ from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
 from .reasoning import Reasoner, owlrl_closure
 from .relations import Relation, as_vector, kind_class
 from .resources import data_files
-from .store import MemoryStore, Store, Triple
+from .backends import ConflictError
+from .store import MemoryStore, Store, Triple, open_store
 
+T = TypeVar("T")
 ONTOLOGY = GRAPH.ontology
 ASSERTED = GRAPH.asserted
 INFERRED = GRAPH.inferred
@@ -98,10 +103,12 @@ class WorldModel:
     """
 
     def __init__(self, store: Store | None = None, *, clock: Clock | None = None,
-                 reasoner: Reasoner | None = None) -> None:
+                 reasoner: Reasoner | None = None, writer: str | None = None) -> None:
         self.store: Store = store or MemoryStore()
         self.clock: Clock = clock or utc_now
         self.reasoner: Reasoner = reasoner or owlrl_closure
+        # Several writers on one shared store mint value IRIs of their own.
+        self.writer = writer
         self._stale = True
         for prefix, ns in (("agk", str(AGK._NS)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
@@ -117,11 +124,51 @@ class WorldModel:
         """One of the named graphs (``ONTOLOGY``, ``ASSERTED``, ``INFERRED``, ``PROVENANCE``)."""
         return self.store.graph(name)
 
+    @classmethod
+    def open(cls, spec: str = "memory", *, dataset: str | None = None, **kwargs: Any) -> WorldModel:
+        """A world model on the store ``spec`` names: ``memory``, ``disk:PATH`` or ``sparql:URL``
+        (``dataset`` names one world model among several on a disk directory or a server)."""
+        return cls(open_store(spec, dataset=dataset), **kwargs)
+
     @contextmanager
     def transaction(self) -> Iterator[None]:
         """Group writes: all of them happen, or (on an exception) none does."""
-        with self.store.transaction():
-            yield
+        try:
+            with self.store.transaction():
+                yield
+        except BaseException:
+            self._stale = True
+            raise
+
+    def refresh(self) -> bool:
+        """See what other writers of a shared store committed; True if anything changed."""
+        changed = self.store.refresh()
+        if changed:
+            self._stale = True
+        return changed
+
+    def transact(self, work: Callable[[], T], *, retries: int = 8, backoff: float = 0.05) -> T:
+        """Run ``work`` as one transaction on a fresh view; if another writer changed the same facts
+        first, look again and retry (a bounded number of times, with backoff)."""
+        for attempt in range(retries + 1):
+            self.refresh()
+            try:
+                with self.transaction():
+                    return work()
+            except ConflictError:
+                if attempt == retries:
+                    raise
+                time.sleep(backoff * (2 ** attempt) * (0.5 + random.random()))
+        raise AssertionError("unreachable")
+
+    def clear(self) -> None:
+        """Forget every object, relation and value (the ontology stays)."""
+        self.store.clear()
+        self._stale = True
+
+    def close(self) -> None:
+        """Release the store (a disk store can then be opened by another process)."""
+        self.store.close()
 
     def _write(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         triples = list(triples)
@@ -360,10 +407,11 @@ class WorldModel:
             n = self.graph(PROVENANCE).value(previous, AGK.revision)
             revision = int(n) + 1 if n is not None else 2
             self._unwrite(ASSERTED, [(rel, AGK.currentValue, previous)])
-        value = URIRef(f"{rel}/value/{revision}")
+        suffix = f"@{quote(self.writer, safe='')}" if self.writer else ""
+        value = URIRef(f"{rel}/value/{revision}{suffix}")
         while (value, None, None) in self.graph(PROVENANCE):
             revision += 1
-            value = URIRef(f"{rel}/value/{revision}")
+            value = URIRef(f"{rel}/value/{revision}{suffix}")
         self._write(ASSERTED, [(rel, AGK.currentValue, value)])
         self._write(PROVENANCE, provenance.value_triples(
             value, rel, revision, vec, origin, previous, self.clock(), self._robot_of))

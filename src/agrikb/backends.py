@@ -1,0 +1,232 @@
+"""Where a persistent or shared world model lives: an Oxigraph database on disk, or a SPARQL server.
+
+A backend only stores quads; the world model works on a local copy (see
+:class:`agrikb.store.MirrorStore`) and sends each transaction to the backend as one SPARQL 1.1
+update, which both Oxigraph and any SPARQL 1.1 server apply atomically. The update deletes what the
+transaction removed only where it is still there (``DELETE ... INSERT ... WHERE``) and leaves a
+commit marker; a missing marker afterwards means another writer changed those triples first.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import urllib.error
+import urllib.parse
+import urllib.request
+import uuid
+from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
+from typing import Protocol
+
+from rdflib import XSD, BNode, Literal, URIRef
+from rdflib.term import Node
+
+from .errors import AgrikbError, InputError
+
+Triple = tuple[Node, Node, Node]
+COMMITS = URIRef("urn:agrikb:commits")
+COMMITTED = URIRef("urn:agrikb:committed")
+
+
+class StoreUnavailableError(AgrikbError):
+    """The backend could not be reached within the bounded retries; nothing was written."""
+
+
+class ConflictError(AgrikbError):
+    """Another writer changed what this transaction read; nothing of it was written."""
+
+
+class Backend(Protocol):
+    """The quad store behind a mirror."""
+
+    shared: bool
+
+    def triples(self, graph: URIRef) -> Iterator[Triple]: ...
+    def count(self, graphs: Sequence[URIRef]) -> int: ...
+    def update(self, text: str) -> None: ...
+    def ask(self, text: str) -> bool: ...
+    def select(self, text: str) -> list[dict[str, Node]]: ...
+    def close(self) -> None: ...
+
+
+def _n3(term: Node) -> str:
+    if isinstance(term, BNode):
+        raise AgrikbError("blank nodes cannot be shared through a backend; world files are skolemized on load")
+    return term.n3()
+
+
+def _block(graph: URIRef, triples: Iterable[Triple]) -> str:
+    body = " ".join(f"{_n3(s)} {_n3(p)} {_n3(o)} ." for s, p, o in triples)
+    return f"GRAPH {_n3(graph)} {{ {body} }}" if body else ""
+
+
+def guarded_update(removes: dict[URIRef, list[Triple]], adds: dict[URIRef, list[Triple]],
+                   marker: URIRef) -> str:
+    """One SPARQL update: delete ``removes`` and insert ``adds`` only if every removed triple is still
+    there, and record ``marker`` in the commits graph when it happened."""
+    deleted = " ".join(_block(g, ts) for g, ts in removes.items() if ts)
+    inserted = " ".join(_block(g, ts) for g, ts in adds.items() if ts)
+    inserted += f" GRAPH {_n3(COMMITS)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }}"
+    return f"DELETE {{ {deleted} }} INSERT {{ {inserted} }} WHERE {{ {deleted} }}"
+
+
+def commit(backend: Backend, removes: dict[URIRef, list[Triple]], adds: dict[URIRef, list[Triple]]) -> None:
+    """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`."""
+    marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
+    backend.update(guarded_update(removes, adds, marker))
+    if not backend.ask(f"ASK {{ GRAPH {_n3(COMMITS)} {{ {_n3(marker)} ?p ?o }} }}"):
+        raise ConflictError("another writer changed the same facts first; the transaction was not applied")
+    backend.update(f"DELETE DATA {{ GRAPH {_n3(COMMITS)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }} }}")
+
+
+def _literal(value: str, datatype: str | None) -> Literal:
+    # RDF 1.1 has no plain literals: a simple literal is an xsd:string. rdflib keeps them apart,
+    # and agrikb writes plain ones, so xsd:string comes back plain.
+    if datatype is None or datatype == str(XSD.string):
+        return Literal(value)
+    return Literal(value, datatype=URIRef(datatype))
+
+
+def from_oxigraph(term: object) -> Node:
+    """A pyoxigraph term as an rdflib term."""
+    import pyoxigraph as ox
+
+    if isinstance(term, ox.NamedNode):
+        return URIRef(term.value)
+    if isinstance(term, ox.BlankNode):
+        return BNode(term.value)
+    if isinstance(term, ox.Literal):
+        if term.language:
+            return Literal(term.value, lang=term.language)
+        return _literal(term.value, term.datatype.value)
+    raise AgrikbError(f"unsupported term {term!r}")
+
+
+class OxigraphFile:
+    """An Oxigraph database in a directory (RocksDB): persistent and transactional, one process."""
+
+    shared = False
+
+    def __init__(self, path: str | Path) -> None:
+        import pyoxigraph as ox
+
+        self.path = Path(path)
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            self._store = ox.Store(str(self.path))
+        except OSError as e:
+            raise InputError(f"{path}: cannot open the Oxigraph store: {e}") from None
+
+    def triples(self, graph: URIRef) -> Iterator[Triple]:
+        import pyoxigraph as ox
+
+        for q in self._store.quads_for_pattern(None, None, None, ox.NamedNode(str(graph))):
+            yield from_oxigraph(q.subject), from_oxigraph(q.predicate), from_oxigraph(q.object)
+
+    def count(self, graphs: Sequence[URIRef]) -> int:
+        return sum(1 for g in graphs for _ in self.triples(g))
+
+    def update(self, text: str) -> None:
+        self._store.update(text)
+
+    def ask(self, text: str) -> bool:
+        return bool(self._store.query(text))
+
+    def select(self, text: str) -> list[dict[str, Node]]:
+        result = self._store.query(text)
+        names = [v.value for v in result.variables]
+        return [{n: from_oxigraph(row[n]) for n in names if row[n] is not None} for row in result]
+
+    def close(self) -> None:
+        self._store.flush()
+        del self._store
+
+
+def _from_json(binding: dict) -> Node:
+    kind, value = binding["type"], binding["value"]
+    if kind == "uri":
+        return URIRef(value)
+    if kind == "bnode":
+        return BNode(value)
+    if "xml:lang" in binding:
+        return Literal(value, lang=binding["xml:lang"])
+    return _literal(value, binding.get("datatype"))
+
+
+class SparqlEndpoint:
+    """Any SPARQL 1.1 Query/Update protocol endpoint, shared by several writers.
+
+    ``url`` is the query endpoint (``.../query``) or the server's base URL; the update endpoint is
+    ``.../update`` beside it unless given. Each request has a timeout; connection failures and
+    server errors are retried with exponential backoff, then reported as
+    :class:`StoreUnavailableError`.
+    """
+
+    shared = True
+
+    def __init__(self, url: str, update_url: str | None = None, *, timeout: float = 5.0,
+                 retries: int = 3, backoff: float = 0.2) -> None:
+        parsed = urllib.parse.urlparse(url)
+        if parsed.scheme not in ("http", "https") or not parsed.netloc:
+            raise InputError(f"{url}: not an http(s) URL of a SPARQL endpoint")
+        base = url.rstrip("/")
+        if base.endswith("/query"):
+            self.query_url, root = base, base[: -len("/query")]
+        elif base.endswith("/sparql"):
+            self.query_url, root = base, base[: -len("/sparql")]
+        else:
+            self.query_url, root = base + "/query", base
+        self.update_url = update_url or root + "/update"
+        self.timeout, self.retries, self.backoff = timeout, retries, backoff
+
+    def _request(self, url: str, data: bytes, content_type: str, accept: str | None = None) -> bytes:
+        headers = {"Content-Type": content_type}
+        if accept:
+            headers["Accept"] = accept
+        last: Exception | None = None
+        for attempt in range(self.retries):
+            if attempt:
+                time.sleep(self.backoff * 2 ** (attempt - 1))
+            try:
+                req = urllib.request.Request(url, data=data, headers=headers, method="POST")
+                with urllib.request.urlopen(req, timeout=self.timeout) as resp:
+                    return resp.read()
+            except urllib.error.HTTPError as e:
+                if e.code < 500:
+                    detail = e.read().decode("utf-8", "replace")[:300]
+                    raise AgrikbError(f"{url}: the server refused the request ({e.code}): {detail}") from None
+                last = e
+            except (urllib.error.URLError, OSError) as e:  # refused, reset, timed out
+                last = e
+        raise StoreUnavailableError(f"{url}: no answer after {self.retries} tries "
+                                    f"({type(last).__name__}: {last}); nothing was written")
+
+    def _query(self, text: str) -> dict:
+        raw = self._request(self.query_url, text.encode(), "application/sparql-query",
+                            "application/sparql-results+json")
+        return json.loads(raw)
+
+    def triples(self, graph: URIRef) -> Iterator[Triple]:
+        for row in self.select(f"SELECT ?s ?p ?o WHERE {{ GRAPH {_n3(graph)} {{ ?s ?p ?o }} }}"):
+            yield row["s"], row["p"], row["o"]
+
+    def count(self, graphs: Sequence[URIRef]) -> int:
+        total = 0
+        for g in graphs:
+            rows = self.select(f"SELECT (COUNT(*) AS ?n) WHERE {{ GRAPH {_n3(g)} {{ ?s ?p ?o }} }}")
+            total += int(rows[0]["n"]) if rows else 0
+        return total
+
+    def update(self, text: str) -> None:
+        self._request(self.update_url, text.encode(), "application/sparql-update")
+
+    def ask(self, text: str) -> bool:
+        return bool(self._query(text)["boolean"])
+
+    def select(self, text: str) -> list[dict[str, Node]]:
+        data = self._query(text)
+        return [{k: _from_json(v) for k, v in b.items()} for b in data["results"]["bindings"]]
+
+    def close(self) -> None:
+        pass

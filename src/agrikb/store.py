@@ -11,9 +11,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
-from typing import Protocol
-
 from pathlib import Path
+from typing import Protocol
 from urllib.parse import quote
 
 from rdflib import Dataset, Graph, URIRef

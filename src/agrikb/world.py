@@ -8,12 +8,12 @@ its checks leaves all four exactly as they were.
 
 from __future__ import annotations
 
+import random
+import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-import random
-import time
 from pathlib import Path
 from typing import Any, TypeVar
 from urllib.parse import quote, unquote
@@ -26,13 +26,13 @@ from rdflib.query import Result
 from rdflib.term import Node
 
 from . import provenance, sparql
+from .backends import ConflictError
 from .errors import IntegrityError, NotInvertibleError, UnknownTermError
 from .namespace import AGK, GRAPH, ID
 from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
 from .reasoning import Reasoner, owlrl_closure
 from .relations import Relation, as_vector, kind_class
 from .resources import data_files
-from .backends import ConflictError
 from .store import MemoryStore, Store, Triple, open_store
 
 T = TypeVar("T")

@@ -1,0 +1,266 @@
+"""The three stores: the same suite gives the same traces; nothing is lost or half-written on disk
+after a SIGKILL; four robot processes share one world model on a live Oxigraph server without
+losing an update; a server that goes away gives a clear, bounded error and corrupts nothing."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rdflib import RDF
+from rdflib.namespace import PROV
+
+from agrikb import Measured, Nominal, WorldModel
+from agrikb.backends import StoreUnavailableError
+from agrikb.cli import main
+from agrikb.errors import AgrikbError, InputError
+from agrikb.namespace import AGK, ID
+from agrikb.resources import data_dir
+from agrikb.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
+from agrikb.skills import SKILL
+from agrikb.world import ASSERTED, PROVENANCE
+
+from .conftest import OxigraphServer, free_port
+
+SCENARIOS = Path(str(data_dir("scenarios")))
+PRIOR = SCENARIOS / "worlds" / "thesis-prior.ttl"
+
+
+def traces(store: str) -> dict[str, list[dict]]:
+    out = {}
+    for path in packaged_scenarios():
+        sc = load_scenario(path)
+        res = run_scenario(sc, prepare(sc, store))
+        assert res.met is not False, res.mismatches
+        out[sc.name] = [s.to_json() for s in res.run.steps]
+        res.world.close()
+    return out
+
+
+@pytest.fixture(scope="module")
+def memory_traces() -> dict[str, list[dict]]:
+    return traces("memory")
+
+
+def test_the_suite_gives_identical_traces_on_disk(memory_traces: dict, tmp_path: Path) -> None:
+    assert traces(f"disk:{tmp_path / 'db'}") == memory_traces
+
+
+def test_the_suite_gives_identical_traces_on_a_sparql_server(memory_traces: dict,
+                                                             oxigraph_server: OxigraphServer) -> None:
+    assert traces(f"sparql:{oxigraph_server.url}") == memory_traces
+
+
+def invariants(world: WorldModel) -> None:
+    """A world model with no half-applied write: every relation has one current value, which the
+    provenance records with the same vector, and every generated value's activity exists."""
+    a, p = world.graph(ASSERTED), world.graph(PROVENANCE)
+    for rel in set(a.subjects(RDF.type, AGK.TopographicRelation)):
+        values = list(a.objects(rel, AGK.currentValue))
+        assert len(values) == 1, rel
+        for comp in (AGK.x, AGK.y, AGK.z):
+            assert list(a.objects(rel, comp)) == list(p.objects(values[0], comp)), (rel, comp)
+    for value in p.subjects(RDF.type, AGK.MeasuredValue):
+        execution = p.value(value, PROV.wasGeneratedBy)
+        assert (execution, RDF.type, AGK.SkillExecution) in p
+
+
+@pytest.mark.parametrize("spec", ["disk", "sparql"])
+def test_a_world_model_survives_reopening(spec: str, tmp_path: Path, oxigraph_server: OxigraphServer) -> None:
+    store = f"disk:{tmp_path / 'db'}" if spec == "disk" else f"sparql:{oxigraph_server.url}"
+    world = WorldModel.open(store, dataset="reopen")
+    world.clear()
+    world.load(PRIOR)
+    execution = world.record_execution(SKILL.look, "stem", "robot", instruments=["camera"])
+    world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Measured(execution))
+    world.derive("robot", "truss")
+    before = {g: set(world.graph(g)) for g in (ASSERTED, PROVENANCE)}
+    world.close()
+    again = WorldModel.open(store, dataset="reopen")
+    assert {g: set(again.graph(g)) for g in (ASSERTED, PROVENANCE)} == before
+    assert again.relation("robot", "truss").origin == "derived"
+    assert "camera" in again.parts("robot"), "the inferred part is derived again after reopening"
+    invariants(again)
+    again.close()
+
+
+@pytest.mark.parametrize("spec", ["disk", "sparql"])
+def test_a_failed_transaction_writes_nothing(spec: str, tmp_path: Path, oxigraph_server: OxigraphServer) -> None:
+    store = f"disk:{tmp_path / 'db'}" if spec == "disk" else f"sparql:{oxigraph_server.url}"
+    world = WorldModel.open(store, dataset="rollback")
+    world.clear()
+    world.load(PRIOR)
+    snapshot = world.snapshot()
+    with pytest.raises(AgrikbError), world.transaction():
+        world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("half"))
+        world.set_relation("robot", "truss", [1.0, float("nan"), 0.0], Nominal("half"))
+    assert world.snapshot() == snapshot
+    world.close()
+    again = WorldModel.open(store, dataset="rollback")
+    assert again.relation("robot", "stem") is None
+    again.close()
+
+
+KILLED_RUN = textwrap.dedent("""
+    import sys, time
+    from agrikb.scenario import load_scenario, prepare
+    machine = prepare(load_scenario(sys.argv[1]), sys.argv[2])
+    record = machine._record
+    def slow_record(*args, **kwargs):
+        step = record(*args, **kwargs)
+        print(step.step, step.query, step.conclusion, flush=True)
+        time.sleep(0.05)
+        return step
+    machine._record = slow_record
+    machine.run()
+    print("finished", flush=True)
+""")
+
+
+def test_sigkill_in_the_middle_of_a_run_loses_no_committed_update(tmp_path: Path) -> None:
+    scenario = SCENARIOS / "thesis-4-stem-obstruction.toml"
+    store = f"disk:{tmp_path / 'db'}"
+    child = subprocess.Popen([sys.executable, "-c", KILLED_RUN, str(scenario), store],
+                             stdout=subprocess.PIPE, text=True)
+    seen = []
+    assert child.stdout is not None
+    for line in child.stdout:
+        seen.append(line.split())
+        if len(seen) == 17:  # after the shake detection was written, mid-plan B
+            os.kill(child.pid, signal.SIGKILL)
+            break
+    child.wait(timeout=30)
+    assert child.returncode == -signal.SIGKILL
+    world = WorldModel.open(store, dataset="thesis-4")
+    invariants(world)
+    prov = world.graph(PROVENANCE)
+    executions = set(prov.subjects(RDF.type, AGK.SkillExecution))
+    ran = [s for s in seen if s[1] in ("C", "E")]
+    assert len(executions) >= len(ran), "every skill execution the child reported is in the store"
+    assert len(executions) <= len(ran) + 1, "at most the one in flight when it was killed"
+    # Every committed move is there with its effect: robot at the stem after step 16.
+    assert np.allclose(world.relation("robot", "stem").vector, 0)
+    world.close()
+
+
+FLEET_WORKER = textwrap.dedent("""
+    import sys
+    from agrikb import Measured, WorldModel
+    from agrikb.skills import SKILL
+    url, robot, count = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    world = WorldModel.open("sparql:" + url, dataset="fleet", writer=robot)
+    for i in range(count):
+        def detect():
+            execution = world.record_execution(SKILL.look, "truss", robot, instruments=[robot + "-camera"])
+            world.set_relation(robot, "truss", [float(i), 0.0, 0.0], Measured(execution))
+            # A relation every robot measures: the contended one.
+            world.set_relation("stem", "truss", [1.0, -1.0, 3.5 + i / 100], Measured(execution))
+        world.transact(detect, retries=40, backoff=0.02)
+    print("done", robot, flush=True)
+""")
+
+
+def test_four_robots_share_one_world_model_and_lose_no_update(oxigraph_server: OxigraphServer) -> None:
+    robots, count = [f"robot-{k}" for k in range(4)], 8
+    setup = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="fleet")
+    setup.clear()
+    setup.add_object("stem", "Stem")
+    setup.add_object("truss", "Truss")
+    setup.set_relation("stem", "truss", [1.0, -1.0, 3.5], Nominal("plant model"))
+    for r in robots:
+        setup.add_object(r, "Robot")
+        setup.add_object(f"{r}-camera", "Camera", part_of=r)
+    setup.close()
+    procs = [subprocess.Popen([sys.executable, "-c", FLEET_WORKER, oxigraph_server.url, r, str(count)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for r in robots]
+    for p in procs:
+        out, err = p.communicate(timeout=240)
+        assert p.returncode == 0, err
+    world = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="fleet")
+    invariants(world)
+    history = world.values("stem", "truss")
+    assert len(history) == 1 + len(robots) * count, "every robot's every update is in the history"
+    prov = world.graph(PROVENANCE)
+    for r in robots:
+        mine = [v for v in history if prov.value(v.iri, PROV.wasAttributedTo) == ID[r]]
+        assert len(mine) == count, r
+        assert len(world.values(r, "truss")) == count
+    revisions = [v.revision for v in history]
+    assert sorted(revisions) == list(range(1, len(history) + 1)), "one linear chain of revisions"
+    world.close()
+
+
+def test_a_server_that_goes_away(tmp_path: Path) -> None:
+    server = OxigraphServer(tmp_path / "srv").start()
+    store = f"sparql:{server.url}"
+    try:
+        world = WorldModel.open(store, dataset="outage")
+        world.clear()
+        world.load(PRIOR)
+        snapshot = world.snapshot()
+        server.stop()
+        start = time.monotonic()
+        with pytest.raises(StoreUnavailableError, match="nothing was written"):
+            world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("during the outage"))
+        assert time.monotonic() - start < 10, "a bounded time"
+        assert world.snapshot() == snapshot, "the local view is as it was"
+        server.start()
+        again = WorldModel.open(store, dataset="outage")
+        assert again.snapshot()[ASSERTED] == snapshot[ASSERTED]
+        assert again.relation("robot", "stem") is None
+        again.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("after the outage"))
+        invariants(again)
+    finally:
+        server.stop()
+
+
+def test_the_command_line_says_when_the_server_is_unreachable(capsys: pytest.CaptureFixture) -> None:
+    url = f"http://127.0.0.1:{free_port()}"
+    start = time.monotonic()
+    code = main(["scenarios", "run", str(SCENARIOS / "thesis-1-no-disturbance.toml"), "--store", f"sparql:{url}"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "no answer after 3 tries" in err and "Traceback" not in err
+    assert time.monotonic() - start < 10
+
+
+@pytest.mark.parametrize("spec", ["disk:", "sparql:ftp://x", "cloud:somewhere", "memory:x"])
+def test_bad_store_specs(spec: str) -> None:
+    with pytest.raises(InputError):
+        WorldModel.open(spec)
+
+
+def test_json_trace_is_the_same_through_the_command_line_on_disk(tmp_path: Path, capsys) -> None:
+    scenario = str(SCENARIOS / "thesis-3-spatial-occlusion.toml")
+    assert main(["scenarios", "run", scenario, "--json"]) == 0
+    on_memory = json.loads(capsys.readouterr().out)
+    assert main(["scenarios", "run", scenario, "--json", "--store", f"disk:{tmp_path / 'db'}"]) == 0
+    on_disk = json.loads(capsys.readouterr().out)
+    assert on_disk["steps"] == on_memory["steps"]
+
+
+def test_a_stale_writer_gets_a_conflict_and_transact_retries(oxigraph_server: OxigraphServer) -> None:
+    from agrikb.backends import ConflictError
+
+    store = f"sparql:{oxigraph_server.url}"
+    first = WorldModel.open(store, dataset="conflict", writer="first")
+    first.clear()
+    first.load(PRIOR)
+    second = WorldModel.open(store, dataset="conflict", writer="second")
+    first.set_relation("stem", "peduncle", [0.0, 0.0, 4.1], Nominal("first"))
+    stale = second.snapshot()
+    with pytest.raises(ConflictError):
+        second.set_relation("stem", "peduncle", [0.0, 0.0, 3.9], Nominal("second"))
+    assert second.snapshot() == stale, "the refused transaction left the local view as it was"
+    second.transact(lambda: second.set_relation("stem", "peduncle", [0.0, 0.0, 3.9], Nominal("second")))
+    check = WorldModel.open(store, dataset="conflict")
+    assert [round(float(v.vector[2]), 6) for v in check.values("stem", "peduncle")] == [3.9, 4.1, 4.0]
+    invariants(check)

@@ -59,7 +59,8 @@ def _with_values(text: str, values: Mapping[str, Iterable[Node]]) -> str:
     def fill(m: re.Match[str]) -> str:
         var, name = m.group(1), m.group(2)
         terms = ", ".join(_render_iri(t) for t in values.get(name, ()))
-        return f"FILTER (?{var} NOT IN ({terms}))"
+        # No filter for an empty set: Oxigraph 0.5 takes "NOT IN ()" for false, the spec for true.
+        return f"FILTER (?{var} NOT IN ({terms}))" if terms else ""
 
     return _EXCLUDE_MARK.sub(fill, text)
 

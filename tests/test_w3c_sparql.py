@@ -1,0 +1,209 @@
+"""W3C's SPARQL 1.1 property-path, BIND and negation tests, on every store's query engine.
+
+The data are W3C's own (``../shared/w3c/sparql11``, or ``$AGRIKB_W3C_DIR/sparql11``). Each test runs
+on rdflib (the memory store's engine and the engine of every local view), on an Oxigraph database
+through the disk backend, and on a live Oxigraph server through the SPARQL backend, so that a change
+of store or of library version cannot silently change what the decision loop's queries mean.
+Known differences are listed in ``EXPECTED_FAILURES`` with the reason for each.
+"""
+
+from __future__ import annotations
+
+import os
+import urllib.parse
+import urllib.request
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+from rdflib import BNode, Dataset, Graph, Literal, Namespace, URIRef
+from rdflib.collection import Collection
+from rdflib.plugins.sparql.parser import parseQuery
+from rdflib.query import Result
+
+from agrikb.backends import OxigraphFile, SparqlEndpoint
+
+from .conftest import OxigraphServer
+
+ROOT = Path(os.environ.get("AGRIKB_W3C_DIR", Path(__file__).resolve().parents[2] / "shared" / "w3c")) / "sparql11"
+PUBLISHED = "https://w3c.github.io/rdf-tests/sparql/sparql11/"
+MF = Namespace("http://www.w3.org/2001/sw/DataAccess/tests/test-manifest#")
+QT = Namespace("http://www.w3.org/2001/sw/DataAccess/tests/test-query#")
+FOLDERS = ("property-path", "bind", "negation")
+
+# (engine, test) -> why it is known to differ; measured with rdflib 7.6 and Oxigraph 0.5.13. An entry
+# that starts passing fails the run (strict), so the list stays true. None of these constructs is
+# used by agrikb's queries (tests/test_sparql_queries.py pins the ones that are).
+_RDFLIB_NPS_INVERSE = "rdflib's parser rejects an inverse inside a negated property set: 'Invalid path in NegatedPath'"
+_OX_ZERO_LENGTH = ("Oxigraph matches a zero-length path only from terms that occur in the data; this test (added "
+                   "after SPARQL 1.1, not approved) expects a constant to match itself on the empty dataset")
+EXPECTED_FAILURES: dict[tuple[str, str], str] = {
+    ("rdflib", "pp36"): "rdflib finds no solution for a zero-or-more path between two constants on a cycle; "
+                        "one empty solution is expected",
+    ("rdflib", "pp37"): "rdflib repeats solutions of a nested zero-or-more path ((:P)*)*, which the spec "
+                        "makes distinct",
+    ("rdflib", "values_and_path"): "rdflib matches a zero-or-one path from a VALUES literal to itself although the "
+                                   "literal is not in the data; no solution is expected",
+    ("rdflib", "nps_inverse"): _RDFLIB_NPS_INVERSE,
+    ("rdflib", "nps_direct_and_inverse"): _RDFLIB_NPS_INVERSE,
+    ("rdflib", "nps_a_inverse"): _RDFLIB_NPS_INVERSE,
+    **{(engine, name): _OX_ZERO_LENGTH for engine in ("oxigraph-disk", "oxigraph-server")
+       for name in ("zero_or_more_set_start", "zero_or_more_set_end", "zero_or_one_set_start", "zero_or_one_set_end")},
+    **{(engine, "graph-minus"): "Oxigraph shares the GRAPH variable ?g with a MINUS inside the GRAPH pattern, so "
+                                "that MINUS, which by the spec has no variable in common with its left side, "
+                                "removes every solution" for engine in ("oxigraph-disk", "oxigraph-server")},
+}
+
+
+@dataclass
+class Case:
+    folder: str
+    name: str
+    query: Path
+    data: list[Path] = field(default_factory=list)
+    graph_data: list[Path] = field(default_factory=list)
+    result: Path | None = None
+
+    @property
+    def base(self) -> str:
+        return f"{PUBLISHED}{self.folder}/"
+
+    def iri(self, path: Path) -> URIRef:
+        return URIRef(self.base + path.name)
+
+
+def cases() -> list[Case]:
+    out: list[Case] = []
+    if not ROOT.is_dir():
+        return out
+    for folder in FOLDERS:
+        manifest = ROOT / folder / "manifest.ttl"
+        base = f"{PUBLISHED}{folder}/"
+        g = Graph().parse(manifest, format="turtle", publicID=base + "manifest.ttl")
+
+        def local(iri: URIRef, folder: str = folder, base: str = base) -> Path:
+            return ROOT / folder / str(iri)[len(base):]
+
+        head = g.value(URIRef(base + "manifest.ttl"), MF.entries)
+        for entry in Collection(g, head):
+            action = g.value(entry, MF.action)
+            out.append(Case(folder, str(entry).rsplit("#", 1)[1], local(g.value(action, QT.query)),
+                            [local(d) for d in g.objects(action, QT.data)],
+                            [local(d) for d in g.objects(action, QT.graphData)],
+                            local(g.value(entry, MF.result))))
+    return out
+
+
+CASES = cases()
+
+
+def _norm(term):  # noqa: ANN001, ANN202
+    if isinstance(term, BNode):
+        return "_:b"
+    if isinstance(term, Literal):
+        value = term.toPython()
+        if term.datatype is not None and not isinstance(value, Literal | str):
+            return ("literal", repr(value), str(term.datatype))
+        return ("literal", str(term), str(term.datatype or ""), term.language or "")
+    return str(term)
+
+
+def normalise(rows: list[dict]) -> Counter:
+    return Counter(frozenset((str(k), _norm(v)) for k, v in row.items() if v is not None) for row in rows)
+
+
+def expected(case: Case) -> bool | Counter:
+    with open(case.result, "rb") as f:
+        res = Result.parse(f, format="xml")
+    if res.type == "ASK":
+        return bool(res.askAnswer)
+    return normalise([{str(k): v for k, v in b.items()} for b in res.bindings])
+
+
+def query_text(case: Case) -> str:
+    return f"BASE <{case.base}>\n" + case.query.read_text(encoding="utf-8")
+
+
+def run_rdflib(case: Case) -> bool | Counter:
+    ds = Dataset(default_union=False)
+    for d in case.data:
+        ds.default_graph.parse(d, format="turtle", publicID=str(case.iri(d)))
+    for d in case.graph_data:
+        ds.graph(case.iri(d)).parse(d, format="turtle", publicID=str(case.iri(d)))
+    res = ds.query(case.query.read_text(encoding="utf-8"), base=case.base)
+    if res.type == "ASK":
+        return bool(res.askAnswer)
+    return normalise([{str(k): v for k, v in row.asdict().items()} for row in res])
+
+
+def _answer(backend, case: Case) -> bool | Counter:  # noqa: ANN001
+    text = query_text(case)
+    if parseQuery(text)[1].name == "AskQuery":
+        return backend.ask(text)
+    return normalise(backend.select(text))
+
+
+def run_oxigraph_file(case: Case, tmp_path: Path) -> bool | Counter:
+    import pyoxigraph as ox
+
+    backend = OxigraphFile(tmp_path / "db")
+    store = backend._store
+    for d in case.data:
+        store.load(path=str(d), format=ox.RdfFormat.TURTLE, base_iri=str(case.iri(d)), to_graph=ox.DefaultGraph())
+    for d in case.graph_data:
+        store.load(path=str(d), format=ox.RdfFormat.TURTLE, base_iri=str(case.iri(d)),
+                   to_graph=ox.NamedNode(str(case.iri(d))))
+    try:
+        return _answer(backend, case)
+    finally:
+        backend.close()
+
+
+def _put(server: OxigraphServer, case: Case, path: Path, graph: URIRef | None) -> None:
+    target = f"{server.url}/store?" + ("default" if graph is None else "graph=" + urllib.parse.quote(str(graph)))
+    body = f"@base <{case.iri(path)}> .\n".encode() + path.read_bytes()
+    req = urllib.request.Request(target, data=body, method="POST", headers={"Content-Type": "text/turtle"})
+    with urllib.request.urlopen(req, timeout=10):
+        pass
+
+
+def run_sparql_server(case: Case, server: OxigraphServer) -> bool | Counter:
+    backend = SparqlEndpoint(server.url)
+    backend.update("CLEAR ALL")
+    for d in case.data:
+        _put(server, case, d, None)
+    for d in case.graph_data:
+        _put(server, case, d, case.iri(d))
+    return _answer(backend, case)
+
+
+@pytest.fixture(scope="module")
+def w3c_server(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
+    server = OxigraphServer(tmp_path_factory.mktemp("w3c-oxigraph")).start()
+    yield server
+    server.stop()
+
+
+def test_the_w3c_data_is_there() -> None:
+    if not ROOT.is_dir():
+        pytest.skip(f"no W3C test data at {ROOT} (set AGRIKB_W3C_DIR)")
+    assert len(CASES) == 55
+
+
+ENGINES = ("rdflib", "oxigraph-disk", "oxigraph-server")
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("case", CASES, ids=[f"{c.folder}/{c.name}" for c in CASES])
+def test_w3c_sparql(case: Case, engine: str, tmp_path: Path, request: pytest.FixtureRequest) -> None:
+    reason = EXPECTED_FAILURES.get((engine, case.name))
+    if reason:
+        request.applymarker(pytest.mark.xfail(reason=reason, strict=True))
+    if engine == "rdflib":
+        got = run_rdflib(case)
+    elif engine == "oxigraph-disk":
+        got = run_oxigraph_file(case, tmp_path)
+    else:
+        got = run_sparql_server(case, request.getfixturevalue("w3c_server"))
+    assert got == expected(case)

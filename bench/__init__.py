@@ -1,0 +1,1 @@
+"""agrikb benchmarks: each figure is printed as a ratio against a baseline run in the same process."""

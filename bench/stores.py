@@ -102,7 +102,8 @@ def main() -> None:
     if args.json:
         print(json.dumps({"results": rows}))
         return
-    print(f"{'store':8} {'suite s':>9} {'x memory':>9} {'write ms':>9} {'x memory':>9} {'reopen ms':>10} {'x memory':>9}")
+    heads = ("suite s", "x memory", "write ms", "x memory", "reopen ms", "x memory")
+    print(f"{'store':8} " + " ".join(f"{h:>9}" for h in heads))
     for r in rows:
         print(f"{r['store']:8} {r['suite_s']:9.2f} {r['suite_ratio']:9.2f} {r['write_ms']:9.2f} "
               f"{r['write_ratio']:9.2f} {r['reopen_ms']:10.2f} {r['reopen_ratio']:9.2f}")

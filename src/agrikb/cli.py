@@ -243,6 +243,16 @@ def cmd_load(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_generate(args: argparse.Namespace) -> int:
+    from .generate import generate
+
+    if args.plants < 0:
+        raise InputError(f"--plants must be 0 or more, got {args.plants}")
+    path = generate(args.out, args.plants, args.seed, progress=not args.quiet)
+    print(f"{args.plants} plants written to {path}", file=sys.stderr)
+    return EXIT_OK
+
+
 def cmd_skills(args: argparse.Namespace) -> int:
     from .skills import SkillLibrary
 
@@ -318,6 +328,13 @@ def build_parser() -> argparse.ArgumentParser:
     ld.add_argument("files", nargs="+", metavar="FILE")
     store_options(ld)
     ld.set_defaults(func=cmd_load)
+
+    g = sub.add_parser("generate", help="write a synthetic greenhouse (Turtle) for benchmarks", epilog=EPILOG)
+    g.add_argument("--plants", type=int, required=True)
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--out", required=True, metavar="FILE")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.set_defaults(func=cmd_generate)
 
     k = sub.add_parser("skills", help="list the skills")
     k.add_argument("--skills", action="append", help="extra skill file (Turtle); repeatable")

@@ -235,6 +235,20 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return EXIT_NO
 
 
+def cmd_check(args: argparse.Namespace) -> int:
+    from .skills import check_integrity
+
+    world = open_world(args.world, store=args.store, dataset=args.dataset)
+    report = check_integrity(world)
+    problems = [f"integrity: {f}" for f in report.failures]
+    problems += [f"inconsistent: {i.describe()}" for i in world.inconsistencies(args.tolerance)]
+    for line in problems:
+        print(line)
+    if not problems:
+        print("the world model conforms to its integrity shapes and its topographic relations agree")
+    return EXIT_NO if problems else EXIT_OK
+
+
 def cmd_load(args: argparse.Namespace) -> int:
     world = open_world(args.files, store=args.store, dataset=args.dataset)
     print(f"{len(world.objects())} objects, {len(world.relations())} topographic relations in {args.store}",
@@ -323,6 +337,13 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--post", action="store_true", help="check the postconditions instead")
     store_options(v)
     v.set_defaults(func=cmd_validate)
+
+    c = sub.add_parser("check", help="check integrity shapes and the consistency of topographic relations",
+                       epilog=EPILOG)
+    c.add_argument("--world", "-w", action="append", help=world_help)
+    c.add_argument("--tolerance", type=float, default=1e-6, help="metres, per component (default 1e-6)")
+    store_options(c)
+    c.set_defaults(func=cmd_check)
 
     ld = sub.add_parser("load", help="add world files to a persistent or shared store", epilog=EPILOG)
     ld.add_argument("files", nargs="+", metavar="FILE")

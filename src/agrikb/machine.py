@@ -137,6 +137,8 @@ class QueryMachine:
         self._tick = tick or (lambda: None)
         library.attach(world)
         self.task = self._task(task)
+        for row in world.select("plans"):  # every plan must name known skills and objects
+            self.load_plan(row.plan)
         self.steps: list[Step] = []
         # The machine's state: the plan, its current action, the object of interest, the objects passed.
         self.plan: Plan | None = None

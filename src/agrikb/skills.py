@@ -16,7 +16,8 @@ from pathlib import Path
 from rdflib import RDF, RDFS, Graph, Namespace, URIRef
 from rdflib.namespace import SH
 
-from . import validation
+from . import integrity, validation
+from .integrity import integrity_shapes
 from .errors import IntegrityError, UnknownTermError
 from .loader import parse, read
 from .namespace import AGK, GRAPH
@@ -50,15 +51,6 @@ def packaged_shape_files() -> list[Traversable]:
     integrity = data_dir("shapes") / "integrity"
     skip = {f.name for f in integrity.iterdir()} if integrity.is_dir() else set()
     return [f for f in data_files("shapes", ".ttl") if f.name not in skip]
-
-
-def integrity_shapes() -> Graph:
-    """The shapes that every world model must conform to."""
-    g = Graph()
-    for f in (data_dir("shapes") / "integrity").iterdir():
-        if f.name.endswith(".ttl"):
-            g.parse(data=f.read_text(encoding="utf-8"), format="turtle")
-    return g
 
 
 class SkillLibrary:
@@ -162,8 +154,7 @@ def validation_graph(world: WorldModel) -> Graph:
 def check_integrity(world: WorldModel, focus: Sequence[str] = ()) -> Report:
     """Check the world model (or only the named objects) against the integrity shapes."""
     world.ensure_inferred()
-    nodes = [world.iri(n) for n in focus]
-    return validation.check_targets(validation_graph(world), integrity_shapes(), nodes)
+    return integrity.check(world, [world.iri(n) for n in focus] if focus else None)
 
 
 __all__ = ["SKILL", "Skill", "SkillLibrary", "check_integrity", "integrity_shapes", "validation_graph"]

@@ -57,19 +57,24 @@ def check(data: Graph, shapes: Graph, focus: Node, shape: URIRef) -> Report:
     return Report(False, tuple(_messages(results, shapes)))
 
 
-def check_targets(data: Graph, shapes: Graph, focus: Sequence[Node] = ()) -> Report:
-    """Validate ``data`` against the targets the ``shapes`` declare (integrity shapes), optionally
-    only for the ``focus`` nodes; each failure names its node. The shapes must not nest shapes
-    (``sh:node``, ``sh:qualifiedValueShape``, logical constraints) when ``focus`` is given."""
+def check_targets(data: Graph, shapes: Graph, focus: Sequence[Node] | None = None) -> Report:
+    """Validate ``data`` against the targets the ``shapes`` declare (integrity shapes), only for
+    the ``focus`` nodes when given (an empty list checks nothing); each failure names its node. The
+    shapes must not nest shapes (``sh:node``, ``sh:qualifiedValueShape``, logical constraints) when
+    ``focus`` is given."""
+    if focus is not None and not focus:
+        return Report(True)
     conforms, results, _ = validate(data, shacl_graph=shapes, inference="none",
-                                    focus_nodes=list(focus) or None)
+                                    focus_nodes=list(focus) if focus is not None else None)
     if conforms:
         return Report(True)
     lines = []
-    for result in results.subjects(RDF.type, SH.ValidationResult):
-        node = results.value(result, SH.focusNode)
-        for m in results.objects(result, SH.resultMessage):
-            line = f"{node}: {m}"
-            if line not in lines:
-                lines.append(line)
+    # Only the report's own results: nested shapes' results hang under sh:detail and name other nodes.
+    for report in results.subjects(RDF.type, SH.ValidationReport):
+        for result in results.objects(report, SH.result):
+            node = results.value(result, SH.focusNode)
+            for m in results.objects(result, SH.resultMessage):
+                line = f"{node}: {m}"
+                if line not in lines:
+                    lines.append(line)
     return Report(False, tuple(sorted(lines)))

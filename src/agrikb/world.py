@@ -25,13 +25,13 @@ from rdflib.namespace import PROV
 from rdflib.query import Result
 from rdflib.term import Node
 
-from . import provenance, sparql
+from . import integrity, provenance, sparql
 from .backends import ConflictError
 from .errors import IntegrityError, NotInvertibleError, UnknownTermError
 from .namespace import AGK, GRAPH, ID
 from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
 from .reasoning import Reasoner, owlrl_closure
-from .relations import Relation, as_vector, kind_class
+from .relations import Relation, as_vector, format_vector, kind_class
 from .resources import data_files
 from .store import MemoryStore, Store, Triple, open_store
 
@@ -76,6 +76,21 @@ class ValueRecord:
     time: str | None
 
 
+@dataclass(frozen=True, eq=False)
+class Inconsistency:
+    """A relation whose vector disagrees with a chain of other relations between the same objects."""
+
+    relation: Relation
+    chain: tuple[Relation, ...]
+    composed: np.ndarray
+
+    def describe(self) -> str:
+        """Both values and where they came from, in words."""
+        way = ", ".join(c.describe() for c in self.chain)
+        return (f"{self.relation.describe()} disagrees with {format_vector(self.composed)} composed along "
+                f"{way}")
+
+
 def reaches(start: Node, goal: Node, step: Callable[[Node], Iterable[Node]]) -> bool:
     """Whether ``goal`` can be reached from ``start`` by repeated ``step``s (cycles are safe)."""
     seen: set[Node] = set()
@@ -110,6 +125,7 @@ class WorldModel:
         # Several writers on one shared store mint value IRIs of their own.
         self.writer = writer
         self._stale = True
+        self._depth = 0
         for prefix, ns in (("agk", str(AGK._NS)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
         if len(self.store.graph(ONTOLOGY)) == 0:
@@ -132,13 +148,29 @@ class WorldModel:
 
     @contextmanager
     def transaction(self) -> Iterator[None]:
-        """Group writes: all of them happen, or (on an exception) none does."""
+        """Group writes: all of them happen, or (on an exception) none does. The outermost
+        transaction ends by checking the integrity shapes on the nodes it wrote."""
+        if self._depth:
+            yield
+            return
+        self._depth += 1
         try:
             with self.store.transaction():
                 yield
+                self._check_written()
         except BaseException:
             self._stale = True
             raise
+        finally:
+            self._depth -= 1
+
+    def _check_written(self) -> None:
+        touched = {t[0] for op, g, t in self.store.pending() if g == ASSERTED}
+        if not touched:
+            return
+        report = integrity.check(self, touched)
+        if not report:
+            raise IntegrityError(f"the write would break the world model: {'; '.join(report.failures)}")
 
     def refresh(self) -> bool:
         """See what other writers of a shared store committed; True if anything changed."""
@@ -172,13 +204,15 @@ class WorldModel:
 
     def _write(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         triples = list(triples)
-        self.store.add(graph, triples)
+        with self.transaction():
+            self.store.add(graph, triples)
         if graph == ASSERTED and not self._stale:
             self._stale = any(p not in VALUE_PREDICATES for _, p, _ in triples)
 
     def _unwrite(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         triples = list(triples)
-        self.store.remove(graph, triples)
+        with self.transaction():
+            self.store.remove(graph, triples)
         if graph == ASSERTED and not self._stale:
             self._stale = any(p not in VALUE_PREDICATES for _, p, _ in triples)
 
@@ -364,6 +398,39 @@ class WorldModel:
                     return [self.relation(a, b) for a, b in zip(chain, chain[1:], strict=False)]  # type: ignore[misc]
                 todo.append(nxt)
         return []
+
+    def inconsistencies(self, tolerance: float = 1e-6) -> list[Inconsistency]:
+        """Topographic relations that disagree with another way round between the same objects:
+        for each relation, the shortest chain that avoids it, if its composed vector differs by more
+        than ``tolerance`` (metres, any component). Both values are reported with their origins,
+        never averaged."""
+        rels = self.relations("topographic")
+        adjacency: dict[str, list[tuple[str, int]]] = {}
+        for i, r in enumerate(rels):
+            adjacency.setdefault(r.source, []).append((r.target, i))
+            adjacency.setdefault(r.target, []).append((r.source, i))
+        found = []
+        for i, r in enumerate(rels):
+            parent: dict[str, tuple[str, int]] = {r.source: (r.source, -1)}
+            todo = deque([r.source])
+            while todo and r.target not in parent:
+                here = todo.popleft()
+                for other, j in sorted(adjacency.get(here, [])):
+                    if j != i and other not in parent:
+                        parent[other] = (here, j)
+                        todo.append(other)
+            if r.target not in parent:
+                continue
+            chain, node = [], r.target
+            while node != r.source:
+                prev, _ = parent[node]
+                chain.append(self.relation(prev, node))
+                node = prev
+            chain.reverse()
+            composed = sum((c.vector for c in chain), np.zeros(3))
+            if float(np.max(np.abs(composed - r.vector))) > tolerance:
+                found.append(Inconsistency(r, tuple(chain), composed))  # type: ignore[arg-type]
+        return found
 
     # ----------------------------------------------------------------- writing relations
 
@@ -656,5 +723,5 @@ class WorldModel:
         Path(path).write_text(self.serialize("trig"), encoding="utf-8")
 
 
-__all__ = ["WorldModel", "Nominal", "Measured", "Derived", "ASSERTED", "INFERRED", "PROVENANCE",
+__all__ = ["WorldModel", "Inconsistency", "Nominal", "Measured", "Derived", "ASSERTED", "INFERRED", "PROVENANCE",
            "ONTOLOGY", "object_iri", "name_from_iri"]

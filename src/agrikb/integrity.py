@@ -1,0 +1,79 @@
+"""Integrity of the world model: the shapes in ``shapes/integrity/``, checked on what a write touched.
+
+Every transaction of a :class:`~agrikb.world.WorldModel` ends with this check on the nodes it wrote
+(their own triples, the types of what they point to, their part-whole ancestors and the ontology),
+never on the whole greenhouse; a violation refuses the whole transaction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+from rdflib import RDF, Graph, URIRef
+from rdflib.term import Node
+
+from . import validation
+from .namespace import AGK, GRAPH
+from .resources import data_dir
+from .validation import Report
+
+if TYPE_CHECKING:
+    from .world import WorldModel
+
+
+@lru_cache(maxsize=1)
+def integrity_shapes() -> Graph:
+    """The shapes every world model conforms to (read once; never modified)."""
+    g = Graph()
+    for f in sorted((data_dir("shapes") / "integrity").iterdir(), key=lambda f: f.name):
+        if f.name.endswith(".ttl"):
+            g.parse(data=f.read_text(encoding="utf-8"), format="turtle")
+    return g
+
+
+def extract(world: WorldModel, nodes: Iterable[Node]) -> Graph:
+    """What the integrity shapes need to judge ``nodes``: the ontology, the nodes' own triples, the
+    types of the nodes they point to, and their part-whole ancestors."""
+    asserted, inferred = world.graph(GRAPH.asserted), world.graph(GRAPH.inferred)
+    g = Graph()
+    for t in world.graph(GRAPH.ontology):
+        g.add(t)
+    seen: set[Node] = set()
+    todo = [n for n in nodes if isinstance(n, URIRef)]
+    while todo:
+        node = todo.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        for t in asserted.triples((node, None, None)):
+            g.add(t)
+            if isinstance(t[2], URIRef):
+                for typ in asserted.triples((t[2], RDF.type, None)):
+                    g.add(typ)
+                for typ in inferred.triples((t[2], RDF.type, None)):
+                    g.add(typ)
+            if t[1] == AGK.partOf:
+                todo.append(t[2])
+        for t in asserted.triples((None, AGK.hasPart, node)):
+            g.add(t)
+            todo.append(t[0])
+        if (node, RDF.type, None) in asserted:  # inferred types of a deleted node are stale
+            for t in inferred.triples((node, RDF.type, None)):
+                g.add(t)
+    return g
+
+
+def check(world: WorldModel, nodes: Iterable[Node] | None = None) -> Report:
+    """Check the world model's integrity, for ``nodes`` only (or everything)."""
+    if nodes is None:
+        g = Graph()
+        for name in (GRAPH.ontology, GRAPH.asserted, GRAPH.inferred):
+            for t in world.graph(name):
+                g.add(t)
+        return validation.check_targets(g, integrity_shapes())
+    focus = sorted({n for n in nodes if isinstance(n, URIRef)})
+    if not focus:
+        return Report(True)
+    return validation.check_targets(extract(world, focus), integrity_shapes(), focus)

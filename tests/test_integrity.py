@@ -1,0 +1,80 @@
+"""Integrity on every write: the shapes in shapes/integrity/ refuse what would break the world
+model, for the nodes a write touches, and a refused write changes nothing."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from rdflib import RDF, Literal
+
+from agrikb import IntegrityError, Nominal, UnknownTermError, WorldModel
+from agrikb.namespace import AGK, ID
+from agrikb.resources import data_dir
+from agrikb.scenario import load_scenario, prepare
+from agrikb.world import ASSERTED
+
+SCENARIOS = Path(str(data_dir("scenarios")))
+
+
+@pytest.fixture
+def world() -> WorldModel:
+    w = WorldModel()
+    w.load(SCENARIOS / "worlds" / "thesis-prior.ttl")
+    return w
+
+
+@pytest.mark.parametrize(("triples", "words"), [
+    ([(ID["r1"], RDF.type, AGK.TopographicRelation), (ID["r1"], AGK.target, ID["stem"])], "exactly one source"),
+    ([(ID["r1"], RDF.type, AGK.PhysicalRelation), (ID["r1"], AGK.source, ID["stem"])], "exactly one target"),
+    ([(ID["r1"], RDF.type, AGK.TopographicRelation), (ID["r1"], AGK.source, ID["stem"]),
+      (ID["r1"], AGK.target, ID["nothing"])], "exactly one target object"),
+    ([(ID["stem"], AGK.partOf, ID["truss"]), (ID["truss"], AGK.partOf, ID["stem"])], "part-whole cycle"),
+    ([(ID["x"], RDF.type, AGK.Leaf)], "exactly one name"),
+    ([(ID["stem"], AGK.name, Literal("stalk"))], "exactly one name"),
+])
+def test_a_write_that_breaks_a_shape_is_refused_and_changes_nothing(world: WorldModel, triples, words: str) -> None:
+    before = world.snapshot()
+    with pytest.raises(IntegrityError, match=words):
+        world._write(ASSERTED, triples)
+    assert world.snapshot() == before
+
+
+def test_the_check_looks_only_at_what_the_write_touched(world: WorldModel) -> None:
+    # A broken node already in the store (written around the checks) does not block other writes ...
+    world.store.add(ASSERTED, [(ID["broken"], RDF.type, AGK.TopographicRelation)])
+    world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("survey"))
+    # ... but a write that touches it is refused.
+    with pytest.raises(IntegrityError, match="broken"):
+        world._write(ASSERTED, [(ID["broken"], AGK.source, ID["stem"])])
+
+
+def test_a_plan_naming_an_unknown_skill_is_refused(tmp_path: Path) -> None:
+    task = (SCENARIOS / "worlds" / "thesis-task.ttl").read_text().replace("skill:follow", "skill:climb")
+    (tmp_path / "task.ttl").write_text(task)
+    text = (SCENARIOS / "thesis-1-no-disturbance.toml").read_text()
+    text = text.replace('"worlds/thesis-prior.ttl", "worlds/thesis-task.ttl"',
+                        f'"{SCENARIOS}/worlds/thesis-prior.ttl", "{tmp_path}/task.ttl"')
+    (tmp_path / "s.toml").write_text(text)
+    with pytest.raises(UnknownTermError, match="unknown skill 'https://w3id.org/agrikb/skills#climb'"):
+        prepare(load_scenario(tmp_path / "s.toml"))
+
+
+def test_cyclic_relations_path_search_ends_and_takes_the_shortest(world: WorldModel) -> None:
+    world.set_relation("truss", "stem", [-1.0, 1.0, -3.5], Nominal("a consistent shortcut"))
+    world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("survey"))
+    chain = world.path("robot", "truss")
+    assert [(r.source, r.target) for r in chain] == [("robot", "stem"), ("stem", "truss")]
+    assert world.inconsistencies() == []
+
+
+def test_a_cycle_whose_vectors_disagree_is_reported_with_both_values_and_origins(world: WorldModel) -> None:
+    world.set_relation("stem", "truss", [1.0, -1.0, 3.6], Nominal("a second plant model"))
+    found = world.inconsistencies()
+    direct = {(i.relation.source, i.relation.target): i for i in found}
+    issue = direct[("stem", "truss")]
+    assert list(issue.composed) == pytest.approx([1.0, -1.0, 3.5])
+    text = issue.describe()
+    assert "[1.0, -1.0, 3.6] (nominal)" in text and "[1.0, -1.0, 3.5]" in text
+    assert "stem -> peduncle [0.0, 0.0, 4.0] (nominal)" in text
+    assert world.inconsistencies(tolerance=0.2) == [], "within tolerance they agree"

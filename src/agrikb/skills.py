@@ -17,8 +17,8 @@ from rdflib import RDF, RDFS, Graph, Namespace, URIRef
 from rdflib.namespace import SH
 
 from . import integrity, validation
-from .integrity import integrity_shapes
 from .errors import IntegrityError, UnknownTermError
+from .integrity import integrity_shapes
 from .loader import parse, read
 from .namespace import AGK, GRAPH
 from .resources import data_dir, data_files

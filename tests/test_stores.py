@@ -73,12 +73,25 @@ def invariants(world: WorldModel) -> None:
         assert (execution, RDF.type, AGK.SkillExecution) in p
 
 
-@pytest.mark.parametrize("spec", ["disk", "sparql"])
-def test_a_world_model_survives_reopening(spec: str, tmp_path: Path, oxigraph_server: OxigraphServer) -> None:
-    store = f"disk:{tmp_path / 'db'}" if spec == "disk" else f"sparql:{oxigraph_server.url}"
-    world = WorldModel.open(store, dataset="reopen")
+@pytest.fixture(params=["disk", "sparql"])
+def persistent(request: pytest.FixtureRequest, tmp_path: Path) -> str:
+    """A persistent store spec: an Oxigraph database on disk, or the live Oxigraph server."""
+    if request.param == "disk":
+        return f"disk:{tmp_path / 'db'}"
+    return f"sparql:{request.getfixturevalue('oxigraph_server').url}"
+
+
+def fresh(store: str, dataset: str) -> WorldModel:
+    """The thesis prior world on a cleared dataset of ``store``."""
+    world = WorldModel.open(store, dataset=dataset)
     world.clear()
     world.load(PRIOR)
+    return world
+
+
+def test_a_world_model_survives_reopening(persistent: str) -> None:
+    store = persistent
+    world = fresh(store, "reopen")
     execution = world.record_execution(SKILL.look, "stem", "robot", instruments=["camera"])
     world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Measured(execution))
     world.derive("robot", "truss")
@@ -92,12 +105,9 @@ def test_a_world_model_survives_reopening(spec: str, tmp_path: Path, oxigraph_se
     again.close()
 
 
-@pytest.mark.parametrize("spec", ["disk", "sparql"])
-def test_a_failed_transaction_writes_nothing(spec: str, tmp_path: Path, oxigraph_server: OxigraphServer) -> None:
-    store = f"disk:{tmp_path / 'db'}" if spec == "disk" else f"sparql:{oxigraph_server.url}"
-    world = WorldModel.open(store, dataset="rollback")
-    world.clear()
-    world.load(PRIOR)
+def test_a_failed_transaction_writes_nothing(persistent: str) -> None:
+    store = persistent
+    world = fresh(store, "rollback")
     snapshot = world.snapshot()
     with pytest.raises(AgrikbError), world.transaction():
         world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("half"))

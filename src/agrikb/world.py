@@ -203,16 +203,14 @@ class WorldModel:
         self.store.close()
 
     def _write(self, graph: URIRef, triples: Iterable[Triple]) -> None:
-        triples = list(triples)
-        with self.transaction():
-            self.store.add(graph, triples)
-        if graph == ASSERTED and not self._stale:
-            self._stale = any(p not in VALUE_PREDICATES for _, p, _ in triples)
+        self._change(self.store.add, graph, list(triples))
 
     def _unwrite(self, graph: URIRef, triples: Iterable[Triple]) -> None:
-        triples = list(triples)
+        self._change(self.store.remove, graph, list(triples))
+
+    def _change(self, op: Callable[[URIRef, list[Triple]], None], graph: URIRef, triples: list[Triple]) -> None:
         with self.transaction():
-            self.store.remove(graph, triples)
+            op(graph, triples)
         if graph == ASSERTED and not self._stale:
             self._stale = any(p not in VALUE_PREDICATES for _, p, _ in triples)
 

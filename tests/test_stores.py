@@ -50,6 +50,10 @@ def memory_traces() -> dict[str, list[dict]]:
     return traces("memory")
 
 
+def test_the_suite_gives_identical_traces_on_oxigraph_in_memory(memory_traces: dict) -> None:
+    assert traces("memory:oxigraph") == memory_traces
+
+
 def test_the_suite_gives_identical_traces_on_disk(memory_traces: dict, tmp_path: Path) -> None:
     assert traces(f"disk:{tmp_path / 'db'}") == memory_traces
 

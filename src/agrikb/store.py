@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Protocol
 from urllib.parse import quote
 
-from rdflib import Dataset, Graph, URIRef
+from rdflib import Dataset, Graph, Literal, URIRef, Variable
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.plugins.sparql.sparql import Query
 from rdflib.query import Result
@@ -130,6 +130,66 @@ class MemoryStore:
             self._journal = None
 
 
+def bound(text: str, bindings: dict[str, Node] | None) -> str:
+    """``text`` with ``bindings`` as a one-row ``VALUES`` block at the start of its outermost group:
+    the variables are bound before the pattern is matched, as rdflib's initBindings mean. Only IRIs
+    (checked) and literals (escaped by rdflib) are rendered."""
+    if not bindings:
+        return text
+    from .sparql import plain_iri
+
+    cells = []
+    for var, term in bindings.items():
+        if not var.isidentifier():
+            raise InputError(f"cannot bind {var!r}: not a variable name")
+        if isinstance(term, URIRef) and plain_iri(term):
+            cells.append(f"<{term}>")
+        elif isinstance(term, Literal) and (term.datatype is None or plain_iri(term.datatype)):
+            cells.append(term.n3())
+        else:
+            raise InputError(f"cannot bind ?{var} to {term!r}")
+    lines = [ln for ln in text.splitlines() if not ln.lstrip().startswith("#")]
+    head, brace, rest = "\n".join(lines).partition("{")
+    if not brace:
+        raise InputError("cannot bind parameters: the query has no group pattern")
+    return f"{head}{{ VALUES ({' '.join('?' + v for v in bindings)}) {{ ({' '.join(cells)}) }}{rest}"
+
+
+class OxigraphMemoryStore(MemoryStore):
+    """Oxigraph in memory: the quads in a pyoxigraph store (read through oxrdflib's rdflib API) and
+    SPARQL answered by Oxigraph's engine, 30-70 times faster than rdflib's on property paths."""
+
+    def __init__(self) -> None:
+        import pyoxigraph as ox
+        from oxrdflib import OxigraphStore
+
+        super().__init__()
+        self._ox = ox.Store()
+        self._ds = Dataset(store=OxigraphStore(store=self._ox), default_union=True)
+
+    def query(self, text: str, bindings: dict[str, Node] | None = None) -> Result:
+        from .backends import from_oxigraph
+
+        answer = self._ox.query(bound(text, bindings), use_default_graph_as_union=True)
+        if isinstance(answer, bool) or type(answer).__name__ == "QueryBoolean":
+            result = Result("ASK")
+            result.askAnswer = bool(answer)
+            return result
+        if type(answer).__name__ == "QueryTriples":
+            result = Result("CONSTRUCT")
+            g = Graph()
+            for t in answer:
+                g.add((from_oxigraph(t.subject), from_oxigraph(t.predicate), from_oxigraph(t.object)))
+            result.graph = g
+            return result
+        variables = [Variable(v.value) for v in answer.variables]
+        result = Result("SELECT")
+        result.vars = variables
+        result.bindings = [{v: from_oxigraph(row[v.toPython()[1:]]) for v in variables
+                            if row[v.toPython()[1:]] is not None} for row in answer]
+        return result
+
+
 class MirrorStore(MemoryStore):
     """A local in-memory copy of the world graphs kept in a :class:`~agrikb.backends.Backend`.
 
@@ -211,15 +271,18 @@ class MirrorStore(MemoryStore):
 
 
 def open_store(spec: str = "memory", *, dataset: str | None = None) -> Store:
-    """The store a spec names: ``memory``, ``disk:PATH`` or ``sparql:URL``."""
+    """The store a spec names: ``memory`` (rdflib), ``memory:oxigraph`` (Oxigraph's engine in memory;
+    the start of the fast path), ``disk:PATH`` or ``sparql:URL``."""
     from .backends import OxigraphFile, SparqlEndpoint
 
     kind, _, where = spec.partition(":")
-    if kind == "memory" and not where:
+    if kind == "memory" and where in ("", "rdflib"):
         return MemoryStore()
+    if kind == "memory" and where == "oxigraph":
+        return OxigraphMemoryStore()
     if kind == "disk" and where:
         path = Path(where) / quote(dataset, safe="") if dataset else Path(where)
         return MirrorStore(OxigraphFile(path))
     if kind == "sparql" and where:
         return MirrorStore(SparqlEndpoint(where), dataset)
-    raise InputError(f"unknown store {spec!r}; expected memory, disk:PATH or sparql:URL")
+    raise InputError(f"unknown store {spec!r}; expected memory, memory:oxigraph, disk:PATH or sparql:URL")

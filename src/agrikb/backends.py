@@ -25,7 +25,6 @@ from rdflib.term import Node
 from .errors import AgrikbError, InputError
 
 Triple = tuple[Node, Node, Node]
-COMMITS = URIRef("urn:agrikb:commits")
 COMMITTED = URIRef("urn:agrikb:committed")
 
 
@@ -62,22 +61,30 @@ def _block(graph: URIRef, triples: Iterable[Triple]) -> str:
 
 
 def guarded_update(removes: dict[URIRef, list[Triple]], adds: dict[URIRef, list[Triple]],
-                   marker: URIRef) -> str:
+                   marker: URIRef, commits: URIRef) -> str:
     """One SPARQL update: delete ``removes`` and insert ``adds`` only if every removed triple is still
-    there, and record ``marker`` in the commits graph when it happened."""
+    there, and record ``marker`` in the ``commits`` graph when it happened."""
     deleted = " ".join(_block(g, ts) for g, ts in removes.items() if ts)
     inserted = " ".join(_block(g, ts) for g, ts in adds.items() if ts)
-    inserted += f" GRAPH {_n3(COMMITS)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }}"
+    inserted += f" GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }}"
     return f"DELETE {{ {deleted} }} INSERT {{ {inserted} }} WHERE {{ {deleted} }}"
 
 
-def commit(backend: Backend, removes: dict[URIRef, list[Triple]], adds: dict[URIRef, list[Triple]]) -> None:
-    """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`."""
+def commit(backend: Backend, removes: dict[URIRef, list[Triple]], adds: dict[URIRef, list[Triple]],
+           commits: URIRef) -> None:
+    """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`.
+
+    The commit marker stays in the ``commits`` graph: their number only grows, so it tells other
+    writers' views that something changed."""
     marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
-    backend.update(guarded_update(removes, adds, marker))
-    if not backend.ask(f"ASK {{ GRAPH {_n3(COMMITS)} {{ {_n3(marker)} ?p ?o }} }}"):
+    backend.update(guarded_update(removes, adds, marker, commits))
+    try:
+        applied = backend.ask(f"ASK {{ GRAPH {_n3(commits)} {{ {_n3(marker)} ?p ?o }} }}")
+    except StoreUnavailableError as e:
+        raise StoreUnavailableError(f"the update was sent but could not be confirmed ({e}); reopen the world "
+                                    "model to see what was committed") from None
+    if not applied:
         raise ConflictError("another writer changed the same facts first; the transaction was not applied")
-    backend.update(f"DELETE DATA {{ GRAPH {_n3(COMMITS)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }} }}")
 
 
 def _literal(value: str, datatype: str | None) -> Literal:

@@ -55,7 +55,7 @@ def open_world(files: Sequence[str] | None, scenario: str | None = None, store: 
 
         paths += load_scenario(scenario).worlds
     paths += [Path(f) for f in files or []]
-    if not paths and store == "memory":
+    if not paths and store.startswith("memory"):
         paths = default_world_files()
     for p in paths:
         world.load(p)
@@ -116,14 +116,14 @@ def cmd_query(args: argparse.Namespace) -> int:
         path = Path(args.file)
         if not path.is_file():
             raise InputError(f"{path}: no such query file")
-        text, where = path.read_text(encoding="utf-8"), str(path)
+        try:
+            text, where = path.read_text(encoding="utf-8"), str(path)
+        except (OSError, UnicodeDecodeError) as e:
+            raise InputError(f"{path}: cannot read: {e}") from None
     else:
         text, where = args.query, "query"
-    from .sparql import check_syntax
-
-    check_syntax(text, where)
     world = open_world(args.world, store=args.store, dataset=args.dataset)
-    return _print_result(world, world.query(text), args.format)
+    return _print_result(world, world.query(text, where=where), args.format)
 
 
 def cmd_infer(args: argparse.Namespace) -> int:
@@ -281,8 +281,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="agrikb", description="A knowledge-based world model for a tomato-harvesting robot.",
                 epilog=EPILOG)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    world_help = ("world file (Turtle, or TriG saved by --save/--out); repeatable; default: the thesis' "
-                  "prior world in its plant")
+    world_help = ("world file (Turtle, or TriG saved by --save/--out) to add; repeatable; default, on an "
+                  "empty memory store: the thesis' prior world in its plant. On a disk or sparql store "
+                  "the files are added to the stored world model")
 
     def store_options(cmd: argparse.ArgumentParser, dataset: bool = True) -> None:
         cmd.add_argument("--store", default="memory", metavar="SPEC",

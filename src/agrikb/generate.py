@@ -15,6 +15,8 @@ from typing import TextIO
 import numpy as np
 from tqdm import tqdm
 
+from .errors import InputError
+
 HEADER = """@prefix agk: <https://w3id.org/agrikb/ontology#> .
 @prefix : <https://w3id.org/agrikb/id/> .
 
@@ -79,10 +81,13 @@ def write_greenhouse(out: TextIO, plants: int, seed: int = 0, *, progress: bool 
 def generate(path: str | Path, plants: int, seed: int = 0, *, progress: bool = True) -> Path:
     """Write a greenhouse of ``plants`` plants to ``path`` (Turtle); returns the path."""
     if plants < 0:
-        raise ValueError(f"plants must be 0 or more, got {plants}")
+        raise InputError(f"plants must be 0 or more, got {plants}")
     path = Path(path)
-    with path.open("w", encoding="utf-8") as f:
-        write_greenhouse(f, plants, seed, progress=progress)
+    try:
+        with path.open("w", encoding="utf-8") as f:
+            write_greenhouse(f, plants, seed, progress=progress)
+    except OSError as e:
+        raise InputError(f"{path}: cannot write: {e.strerror or e}") from None
     return path
 
 

@@ -104,6 +104,8 @@ def load_into(world: WorldModel, source: str | Path, *, data: str | None = None,
 def _check_iris(label: str, g: Graph) -> None:
     for triple in g:
         for term in triple:
+            if isinstance(term, Literal) and term.datatype is not None:
+                term = term.datatype
             if isinstance(term, URIRef) and not plain_iri(term):
                 raise InputError(f"{label}: malformed IRI <{term}> (spaces and <>\"{{}}|^`\\ are not allowed)")
 
@@ -127,7 +129,11 @@ def _load_saved(world: WorldModel, label: str, ds: Dataset) -> None:
     parts = {n: ds.graph(n) for n in (ASSERTED, INFERRED, PROVENANCE)}
     for g in parts.values():
         _check_terms(world, label, g)
-    clash = [str(n) for n in parts[ASSERTED].objects(None, AGK.name) if world.has_object(str(n))]
+    names = [str(n) for n in parts[ASSERTED].objects(None, AGK.name)]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise IntegrityError(f"{label}: two objects are called {twice[0]!r}")
+    clash = [n for n in names if world.has_object(n)]
     if clash and not all((s, AGK.name, Literal(c)) in world.graph(ASSERTED)
                          for c in clash for s in parts[ASSERTED].subjects(AGK.name, Literal(c))):
         raise IntegrityError(f"{label}: objects {', '.join(sorted(clash))} exist already")
@@ -204,11 +210,13 @@ def _load_world_graph(world: WorldModel, label: str, g: Graph) -> None:
 
     topo: list[tuple[Node, list[float] | None]] = []
     restated: list[tuple[Node, list[float]]] = []
-    for rel in set(g.subjects(RDF.type, AGK.TopographicRelation)):
+    ends: dict[tuple[URIRef, frozenset[Node]], Node] = {}
+    for rel in sorted(set(g.subjects(RDF.type, AGK.TopographicRelation))):
         src = _one(g, label, rel, AGK.source, objects)
         tgt = _one(g, label, rel, AGK.target, objects)
         if src == tgt:
             raise IntegrityError(f"{label}: relation {rel} joins {src} to itself")
+        _one_per_pair(world, label, ends, AGK.TopographicRelation, rel, src, tgt)
         vec = [_number(g, label, rel, p) for p in (AGK.x, AGK.y, AGK.z)]
         for p in (AGK.x, AGK.y, AGK.z):
             g.remove((rel, p, None))
@@ -223,9 +231,9 @@ def _load_world_graph(world: WorldModel, label: str, g: Graph) -> None:
         if (rel, AGK.inFrame, None) not in g:
             extra.append((rel, AGK.inFrame, AGK.WorldFrame))
         topo.append((rel, vec))
-    for rel in set(g.subjects(RDF.type, AGK.PhysicalRelation)):
-        _one(g, label, rel, AGK.source, objects)
-        _one(g, label, rel, AGK.target, objects)
+    for rel in sorted(set(g.subjects(RDF.type, AGK.PhysicalRelation))):
+        _one_per_pair(world, label, ends, AGK.PhysicalRelation, rel, _one(g, label, rel, AGK.source, objects),
+                      _one(g, label, rel, AGK.target, objects))
         models = list(g.objects(rel, AGK.model))
         if len(models) != 1:
             raise IntegrityError(f"{label}: physical relation {rel} needs exactly one agk:model")
@@ -259,6 +267,19 @@ def _load_world_graph(world: WorldModel, label: str, g: Graph) -> None:
             an, bn = world.name(a), world.name(b)  # type: ignore[arg-type]
             if world.relation(an, bn, "topological") is None:
                 world.connect(an, bn, attached=prop == AGK.attachedTo, origin=source)
+
+
+def _one_per_pair(world: WorldModel, label: str, ends: dict[tuple[URIRef, frozenset[Node]], Node],
+                  kind: URIRef, rel: Node, src: Node, tgt: Node) -> None:
+    """Refuse a second relation of one kind between the same two objects (in either direction)."""
+    key = (kind, frozenset((src, tgt)))
+    known = ends.setdefault(key, rel)
+    a = world.graph(GRAPH.asserted)
+    others = [r for r in set(a.subjects(AGK.source, src)) | set(a.subjects(AGK.source, tgt))
+              if (r, RDF.type, kind) in a and {a.value(r, AGK.source), a.value(r, AGK.target)} == {src, tgt}]
+    if known != rel or any(r != rel for r in others):
+        raise IntegrityError(f"{label}: {rel} is a second {kind.fragment} between {src} and {tgt}; "
+                             "one relation per pair of objects, with its history as revisions")
 
 
 def _check_part_cycles(world: WorldModel, label: str, g: Graph) -> None:

@@ -51,7 +51,8 @@ class Step:
     reasons: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
-        """The step as the JSON trace contract of DESIGN.md has it (keys only where they apply)."""
+        """The step as the JSON trace contract has it (README, "scenarios run --json"): keys only where
+        they apply."""
         out: dict[str, Any] = {"step": self.step, "query": self.query, "conclusion": self.conclusion}
         for key in ("skill", "plan", "object"):
             if getattr(self, key) is not None:

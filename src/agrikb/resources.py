@@ -44,5 +44,7 @@ def query_text(name: str) -> str:
     """The text of a packaged SPARQL query, ``queries/<name>.rq``."""
     resource = files("agrikb") / "queries" / f"{name}.rq"
     if not resource.is_file():
-        raise KeyError(f"no packaged query named {name!r}")
+        from .errors import UnknownTermError
+
+        raise UnknownTermError(f"no packaged query named {name!r}")
     return resource.read_text(encoding="utf-8")

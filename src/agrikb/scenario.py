@@ -210,14 +210,22 @@ def build(scenario: Scenario, clock: SimClock | None = None,
           store: str = "memory") -> tuple[WorldModel, SkillLibrary, Simulator]:
     """The world model (on a fresh dataset of ``store``, named after the scenario), skill library
     and simulator a scenario describes."""
-    world = WorldModel.open(store, dataset=scenario.name, clock=clock)
-    world.clear()
-    try:
-        for w in scenario.worlds:
-            world.load(w)
-        library = SkillLibrary.load(scenario.skills)
-    except AgrikbError as e:
-        raise type(e)(f"{scenario.path}: {e}") from None
+    def read(world: WorldModel) -> SkillLibrary:
+        try:
+            for w in scenario.worlds:
+                world.load(w)
+            return SkillLibrary.load(scenario.skills)
+        except AgrikbError as e:
+            raise type(e)(f"{scenario.path}: {e}") from None
+
+    if store.startswith("memory"):
+        world = WorldModel.open(store, dataset=scenario.name, clock=clock)
+        library = read(world)
+    else:  # check every file before the stored world model of an earlier run is replaced
+        read(WorldModel())
+        world = WorldModel.open(store, dataset=scenario.name, clock=clock)
+        world.clear()
+        library = read(world)
     library.attach(world)
     for name in scenario.positions:
         if not world.has_object(name):

@@ -17,7 +17,7 @@ from rdflib import RDF, RDFS, Graph, Namespace, URIRef
 from rdflib.namespace import SH
 
 from . import integrity, validation
-from .errors import IntegrityError, UnknownTermError
+from .errors import InputError, IntegrityError, UnknownTermError
 from .integrity import integrity_shapes
 from .loader import parse, read
 from .namespace import AGK, GRAPH
@@ -128,6 +128,8 @@ class SkillLibrary:
 
         A target outside the classes the skill applies to fails with that reason.
         """
+        if condition not in ("pre", "post"):
+            raise InputError(f"condition must be 'pre' or 'post', got {condition!r}")
         s = skill if isinstance(skill, Skill) else self.skill(skill)
         focus = world.iri(target)
         world.ensure_inferred()

@@ -1,7 +1,8 @@
 """SPARQL: the packaged queries of the decision loop and the user-facing query entry point.
 
-Queries are ``.rq`` files under ``agrikb/queries``. Parameters are bound, never pasted: scalar
-parameters through the engine's initial bindings, sets of IRIs (such as the objects already passed)
+Queries are ``.rq`` files under ``agrikb/queries``. Parameters are bound, never pasted as names:
+scalar parameters through the engine's initial bindings (on Oxigraph, a leading ``VALUES`` row
+rendered from checked RDF terms, see :func:`agrikb.store.bound`), sets of IRIs (the objects passed)
 through a ``FILTER (?x NOT IN (...))`` line rendered from RDF terms in place of a ``# ?x NOT IN $set``
 comment; :func:`_render_iri` checks each term so that none can close the list or alter the query.
 """

@@ -9,6 +9,7 @@ and a persistent store receives each transaction whole or not at all.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -21,11 +22,10 @@ from rdflib.plugins.sparql.sparql import Query
 from rdflib.query import Result
 from rdflib.term import Node
 
-from .backends import Backend, commit
+from .backends import Backend, Triple, commit
 from .errors import InputError
 from .namespace import GRAPH
 
-Triple = tuple[Node, Node, Node]
 WORLD_GRAPHS = (GRAPH.asserted, GRAPH.inferred, GRAPH.provenance)
 # What a persistent or shared store keeps; the rest is derived again by each process.
 SHARED_GRAPHS = (GRAPH.asserted, GRAPH.provenance)
@@ -104,30 +104,40 @@ class MemoryStore:
     def query(self, text: str, bindings: dict[str, Node] | None = None) -> Result:
         prepared = self._prepared.get(text)
         if prepared is None:
-            prepared = prepareQuery(text)
+            try:
+                prepared = prepareQuery(text)
+            except Exception as e:  # rdflib raises bare Exceptions for unknown prefixes and the like
+                raise InputError(f"query: {e}") from None
             if len(self._prepared) < 256:
                 self._prepared[text] = prepared
         return self._ds.query(prepared, initBindings=bindings or {})
 
     @contextmanager
     def transaction(self) -> Iterator[None]:
-        """Group writes; on an exception undo them all, so the store is as it was."""
-        if self._journal is not None:  # nested: the outer transaction owns the rollback
-            yield
-            return
-        self._journal = []
+        """Group writes; on an exception undo them all, so the store is as it was. A nested
+        transaction that fails undoes its own writes (a savepoint) and lets the outer one go on."""
+        outer = self._journal is None
+        if outer:
+            self._journal = []
+        mark = len(self._journal)  # type: ignore[arg-type]
         try:
             yield
         except BaseException:
-            for op, name, t in reversed(self._journal):
-                g = self._ds.graph(name)
-                if op == "add":
-                    g.remove(t)
-                else:
-                    g.add(t)
+            self._undo(mark)
             raise
         finally:
-            self._journal = None
+            if outer:
+                self._journal = None
+
+    def _undo(self, mark: int) -> None:
+        journal = self._journal or []
+        for op, name, t in reversed(journal[mark:]):
+            g = self._ds.graph(name)
+            if op == "add":
+                g.remove(t)
+            else:
+                g.add(t)
+        del journal[mark:]
 
 
 def bound(text: str, bindings: dict[str, Node] | None) -> str:
@@ -148,11 +158,12 @@ def bound(text: str, bindings: dict[str, Node] | None) -> str:
             cells.append(term.n3())
         else:
             raise InputError(f"cannot bind ?{var} to {term!r}")
-    lines = [ln for ln in text.splitlines() if not ln.lstrip().startswith("#")]
-    head, brace, rest = "\n".join(lines).partition("{")
-    if not brace:
+    body = "\n".join(ln for ln in text.splitlines() if not ln.lstrip().startswith("#"))
+    where = re.search(r"\bWHERE\s*\{", body, re.IGNORECASE) or re.search(r"\{", body)
+    if where is None:
         raise InputError("cannot bind parameters: the query has no group pattern")
-    return f"{head}{{ VALUES ({' '.join('?' + v for v in bindings)}) {{ ({' '.join(cells)}) }}{rest}"
+    block = f" VALUES ({' '.join('?' + v for v in bindings)}) {{ ({' '.join(cells)}) }}"
+    return body[:where.end()] + block + body[where.end():]
 
 
 class OxigraphMemoryStore(MemoryStore):
@@ -205,21 +216,22 @@ class MirrorStore(MemoryStore):
         self.shared = backend.shared
         prefix = f"urn:agrikb:dataset:{quote(dataset, safe='')}:" if dataset else str(GRAPH)
         self._remote = {g: URIRef(prefix + str(g)[len(str(GRAPH)):]) for g in SHARED_GRAPHS}
-        self._count = -1
+        self._commits = URIRef(prefix + "commits")
+        self._seen = -1  # how many commits the local view reflects
         self.refresh(force=True)
 
     def refresh(self, force: bool = False) -> bool:
-        remote = list(self._remote.values())
         if not force and not self.shared:
             return False
-        if not force and self.backend.count(remote) == self._count:
+        commits = self.backend.count([self._commits])
+        if not force and commits == self._seen:
             return False
         for local, name in self._remote.items():
             g = self._ds.graph(local)
             g.remove((None, None, None))
             for t in self.backend.triples(name):
                 g.add(t)
-        self._count = sum(len(self._ds.graph(g)) for g in self._remote)
+        self._seen = commits
         return True
 
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
@@ -232,13 +244,11 @@ class MirrorStore(MemoryStore):
 
     @contextmanager
     def transaction(self) -> Iterator[None]:
-        if self._journal is not None:
-            yield
-            return
+        outer = self._journal is None
         with super().transaction():
             yield
-            journal = self._journal or []
-            self._push(journal)
+            if outer:
+                self._push(self._journal or [])
 
     def _push(self, journal: list[tuple[str, URIRef, Triple]]) -> None:
         first: dict[tuple[URIRef, Triple], bool] = {}
@@ -257,14 +267,15 @@ class MirrorStore(MemoryStore):
             elif not was and last[key]:
                 adds.setdefault(self._remote[name], []).append(t)
         if removes or adds:
-            commit(self.backend, removes, adds)
-            self._count += sum(map(len, adds.values())) - sum(map(len, removes.values()))
+            commit(self.backend, removes, adds, self._commits)
+            self._seen += 1
 
     def clear(self) -> None:
-        self.backend.update(" ".join(f"DROP SILENT GRAPH <{g}> ;" for g in self._remote.values()).rstrip(" ;"))
+        graphs = [*self._remote.values(), self._commits]
+        self.backend.update(" ; ".join(f"DROP SILENT GRAPH <{g}>" for g in graphs))
         for local in self._remote:
             self._ds.graph(local).remove((None, None, None))
-        self._count = 0
+        self._seen = 0
 
     def close(self) -> None:
         self.backend.close()

@@ -27,20 +27,19 @@ from rdflib.term import Node
 
 from . import integrity, provenance, sparql
 from .backends import ConflictError
-from .errors import IntegrityError, NotInvertibleError, UnknownTermError
+from .errors import InputError, IntegrityError, NotInvertibleError, UnknownTermError
 from .namespace import AGK, GRAPH, ID
 from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
 from .reasoning import Reasoner, owlrl_closure
 from .relations import Relation, as_vector, format_vector, kind_class
 from .resources import data_files
-from .store import MemoryStore, Store, Triple, open_store
+from .store import WORLD_GRAPHS, MemoryStore, Store, Triple, open_store
 
 T = TypeVar("T")
 ONTOLOGY = GRAPH.ontology
 ASSERTED = GRAPH.asserted
 INFERRED = GRAPH.inferred
 PROVENANCE = GRAPH.provenance
-WORLD_GRAPHS = (ASSERTED, INFERRED, PROVENANCE)
 # Predicates that hold a relation's current value. No ontology axiom reasons over them, so they are
 # kept out of the reasoner's input and changing a value does not make the inferred graph stale.
 VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.currentValue})
@@ -151,7 +150,12 @@ class WorldModel:
         """Group writes: all of them happen, or (on an exception) none does. The outermost
         transaction ends by checking the integrity shapes on the nodes it wrote."""
         if self._depth:
-            yield
+            try:
+                with self.store.transaction():  # a savepoint: a failed inner write undoes itself
+                    yield
+            except BaseException:
+                self._stale = True
+                raise
             return
         self._depth += 1
         try:
@@ -307,12 +311,8 @@ class WorldModel:
 
     def parts(self, whole: str) -> list[str]:
         """Every part of ``whole``, asserted or inferred, by name."""
-        w = self.iri(whole)
-        self.ensure_inferred()
-        found = set()
-        for g in (self.graph(ASSERTED), self.graph(INFERRED)):
-            found.update(g.subjects(AGK.partOf, w))
-        return sorted(self.name(p) for p in found if (p, AGK.name, None) in self.graph(ASSERTED))
+        rows = self.select("parts", {"whole": self.iri(whole)})
+        return sorted({str(r.name) for r in rows})
 
     # ----------------------------------------------------------------- reading relations
 
@@ -534,6 +534,10 @@ class WorldModel:
                                        (rel, AGK.target, t), (rel, AGK.connection, prop), (s, prop, t)])
             else:
                 rel = existing.iri
+                stored = self.graph(ASSERTED).value(rel, AGK.connection)
+                if stored != prop and attached:
+                    raise IntegrityError(f"{a!r} and {b!r} are connected already, not as an attachment; "
+                                         "disconnect them first")
             self._new_value(rel, None, origin)
         return self.relation(a, b, "topological")  # type: ignore[return-value]
 
@@ -545,9 +549,10 @@ class WorldModel:
             raise UnknownTermError(f"no connection between {a!r} and {b!r}")
         g = self.graph(ASSERTED)
         rel = existing.iri
-        s, t, prop = g.value(rel, AGK.source), g.value(rel, AGK.target), g.value(rel, AGK.connection)
+        s, t = g.value(rel, AGK.source), g.value(rel, AGK.target)
         with self.transaction():
-            self._unwrite(ASSERTED, list(g.triples((rel, None, None))) + [(s, prop, t), (t, prop, s)])
+            direct = [(x, p, y) for p in (AGK.connects, AGK.attachedTo) for x, y in ((s, t), (t, s))]
+            self._unwrite(ASSERTED, list(g.triples((rel, None, None))) + direct)
             if existing.value is not None:
                 self._write(PROVENANCE, provenance.invalidation_triples(existing.value, self.clock()))
 
@@ -592,6 +597,8 @@ class WorldModel:
         """Record one skill execution as a PROV activity; measured values then cite it."""
         if outcome not in ("successful", "failed"):
             raise IntegrityError(f"execution outcome must be successful or failed, got {outcome!r}")
+        if not sparql.plain_iri(skill):
+            raise InputError(f"the skill of an execution must be an IRI, got {skill!r}")
         t, r = self.iri(target), self.iri(robot)
         tools = [self.iri(i) for i in instruments]
         prov_graph = self.graph(PROVENANCE)
@@ -620,9 +627,9 @@ class WorldModel:
         if self._stale:
             self.infer()
 
-    def query(self, text: str, bindings: Mapping[str, Node] | None = None) -> Result:
+    def query(self, text: str, bindings: Mapping[str, Node] | None = None, *, where: str = "query") -> Result:
         """Run a SPARQL 1.1 query over all graphs, with ``bindings`` as bound parameters."""
-        sparql.check_syntax(text)
+        sparql.check_syntax(text, where)
         self.ensure_inferred()
         return self.store.query(text, dict(bindings or {}))
 
@@ -718,7 +725,10 @@ class WorldModel:
 
     def save(self, path: str | Path) -> None:
         """Write the world model, provenance included, as TriG."""
-        Path(path).write_text(self.serialize("trig"), encoding="utf-8")
+        try:
+            Path(path).write_text(self.serialize("trig"), encoding="utf-8")
+        except OSError as e:
+            raise InputError(f"{path}: cannot write: {e.strerror or e}") from None
 
 
 __all__ = ["WorldModel", "Inconsistency", "Nominal", "Measured", "Derived", "ASSERTED", "INFERRED", "PROVENANCE",

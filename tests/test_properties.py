@@ -1,0 +1,1238 @@
+"""Property-based tests (hypothesis) of three entry points: the world model's write API, the scenario
+loader and the command line.
+
+1. World model: random sequences of writes (objects with odd names and classes, relations with odd
+   vectors and origins, connections, parts, derivations, shifts) on a copy of the thesis' prior world.
+   Each write succeeds or raises an :class:`AgrikbError` with a message; a write that fails leaves the
+   asserted, inferred and provenance graphs exactly as they were (compared as sorted N-Triples).
+2. Scenario loader: mutants of a valid scenario file (dropped keys, wrong types, unknown keys, bad
+   vectors and disturbance kinds, missing or malformed world files, garbage bytes, truncations) are
+   loaded and prepared; each is accepted or refused with an :class:`AgrikbError` naming the file.
+3. Command line: argv lists from a grammar of the real subcommands and options, with generated and
+   often malformed files; the exit code is 0, 1 or 2 and stderr never shows a traceback nor the
+   catch-all "internal error".
+
+The examples per property come from the ``agrikb-properties`` settings profile below: 500 each
+(``AGRIKB_HYPOTHESIS_EXAMPLES`` sets another number), derandomized so that CI is reproducible.
+
+To keep 500 examples cheap, each world-model example starts from a copy of a world loaded once (the
+triples are copied; nothing is parsed), and the reasoner is memoized on its input: OWL 2 RL over the
+same ontology and asserted facts gives the same closure, so a cached closure is only reused for an
+identical abox (and never when blank nodes are involved). World files used on hot paths have no
+blank nodes for that reason.
+
+Bugs the properties found are each reproduced by a ``strict`` xfail test at the end of the file; the
+main properties leave those inputs out (the strategy comment says where), so they stay green and a
+fix shows up as an XPASS.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import io
+import os
+import re
+import shutil
+import tempfile
+import tomllib
+from collections.abc import Iterator
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from decimal import Decimal
+from functools import cache, reduce
+from pathlib import Path
+from typing import Any
+from unittest import mock
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, event, given, note, settings
+from hypothesis import strategies as st
+from rdflib import BNode, Graph, URIRef
+
+import agrikb.world as world_module
+from agrikb.cli import build_parser, main
+from agrikb.errors import AgrikbError
+from agrikb.namespace import AGK, ID
+from agrikb.provenance import Derived, Measured, Nominal
+from agrikb.reasoning import owlrl_closure
+from agrikb.relations import as_vector
+from agrikb.scenario import load_scenario, prepare, run_scenario
+from agrikb.skills import SKILL
+from agrikb.store import MemoryStore
+from agrikb.world import ASSERTED, INFERRED, ONTOLOGY, PROVENANCE, WorldModel
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+PRIOR = SCENARIOS / "worlds" / "thesis-prior.ttl"
+
+# --------------------------------------------------------------------------- settings
+
+
+def _examples() -> int:
+    raw = os.environ.get("AGRIKB_HYPOTHESIS_EXAMPLES", "500")
+    try:
+        n = int(raw)
+    except ValueError:
+        raise ValueError(f"AGRIKB_HYPOTHESIS_EXAMPLES must be a positive integer, got {raw!r}") from None
+    if n < 1:
+        raise ValueError(f"AGRIKB_HYPOTHESIS_EXAMPLES must be a positive integer, got {raw!r}")
+    return n
+
+
+EXAMPLES = _examples()
+settings.register_profile(
+    "agrikb-properties",
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=True,
+    database=None,  # derandomized runs need no example database (and write no .hypothesis/)
+    print_blob=False,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
+                           HealthCheck.data_too_large, HealthCheck.filter_too_much],
+)
+# Applied per test (not loaded globally), so that other test modules keep their own settings.
+PROFILE = settings.get_profile("agrikb-properties")
+# The machine itself is only run on a few scenario mutants: a run costs about half a second.
+RUN_PROFILE = settings(PROFILE, max_examples=max(1, EXAMPLES // 50))
+
+# --------------------------------------------------------------------------- shared helpers
+
+_CLOSURES: dict[tuple[Any, ...], frozenset] = {}
+
+
+def _has_bnode(triples: Any) -> bool:
+    return any(isinstance(term, BNode) for triple in triples for term in triple)
+
+
+def _memo_closure(tbox: Graph, abox: Graph) -> set:
+    """owlrl_closure, memoized on its input (the ontology up to blank-node labels, the abox exactly)."""
+    if _has_bnode(abox):
+        return owlrl_closure(tbox, abox)
+    key = (frozenset(tuple(None if isinstance(t, BNode) else t for t in triple) for triple in tbox), len(tbox),
+           frozenset(abox))
+    hit = _CLOSURES.get(key)
+    if hit is None:
+        closure = owlrl_closure(tbox, abox)
+        if _has_bnode(closure) or len(_CLOSURES) > 2048:
+            return closure
+        hit = _CLOSURES[key] = frozenset(closure)
+    return set(hit)
+
+
+def fast_reasoner() -> contextlib.AbstractContextManager:
+    """World models created inside use the memoized reasoner (the same closures, computed once)."""
+    return mock.patch.object(world_module, "owlrl_closure", _memo_closure)
+
+
+def canonical(world: WorldModel) -> dict[str, list[str]]:
+    """The asserted, inferred and provenance graphs as sorted N-Triples lines."""
+    out = {}
+    for name in (ASSERTED, INFERRED, PROVENANCE):
+        text = world.graph(name).serialize(format="nt")
+        out[str(name)] = sorted(line for line in text.splitlines() if line.strip())
+    return out
+
+
+def changes(before: dict[str, list[str]], after: dict[str, list[str]]) -> str:
+    lines = []
+    for name in before:
+        old, new = set(before[name]), set(after[name])
+        lines += [f"  {name} - {t}" for t in sorted(old - new)[:5]]
+        lines += [f"  {name} + {t}" for t in sorted(new - old)[:5]]
+    return "\n".join(lines)
+
+
+def _clock() -> datetime:
+    return datetime(2026, 1, 1, 8, 0, tzinfo=UTC)
+
+
+def weighted(*choices: tuple[int, st.SearchStrategy]) -> st.SearchStrategy:
+    """one_of with weights: the common, valid inputs more often than the odd ones. (one_of drops
+    repeated branches, so each repetition is a distinct strategy object.)"""
+    return st.one_of(*[s.map(_same) for w, s in choices for _ in range(w)])
+
+
+def _same(x: Any) -> Any:
+    return x
+
+
+# --------------------------------------------------------------------------- 1. the world model
+
+# The objects of thesis-prior.ttl (checked when the prototype is built).
+KNOWN = ["arm", "base", "camera", "encoders", "gripper", "origin", "peduncle", "robot", "stem", "truss",
+         "wrist-sensor"]
+
+
+@dataclass(frozen=True)
+class Prototype:
+    ontology: tuple
+    asserted: tuple
+    inferred: tuple
+    provenance: tuple
+    values: tuple[URIRef, ...]
+
+
+@cache
+def prototype() -> Prototype:
+    """The thesis' prior world, loaded and inferred once; examples start from copies of it."""
+    w = WorldModel(clock=_clock)
+    w.load(PRIOR)
+    w.infer()
+    assert w.objects() == KNOWN, "thesis-prior.ttl changed; update KNOWN in this file"
+    values = tuple(sorted(w.graph(PROVENANCE).subjects(world_module.RDF.type, AGK.RelationValue)))
+    return Prototype(tuple(w.graph(ONTOLOGY)), tuple(w.graph(ASSERTED)), tuple(w.graph(INFERRED)),
+                     tuple(w.graph(PROVENANCE)), values)
+
+
+def fresh_world() -> WorldModel:
+    """A copy of the prototype: the same quads in a new in-memory store (a few milliseconds)."""
+    p = prototype()
+    store = MemoryStore()
+    store.add(ONTOLOGY, p.ontology)
+    world = WorldModel(store, clock=_clock, reasoner=_memo_closure)
+    store.add(ASSERTED, p.asserted)
+    store.add(INFERRED, p.inferred)
+    store.add(PROVENANCE, p.provenance)
+    return world
+
+
+ROBOT_IRI = ID["robot"]
+TRUSS_IRI = ID["truss"]
+# Names that stress the naming rules: quotes, braces, '#', newlines, padding, unicode, IRIs of this
+# and other namespaces, IRIs already in use for relations, percent-escapes.
+ODD_NAMES = ["", " ", "robot ", " robot", "\nleaf", "a\"b", "it's", "{x}", "}{", "#", "a#b", "line\nbreak", "tab\tx",
+             "cr\r", "ü", "🍅", "日本語", "\u200b", "\x00", "<>", "a b", "%2F", "a/b", "a%20b", "\\", '"""',
+             "@en", "^^xsd:string", "_:b0", "origin-robot", "stem-peduncle", "relation/topographic/robot/truss",
+             "relation%2Ftopographic%2Frobot%2Ftruss", "https://w3id.org/agrikb/id/robot",
+             "http://example.org/other#thing", "urn:x:y", "agk:Stem", "execution/robot/1", "robot/value/1"]
+# Lone surrogates are left out of generated text: they are the subject of a known bug (see the end).
+TEXT = st.text(st.characters(exclude_categories=("Cs",)), max_size=10)
+NEW_NAMES = st.one_of(st.sampled_from(ODD_NAMES), TEXT, st.from_regex(r"[a-z][a-z0-9-]{0,8}", fullmatch=True))
+CLASSES = st.one_of(
+    st.sampled_from(["Stem", "Leaf", "Truss", "Tomato", "Robot", "Camera", "PhysicalObject", "agk:Peduncle",
+                     "https://w3id.org/agrikb/ontology#Plant", "Disturbance", "VisualOcclusion", "Task", "Plan",
+                     "TopographicRelation", "Stalk", "", "agk:", "agk:Stem ", " Stem", "stem", "foaf:Person",
+                     "http://example.org/Foo", "http://ex.org/a b", "urn:x", "agk:agk:Stem", "#Stem"]),
+    st.sampled_from([AGK.Stem, AGK.Leaf, AGK.Robot, AGK.Disturbance, URIRef("http://example.org/Stem"),
+                     URIRef("")]),
+    TEXT,
+)
+FINITE = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e300, max_value=1e300)
+# Integers stay within the range of floats: larger ones are a known bug (see the end).
+COMPONENTS = st.one_of(
+    FINITE, st.integers(-10**6, 10**6), st.integers(-10**300, 10**300), st.booleans(), TEXT, st.none(),
+    st.sampled_from([float("nan"), float("inf"), -float("inf"), "1.5", " 2 ", "nan", "1e999", Decimal("NaN"),
+                     Decimal("sNaN"), Decimal("1e999"), Decimal("0.1"), 1 + 2j, np.float32(1.5), np.int64(3),
+                     np.float64("nan"), [1.0], (), {}]),
+)
+ODD_VECTORS = st.one_of(
+    st.tuples(FINITE, FINITE, FINITE),
+    st.lists(FINITE, min_size=3, max_size=3).map(np.array),
+    st.lists(st.integers(-5, 5), min_size=3, max_size=3),
+    st.lists(COMPONENTS, min_size=3, max_size=3),
+    st.lists(COMPONENTS, max_size=5),
+    st.sampled_from(["1,2,3", "abc", "", "123", b"123", None, 5, 3.0, True, {"x": 1, "y": 2, "z": 3}, {1, 2, 3},
+                     np.zeros((3, 1)), np.zeros((1, 3)), np.zeros(0), np.array([1, 2, 3], dtype=object),
+                     np.array(["a", "b", "c"]), range(3), range(4)]),
+    st.builds(lambda: iter([1.0, 2.0, 3.0])),
+)
+VECTORS = weighted((6, st.lists(st.floats(-10, 10), min_size=3, max_size=3)), (2, ODD_VECTORS))
+EXECUTIONS = st.sampled_from([ID["execution/robot/1"], ID["execution/robot/2"], ID["execution/truss/1"],
+                              URIRef("urn:agrikb:no-such-execution"), ID["origin-robot/value/1"], SKILL.look])
+
+
+@st.composite
+def value_iris(draw: st.DrawFn) -> URIRef:
+    """A relation value: one of the prototype's, one a write will create, or none at all."""
+    return draw(st.one_of(
+        st.deferred(lambda: st.sampled_from(prototype().values)),
+        st.sampled_from([ID["relation/topographic/robot/truss/value/1"], ID["origin-robot/value/2"],
+                         ID["peduncle-truss/value/2"], URIRef("urn:agrikb:no-such-value"), ID["robot"]]),
+    ))
+
+
+ODD_ORIGINS = st.one_of(
+    st.builds(Nominal, TEXT),
+    st.builds(Measured, EXECUTIONS),
+    st.builds(Derived, st.lists(value_iris(), max_size=3).map(tuple),
+              st.one_of(st.just("composition"), TEXT), st.one_of(st.none(), EXECUTIONS),
+              st.one_of(st.none(), st.just(ROBOT_IRI))),
+    st.sampled_from([None, "nominal", 42, Nominal, ("prior",)]),
+)
+ORIGINS = weighted((3, st.just(Nominal())), (2, ODD_ORIGINS))
+MODELS = st.sampled_from([AGK.ForceBalance, AGK.MaximumPressure, AGK.Stem, URIRef("urn:model"), ID["robot"]])
+FRAMES = st.sampled_from([AGK.WorldFrame, ID["robot"], URIRef("urn:frame")])
+SKILLS = st.sampled_from([SKILL.look, SKILL.move, SKILL.shake, URIRef("urn:skill:x")])
+
+
+@dataclass(frozen=True)
+class Op:
+    """One call of the world model's write API."""
+
+    method: str
+    args: tuple
+    kwargs: tuple[tuple[str, Any], ...] = ()
+
+    def __call__(self, world: WorldModel) -> Any:
+        return getattr(world, self.method)(*self.args, **dict(self.kwargs))
+
+    def __repr__(self) -> str:
+        inner = [repr(a) for a in self.args] + [f"{k}={v!r}" for k, v in self.kwargs]
+        return f"world.{self.method}({', '.join(inner)})"
+
+
+def _kwargs(**kw: Any) -> tuple[tuple[str, Any], ...]:
+    return tuple((k, v) for k, v in kw.items() if v is not _OMIT)
+
+
+_OMIT = object()
+
+
+def maybe(strategy: st.SearchStrategy) -> st.SearchStrategy:
+    return st.one_of(st.just(_OMIT), strategy)
+
+
+@st.composite
+def programs(draw: st.DrawFn) -> list[Op]:
+    """A sequence of writes over the known objects, some new names and some unknown ones."""
+    pool = draw(st.lists(NEW_NAMES, max_size=4, unique=True))
+    names = weighted((6, st.sampled_from(KNOWN)), (3, st.sampled_from(pool or ["ghost"])),
+                     (1, st.sampled_from(["ghost", "", "Robot", ROBOT_IRI, TRUSS_IRI, URIRef("urn:x")])),
+                     (1, NEW_NAMES))
+    # Physical relations go out of the robot only: one stored the other way round is a known bug.
+    physical_targets = names.filter(lambda n: n not in ("robot", ROBOT_IRI))
+    physical_sources = st.sampled_from(["robot", ROBOT_IRI, "ghost", ""])
+    new_objects = st.builds(lambda n, c, p: Op("add_object", (n, c), _kwargs(part_of=p)),
+                            weighted((4, st.sampled_from(pool or ["spare"])), (1, NEW_NAMES),
+                                     (1, st.sampled_from([None, 5, 1.5, b"leaf", ("leaf",), ROBOT_IRI,
+                                                          URIRef("x-new")]))),
+                            weighted((3, st.sampled_from(["Stem", "Leaf", "Truss", "agk:Tomato", AGK.Peduncle])),
+                                     (1, CLASSES)),
+                            maybe(st.one_of(names, st.none())))
+    relations = st.builds(lambda a, b, v, o, f: Op("set_relation", (a, b, v, o), _kwargs(frame=f)),
+                          names, names, VECTORS, ORIGINS, maybe(FRAMES))
+    ops = st.one_of(
+        new_objects, new_objects, relations, relations, relations,
+        st.builds(lambda a, b: Op("add_part", (a, b)), names, names),
+        st.builds(lambda a, b, at, o: Op("connect", (a, b), _kwargs(attached=at, origin=o)),
+                  names, names, maybe(st.booleans()), maybe(ORIGINS)),
+        st.builds(lambda a, b: Op("disconnect", (a, b)), names, names),
+        st.builds(lambda a, b, e: Op("derive", (a, b), _kwargs(execution=e)), names, names,
+                  maybe(st.one_of(st.none(), EXECUTIONS))),
+        st.builds(lambda n, d, e, s: Op("shift", (n, d), _kwargs(execution=e, skip=s)), names, VECTORS,
+                  maybe(st.one_of(st.none(), EXECUTIONS)), maybe(st.lists(names, max_size=3))),
+        st.builds(lambda a, b, m, o: Op("add_physical_relation", (a, b, m, o)), physical_sources,
+                  physical_targets, MODELS, ORIGINS),
+        st.builds(lambda s, t, r, i, out: Op("record_execution", (s, t, r), _kwargs(instruments=i, outcome=out)),
+                  SKILLS, names, st.one_of(st.just("robot"), names), maybe(st.lists(names, max_size=2)),
+                  maybe(st.one_of(st.sampled_from(["successful", "failed"]), TEXT))),
+    )
+    # New objects first, so that the later writes can use them.
+    return [op for op in draw(st.lists(new_objects, max_size=len(pool))) if pool] + draw(
+        st.lists(ops, min_size=1, max_size=10))
+
+
+def _same_vector(got: np.ndarray | None, given: Any) -> bool:
+    return got is not None and bool(np.allclose(got, as_vector(given), rtol=1e-12, atol=0))
+
+
+def check_success(world: WorldModel, op: Op, result: Any) -> None:
+    """What a write that succeeded must have done."""
+    args = op.args
+    if op.method == "add_object":
+        assert world.has_object(args[0]) and world.iri(args[0]) == result, op
+    elif op.method == "add_part":
+        assert (world.iri(args[0]), AGK.partOf, world.iri(args[1])) in world.graph(ASSERTED), op
+    elif op.method == "set_relation":
+        assert result.kind == "topographic" and result.source == args[0] and result.target == args[1], op
+        if not isinstance(args[2], Iterator):
+            assert _same_vector(result.vector, args[2]), (op, result.vector)
+    elif op.method == "connect":
+        assert world.relation(args[0], args[1], "topological") is not None, op
+    elif op.method == "disconnect":
+        assert world.relation(args[0], args[1], "topological") is None, op
+    elif op.method == "derive":
+        assert result.origin == "derived", op
+    elif op.method == "shift":
+        assert all(r.origin == "derived" for r in result), op
+    elif op.method == "add_physical_relation":
+        assert result.model == args[2] and result.kind == "physical", op
+    elif op.method == "record_execution":
+        assert (result, world_module.RDF.type, AGK.SkillExecution) in world.graph(PROVENANCE), op
+
+
+@PROFILE
+@given(programs())
+def test_world_writes_succeed_or_fail_with_the_world_unchanged(program: list[Op]) -> None:
+    world = fresh_world()
+    for op in program:
+        note(repr(op))
+        before = canonical(world)
+        try:
+            result = op(world)
+        except AgrikbError as e:
+            event(f"{op.method}: {type(e).__name__}")
+            assert str(e).strip(), f"{op}: {type(e).__name__} without a message"
+            after = canonical(world)
+            assert after == before, f"{op} failed ({type(e).__name__}: {e}) but changed the world:\n" \
+                                    f"{changes(before, after)}"
+        else:
+            event(f"{op.method}: ok")
+            check_success(world, op, result)
+
+
+def test_the_prototype_copy_is_the_loaded_world() -> None:
+    w = WorldModel(clock=_clock)
+    w.load(PRIOR)
+    w.infer()
+    assert canonical(fresh_world()) == canonical(w)
+
+
+# --------------------------------------------------------------------------- 2. the scenario loader
+
+BASE_SCENARIO_FILE = SCENARIOS / "extension-rfid-clip.toml"
+# Where the mutants' files are: the scenario's world and skill files under short names, the task
+# world without blank nodes (its plan lists skolemized once), and malformed files.
+RENAMES = {"worlds/thesis-prior.ttl": "prior.ttl", "worlds/thesis-task.ttl": "task.ttl",
+           "extensions/clip.ttl": "clip.ttl", "extensions/rfid-scan.ttl": "rfid-scan.ttl"}
+
+
+def _base_scenario() -> tuple[dict[str, Any], str]:
+    text = BASE_SCENARIO_FILE.read_text(encoding="utf-8")
+    for old, new in RENAMES.items():
+        text = text.replace(f'"{old}"', f'"{new}"')
+    return tomllib.loads(text), text
+
+
+BASE, BASE_TEXT = _base_scenario()
+assert BASE["world"] == ["prior.ttl", "task.ttl", "clip.ttl"] and BASE["skills"] == ["rfid-scan.ttl"]
+
+AGK_PREFIXES = b"@prefix agk: <https://w3id.org/agrikb/ontology#> .\n@prefix : <https://w3id.org/agrikb/id/> .\n"
+BROKEN_FILES = {
+    "bad.ttl": b"this is not turtle .\n",
+    "unknown-class.ttl": AGK_PREFIXES + b":x a agk:Nope .\n",
+    "dangling.ttl": AGK_PREFIXES + b":r a agk:TopographicRelation ; agk:source :robot ; agk:target :nowhere ; "
+                                   b"agk:x 1 ; agk:y 2 ; agk:z 3 .\n",
+    "nan.ttl": AGK_PREFIXES + b':r2 a agk:TopographicRelation ; agk:source :robot ; agk:target :truss ; '
+                              b'agk:x "NaN" ; agk:y 2 ; agk:z 3 .\n',
+    "latin1.ttl": "# caf\xe9\n".encode("latin-1"),
+    "empty.ttl": b"",
+    "notes.txt": b"not a world\n",
+    "garbage.trig": b"\x00\x01{{{",
+    "bad-skill.ttl": b"@prefix agk: <https://w3id.org/agrikb/ontology#> .\n"
+                     b"<urn:s> a agk:DetectionSkill .\n",
+}
+
+
+def _bnode_free(path: Path) -> str:
+    g = Graph()
+    g.parse(path, format="turtle")
+    return g.skolemize(authority=str(ID), basepath=".well-known/genid/fixed/").serialize(format="turtle")
+
+
+@pytest.fixture(scope="session")
+def workspace(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    ws = tmp_path_factory.mktemp("properties")
+    shutil.copy(PRIOR, ws / "prior.ttl")
+    shutil.copy(SCENARIOS / "extensions" / "clip.ttl", ws / "clip.ttl")
+    shutil.copy(SCENARIOS / "extensions" / "rfid-scan.ttl", ws / "rfid-scan.ttl")
+    (ws / "task.ttl").write_text(_bnode_free(SCENARIOS / "worlds" / "thesis-task.ttl"), encoding="utf-8")
+    for name, data in BROKEN_FILES.items():
+        (ws / name).write_bytes(data)
+    (ws / "subdir").mkdir()
+    (ws / "tiny.ttl").write_text(TINY_WORLD, encoding="utf-8")
+    return ws
+
+
+def toml_key(key: str) -> str:
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else toml_string(key)
+
+
+def toml_string(s: str) -> str:
+    out = []
+    for ch in s:
+        o = ord(ch)
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif o < 0x20 or o == 0x7F:
+            out.append(f"\\u{o:04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+def toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return "nan" if v != v else ("inf" if v == float("inf") else "-inf" if v == -float("inf") else repr(v))
+    if isinstance(v, str):
+        return toml_string(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{toml_key(k)} = {toml_value(x)}" for k, x in v.items()) + " }"
+    return v.isoformat()  # dates, times, datetimes
+
+
+def toml_document(d: dict[str, Any]) -> str:
+    """A TOML document (tables inline) that tomllib reads back as ``d``."""
+    return "".join(f"{toml_key(k)} = {toml_value(v)}\n" for k, v in d.items())
+
+
+def _paths(obj: Any, prefix: tuple = ()) -> Iterator[tuple]:
+    if prefix:
+        yield prefix
+    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
+    for k, v in items:
+        yield from _paths(v, prefix + (k,))
+
+
+PATHS = list(_paths(BASE))
+TABLES = [()] + [p for p in PATHS if isinstance(reduce(lambda o, k: o[k], p, BASE), dict)]
+VECTOR_PATHS = [p for p in PATHS
+                if p[-1] in ("p0", "u", "v", "vector") or (p[:2] == ("truth", "positions") and len(p) == 3)]
+
+TOML_SCALARS = st.one_of(TEXT, st.integers(-(2**63), 2**63 - 1), st.floats(), st.booleans(),
+                         st.datetimes(), st.dates(), st.times())
+TOML_VALUES = st.recursive(TOML_SCALARS, lambda c: st.lists(c, max_size=4) | st.dictionaries(TEXT, c, max_size=3),
+                           max_leaves=6)
+TOML_COMPONENTS = st.one_of(st.floats(), st.integers(-(2**63), 2**63 - 1), st.booleans(), TEXT,
+                            st.sampled_from([float("nan"), float("inf"), 1e308, -1e308, 2**63 - 1]))
+TOML_VECTORS = weighted((3, st.lists(st.floats(-10, 10), min_size=3, max_size=3)),
+                        (1, st.lists(TOML_COMPONENTS, max_size=5)),
+                        (1, st.lists(TOML_COMPONENTS, min_size=3, max_size=3)), (1, TOML_SCALARS),
+                        (1, st.lists(st.lists(st.integers(0, 3), max_size=3), min_size=3, max_size=3)))
+FILE_REFS = weighted(
+    (4, st.sampled_from(["prior.ttl", "task.ttl", "clip.ttl", "tiny.ttl", "rfid-scan.ttl", *BROKEN_FILES, "subdir",
+                         "missing.ttl", "", ".", "..", "subdir/missing.ttl", "/nonexistent/world.ttl", "case.toml",
+                         "PRIOR.TTL", "prior.ttl/"])),
+    (1, TEXT),
+)
+KINDS = st.one_of(st.sampled_from(["VisualOcclusion", "SpatialOcclusion", "agk:VisualOcclusion", "Disturbance",
+                                   "https://w3id.org/agrikb/ontology#SpatialOcclusion", "Stem", "Nope", "",
+                                   "http://example.org/Occlusion", "agk:", "urn:x", "://"]), TEXT)
+OBJECT_NAMES = st.one_of(st.sampled_from(["robot", "truss", "stem", "peduncle", "clip", "origin", "ghost", ""]), TEXT)
+STEP_TEXTS = st.one_of(st.sampled_from(["A no", "B yes look", "C failed", "D yes clip", "Z yes", "A", "", "  ",
+                                        "G yes B", "E successful extra words"]), TEXT)
+
+
+@st.composite
+def mutations(draw: st.DrawFn) -> tuple:
+    kind = draw(st.sampled_from(["drop", "drop", "set", "add", "vector", "vector", "kinds", "kinds", "files",
+                                 "files", "name", "name", "special", "special", "who"]))
+    if kind == "drop":
+        return ("drop", draw(st.sampled_from(PATHS)))
+    if kind == "set":
+        return ("set", draw(st.sampled_from(PATHS)), draw(TOML_VALUES))
+    if kind == "add":
+        return ("set", draw(st.sampled_from(TABLES)) + (draw(st.one_of(TEXT, st.just("extra"))),), draw(TOML_VALUES))
+    if kind == "vector":
+        return ("set", draw(st.sampled_from(VECTOR_PATHS)), draw(TOML_VECTORS))
+    if kind == "kinds":
+        i = draw(st.integers(0, len(BASE["disturbances"])))
+        value = draw(st.one_of(st.lists(KINDS, max_size=3), KINDS, st.lists(TOML_SCALARS, max_size=2)))
+        return ("set", ("disturbances", i, "kinds"), value)
+    if kind == "files":
+        key = draw(st.sampled_from(["world", "skills"]))
+        if draw(st.booleans()):  # one file more or instead
+            files = list(BASE[key])
+            files.insert(draw(st.integers(0, len(files))), draw(FILE_REFS))
+            if draw(st.booleans()):
+                del files[draw(st.integers(0, len(files) - 1))]
+            return ("set", (key,), files)
+        return ("set", (key,), draw(st.one_of(st.lists(FILE_REFS, max_size=4), FILE_REFS)))
+    if kind == "who":  # the robot and the task
+        key = draw(st.sampled_from(["robot", "task"]))
+        return ("set", (key,), draw(st.one_of(OBJECT_NAMES, st.sampled_from(["reach the truss", "Reach the truss",
+                                                                             "https://w3id.org/agrikb/id/reach-truss"]),
+                                              TOML_SCALARS)))
+    if kind == "name":  # an object named where the world files may not define it
+        where = draw(st.sampled_from([("truth", "positions"), ("expect", "relations", 0, "relation")]))
+        if where[0] == "truth":
+            return ("set", where + (draw(OBJECT_NAMES),), draw(st.one_of(TOML_VECTORS, st.just([1.0, 2.0, 3.0]))))
+        return ("set", where, draw(st.lists(OBJECT_NAMES, max_size=3)))
+    special = draw(st.sampled_from(["connections", "steps", "max_steps", "noise", "seed", "disturbance",
+                                    "outcome", "origin", "no-disturbances", "no-expect"]))
+    if special == "connections":
+        return ("set", ("truth", "connections"),
+                draw(st.one_of(st.lists(st.lists(OBJECT_NAMES, max_size=3), max_size=3), TOML_VALUES)))
+    if special == "steps":
+        return ("set", ("expect", "steps"), draw(st.lists(STEP_TEXTS, max_size=4)))
+    if special == "max_steps":
+        return ("set", ("max_steps",), draw(st.one_of(st.integers(-3, 3), st.integers(-(2**63), 2**63 - 1),
+                                                      TOML_SCALARS)))
+    if special in ("noise", "seed"):
+        return ("set", ("truth", special), draw(st.one_of(st.floats(), st.integers(-(2**63), 2**63 - 1),
+                                                          TOML_SCALARS)))
+    if special == "disturbance":
+        d = {"name": draw(TEXT), "kinds": draw(st.lists(KINDS, max_size=2)), "p0": draw(TOML_VECTORS),
+             "u": [1.0, 0.0, 0.0], "v": draw(st.one_of(st.just([0.0, 0.0, 1.0]), st.just([2.0, 0.0, 0.0]),
+                                                      TOML_VECTORS))}
+        return ("append", ("disturbances",), d)
+    if special == "outcome":
+        return ("set", ("expect", "outcome"), draw(st.one_of(st.sampled_from(["success", "failed", "ok"]),
+                                                             TOML_SCALARS)))
+    if special == "origin":
+        return ("set", ("expect", "relations", 0, "origin"),
+                draw(st.one_of(st.sampled_from(["nominal", "measured", "derived", "guessed"]), TOML_SCALARS)))
+    if special == "no-disturbances":
+        return ("set", ("disturbances",), draw(st.one_of(st.just([]), TOML_VALUES)))
+    return ("drop", ("expect",))
+
+
+def apply_mutation(doc: dict[str, Any], mutation: tuple) -> None:
+    op, path = mutation[0], mutation[1]
+    parent: Any = doc
+    for key in path[:-1]:
+        try:
+            parent = parent[key]
+        except (KeyError, IndexError, TypeError):
+            return  # an earlier mutation removed or replaced the way there
+    last = path[-1]
+    if isinstance(parent, dict) and isinstance(last, str):
+        if op == "drop":
+            parent.pop(last, None)
+        elif op == "append":
+            if isinstance(parent.get(last), list):
+                parent[last].append(mutation[2])
+        else:
+            parent[last] = mutation[2]
+    elif isinstance(parent, list) and isinstance(last, int):
+        if op == "drop" and last < len(parent):
+            del parent[last]
+        elif op == "set":
+            if last < len(parent):
+                parent[last] = mutation[2]
+            else:
+                parent.append(mutation[2])
+
+
+@st.composite
+def scenario_files(draw: st.DrawFn) -> bytes:
+    """A scenario file: the valid one, mutated as data and/or as bytes."""
+    if draw(st.integers(0, 4)) == 0:
+        text = BASE_TEXT  # the file as written: comments, [tables] and [[arrays of tables]]
+    else:
+        doc = copy.deepcopy(BASE)
+        for m in draw(st.lists(mutations(), min_size=1, max_size=draw(st.sampled_from([1, 1, 1, 2, 2, 4])))):
+            apply_mutation(doc, m)
+        text = toml_document(doc)
+    data = text.encode("utf-8")
+    corruption = draw(st.sampled_from(["none"] * 16 + ["truncate", "insert", "replace", "duplicate", "garbage", "bom",
+                                                      "latin1"]))
+    if corruption == "truncate":
+        data = data[:draw(st.integers(0, len(data)))]
+    elif corruption == "insert":
+        k = draw(st.integers(0, len(data)))
+        data = data[:k] + draw(st.one_of(st.binary(min_size=1, max_size=8),
+                                         st.sampled_from([b"[", b"]", b"=", b'"', b"\n", b"\n[truth]\n", b"\xff",
+                                                          b"#", b"\n[[disturbances]]\n", b"\x00"]))) + data[k:]
+    elif corruption == "replace" and data:
+        k = draw(st.integers(0, len(data) - 1))
+        data = data[:k] + bytes([draw(st.integers(0, 255))]) + data[k + 1:]
+    elif corruption == "duplicate":
+        lines = data.split(b"\n")
+        k = draw(st.integers(0, len(lines) - 1))
+        data = b"\n".join(lines[:k + 1] + lines[k:])
+    elif corruption == "garbage":
+        data = draw(st.binary(max_size=64))
+    elif corruption == "bom":
+        data = b"\xef\xbb\xbf" + data
+    elif corruption == "latin1":
+        data = data + b'\ntitle2 = "caf\xe9"\n'
+    return data
+
+
+# Errors of prepare() that do not name the scenario file: known bugs, each reproduced at the end. The
+# property accepts exactly these messages without the file name (and nothing else).
+UNNAMED_BUGS = {
+    "the robot has no true position": re.compile(r"the simulator has no true position for the robot "),
+    "the task is unknown": re.compile(r"unknown task .*; tasks in the world model: "),
+}
+
+
+def load_and_prepare(path: Path) -> Any:
+    """load_scenario + prepare: the machine, or an AgrikbError that names the file."""
+    stage = "load_scenario"
+    try:
+        scenario = load_scenario(path)
+        stage = "prepare"
+        machine = prepare(scenario)
+        event("prepared")
+        return scenario, machine
+    except AgrikbError as e:
+        event(f"{stage}: {type(e).__name__}: {str(e).replace(str(path) + ': ', '')[:25]}")
+        assert str(e).strip(), f"{type(e).__name__} without a message"
+        known = [bug for bug, pattern in UNNAMED_BUGS.items() if pattern.match(str(e))]
+        if known and str(path) not in str(e):
+            event(f"known bug: {known[0]}")
+            return None
+        assert str(path) in str(e), f"{type(e).__name__} does not name the scenario file: {e}"
+        return None
+
+
+@PROFILE
+@given(scenario_files())
+def test_scenario_files_are_accepted_or_refused_naming_the_file(workspace: Path, data: bytes) -> None:
+    path = workspace / "case.toml"
+    path.write_bytes(data)
+    note(data.decode("utf-8", "replace"))
+    with fast_reasoner():
+        prepared = load_and_prepare(path)
+    if prepared is not None:
+        prepared[1].world.close()
+
+
+@RUN_PROFILE
+@given(scenario_files())
+def test_scenario_mutants_that_prepare_also_run(workspace: Path, data: bytes) -> None:
+    path = workspace / "case.toml"
+    path.write_bytes(data)
+    with fast_reasoner():
+        prepared = load_and_prepare(path)
+        assume(prepared is not None)
+        scenario, machine = prepared
+        try:
+            result = run_scenario(scenario, machine)
+        except AgrikbError as e:
+            assert str(e).strip()
+        else:
+            assert result.run.outcome in ("success", "failed")
+
+
+def test_the_unmutated_scenario_meets_its_expectations(workspace: Path) -> None:
+    path = workspace / "base.toml"
+    path.write_text(toml_document(BASE), encoding="utf-8")
+    with fast_reasoner():
+        result = run_scenario(load_scenario(path))
+    assert result.met, result.mismatches
+
+
+# --------------------------------------------------------------------------- 3. the command line
+
+# A small world without blank nodes: a robot with a camera, a truss, a relation, and a task whose plan
+# list is written out with IRIs.
+TINY_WORLD = """\
+@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix skill: <https://w3id.org/agrikb/skills#> .
+@prefix task: <https://w3id.org/agrikb/tasks#> .
+@prefix rdf: <http://www.w3.org/1999/02/22-rdf-syntax-ns#> .
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+@prefix : <https://w3id.org/agrikb/id/> .
+:robot a agk:Robot .
+:camera a agk:Camera ; agk:partOf :robot .
+:truss a agk:Truss .
+:robot-truss a agk:TopographicRelation ; agk:source :robot ; agk:target :truss ; agk:x 3.0 ; agk:y 3.0 ; agk:z 3.5 .
+:plan-A a agk:Plan ; rdfs:label "A" ; agk:actions :plan-A-1 .
+:plan-A-1 rdf:first :move-truss ; rdf:rest rdf:nil .
+:move-truss a agk:Action ; agk:skill skill:move ; agk:actionTarget :truss .
+:reach-truss a agk:Task ; rdfs:label "reach the truss" ; agk:taskObject :truss ;
+    agk:initialState task:ReachInitial ; agk:desiredState task:ReachDesired ; agk:initialPlan :plan-A .
+"""
+TINY_SCENARIO = """\
+name = "tiny"
+world = ["tiny.ttl"]
+task = "reach the truss"
+max_steps = 8
+
+[truth]
+positions = { robot = [1, 1, 3], truss = [4, 4, 6.5] }
+
+[expect]
+outcome = "success"
+"""
+PREFIXES = ("PREFIX agk: <https://w3id.org/agrikb/ontology#>\nPREFIX id: <https://w3id.org/agrikb/id/>\n"
+            "PREFIX rdfs: <http://www.w3.org/2000/01/rdf-schema#>\n")
+
+
+@dataclass(frozen=True)
+class File:
+    """A file argument, made in the example's own directory when the argv is run.
+
+    ``kind``: ``prior`` (thesis-prior.ttl), ``text`` / ``bytes`` (written with ``suffix``), ``missing``,
+    ``dir``, ``out`` (a fresh path, not created), ``scenario`` (a scenario text beside tiny.ttl)."""
+
+    kind: str
+    content: Any = None
+    suffix: str = ".ttl"
+
+    def make(self, where: Path, n: int) -> str:
+        if self.kind == "prior":
+            return str(PRIOR)
+        if self.kind == "missing":
+            return str(where / f"missing{self.suffix}")
+        if self.kind == "dir":
+            return str(where)
+        if self.kind == "out":
+            return str(where / f"out-{n}{self.suffix}")
+        path = where / f"f{n}{self.suffix}"
+        if self.kind == "bytes":
+            path.write_bytes(self.content)
+        else:
+            path.write_text(self.content, encoding="utf-8")
+        if self.kind == "scenario":
+            (where / "tiny.ttl").write_text(TINY_WORLD, encoding="utf-8")
+        return str(path)
+
+
+# Text in argv cannot hold NUL (a C string) nor, as a user types it, lone surrogates.
+ARG_TEXT = st.text(st.characters(exclude_categories=("Cs",), exclude_characters="\x00"), max_size=12)
+TURTLE_LITERALS = st.sampled_from(["1.0", "-2", "0", "1e300", "1e400", '"abc"', '"NaN"^^xsd:double',
+                                   '"INF"^^xsd:double', "true", '"3"', "<urn:x>", '""', "3.5"])
+LOCALS = st.sampled_from(["robot", "truss", "stem", "peduncle", "camera", "a", "b-c", "origin"])
+WORLD_CLASSES = st.sampled_from(["Robot", "Truss", "Stem", "Camera", "Leaf", "Origin", "Nope", "Task",
+                                 "PhysicalObject", "TopographicRelation"])
+
+
+def turtle_string(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\r", "\\r") + '"'
+
+
+@st.composite
+def world_texts(draw: st.DrawFn) -> str:
+    """A small world file in the agrikb vocabulary, often wrong in one way or another."""
+    lines = ["@prefix agk: <https://w3id.org/agrikb/ontology#> .", "@prefix : <https://w3id.org/agrikb/id/> .",
+             "@prefix xsd: <http://www.w3.org/2001/XMLSchema#> ."]
+    if draw(st.booleans()):
+        lines.append(":robot a agk:Robot .")
+    for local in draw(st.lists(LOCALS, max_size=4)):
+        parts = [f":{local} a agk:{draw(WORLD_CLASSES)}"]
+        if draw(st.booleans()):
+            parts.append(f"agk:name {turtle_string(draw(st.one_of(ARG_TEXT, st.sampled_from(['robot', 'truss']))))}")
+        for prop in ("partOf", "connects", "attachedTo"):
+            if draw(st.integers(0, 3)) == 0:
+                parts.append(f"agk:{prop} :{draw(LOCALS)}")
+        lines.append(" ; ".join(parts) + " .")
+    for i in range(draw(st.integers(0, 2))):
+        parts = [f":rel-{i} a agk:{draw(st.sampled_from(['TopographicRelation', 'PhysicalRelation']))}",
+                 f"agk:source :{draw(LOCALS)}", f"agk:target :{draw(LOCALS)}"]
+        for axis in ("x", "y", "z"):
+            if draw(st.integers(0, 5)):
+                parts.append(f"agk:{axis} {draw(TURTLE_LITERALS)}")
+        if draw(st.integers(0, 3)) == 0:
+            parts.append("agk:model agk:ForceBalance")
+        lines.append(" ; ".join(parts) + " .")
+    if draw(st.integers(0, 4)) == 0:
+        lines.append(draw(st.sampled_from(["<http://ex.org/a b> a agk:Stem .", ":x agk:unknownTerm :y .",
+                                           ":q a agk:Stem ; agk:name \" padded \" .", "_:b a agk:Leaf .",
+                                           ":truss agk:partOf :truss .", ":z a agk:Stem ; agk:name \"a\", \"b\" ."])))
+    text = "\n".join(lines) + "\n"
+    if draw(st.integers(0, 5)) == 0:
+        text = text[:draw(st.integers(0, len(text)))]
+    return text
+
+
+def _prior_text() -> str:
+    return PRIOR.read_text(encoding="utf-8")
+
+
+@st.composite
+def prior_mutants(draw: st.DrawFn) -> str:
+    """thesis-prior.ttl with one line dropped or doubled, or truncated."""
+    lines = _prior_text().split("\n")
+    k = draw(st.integers(0, len(lines) - 1))
+    how = draw(st.sampled_from(["drop", "double", "truncate"]))
+    if how == "drop":
+        return "\n".join(lines[:k] + lines[k + 1:])
+    if how == "double":
+        return "\n".join(lines[:k + 1] + lines[k:])
+    return "\n".join(lines)[:draw(st.integers(0, len(_prior_text())))]
+
+
+GARBAGE_FILES = st.one_of(
+    st.builds(File, st.just("bytes"), st.binary(max_size=40), st.sampled_from([".ttl", ".trig", ".nt", ".jsonld"])),
+    st.builds(File, st.just("text"), ARG_TEXT, st.sampled_from([".ttl", ".txt", "", ".rq", ".toml", ".TTL"])),
+    st.just(File("bytes", "# caf\xe9\n".encode("latin-1"))),
+    st.just(File("missing")),
+    st.just(File("dir")),
+)
+WORLDS = st.one_of(
+    st.just(File("prior")),
+    st.just(File("prior")),
+    st.builds(File, st.just("text"), world_texts()),
+    st.builds(File, st.just("text"), prior_mutants()),
+    st.just(File("text", TINY_WORLD)),
+    GARBAGE_FILES,
+)
+# Queries that rdflib evaluates: every prefix declared, no regex, aggregates and orderings only over
+# what they can compare, small offsets (the rest are known bugs; see the end).
+PATTERNS = ["?s agk:name ?n", "?s a agk:Robot", "?s agk:partOf ?w", "?r agk:source ?s ; agk:target ?o",
+            "?s ?p ?o", "?r agk:x ?x", "?s agk:partOf+ ?w", "?s agk:connects|agk:attachedTo ?o",
+            "OPTIONAL { ?s rdfs:label ?l }", "FILTER(?s != id:robot)", "BIND(1/0 AS ?zero)",
+            "VALUES ?s { id:robot id:truss }", "MINUS { ?s a agk:Robot }", "FILTER NOT EXISTS { ?s agk:partOf ?w }",
+            'FILTER(CONTAINS(STR(?s), "ro"))', "?s a/rdfs:subClassOf* agk:PhysicalObject"]
+
+
+@st.composite
+def queries(draw: st.DrawFn) -> str:
+    body = " . ".join(draw(st.lists(st.sampled_from(PATTERNS), min_size=0, max_size=3)))
+    form = draw(st.sampled_from(["select", "select", "ask", "construct", "describe", "count"]))
+    if form == "ask":
+        q = f"ASK {{ {body} }}"
+    elif form == "construct":
+        q = f"CONSTRUCT {{ ?s agk:name ?n }} WHERE {{ {body} }}"
+    elif form == "describe":
+        q = f"DESCRIBE {draw(st.sampled_from(['id:robot', '<urn:nothing>', '?s']))} WHERE {{ {body} }}"
+    elif form == "count":
+        q = f"SELECT (COUNT(*) AS ?count) WHERE {{ {body} }}"
+    else:
+        q = f"SELECT {draw(st.sampled_from(['*', '?s', '?s ?n', 'DISTINCT ?s']))} WHERE {{ {body} }}"
+        if draw(st.booleans()):
+            q += f" ORDER BY {draw(st.sampled_from(['?s', 'DESC(?n)', '?x']))}"
+        if draw(st.booleans()):
+            q += f" LIMIT {draw(st.integers(0, 5))}"
+        if draw(st.integers(0, 3)) == 0:
+            q += f" OFFSET {draw(st.integers(0, 5))}"
+    return PREFIXES + q
+
+
+QUERY_TEXTS = st.one_of(queries(), ARG_TEXT, st.sampled_from(["", "ASK {}", "SELECT", "ASK { ?s ?p }", "{",
+                                                              "SELECT * WHERE { ?s ?p ?o", "DROP ALL",
+                                                              "INSERT DATA { <a> <b> <c> }"]))
+GOOD_CONSTRAINTS = ["sh:node cond:KnownObject", "sh:node cond:RobotLocatesFocus", "sh:class agk:Truss",
+                    "sh:class agk:Robot", "sh:property [ sh:path agk:name ; sh:minCount 1 ]",
+                    "sh:property [ sh:path agk:partOf ; sh:maxCount 0 ]", "sh:not [ sh:class agk:Leaf ]",
+                    "sh:in ( <https://w3id.org/agrikb/id/truss> )", "sh:node ext:undefined"]
+
+
+@st.composite
+def skill_texts(draw: st.DrawFn) -> str:
+    """A skill file whose shapes are well-formed SHACL (malformed ones are a known bug; see the end)."""
+    label = draw(st.one_of(st.sampled_from(["probe", "look", "move", ""]), ARG_TEXT))
+    kinds = draw(st.sampled_from([["agk:DetectionSkill"], ["agk:ActionSkill"],
+                                  ["agk:DetectionSkill", "agk:ActionSkill"], []]))
+    parts = ["ext:probe a " + (", ".join(kinds) or "agk:Skill")]
+    if draw(st.integers(0, 5)):
+        parts.append(f"rdfs:label {turtle_string(label)}")
+    classes = draw(st.lists(st.sampled_from(["agk:Truss", "agk:Stem", "agk:Robot", "ext:Nothing"]), max_size=2))
+    if classes:
+        parts.append("agk:appliesTo " + ", ".join(classes))
+    pre = draw(st.sampled_from(["ext:probe-pre", "ext:undefined-shape", "cond:KnownObject"]))
+    parts.append(f"agk:precondition {pre}")
+    if draw(st.booleans()):
+        parts.append("agk:postcondition ext:probe-post")
+    for extra in ("agk:blockedBy agk:VisualOcclusion", "agk:usesSensor agk:Camera",
+                  "agk:obtains agk:RobotTargetRelation", "agk:anchor agk:Stem"):
+        if draw(st.booleans()):
+            parts.append(extra)
+    lines = ["@prefix agk: <https://w3id.org/agrikb/ontology#> .",
+             "@prefix cond: <https://w3id.org/agrikb/conditions#> .",
+             "@prefix ext: <https://w3id.org/agrikb/examples/probe#> .",
+             "@prefix sh: <http://www.w3.org/ns/shacl#> .",
+             "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .",
+             " ;\n    ".join(parts) + " ."]
+    for shape in ("ext:probe-pre", "ext:probe-post"):
+        if draw(st.integers(0, 5)):
+            constraints = draw(st.lists(st.sampled_from(GOOD_CONSTRAINTS), min_size=1, max_size=2))
+            lines.append(f"{shape} a sh:NodeShape ; " + " ; ".join(constraints) + " .")
+    return "\n".join(lines) + "\n"
+
+
+SKILL_FILES = st.one_of(st.builds(File, st.just("text"), skill_texts()), GARBAGE_FILES,
+                        st.just(File("text", (SCENARIOS / "extensions" / "rfid-scan.ttl").read_text("utf-8"))))
+
+
+@st.composite
+def scenario_texts(draw: st.DrawFn) -> str:
+    text = TINY_SCENARIO
+    how = draw(st.sampled_from(["as is", "as is", "truncate", "position", "replace"]))
+    if how == "truncate":
+        text = text[:draw(st.integers(0, len(text)))]
+    elif how == "position":
+        position = draw(st.sampled_from(["[4, 4]", "[4, 4, nan]", "[1, 1, 3]", '"x"', "[4, 4, 1e400]"]))
+        text = text.replace("truss = [4, 4, 6.5]", f"truss = {position}")
+    elif how == "replace":
+        text = text.replace(draw(st.sampled_from(['"tiny.ttl"', "8", "success", "truss = "])),
+                            draw(st.sampled_from(['"missing.ttl"', "0", '"x"', "[]", "-1", "ghost = "])))
+    return text
+
+
+SCENARIO_FILES = st.one_of(st.builds(File, st.just("scenario"), scenario_texts(), st.just(".toml")), GARBAGE_FILES)
+OUT = st.builds(File, st.just("out"), st.none(), st.sampled_from([".trig", ".ttl", "", ".nq", ".out", " x.trig"]))
+OBJECTS = st.one_of(st.sampled_from(["robot", "truss", "origin", "stem", "peduncle", "camera", "ghost", ""]),
+                    ARG_TEXT)
+SKILL_NAMES = st.one_of(st.sampled_from(["look", "move", "follow", "shake", "rfid-scan", "probe", "LOOK",
+                                         "https://w3id.org/agrikb/skills#look"]), ARG_TEXT)
+GARBAGE_TOKENS = st.one_of(ARG_TEXT, st.sampled_from(["--help", "-h", "--bogus", "-", "--", "-w", "--format",
+                                                      "--json", "--post", "--quiet", "--kind", "=", "--world="]))
+
+
+def stores(d: st.DrawFn) -> list[Any]:
+    spec = d(st.sampled_from(["", "", "", "", "memory", "disk", "bogus", "disk:", "sparql:", "memory:x"]))
+    if not spec:
+        return []
+    if spec == "disk":
+        return ["--store", File("out", None, "-db")]
+    out: list[Any] = ["--store", spec]
+    if d(st.booleans()):
+        out += ["--dataset", d(ARG_TEXT)]
+    return out
+
+
+def worlds(d: st.DrawFn, minimum: int = 1) -> list[Any]:
+    out: list[Any] = []
+    for w in d(st.lists(WORLDS, min_size=minimum, max_size=2)):
+        out += [d(st.sampled_from(["--world", "-w"])), w]
+    return out
+
+
+@st.composite
+def command_lines(draw: st.DrawFn) -> list[Any]:
+    """argv for one subcommand (tokens are text or :class:`File` placeholders), sometimes mangled."""
+    d = draw
+    cmd = d(st.sampled_from(["query", "query", "explain", "validate", "scenarios run", "scenarios list", "infer",
+                             "skills", "generate", "load", "garbage"]))
+    argv: list[Any]
+    if cmd == "query":
+        argv = ["query"]
+        how = d(st.sampled_from(["text", "text", "file", "both", "neither"]))
+        if how in ("text", "both"):
+            argv.append(d(QUERY_TEXTS))
+        if how in ("file", "both"):
+            argv += ["--file", d(st.one_of(st.builds(File, st.just("text"), QUERY_TEXTS, st.just(".rq")),
+                                           st.just(File("missing", suffix=".rq")), st.just(File("dir"))))]
+        argv += worlds(d)
+        if d(st.booleans()):
+            argv += ["--format", d(st.one_of(st.sampled_from(["table", "json", "csv"]), ARG_TEXT))]
+        argv += stores(d)
+    elif cmd == "explain":
+        argv = ["explain", d(OBJECTS), d(OBJECTS), *worlds(d)]
+        if d(st.booleans()):
+            argv += ["--kind", d(st.one_of(st.sampled_from(["topographic", "physical", "topological"]), ARG_TEXT))]
+        if d(st.booleans()):
+            argv += ["--format", d(st.one_of(st.sampled_from(["text", "provn", "json"]), ARG_TEXT))]
+        argv += stores(d)
+    elif cmd == "validate":
+        argv = ["validate", "--skill", d(SKILL_NAMES), "--target", d(OBJECTS)]
+        with_scenario = d(st.booleans())
+        if with_scenario:
+            argv += ["--scenario", d(SCENARIO_FILES)]
+        argv += worlds(d, minimum=0 if with_scenario else 1)
+        for f in d(st.lists(SKILL_FILES, max_size=2)):
+            argv += ["--skills", f]
+        if d(st.booleans()):
+            argv.append("--post")
+        argv += stores(d)
+    elif cmd == "scenarios run":
+        argv = ["scenarios", "run", d(SCENARIO_FILES)]
+        if d(st.booleans()):
+            argv.append("--json")
+        if d(st.booleans()):
+            argv += ["--save", d(OUT)]
+    elif cmd == "scenarios list":
+        argv = ["scenarios", d(st.sampled_from(["list", "lst", ""]))]
+    elif cmd == "infer":
+        argv = ["infer", *worlds(d)]
+        if d(st.booleans()):
+            argv += ["--out", d(OUT)]
+        argv += stores(d)
+    elif cmd == "skills":
+        argv = ["skills"]
+        for f in d(st.lists(SKILL_FILES, max_size=2)):
+            argv += ["--skills", f]
+    elif cmd == "generate":
+        plants = d(st.one_of(st.integers(-2, 3).map(str), st.sampled_from(["", "x", "1.5", "1e3", "--quiet"])))
+        argv = ["generate", "--plants", plants, "--out", d(OUT)]
+        if d(st.booleans()):
+            argv += ["--seed", d(st.one_of(st.integers(-(2**70), 2**70).map(str), ARG_TEXT))]
+        if d(st.booleans()):
+            argv.append("--quiet")
+    elif cmd == "load":
+        argv = ["load", *d(st.lists(WORLDS, min_size=1, max_size=2)), *stores(d)]
+    else:
+        argv = d(st.lists(GARBAGE_TOKENS, max_size=4))
+    # Mangle: drop a token, or insert a garbage one (never before a file of `scenarios run`).
+    how = d(st.sampled_from(["none", "none", "none", "drop", "insert"]))
+    if how == "drop" and len(argv) > 1:
+        del argv[d(st.integers(0, len(argv) - 1))]
+    elif how == "insert":
+        argv.insert(d(st.integers(0, len(argv))), d(GARBAGE_TOKENS))
+    if d(st.integers(0, 4)) == 0:
+        d(st.permutations(argv))
+    return argv
+
+
+def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    """main(argv) in-process: (exit code, stdout, stderr); argparse's exits count as their code."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), fast_reasoner():
+        try:
+            code = main(argv)
+        except SystemExit as e:
+            code = 0 if e.code is None else e.code
+    return code, out.getvalue(), err.getvalue()
+
+
+def cheap(argv: list[str]) -> bool:
+    """Whether an argv stays cheap: no packaged suite, no default world, no big greenhouse."""
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            args = build_parser().parse_args(argv)
+    except SystemExit:
+        return True
+    if getattr(args, "command", None) == "scenarios" and getattr(args, "action", None) == "run":
+        return bool(args.files)
+    if getattr(args, "command", None) == "generate":
+        return args.plants <= 5
+    if hasattr(args, "world") and args.store == "memory":
+        return bool(args.world or getattr(args, "scenario", None))
+    return True
+
+
+def assert_clean(code: Any, err: str, argv: list[str]) -> None:
+    assert code in (0, 1, 2), f"exit code {code!r} for {argv}"
+    assert "Traceback" not in err, f"traceback for {argv}:\n{err}"
+    assert "internal error" not in err, f"internal error for {argv}:\n{err}"
+
+
+@pytest.fixture(scope="session")
+def cli_root(workspace: Path) -> Path:
+    root = workspace / "cli"
+    root.mkdir()
+    return root
+
+
+@PROFILE
+@given(command_lines())
+def test_command_lines_exit_cleanly(cli_root: Path, tokens: list[Any]) -> None:
+    where = Path(tempfile.mkdtemp(dir=cli_root))
+    try:
+        argv = [t.make(where, i) if isinstance(t, File) else t for i, t in enumerate(tokens)]
+        assume(cheap(argv))
+        note(repr(argv))
+        code, _, err = run_cli(argv)
+        event(f"{' '.join(str(t) for t in tokens[:1])}: exit {code}")
+        assert_clean(code, err, argv)
+    finally:
+        shutil.rmtree(where, ignore_errors=True)
+
+
+# --------------------------------------------------------------------------- known bugs
+#
+# Each test reproduces one bug the properties found, as the property would state it. They are strict
+# xfails: when the bug is fixed the test passes, the run reports XPASS as a failure, and the xfail
+# mark (and the narrowing of the strategy named in its reason) can go.
+
+
+def _fails_cleanly_or_succeeds(world: WorldModel, op: Op) -> None:
+    before = canonical(world)
+    try:
+        op(world)
+    except AgrikbError as e:
+        assert str(e).strip()
+        assert canonical(world) == before, changes(before, canonical(world))
+
+
+@pytest.mark.xfail(strict=True, raises=OverflowError,
+                   reason="as_vector lets float()'s OverflowError through for integers beyond the float range "
+                          "(COMPONENTS stops at 10**300)")
+@pytest.mark.parametrize("op", [Op("set_relation", ("robot", "truss", [10**400, 0, 0], Nominal())),
+                                Op("shift", ("robot", [0, 0, -(10**400)]))], ids=repr)
+def test_bug_huge_integer_components_are_not_an_integrity_error(op: Op) -> None:
+    _fails_cleanly_or_succeeds(fresh_world(), op)
+
+
+@pytest.mark.xfail(strict=True, raises=UnicodeEncodeError,
+                   reason="object and source names are percent-encoded as UTF-8 without a check; a lone surrogate "
+                          "raises UnicodeEncodeError (TEXT excludes surrogates)")
+@pytest.mark.parametrize("op", [Op("add_object", ("leaf-\ud800", "Leaf")),
+                                Op("set_relation", ("robot", "truss", [1, 2, 3], Nominal("file-\udcff")))],
+                         ids=repr)
+def test_bug_lone_surrogates_in_names_are_not_an_agrikb_error(op: Op) -> None:
+    _fails_cleanly_or_succeeds(fresh_world(), op)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="add_physical_relation commits the reverse relation, then raises NotInvertibleError "
+                          "reading it back (programs() only draws physical relations out of the robot)")
+def test_bug_a_reversed_physical_relation_fails_after_writing() -> None:
+    world = fresh_world()
+    world.add_physical_relation("robot", "truss", AGK.ForceBalance, Nominal())
+    _fails_cleanly_or_succeeds(world, Op("add_physical_relation", ("truss", "robot", AGK.ForceBalance, Nominal())))
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="prepare() raises the simulator's and the machine's errors without the scenario file "
+                          "(UNNAMED_BUGS lets exactly these messages through in the property)")
+@pytest.mark.parametrize("change", ['robot = "arm"', 'task = "pick the truss"'])
+def test_bug_prepare_errors_that_do_not_name_the_scenario_file(workspace: Path, change: str) -> None:
+    path = workspace / f"bug-{change.split()[0]}.toml"
+    text = BASE_TEXT.replace('task = "reach the truss"', change)
+    assert text != BASE_TEXT
+    path.write_text(text, encoding="utf-8")
+    with fast_reasoner():
+        try:
+            prepare(load_scenario(path))
+        except AgrikbError as e:
+            assert str(path) in str(e), str(e)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="file writes in the CLI (infer --out, generate --out, scenarios run --save) let OSError "
+                          "through to the catch-all (OUT is always a fresh path in an existing directory)")
+@pytest.mark.parametrize("case", ["infer --out DIR", "infer --out MISSING/x.trig", "generate --out DIR",
+                                  "scenarios run --save MISSING/x.trig"])
+def test_bug_unwritable_output_paths_are_internal_errors(cli_root: Path, case: str) -> None:
+    where = Path(tempfile.mkdtemp(dir=cli_root))
+    (where / "tiny.ttl").write_text(TINY_WORLD, encoding="utf-8")
+    (where / "tiny.toml").write_text(TINY_SCENARIO, encoding="utf-8")
+    argv = case.replace("MISSING", str(where / "missing")).replace("DIR", str(where)).split()
+    if argv[0] == "infer":
+        argv += ["--world", str(PRIOR)]
+    elif argv[0] == "generate":
+        argv += ["--plants", "1", "--quiet"]
+    else:
+        argv.insert(2, str(where / "tiny.toml"))
+    code, _, err = run_cli(argv)
+    assert_clean(code, err, argv)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="query --file reads the file without catching UnicodeDecodeError (query files are "
+                          "always UTF-8 text in the property)")
+def test_bug_a_query_file_that_is_not_utf8_is_an_internal_error(cli_root: Path) -> None:
+    where = Path(tempfile.mkdtemp(dir=cli_root))
+    (where / "q.rq").write_bytes(b"ASK {}\xff")
+    argv = ["query", "--file", str(where / "q.rq"), "--world", str(PRIOR)]
+    code, _, err = run_cli(argv)
+    assert_clean(code, err, argv)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="queries that pass check_syntax but fail in rdflib's translation or evaluation reach "
+                          "the catch-all (queries() declares every prefix and avoids these forms)")
+@pytest.mark.parametrize("query", [
+    "ASK { ?s a agk:Robot }",  # an undeclared prefix, even agk:
+    "SELECT * WHERE { ?s ?p ?o } OFFSET 100000000000000000000",
+    "CONSTRUCT WHERE { ?s ?p ?o } LIMIT 3",
+    "SELECT ?s WHERE { ?s ?p ?o } ORDER BY (?s + 1)",
+    "SELECT (SUM(?o) AS ?total) WHERE { ?s ?p ?o }",
+    'SELECT * WHERE { ?s ?p ?o FILTER(REGEX(STR(?o), "[")) }',
+])
+def test_bug_queries_rdflib_cannot_evaluate_are_internal_errors(query: str) -> None:
+    argv = ["query", query, "--world", str(PRIOR)]
+    code, _, err = run_cli(argv)
+    assert_clean(code, err, argv)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="malformed SHACL in a skill file makes pyshacl raise in validate; its errors reach the "
+                          "catch-all (skill_texts() only writes well-formed shapes)")
+@pytest.mark.parametrize("constraint", ["sh:property [ sh:minCount 1 ]", 'sh:property [ sh:path "x" ]',
+                                        "sh:minCount 1", "sh:or ( )", 'sh:pattern "["'])
+def test_bug_malformed_shapes_in_a_skill_file_are_internal_errors(cli_root: Path, constraint: str) -> None:
+    where = Path(tempfile.mkdtemp(dir=cli_root))
+    skill = where / "probe.ttl"
+    skill.write_text("\n".join([
+        "@prefix agk: <https://w3id.org/agrikb/ontology#> .", "@prefix sh: <http://www.w3.org/ns/shacl#> .",
+        "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .", "@prefix ext: <urn:probe#> .",
+        'ext:probe a agk:DetectionSkill ; rdfs:label "probe" ; agk:appliesTo agk:Truss ; '
+        "agk:precondition ext:pre .", f"ext:pre a sh:NodeShape ; {constraint} ."]) + "\n", encoding="utf-8")
+    argv = ["validate", "--skill", "probe", "--target", "truss", "--world", str(PRIOR), "--skills", str(skill)]
+    code, _, err = run_cli(argv)
+    assert_clean(code, err, argv)

@@ -78,3 +78,36 @@ def test_a_cycle_whose_vectors_disagree_is_reported_with_both_values_and_origins
     assert "[1.0, -1.0, 3.6] (nominal)" in text and "[1.0, -1.0, 3.5]" in text
     assert "stem -> peduncle [0.0, 0.0, 4.0] (nominal)" in text
     assert world.inconsistencies(tolerance=0.2) == [], "within tolerance they agree"
+
+
+def test_a_failed_write_inside_a_transaction_undoes_itself(world: WorldModel) -> None:
+    before = world.snapshot()
+    with world.transaction():
+        with pytest.raises(UnknownTermError):
+            world.add_object("b", "Stem", part_of="nonexistent")
+        assert not world.has_object("b"), "the failed add_object left nothing behind"
+        world.add_object("c", "Stem")
+    after = world.snapshot()
+    assert after != before and world.has_object("c")
+
+
+def test_a_second_relation_between_the_same_objects_is_refused(world: WorldModel, tmp_path: Path) -> None:
+    f = tmp_path / "dup.ttl"
+    f.write_text("@prefix agk: <https://w3id.org/agrikb/ontology#> . @prefix : <https://w3id.org/agrikb/id/> .\n"
+                 ":again a agk:TopographicRelation ; agk:source :peduncle ; agk:target :stem ; "
+                 "agk:x 0.0 ; agk:y 0.0 ; agk:z -4.0 .\n")
+    before = world.snapshot()
+    with pytest.raises(IntegrityError, match="second TopographicRelation"):
+        world.load(f)
+    assert world.snapshot() == before
+
+
+def test_disconnect_removes_every_connection_between_two_objects(tmp_path: Path) -> None:
+    f = tmp_path / "both.ttl"
+    f.write_text("@prefix agk: <https://w3id.org/agrikb/ontology#> . @prefix : <https://w3id.org/agrikb/id/> .\n"
+                 ":stem a agk:Stem . :leaf a agk:Leaf ; agk:attachedTo :stem ; agk:connects :stem .\n")
+    w = WorldModel()
+    w.load(f)
+    w.disconnect("leaf", "stem")
+    assert not w.query("ASK { ?a <https://w3id.org/agrikb/ontology#connects> ?b }").askAnswer
+    assert w.relation("leaf", "stem", "topological") is None

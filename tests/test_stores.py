@@ -278,3 +278,30 @@ def test_a_stale_writer_gets_a_conflict_and_transact_retries(oxigraph_server: Ox
     check = WorldModel.open(store, dataset="conflict")
     assert [round(float(v.vector[2]), 6) for v in check.values("stem", "peduncle")] == [3.9, 4.1, 4.0]
     invariants(check)
+
+
+def test_writes_whose_sizes_cancel_out_are_still_seen(oxigraph_server: OxigraphServer) -> None:
+    store = f"sparql:{oxigraph_server.url}"
+    first = fresh(store, "cancel")
+    watcher = WorldModel.open(store, dataset="cancel")
+    first.disconnect("peduncle", "stem")
+    first.add_object("extra", "Leaf")
+    assert watcher.refresh() is True
+    assert watcher.has_object("extra") and watcher.relation("peduncle", "stem", "topological") is None
+
+
+def test_a_broken_scenario_does_not_replace_the_stored_run(tmp_path: Path, capsys) -> None:
+    store = f"disk:{tmp_path / 'runs'}"
+    good = SCENARIOS / "thesis-2-visual-occlusion.toml"
+    assert main(["scenarios", "run", str(good), "--store", store]) == 0
+    broken_world = tmp_path / "task.ttl"
+    broken_world.write_text((SCENARIOS / "worlds" / "thesis-task.ttl").read_text() + "\n:oops agk:actions (\n")
+    text = good.read_text().replace('"worlds/thesis-prior.ttl", "worlds/thesis-task.ttl"',
+                                    f'"{SCENARIOS}/worlds/thesis-prior.ttl", "{broken_world}"')
+    bad = tmp_path / "thesis-2.toml"
+    bad.write_text(text)
+    assert main(["scenarios", "run", str(bad), "--store", store]) == 2
+    capsys.readouterr()
+    world = WorldModel.open(store, dataset="thesis-2")
+    assert world.relation("robot", "truss") is not None, "the earlier run is still there"
+    world.close()

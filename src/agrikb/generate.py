@@ -16,22 +16,8 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import InputError
+from .resources import data_dir
 
-HEADER = """@prefix agk: <https://w3id.org/agrikb/ontology#> .
-@prefix : <https://w3id.org/agrikb/id/> .
-
-:greenhouse a agk:Greenhouse ; agk:name "greenhouse" .
-:ground a agk:Ground ; agk:name "ground" ; agk:partOf :greenhouse .
-:origin a agk:Origin ; agk:name "origin" .
-:robot a agk:Robot ; agk:name "robot" .
-:base a agk:RobotBase ; agk:name "base" ; agk:partOf :robot .
-:arm a agk:Arm ; agk:name "arm" ; agk:partOf :robot .
-:gripper a agk:Gripper ; agk:name "gripper" ; agk:partOf :robot .
-:camera a agk:Camera ; agk:name "camera" ; agk:partOf :robot .
-:wrist-sensor a agk:ForceTorqueSensor ; agk:name "wrist-sensor" ; agk:partOf :robot .
-:encoders a agk:JointEncoder ; agk:name "encoders" ; agk:partOf :robot .
-:origin-robot a agk:TopographicRelation ; agk:source :origin ; agk:target :robot ; agk:x 1.0 ; agk:y 1.0 ; agk:z 3.0 .
-"""
 
 PLANTS_PER_ROW = 50
 ROW_SPACING, PLANT_SPACING = 1.6, 0.5
@@ -73,7 +59,7 @@ def plant(i: int, rng: np.random.Generator) -> Iterator[str]:
 def write_greenhouse(out: TextIO, plants: int, seed: int = 0, *, progress: bool = True) -> None:
     """Write a greenhouse of ``plants`` plants as Turtle to ``out``."""
     rng = np.random.default_rng(seed)
-    out.write(HEADER)
+    out.write((data_dir("scenarios") / "worlds" / "greenhouse-robot.ttl").read_text(encoding="utf-8"))
     for i in tqdm(range(plants), desc="plants", unit="plant", disable=not progress, file=None):
         out.write("".join(plant(i, rng)))
 

@@ -21,9 +21,10 @@ same ontology and asserted facts gives the same closure, so a cached closure is 
 identical abox (and never when blank nodes are involved). World files used on hot paths have no
 blank nodes for that reason.
 
-Bugs the properties found are each reproduced by a ``strict`` xfail test at the end of the file; the
-main properties leave those inputs out (the strategy comment says where), so they stay green and a
-fix shows up as an XPASS.
+Bugs the properties found are each reproduced by a ``strict`` xfail test at the end of the file. The
+main properties leave those inputs out (a comment at the strategy says where; for two messages of
+``prepare`` that do not name the file, ``UNNAMED_BUGS`` accepts exactly those), so they stay green;
+a fix makes its xfail test pass, which fails the run (strict) until the mark and the narrowing go.
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ settings.register_profile(
     max_examples=EXAMPLES,
     deadline=None,
     derandomize=True,
-    database=None,  # derandomized runs need no example database (and write no .hypothesis/)
+    database=None,  # derandomized: the same examples every run, no example database needed
     print_blob=False,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                            HealthCheck.data_too_large, HealthCheck.filter_too_much],
@@ -313,8 +314,12 @@ def programs(draw: st.DrawFn) -> list[Op]:
                             maybe(st.one_of(names, st.none())))
     relations = st.builds(lambda a, b, v, o, f: Op("set_relation", (a, b, v, o), _kwargs(frame=f)),
                           names, names, VECTORS, ORIGINS, maybe(FRAMES))
+    # Inline world files (the generators are those of the command-line tests, below).
+    loads = st.builds(lambda text, fmt: Op("load", ("generated.ttl",), _kwargs(data=text, fmt=fmt)),
+                      st.one_of(st.deferred(world_texts), st.deferred(prior_mutants), TEXT),
+                      maybe(st.sampled_from(["turtle", "trig", "nt", "json-ld", "bogus"])))
     ops = st.one_of(
-        new_objects, new_objects, relations, relations, relations,
+        new_objects, new_objects, relations, relations, relations, loads,
         st.builds(lambda a, b: Op("add_part", (a, b)), names, names),
         st.builds(lambda a, b, at, o: Op("connect", (a, b), _kwargs(attached=at, origin=o)),
                   names, names, maybe(st.booleans()), maybe(ORIGINS)),
@@ -330,8 +335,7 @@ def programs(draw: st.DrawFn) -> list[Op]:
                   maybe(st.one_of(st.sampled_from(["successful", "failed"]), TEXT))),
     )
     # New objects first, so that the later writes can use them.
-    return [op for op in draw(st.lists(new_objects, max_size=len(pool))) if pool] + draw(
-        st.lists(ops, min_size=1, max_size=10))
+    return draw(st.lists(new_objects, max_size=len(pool))) + draw(st.lists(ops, min_size=1, max_size=10))
 
 
 def _same_vector(got: np.ndarray | None, given: Any) -> bool:
@@ -501,6 +505,7 @@ TOML_SCALARS = st.one_of(TEXT, st.integers(-(2**63), 2**63 - 1), st.floats(), st
                          st.datetimes(), st.dates(), st.times())
 TOML_VALUES = st.recursive(TOML_SCALARS, lambda c: st.lists(c, max_size=4) | st.dictionaries(TEXT, c, max_size=3),
                            max_leaves=6)
+# Integers stay within TOML's 64 bits; larger ones (tomllib reads them) hit the known as_vector bug.
 TOML_COMPONENTS = st.one_of(st.floats(), st.integers(-(2**63), 2**63 - 1), st.booleans(), TEXT,
                             st.sampled_from([float("nan"), float("inf"), 1e308, -1e308, 2**63 - 1]))
 TOML_VECTORS = weighted((3, st.lists(st.floats(-10, 10), min_size=3, max_size=3)),
@@ -666,7 +671,7 @@ def load_and_prepare(path: Path) -> Any:
         event("prepared")
         return scenario, machine
     except AgrikbError as e:
-        event(f"{stage}: {type(e).__name__}: {str(e).replace(str(path) + ': ', '')[:25]}")
+        event(f"{stage}: {type(e).__name__}")
         assert str(e).strip(), f"{type(e).__name__} without a message"
         known = [bug for bug, pattern in UNNAMED_BUGS.items() if pattern.match(str(e))]
         if known and str(path) not in str(e):
@@ -851,16 +856,15 @@ GARBAGE_FILES = st.one_of(
     st.just(File("missing")),
     st.just(File("dir")),
 )
-WORLDS = st.one_of(
-    st.just(File("prior")),
-    st.just(File("prior")),
-    st.builds(File, st.just("text"), world_texts()),
-    st.builds(File, st.just("text"), prior_mutants()),
-    st.just(File("text", TINY_WORLD)),
-    GARBAGE_FILES,
+WORLDS = weighted(
+    (4, st.just(File("prior"))),
+    (2, st.just(File("text", TINY_WORLD))),
+    (2, st.builds(File, st.just("text"), world_texts())),
+    (1, st.builds(File, st.just("text"), prior_mutants())),
+    (1, GARBAGE_FILES),
 )
-# Queries that rdflib evaluates: every prefix declared, no regex, aggregates and orderings only over
-# what they can compare, small offsets (the rest are known bugs; see the end).
+# Queries that rdflib evaluates: no regex, aggregates and orderings only over what they can compare,
+# small offsets (the rest are known bugs; see the end).
 PATTERNS = ["?s agk:name ?n", "?s a agk:Robot", "?s agk:partOf ?w", "?r agk:source ?s ; agk:target ?o",
             "?s ?p ?o", "?r agk:x ?x", "?s agk:partOf+ ?w", "?s agk:connects|agk:attachedTo ?o",
             "OPTIONAL { ?s rdfs:label ?l }", "FILTER(?s != id:robot)", "BIND(1/0 AS ?zero)",
@@ -888,12 +892,13 @@ def queries(draw: st.DrawFn) -> str:
             q += f" LIMIT {draw(st.integers(0, 5))}"
         if draw(st.integers(0, 3)) == 0:
             q += f" OFFSET {draw(st.integers(0, 5))}"
-    return PREFIXES + q
+    prefixes = draw(st.sampled_from([PREFIXES, PREFIXES, PREFIXES, "", "PREFIX agk: <urn:other#>\n"]))
+    return prefixes + q
 
 
-QUERY_TEXTS = st.one_of(queries(), ARG_TEXT, st.sampled_from(["", "ASK {}", "SELECT", "ASK { ?s ?p }", "{",
-                                                              "SELECT * WHERE { ?s ?p ?o", "DROP ALL",
-                                                              "INSERT DATA { <a> <b> <c> }"]))
+QUERY_TEXTS = weighted((5, queries()), (1, ARG_TEXT),
+                       (1, st.sampled_from(["", "ASK {}", "SELECT", "ASK { ?s ?p }", "{", "SELECT * WHERE { ?s ?p ?o",
+                                            "DROP ALL", "INSERT DATA { <a> <b> <c> }"])))
 GOOD_CONSTRAINTS = ["sh:node cond:KnownObject", "sh:node cond:RobotLocatesFocus", "sh:class agk:Truss",
                     "sh:class agk:Robot", "sh:property [ sh:path agk:name ; sh:minCount 1 ]",
                     "sh:property [ sh:path agk:partOf ; sh:maxCount 0 ]", "sh:not [ sh:class agk:Leaf ]",
@@ -933,8 +938,9 @@ def skill_texts(draw: st.DrawFn) -> str:
     return "\n".join(lines) + "\n"
 
 
-SKILL_FILES = st.one_of(st.builds(File, st.just("text"), skill_texts()), GARBAGE_FILES,
-                        st.just(File("text", (SCENARIOS / "extensions" / "rfid-scan.ttl").read_text("utf-8"))))
+RFID_SKILL = File("text", (SCENARIOS / "extensions" / "rfid-scan.ttl").read_text("utf-8"))
+SKILL_FILES = weighted((3, st.builds(File, st.just("text"), skill_texts())), (1, GARBAGE_FILES),
+                       (1, st.just(RFID_SKILL)))
 
 
 @st.composite
@@ -952,109 +958,138 @@ def scenario_texts(draw: st.DrawFn) -> str:
     return text
 
 
-SCENARIO_FILES = st.one_of(st.builds(File, st.just("scenario"), scenario_texts(), st.just(".toml")), GARBAGE_FILES)
-OUT = st.builds(File, st.just("out"), st.none(), st.sampled_from([".trig", ".ttl", "", ".nq", ".out", " x.trig"]))
-OBJECTS = st.one_of(st.sampled_from(["robot", "truss", "origin", "stem", "peduncle", "camera", "ghost", ""]),
-                    ARG_TEXT)
-SKILL_NAMES = st.one_of(st.sampled_from(["look", "move", "follow", "shake", "rfid-scan", "probe", "LOOK",
-                                         "https://w3id.org/agrikb/skills#look"]), ARG_TEXT)
+SCENARIO_FILES = weighted((4, st.builds(File, st.just("scenario"), scenario_texts(), st.just(".toml"))),
+                          (1, GARBAGE_FILES))
+OUT = weighted((4, st.builds(File, st.just("out"), st.none(), st.sampled_from([".trig", ".ttl", "", " x.trig"]))),
+               (1, st.sampled_from([File("dir"), File("out", None, "/missing/x.trig"), File("text", "old", ".trig"),
+                                    File("out", None, "/"), File("missing", suffix="/x.ttl")])))
+OBJECTS = weighted((4, st.sampled_from(["robot", "truss", "origin", "stem", "peduncle", "camera", "ghost", ""])),
+                   (1, ARG_TEXT))
+SKILL_NAMES = weighted((4, st.sampled_from(["look", "move", "follow", "shake", "rfid-scan", "probe", "LOOK",
+                                            "https://w3id.org/agrikb/skills#look"])), (1, ARG_TEXT))
 GARBAGE_TOKENS = st.one_of(ARG_TEXT, st.sampled_from(["--help", "-h", "--bogus", "-", "--", "-w", "--format",
                                                       "--json", "--post", "--quiet", "--kind", "=", "--world="]))
 
 
-def stores(d: st.DrawFn) -> list[Any]:
-    spec = d(st.sampled_from(["", "", "", "", "memory", "disk", "bogus", "disk:", "sparql:", "memory:x"]))
-    if not spec:
-        return []
-    if spec == "disk":
-        return ["--store", File("out", None, "-db")]
-    out: list[Any] = ["--store", spec]
-    if d(st.booleans()):
-        out += ["--dataset", d(ARG_TEXT)]
-    return out
-
-
-def worlds(d: st.DrawFn, minimum: int = 1) -> list[Any]:
-    out: list[Any] = []
-    for w in d(st.lists(WORLDS, min_size=minimum, max_size=2)):
-        out += [d(st.sampled_from(["--world", "-w"])), w]
-    return out
+VALID_WORLDS = weighted((4, st.just(File("prior"))), (2, st.just(File("text", TINY_WORLD))),
+                        (1, st.builds(File, st.just("text"), world_texts())))
+VALID_SKILL_FILES = weighted((3, st.builds(File, st.just("text"), skill_texts())), (1, st.just(RFID_SKILL)))
+KNOWN_OBJECTS = st.sampled_from(["robot", "truss", "origin", "stem", "peduncle", "camera"])
+KNOWN_SKILLS = st.sampled_from(["look", "move", "follow", "shake"])
 
 
 @st.composite
 def command_lines(draw: st.DrawFn) -> list[Any]:
-    """argv for one subcommand (tokens are text or :class:`File` placeholders), sometimes mangled."""
-    d = draw
-    cmd = d(st.sampled_from(["query", "query", "explain", "validate", "scenarios run", "scenarios list", "infer",
-                             "skills", "generate", "load", "garbage"]))
+    """argv for one subcommand (tokens are text or :class:`File` placeholders).
+
+    Half the examples are clean (every option valid, files well-formed or at least plausible), so that
+    the commands get to do their work; the others mix in garbage values, files and tokens."""
+    clean = draw(st.booleans())
+
+    def pick(valid: st.SearchStrategy, messy: st.SearchStrategy) -> Any:
+        return draw(valid if clean else weighted((3, valid), (1, messy)))
+
+    def maybe_option(flag: str, valid: st.SearchStrategy, messy: st.SearchStrategy) -> list[Any]:
+        return [flag, pick(valid, messy)] if draw(st.booleans()) else []
+
+    def worlds(minimum: int = 1) -> list[Any]:
+        out: list[Any] = []
+        for _ in range(draw(st.integers(minimum, 2))):
+            out += [draw(st.sampled_from(["--world", "-w"])), pick(VALID_WORLDS, WORLDS)]
+        return out
+
+    def stores() -> list[Any]:
+        spec = pick(st.sampled_from(["", "", "", "", "memory", "disk"]),
+                    st.sampled_from(["bogus", "disk:", "sparql:", "memory:x", "memory:oxigraph"]))
+        if not spec:
+            return []
+        if spec == "disk":
+            return ["--store", File("out", None, "-db")]
+        return ["--store", spec] + (["--dataset", draw(ARG_TEXT)] if draw(st.integers(0, 3)) == 0 else [])
+
+    cmd = draw(st.sampled_from(["query", "query", "explain", "validate", "validate", "scenarios run", "infer", "check",
+                                "skills", "generate", "load", "scenarios list", "garbage"]))
     argv: list[Any]
     if cmd == "query":
         argv = ["query"]
-        how = d(st.sampled_from(["text", "text", "file", "both", "neither"]))
+        how = pick(st.sampled_from(["text", "text", "file"]), st.sampled_from(["both", "neither"]))
         if how in ("text", "both"):
-            argv.append(d(QUERY_TEXTS))
+            argv.append(pick(queries(), QUERY_TEXTS))
         if how in ("file", "both"):
-            argv += ["--file", d(st.one_of(st.builds(File, st.just("text"), QUERY_TEXTS, st.just(".rq")),
-                                           st.just(File("missing", suffix=".rq")), st.just(File("dir"))))]
-        argv += worlds(d)
-        if d(st.booleans()):
-            argv += ["--format", d(st.one_of(st.sampled_from(["table", "json", "csv"]), ARG_TEXT))]
-        argv += stores(d)
+            argv += ["--file", pick(st.builds(File, st.just("text"), queries(), st.just(".rq")),
+                                    st.one_of(st.builds(File, st.just("text"), QUERY_TEXTS, st.just(".rq")),
+                                              GARBAGE_FILES))]
+        argv += worlds()
+        argv += maybe_option("--format", st.sampled_from(["table", "json", "csv"]), ARG_TEXT)
+        argv += stores()
     elif cmd == "explain":
-        argv = ["explain", d(OBJECTS), d(OBJECTS), *worlds(d)]
-        if d(st.booleans()):
-            argv += ["--kind", d(st.one_of(st.sampled_from(["topographic", "physical", "topological"]), ARG_TEXT))]
-        if d(st.booleans()):
-            argv += ["--format", d(st.one_of(st.sampled_from(["text", "provn", "json"]), ARG_TEXT))]
-        argv += stores(d)
+        argv = ["explain", pick(KNOWN_OBJECTS, OBJECTS), pick(KNOWN_OBJECTS, OBJECTS), *worlds()]
+        argv += maybe_option("--kind", st.sampled_from(["topographic", "physical", "topological"]), ARG_TEXT)
+        argv += maybe_option("--format", st.sampled_from(["text", "provn", "json"]), ARG_TEXT)
+        argv += stores()
     elif cmd == "validate":
-        argv = ["validate", "--skill", d(SKILL_NAMES), "--target", d(OBJECTS)]
-        with_scenario = d(st.booleans())
+        argv = ["validate", "--skill", pick(KNOWN_SKILLS, SKILL_NAMES), "--target", pick(KNOWN_OBJECTS, OBJECTS)]
+        with_scenario = draw(st.integers(0, 3)) == 0
         if with_scenario:
-            argv += ["--scenario", d(SCENARIO_FILES)]
-        argv += worlds(d, minimum=0 if with_scenario else 1)
-        for f in d(st.lists(SKILL_FILES, max_size=2)):
-            argv += ["--skills", f]
-        if d(st.booleans()):
+            argv += ["--scenario", pick(st.just(File("scenario", TINY_SCENARIO, ".toml")), SCENARIO_FILES)]
+        argv += worlds(minimum=0 if with_scenario else 1)
+        for _ in range(draw(st.integers(0, 2))):
+            argv += ["--skills", pick(VALID_SKILL_FILES, SKILL_FILES)]
+        if draw(st.booleans()):
             argv.append("--post")
-        argv += stores(d)
+        argv += stores()
     elif cmd == "scenarios run":
-        argv = ["scenarios", "run", d(SCENARIO_FILES)]
-        if d(st.booleans()):
+        argv = ["scenarios", "run", pick(st.just(File("scenario", TINY_SCENARIO, ".toml")), SCENARIO_FILES)]
+        if draw(st.booleans()):
             argv.append("--json")
-        if d(st.booleans()):
-            argv += ["--save", d(OUT)]
+        if draw(st.booleans()):
+            argv += ["--save", draw(OUT)]
     elif cmd == "scenarios list":
-        argv = ["scenarios", d(st.sampled_from(["list", "lst", ""]))]
+        argv = ["scenarios", pick(st.just("list"), st.sampled_from(["lst", "", "LIST"]))]
     elif cmd == "infer":
-        argv = ["infer", *worlds(d)]
-        if d(st.booleans()):
-            argv += ["--out", d(OUT)]
-        argv += stores(d)
+        argv = ["infer", *worlds()]
+        if draw(st.booleans()):
+            argv += ["--out", draw(OUT)]
+        argv += stores()
+    elif cmd == "check":
+        argv = ["check", *worlds()]
+        argv += maybe_option("--tolerance", st.sampled_from(["0", "1e-6", "0.5", "1e300"]),
+                             st.one_of(st.sampled_from(["-1", "nan", "inf", "-inf", "x", ""]), st.floats().map(repr)))
+        argv += stores()
     elif cmd == "skills":
         argv = ["skills"]
-        for f in d(st.lists(SKILL_FILES, max_size=2)):
-            argv += ["--skills", f]
+        for _ in range(draw(st.integers(0, 2))):
+            argv += ["--skills", pick(VALID_SKILL_FILES, SKILL_FILES)]
     elif cmd == "generate":
-        plants = d(st.one_of(st.integers(-2, 3).map(str), st.sampled_from(["", "x", "1.5", "1e3", "--quiet"])))
-        argv = ["generate", "--plants", plants, "--out", d(OUT)]
-        if d(st.booleans()):
-            argv += ["--seed", d(st.one_of(st.integers(-(2**70), 2**70).map(str), ARG_TEXT))]
-        if d(st.booleans()):
+        argv = ["generate", "--plants", pick(st.integers(0, 3).map(str),
+                                             st.sampled_from(["-1", "-2", "", "x", "1.5", "1e3", "--quiet"])),
+                "--out", draw(OUT)]
+        # Negative seeds are a known bug (see the end).
+        argv += maybe_option("--seed", st.integers(0, 2**70).map(str), ARG_TEXT.filter(lambda t: not negative_int(t)))
+        if draw(st.booleans()):
             argv.append("--quiet")
     elif cmd == "load":
-        argv = ["load", *d(st.lists(WORLDS, min_size=1, max_size=2)), *stores(d)]
+        argv = ["load", *[pick(VALID_WORLDS, WORLDS) for _ in range(draw(st.integers(1, 2)))], *stores()]
     else:
-        argv = d(st.lists(GARBAGE_TOKENS, max_size=4))
-    # Mangle: drop a token, or insert a garbage one (never before a file of `scenarios run`).
-    how = d(st.sampled_from(["none", "none", "none", "drop", "insert"]))
+        argv = draw(st.lists(GARBAGE_TOKENS, max_size=4))
+    if clean:
+        return argv
+    # Mangle: drop a token, insert a garbage one, or shuffle them all.
+    how = draw(st.sampled_from(["none"] * 4 + ["drop", "insert", "shuffle"]))
     if how == "drop" and len(argv) > 1:
-        del argv[d(st.integers(0, len(argv) - 1))]
+        del argv[draw(st.integers(0, len(argv) - 1))]
     elif how == "insert":
-        argv.insert(d(st.integers(0, len(argv))), d(GARBAGE_TOKENS))
-    if d(st.integers(0, 4)) == 0:
-        d(st.permutations(argv))
+        argv.insert(draw(st.integers(0, len(argv))), draw(GARBAGE_TOKENS))
+    elif how == "shuffle":
+        argv = draw(st.permutations(argv))
     return argv
+
+
+def negative_int(text: str) -> bool:
+    try:
+        return int(text) < 0
+    except ValueError:
+        return False
 
 
 def run_cli(argv: list[str]) -> tuple[int, str, str]:
@@ -1079,7 +1114,7 @@ def cheap(argv: list[str]) -> bool:
         return bool(args.files)
     if getattr(args, "command", None) == "generate":
         return args.plants <= 5
-    if hasattr(args, "world") and args.store == "memory":
+    if hasattr(args, "world") and args.store.startswith("memory"):
         return bool(args.world or getattr(args, "scenario", None))
     return True
 
@@ -1106,7 +1141,8 @@ def test_command_lines_exit_cleanly(cli_root: Path, tokens: list[Any]) -> None:
         assume(cheap(argv))
         note(repr(argv))
         code, _, err = run_cli(argv)
-        event(f"{' '.join(str(t) for t in tokens[:1])}: exit {code}")
+        command = " ".join(t for t in argv[:2] if t in ("scenarios", "run", "list")) or (argv[:1] or ["(none)"])[0]
+        event(f"{command[:20]}: exit {code}")
         assert_clean(code, err, argv)
     finally:
         shutil.rmtree(where, ignore_errors=True)
@@ -1132,9 +1168,22 @@ def _fails_cleanly_or_succeeds(world: WorldModel, op: Op) -> None:
                    reason="as_vector lets float()'s OverflowError through for integers beyond the float range "
                           "(COMPONENTS stops at 10**300)")
 @pytest.mark.parametrize("op", [Op("set_relation", ("robot", "truss", [10**400, 0, 0], Nominal())),
-                                Op("shift", ("robot", [0, 0, -(10**400)]))], ids=repr)
+                                Op("shift", ("robot", [0, 0, -(10**400)]))], ids=["set_relation", "shift"])
 def test_bug_huge_integer_components_are_not_an_integrity_error(op: Op) -> None:
     _fails_cleanly_or_succeeds(fresh_world(), op)
+
+
+@pytest.mark.xfail(strict=True, raises=OverflowError,
+                   reason="the same as_vector bug, reached from a scenario file (and `agrikb scenarios run` prints "
+                          "an internal error); TOML_COMPONENTS keeps to 64-bit integers")
+def test_bug_a_huge_integer_in_a_scenario_file_is_not_an_input_error(workspace: Path) -> None:
+    path = workspace / "bug-huge.toml"
+    text = BASE_TEXT.replace("robot = [1, 1, 3]", f"robot = [{10**400}, 1, 3]")
+    assert text != BASE_TEXT
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(AgrikbError) as err:
+        load_scenario(path)
+    assert str(path) in str(err.value)
 
 
 @pytest.mark.xfail(strict=True, raises=UnicodeEncodeError,
@@ -1142,7 +1191,7 @@ def test_bug_huge_integer_components_are_not_an_integrity_error(op: Op) -> None:
                           "raises UnicodeEncodeError (TEXT excludes surrogates)")
 @pytest.mark.parametrize("op", [Op("add_object", ("leaf-\ud800", "Leaf")),
                                 Op("set_relation", ("robot", "truss", [1, 2, 3], Nominal("file-\udcff")))],
-                         ids=repr)
+                         ids=["object name", "nominal source"])
 def test_bug_lone_surrogates_in_names_are_not_an_agrikb_error(op: Op) -> None:
     _fails_cleanly_or_succeeds(fresh_world(), op)
 
@@ -1173,41 +1222,19 @@ def test_bug_prepare_errors_that_do_not_name_the_scenario_file(workspace: Path, 
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="file writes in the CLI (infer --out, generate --out, scenarios run --save) let OSError "
-                          "through to the catch-all (OUT is always a fresh path in an existing directory)")
-@pytest.mark.parametrize("case", ["infer --out DIR", "infer --out MISSING/x.trig", "generate --out DIR",
-                                  "scenarios run --save MISSING/x.trig"])
-def test_bug_unwritable_output_paths_are_internal_errors(cli_root: Path, case: str) -> None:
+                   reason="generate passes a negative --seed to numpy, whose ValueError reaches the catch-all "
+                          "(command_lines() draws seeds of 0 or more)")
+def test_bug_a_negative_seed_is_an_internal_error(cli_root: Path) -> None:
     where = Path(tempfile.mkdtemp(dir=cli_root))
-    (where / "tiny.ttl").write_text(TINY_WORLD, encoding="utf-8")
-    (where / "tiny.toml").write_text(TINY_SCENARIO, encoding="utf-8")
-    argv = case.replace("MISSING", str(where / "missing")).replace("DIR", str(where)).split()
-    if argv[0] == "infer":
-        argv += ["--world", str(PRIOR)]
-    elif argv[0] == "generate":
-        argv += ["--plants", "1", "--quiet"]
-    else:
-        argv.insert(2, str(where / "tiny.toml"))
-    code, _, err = run_cli(argv)
-    assert_clean(code, err, argv)
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="query --file reads the file without catching UnicodeDecodeError (query files are "
-                          "always UTF-8 text in the property)")
-def test_bug_a_query_file_that_is_not_utf8_is_an_internal_error(cli_root: Path) -> None:
-    where = Path(tempfile.mkdtemp(dir=cli_root))
-    (where / "q.rq").write_bytes(b"ASK {}\xff")
-    argv = ["query", "--file", str(where / "q.rq"), "--world", str(PRIOR)]
+    argv = ["generate", "--plants", "1", "--seed", "-1", "--out", str(where / "g.ttl"), "--quiet"]
     code, _, err = run_cli(argv)
     assert_clean(code, err, argv)
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError,
                    reason="queries that pass check_syntax but fail in rdflib's translation or evaluation reach "
-                          "the catch-all (queries() declares every prefix and avoids these forms)")
+                          "the catch-all (queries() avoids these forms)")
 @pytest.mark.parametrize("query", [
-    "ASK { ?s a agk:Robot }",  # an undeclared prefix, even agk:
     "SELECT * WHERE { ?s ?p ?o } OFFSET 100000000000000000000",
     "CONSTRUCT WHERE { ?s ?p ?o } LIMIT 3",
     "SELECT ?s WHERE { ?s ?p ?o } ORDER BY (?s + 1)",

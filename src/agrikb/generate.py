@@ -18,7 +18,6 @@ from tqdm import tqdm
 from .errors import InputError
 from .resources import data_dir
 
-
 PLANTS_PER_ROW = 50
 ROW_SPACING, PLANT_SPACING = 1.6, 0.5
 

@@ -67,6 +67,8 @@ def generate(path: str | Path, plants: int, seed: int = 0, *, progress: bool = T
     """Write a greenhouse of ``plants`` plants to ``path`` (Turtle); returns the path."""
     if plants < 0:
         raise InputError(f"plants must be 0 or more, got {plants}")
+    if seed < 0:
+        raise InputError(f"the seed must be 0 or more, got {seed}")
     path = Path(path)
     try:
         with path.open("w", encoding="utf-8") as f:

@@ -71,7 +71,12 @@ def _time(t: datetime) -> Literal:
 
 def source_agent(label: str) -> tuple[URIRef, list[Triple]]:
     """The agent that a nominal value is attributed to, and the triples that describe it."""
-    agent = ID[f"source/{quote(label, safe='')}"]
+    try:
+        agent = ID[f"source/{quote(label, safe='')}"]
+    except UnicodeEncodeError:
+        from .errors import IntegrityError
+
+        raise IntegrityError(f"source {label!r}: not valid Unicode text") from None
     return agent, [
         (agent, RDF.type, PROV.Agent),
         (agent, RDF.type, AGK.PriorKnowledge),

@@ -47,6 +47,8 @@ def as_vector(value: object, what: str = "vector") -> np.ndarray:
             f = float(c)
         except (TypeError, ValueError):
             raise IntegrityError(f"{what}: {c!r} is not a number") from None
+        except OverflowError:
+            raise IntegrityError(f"{what}: {c!r} is too large for a vector component") from None
         if not math.isfinite(f):
             raise IntegrityError(f"{what}: {c!r} is not a finite number")
         out.append(f)

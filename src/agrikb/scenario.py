@@ -241,8 +241,11 @@ def build(scenario: Scenario, clock: SimClock | None = None,
                                                                       f"{d['name']!r}") for k in d["kinds"]),
                                 np.array(d["p0"]), np.array(d["u"]), np.array(d["v"]))
                     for d in scenario.disturbances]
-    sim = Simulator.build(scenario.positions, robot=scenario.robot, disturbances=disturbances,
-                          connections=connections, noise=scenario.noise, seed=scenario.seed)
+    try:
+        sim = Simulator.build(scenario.positions, robot=scenario.robot, disturbances=disturbances,
+                              connections=connections, noise=scenario.noise, seed=scenario.seed)
+    except AgrikbError as e:
+        raise type(e)(f"{scenario.path}: {e}") from None
     return world, library, sim
 
 
@@ -302,8 +305,11 @@ def prepare(scenario: Scenario, store: str = "memory") -> QueryMachine:
     file the scenario names is read and checked here, before anything runs."""
     clock = SimClock()
     world, library, sim = build(scenario, clock, store)
-    return QueryMachine(world, library, sim, scenario.task, robot=scenario.robot,
-                        max_steps=scenario.max_steps, tick=clock.tick)
+    try:
+        return QueryMachine(world, library, sim, scenario.task, robot=scenario.robot,
+                            max_steps=scenario.max_steps, tick=clock.tick)
+    except AgrikbError as e:
+        raise type(e)(f"{scenario.path}: {e}") from None
 
 
 def run_scenario(scenario: Scenario, machine: QueryMachine | None = None) -> Result:

@@ -23,7 +23,7 @@ from rdflib.query import Result
 from rdflib.term import Node
 
 from .backends import Backend, Triple, commit
-from .errors import InputError
+from .errors import AgrikbError, InputError
 from .namespace import GRAPH
 
 WORLD_GRAPHS = (GRAPH.asserted, GRAPH.inferred, GRAPH.provenance)
@@ -110,7 +110,15 @@ class MemoryStore:
                 raise InputError(f"query: {e}") from None
             if len(self._prepared) < 256:
                 self._prepared[text] = prepared
-        return self._ds.query(prepared, initBindings=bindings or {})
+        try:
+            result = self._ds.query(prepared, initBindings=bindings or {})
+            if result.type == "SELECT":
+                result.bindings  # noqa: B018  (rdflib evaluates lazily; fail here, with a message)
+        except AgrikbError:
+            raise
+        except Exception as e:  # rdflib's evaluation errors are of many types
+            raise InputError(f"query: cannot evaluate it: {type(e).__name__}: {e}") from None
+        return result
 
     @contextmanager
     def transaction(self) -> Iterator[None]:

@@ -18,6 +18,8 @@ from rdflib import RDF, Graph, URIRef
 from rdflib.namespace import SH
 from rdflib.term import Node
 
+from .errors import AgrikbError, InputError
+
 
 @dataclass(frozen=True)
 class Report:
@@ -28,6 +30,16 @@ class Report:
 
     def __bool__(self) -> bool:
         return self.conforms
+
+
+def _validate(data: Graph, shapes: Graph, **options: object) -> tuple[bool, Graph]:
+    try:
+        conforms, results, _ = validate(data, shacl_graph=shapes, inference="none", **options)
+    except AgrikbError:
+        raise
+    except Exception as e:  # pyshacl raises its own and rdflib's errors for malformed shapes
+        raise InputError(f"shapes: cannot validate with them: {type(e).__name__}: {e}") from None
+    return conforms, results
 
 
 def _messages(results: Graph, shapes: Graph) -> list[str]:
@@ -48,7 +60,7 @@ def check(data: Graph, shapes: Graph, focus: Node, shape: URIRef) -> Report:
     added = aim not in shapes
     shapes.add(aim)
     try:
-        conforms, results, _ = validate(data, shacl_graph=shapes, inference="none")
+        conforms, results = _validate(data, shapes)
     finally:
         if added:
             shapes.remove(aim)
@@ -64,8 +76,7 @@ def check_targets(data: Graph, shapes: Graph, focus: Sequence[Node] | None = Non
     ``focus`` is given."""
     if focus is not None and not focus:
         return Report(True)
-    conforms, results, _ = validate(data, shacl_graph=shapes, inference="none",
-                                    focus_nodes=list(focus) if focus is not None else None)
+    conforms, results = _validate(data, shapes, focus_nodes=list(focus) if focus is not None else None)
     if conforms:
         return Report(True)
     lines = []

@@ -47,7 +47,10 @@ VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.currentValue})
 
 def object_iri(name: str) -> URIRef:
     """The IRI a world model gives an object it creates by name."""
-    return ID[quote(name, safe="")]
+    try:
+        return ID[quote(name, safe="")]
+    except UnicodeEncodeError:
+        raise IntegrityError(f"object name {name!r}: not valid Unicode text") from None
 
 
 def name_from_iri(iri: URIRef) -> str:
@@ -185,7 +188,8 @@ class WorldModel:
 
     def transact(self, work: Callable[[], T], *, retries: int = 8, backoff: float = 0.05) -> T:
         """Run ``work`` as one transaction on a fresh view; if another writer changed the same facts
-        first, look again and retry (a bounded number of times, with backoff)."""
+        first, look again and retry (a bounded number of times, with jittered exponential backoff
+        capped at one second)."""
         for attempt in range(retries + 1):
             self.refresh()
             try:
@@ -194,7 +198,7 @@ class WorldModel:
             except ConflictError:
                 if attempt == retries:
                     raise
-                time.sleep(backoff * (2 ** attempt) * (0.5 + random.random()))
+                time.sleep(min(1.0, backoff * 2 ** attempt) * (0.5 + random.random()))
         raise AssertionError("unreachable")
 
     def clear(self) -> None:
@@ -327,7 +331,7 @@ class WorldModel:
         rows = list(sparql.run(self.store, "relation_between", {"a": a, "b": b, "kind": cls}))
         if not rows:
             return None
-        row = rows[0]
+        row = next((r for r in rows if r.source == a), rows[0])  # the asked direction, if stored
         reverse = row.source != a
         if reverse and kind == "physical":
             raise NotInvertibleError(

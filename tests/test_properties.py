@@ -21,10 +21,7 @@ same ontology and asserted facts gives the same closure, so a cached closure is 
 identical abox (and never when blank nodes are involved). World files used on hot paths have no
 blank nodes for that reason.
 
-Bugs the properties found are each reproduced by a ``strict`` xfail test at the end of the file. The
-main properties leave those inputs out (a comment at the strategy says where; for two messages of
-``prepare`` that do not name the file, ``UNNAMED_BUGS`` accepts exactly those), so they stay green;
-a fix makes its xfail test pass, which fails the run (strict) until the mark and the narrowing go.
+The bugs the properties found (all fixed since) are each reproduced by a short test at the end.
 """
 
 from __future__ import annotations
@@ -128,12 +125,22 @@ def fast_reasoner() -> contextlib.AbstractContextManager:
 
 
 def canonical(world: WorldModel) -> dict[str, list[str]]:
-    """The asserted, inferred and provenance graphs as sorted N-Triples lines."""
-    out = {}
-    for name in (ASSERTED, INFERRED, PROVENANCE):
-        text = world.graph(name).serialize(format="nt")
-        out[str(name)] = sorted(line for line in text.splitlines() if line.strip())
-    return out
+    """The asserted, inferred and provenance graphs as sorted N-Triples lines (as text: a line that
+    cannot be encoded is caught by :func:`unencodable`, not here)."""
+    return {str(name): sorted(f"{s.n3()} {p.n3()} {o.n3()} ." for s, p, o in world.graph(name))
+            for name in (ASSERTED, INFERRED, PROVENANCE)}
+
+
+def unencodable(snapshot: dict[str, list[str]]) -> list[str]:
+    """The lines of a snapshot that no UTF-8 file can hold (text with lone surrogates)."""
+    bad = []
+    for lines in snapshot.values():
+        for line in lines:
+            try:
+                line.encode("utf-8")
+            except UnicodeEncodeError:
+                bad.append(line)
+    return bad
 
 
 def changes(before: dict[str, list[str]], after: dict[str, list[str]]) -> str:
@@ -208,9 +215,11 @@ ODD_NAMES = ["", " ", "robot ", " robot", "\nleaf", "a\"b", "it's", "{x}", "}{",
              "@en", "^^xsd:string", "_:b0", "origin-robot", "stem-peduncle", "relation/topographic/robot/truss",
              "relation%2Ftopographic%2Frobot%2Ftruss", "https://w3id.org/agrikb/id/robot",
              "http://example.org/other#thing", "urn:x:y", "agk:Stem", "execution/robot/1", "robot/value/1"]
-# Lone surrogates are left out of generated text: they are the subject of a known bug (see the end).
+# Text for files (scenarios, argv) cannot hold lone surrogates; names given to the API can.
 TEXT = st.text(st.characters(exclude_categories=("Cs",)), max_size=10)
-NEW_NAMES = st.one_of(st.sampled_from(ODD_NAMES), TEXT, st.from_regex(r"[a-z][a-z0-9-]{0,8}", fullmatch=True))
+API_TEXT = st.one_of(TEXT, st.text(st.characters(exclude_categories=()), max_size=6),
+                     st.sampled_from(["leaf-\ud800", "\udcff", "a\udfffb"]))
+NEW_NAMES = st.one_of(st.sampled_from(ODD_NAMES), API_TEXT, st.from_regex(r"[a-z][a-z0-9-]{0,8}", fullmatch=True))
 CLASSES = st.one_of(
     st.sampled_from(["Stem", "Leaf", "Truss", "Tomato", "Robot", "Camera", "PhysicalObject", "agk:Peduncle",
                      "https://w3id.org/agrikb/ontology#Plant", "Disturbance", "VisualOcclusion", "Task", "Plan",
@@ -218,12 +227,12 @@ CLASSES = st.one_of(
                      "http://example.org/Foo", "http://ex.org/a b", "urn:x", "agk:agk:Stem", "#Stem"]),
     st.sampled_from([AGK.Stem, AGK.Leaf, AGK.Robot, AGK.Disturbance, URIRef("http://example.org/Stem"),
                      URIRef("")]),
-    TEXT,
+    API_TEXT,
 )
 FINITE = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e300, max_value=1e300)
-# Integers stay within the range of floats: larger ones are a known bug (see the end).
 COMPONENTS = st.one_of(
-    FINITE, st.integers(-10**6, 10**6), st.integers(-10**300, 10**300), st.booleans(), TEXT, st.none(),
+    FINITE, st.integers(-10**6, 10**6), st.integers(-10**300, 10**300), st.integers(10**308, 10**400),
+    st.integers(-10**400, -10**308), st.booleans(), API_TEXT, st.none(),
     st.sampled_from([float("nan"), float("inf"), -float("inf"), "1.5", " 2 ", "nan", "1e999", Decimal("NaN"),
                      Decimal("sNaN"), Decimal("1e999"), Decimal("0.1"), 1 + 2j, np.float32(1.5), np.int64(3),
                      np.float64("nan"), [1.0], (), {}]),
@@ -255,9 +264,10 @@ def value_iris(draw: st.DrawFn) -> URIRef:
 
 
 ODD_ORIGINS = st.one_of(
-    st.builds(Nominal, TEXT),
+    st.builds(Nominal, API_TEXT),
     st.builds(Measured, EXECUTIONS),
     st.builds(Derived, st.lists(value_iris(), max_size=3).map(tuple),
+              # Methods with lone surrogates are a known bug (see the end).
               st.one_of(st.just("composition"), TEXT), st.one_of(st.none(), EXECUTIONS),
               st.one_of(st.none(), st.just(ROBOT_IRI))),
     st.sampled_from([None, "nominal", 42, Nominal, ("prior",)]),
@@ -302,9 +312,6 @@ def programs(draw: st.DrawFn) -> list[Op]:
     names = weighted((6, st.sampled_from(KNOWN)), (3, st.sampled_from(pool or ["ghost"])),
                      (1, st.sampled_from(["ghost", "", "Robot", ROBOT_IRI, TRUSS_IRI, URIRef("urn:x")])),
                      (1, NEW_NAMES))
-    # Physical relations go out of the robot only: one stored the other way round is a known bug.
-    physical_targets = names.filter(lambda n: n not in ("robot", ROBOT_IRI))
-    physical_sources = st.sampled_from(["robot", ROBOT_IRI, "ghost", ""])
     new_objects = st.builds(lambda n, c, p: Op("add_object", (n, c), _kwargs(part_of=p)),
                             weighted((4, st.sampled_from(pool or ["spare"])), (1, NEW_NAMES),
                                      (1, st.sampled_from([None, 5, 1.5, b"leaf", ("leaf",), ROBOT_IRI,
@@ -316,7 +323,7 @@ def programs(draw: st.DrawFn) -> list[Op]:
                           names, names, VECTORS, ORIGINS, maybe(FRAMES))
     # Inline world files (the generators are those of the command-line tests, below).
     loads = st.builds(lambda text, fmt: Op("load", ("generated.ttl",), _kwargs(data=text, fmt=fmt)),
-                      st.one_of(st.deferred(world_texts), st.deferred(prior_mutants), TEXT),
+                      st.one_of(st.deferred(world_texts), st.deferred(prior_mutants), API_TEXT),
                       maybe(st.sampled_from(["turtle", "trig", "nt", "json-ld", "bogus"])))
     ops = st.one_of(
         new_objects, new_objects, relations, relations, relations, loads,
@@ -328,11 +335,10 @@ def programs(draw: st.DrawFn) -> list[Op]:
                   maybe(st.one_of(st.none(), EXECUTIONS))),
         st.builds(lambda n, d, e, s: Op("shift", (n, d), _kwargs(execution=e, skip=s)), names, VECTORS,
                   maybe(st.one_of(st.none(), EXECUTIONS)), maybe(st.lists(names, max_size=3))),
-        st.builds(lambda a, b, m, o: Op("add_physical_relation", (a, b, m, o)), physical_sources,
-                  physical_targets, MODELS, ORIGINS),
+        st.builds(lambda a, b, m, o: Op("add_physical_relation", (a, b, m, o)), names, names, MODELS, ORIGINS),
         st.builds(lambda s, t, r, i, out: Op("record_execution", (s, t, r), _kwargs(instruments=i, outcome=out)),
                   SKILLS, names, st.one_of(st.just("robot"), names), maybe(st.lists(names, max_size=2)),
-                  maybe(st.one_of(st.sampled_from(["successful", "failed"]), TEXT))),
+                  maybe(st.one_of(st.sampled_from(["successful", "failed"]), API_TEXT))),
     )
     # New objects first, so that the later writes can use them.
     return draw(st.lists(new_objects, max_size=len(pool))) + draw(st.lists(ops, min_size=1, max_size=10))
@@ -371,9 +377,9 @@ def check_success(world: WorldModel, op: Op, result: Any) -> None:
 @given(programs())
 def test_world_writes_succeed_or_fail_with_the_world_unchanged(program: list[Op]) -> None:
     world = fresh_world()
+    before = canonical(world)
     for op in program:
         note(repr(op))
-        before = canonical(world)
         try:
             result = op(world)
         except AgrikbError as e:
@@ -385,6 +391,8 @@ def test_world_writes_succeed_or_fail_with_the_world_unchanged(program: list[Op]
         else:
             event(f"{op.method}: ok")
             check_success(world, op, result)
+            before = canonical(world)
+            assert not unencodable(before), f"{op} wrote text no file can hold: {unencodable(before)[:2]}"
 
 
 def test_the_prototype_copy_is_the_loaded_world() -> None:
@@ -505,9 +513,9 @@ TOML_SCALARS = st.one_of(TEXT, st.integers(-(2**63), 2**63 - 1), st.floats(), st
                          st.datetimes(), st.dates(), st.times())
 TOML_VALUES = st.recursive(TOML_SCALARS, lambda c: st.lists(c, max_size=4) | st.dictionaries(TEXT, c, max_size=3),
                            max_leaves=6)
-# Integers stay within TOML's 64 bits; larger ones (tomllib reads them) hit the known as_vector bug.
+# Integers beyond TOML's 64 bits too: tomllib reads them.
 TOML_COMPONENTS = st.one_of(st.floats(), st.integers(-(2**63), 2**63 - 1), st.booleans(), TEXT,
-                            st.sampled_from([float("nan"), float("inf"), 1e308, -1e308, 2**63 - 1]))
+                            st.sampled_from([float("nan"), float("inf"), 1e308, -1e308, 2**63 - 1, 10**400, -10**309]))
 TOML_VECTORS = weighted((3, st.lists(st.floats(-10, 10), min_size=3, max_size=3)),
                         (1, st.lists(TOML_COMPONENTS, max_size=5)),
                         (1, st.lists(TOML_COMPONENTS, min_size=3, max_size=3)), (1, TOML_SCALARS),
@@ -653,14 +661,6 @@ def scenario_files(draw: st.DrawFn) -> bytes:
     return data
 
 
-# Errors of prepare() that do not name the scenario file: known bugs, each reproduced at the end. The
-# property accepts exactly these messages without the file name (and nothing else).
-UNNAMED_BUGS = {
-    "the robot has no true position": re.compile(r"the simulator has no true position for the robot "),
-    "the task is unknown": re.compile(r"unknown task .*; tasks in the world model: "),
-}
-
-
 def load_and_prepare(path: Path) -> Any:
     """load_scenario + prepare: the machine, or an AgrikbError that names the file."""
     stage = "load_scenario"
@@ -673,10 +673,6 @@ def load_and_prepare(path: Path) -> Any:
     except AgrikbError as e:
         event(f"{stage}: {type(e).__name__}")
         assert str(e).strip(), f"{type(e).__name__} without a message"
-        known = [bug for bug, pattern in UNNAMED_BUGS.items() if pattern.match(str(e))]
-        if known and str(path) not in str(e):
-            event(f"known bug: {known[0]}")
-            return None
         assert str(path) in str(e), f"{type(e).__name__} does not name the scenario file: {e}"
         return None
 
@@ -863,19 +859,21 @@ WORLDS = weighted(
     (1, st.builds(File, st.just("text"), prior_mutants())),
     (1, GARBAGE_FILES),
 )
-# Queries that rdflib evaluates: no regex, aggregates and orderings only over what they can compare,
-# small offsets (the rest are known bugs; see the end).
+# Graph patterns to combine, some that rdflib cannot evaluate (a bad regular expression, arithmetic on
+# IRIs, a sum of IRIs).
 PATTERNS = ["?s agk:name ?n", "?s a agk:Robot", "?s agk:partOf ?w", "?r agk:source ?s ; agk:target ?o",
             "?s ?p ?o", "?r agk:x ?x", "?s agk:partOf+ ?w", "?s agk:connects|agk:attachedTo ?o",
             "OPTIONAL { ?s rdfs:label ?l }", "FILTER(?s != id:robot)", "BIND(1/0 AS ?zero)",
             "VALUES ?s { id:robot id:truss }", "MINUS { ?s a agk:Robot }", "FILTER NOT EXISTS { ?s agk:partOf ?w }",
-            'FILTER(CONTAINS(STR(?s), "ro"))', "?s a/rdfs:subClassOf* agk:PhysicalObject"]
+            'FILTER(CONTAINS(STR(?s), "ro"))', "?s a/rdfs:subClassOf* agk:PhysicalObject",
+            'FILTER(REGEX(STR(?s), "["))', "BIND(?s + 1 AS ?t)"]
 
 
 @st.composite
 def queries(draw: st.DrawFn) -> str:
     body = " . ".join(draw(st.lists(st.sampled_from(PATTERNS), min_size=0, max_size=3)))
-    form = draw(st.sampled_from(["select", "select", "ask", "construct", "describe", "count"]))
+    form = draw(st.sampled_from(["select", "select", "ask", "construct", "describe", "count", "sum",
+                                 "construct where"]))
     if form == "ask":
         q = f"ASK {{ {body} }}"
     elif form == "construct":
@@ -884,14 +882,18 @@ def queries(draw: st.DrawFn) -> str:
         q = f"DESCRIBE {draw(st.sampled_from(['id:robot', '<urn:nothing>', '?s']))} WHERE {{ {body} }}"
     elif form == "count":
         q = f"SELECT (COUNT(*) AS ?count) WHERE {{ {body} }}"
+    elif form == "sum":
+        q = f"SELECT (SUM(?s) AS ?total) (AVG(?x) AS ?mean) WHERE {{ {body} }}"
+    elif form == "construct where":
+        q = f"CONSTRUCT WHERE {{ {body or '?s ?p ?o'} }} LIMIT {draw(st.integers(0, 3))}"
     else:
         q = f"SELECT {draw(st.sampled_from(['*', '?s', '?s ?n', 'DISTINCT ?s']))} WHERE {{ {body} }}"
         if draw(st.booleans()):
-            q += f" ORDER BY {draw(st.sampled_from(['?s', 'DESC(?n)', '?x']))}"
+            q += f" ORDER BY {draw(st.sampled_from(['?s', 'DESC(?n)', '?x', '(?s + 1)', 'STRLEN(?s)']))}"
         if draw(st.booleans()):
             q += f" LIMIT {draw(st.integers(0, 5))}"
         if draw(st.integers(0, 3)) == 0:
-            q += f" OFFSET {draw(st.integers(0, 5))}"
+            q += f" OFFSET {draw(st.one_of(st.integers(0, 5), st.just(10**20)))}"
     prefixes = draw(st.sampled_from([PREFIXES, PREFIXES, PREFIXES, "", "PREFIX agk: <urn:other#>\n"]))
     return prefixes + q
 
@@ -899,15 +901,20 @@ def queries(draw: st.DrawFn) -> str:
 QUERY_TEXTS = weighted((5, queries()), (1, ARG_TEXT),
                        (1, st.sampled_from(["", "ASK {}", "SELECT", "ASK { ?s ?p }", "{", "SELECT * WHERE { ?s ?p ?o",
                                             "DROP ALL", "INSERT DATA { <a> <b> <c> }"])))
-GOOD_CONSTRAINTS = ["sh:node cond:KnownObject", "sh:node cond:RobotLocatesFocus", "sh:class agk:Truss",
-                    "sh:class agk:Robot", "sh:property [ sh:path agk:name ; sh:minCount 1 ]",
-                    "sh:property [ sh:path agk:partOf ; sh:maxCount 0 ]", "sh:not [ sh:class agk:Leaf ]",
-                    "sh:in ( <https://w3id.org/agrikb/id/truss> )", "sh:node ext:undefined"]
+# Constraints for the skills' shapes; the second half is malformed SHACL.
+CONSTRAINTS = ["sh:node cond:KnownObject", "sh:node cond:RobotLocatesFocus", "sh:class agk:Truss",
+               "sh:class agk:Robot", "sh:property [ sh:path agk:name ; sh:minCount 1 ]",
+               "sh:property [ sh:path agk:partOf ; sh:maxCount 0 ]", "sh:not [ sh:class agk:Leaf ]",
+               "sh:in ( <https://w3id.org/agrikb/id/truss> )", "sh:node ext:undefined",
+               "sh:property [ sh:minCount 1 ]", 'sh:property [ sh:path "x" ; sh:minCount 1 ]', "sh:minCount 1",
+               "sh:or ( )", 'sh:pattern "["', "sh:node ext:probe-pre", "sh:xone ext:probe-pre",
+               'sh:sparql [ sh:select "SELECT $this WHERE { garbage" ]', "sh:datatype 5",
+               "sh:property [ sh:path agk:name ; sh:minCount -1 ]"]
 
 
 @st.composite
 def skill_texts(draw: st.DrawFn) -> str:
-    """A skill file whose shapes are well-formed SHACL (malformed ones are a known bug; see the end)."""
+    """A skill file: a skill of some kind (or none, or two), its classes, and its shapes."""
     label = draw(st.one_of(st.sampled_from(["probe", "look", "move", ""]), ARG_TEXT))
     kinds = draw(st.sampled_from([["agk:DetectionSkill"], ["agk:ActionSkill"],
                                   ["agk:DetectionSkill", "agk:ActionSkill"], []]))
@@ -933,7 +940,7 @@ def skill_texts(draw: st.DrawFn) -> str:
              " ;\n    ".join(parts) + " ."]
     for shape in ("ext:probe-pre", "ext:probe-post"):
         if draw(st.integers(0, 5)):
-            constraints = draw(st.lists(st.sampled_from(GOOD_CONSTRAINTS), min_size=1, max_size=2))
+            constraints = draw(st.lists(st.sampled_from(CONSTRAINTS), min_size=1, max_size=2))
             lines.append(f"{shape} a sh:NodeShape ; " + " ; ".join(constraints) + " .")
     return "\n".join(lines) + "\n"
 
@@ -998,9 +1005,10 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
             out += [draw(st.sampled_from(["--world", "-w"])), pick(VALID_WORLDS, WORLDS)]
         return out
 
-    def stores() -> list[Any]:
-        spec = pick(st.sampled_from(["", "", "", "", "memory", "disk"]),
-                    st.sampled_from(["bogus", "disk:", "sparql:", "memory:x", "memory:oxigraph"]))
+    def stores(oxigraph: bool = True) -> list[Any]:
+        # No user query on memory:oxigraph: its syntax errors are a known bug (see the end).
+        odd = ["bogus", "disk:", "sparql:", "memory:x", "memory:rdflib"] + (["memory:oxigraph"] if oxigraph else [])
+        spec = pick(st.sampled_from(["", "", "", "", "memory", "disk"]), st.sampled_from(odd))
         if not spec:
             return []
         if spec == "disk":
@@ -1021,7 +1029,7 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
                                               GARBAGE_FILES))]
         argv += worlds()
         argv += maybe_option("--format", st.sampled_from(["table", "json", "csv"]), ARG_TEXT)
-        argv += stores()
+        argv += stores(oxigraph=False)
     elif cmd == "explain":
         argv = ["explain", pick(KNOWN_OBJECTS, OBJECTS), pick(KNOWN_OBJECTS, OBJECTS), *worlds()]
         argv += maybe_option("--kind", st.sampled_from(["topographic", "physical", "topological"]), ARG_TEXT)
@@ -1064,8 +1072,8 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
         argv = ["generate", "--plants", pick(st.integers(0, 3).map(str),
                                              st.sampled_from(["-1", "-2", "", "x", "1.5", "1e3", "--quiet"])),
                 "--out", draw(OUT)]
-        # Negative seeds are a known bug (see the end).
-        argv += maybe_option("--seed", st.integers(0, 2**70).map(str), ARG_TEXT.filter(lambda t: not negative_int(t)))
+        argv += maybe_option("--seed", st.integers(0, 2**70).map(str),
+                             st.one_of(ARG_TEXT, st.integers(-(2**70), -1).map(str)))
         if draw(st.booleans()):
             argv.append("--quiet")
     elif cmd == "load":
@@ -1083,13 +1091,6 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
     elif how == "shuffle":
         argv = draw(st.permutations(argv))
     return argv
-
-
-def negative_int(text: str) -> bool:
-    try:
-        return int(text) < 0
-    except ValueError:
-        return False
 
 
 def run_cli(argv: list[str]) -> tuple[int, str, str]:
@@ -1148,11 +1149,10 @@ def test_command_lines_exit_cleanly(cli_root: Path, tokens: list[Any]) -> None:
         shutil.rmtree(where, ignore_errors=True)
 
 
-# --------------------------------------------------------------------------- known bugs
+# --------------------------------------------------------------------------- bugs the properties found
 #
-# Each test reproduces one bug the properties found, as the property would state it. They are strict
-# xfails: when the bug is fixed the test passes, the run reports XPASS as a failure, and the xfail
-# mark (and the narrowing of the strategy named in its reason) can go.
+# Each test reproduces, in a few lines, one bug the properties found (all fixed since); the properties
+# keep generating such inputs.
 
 
 def _fails_cleanly_or_succeeds(world: WorldModel, op: Op) -> None:
@@ -1164,20 +1164,16 @@ def _fails_cleanly_or_succeeds(world: WorldModel, op: Op) -> None:
         assert canonical(world) == before, changes(before, canonical(world))
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="as_vector lets float()'s OverflowError through for integers beyond the float range "
-                          "(COMPONENTS stops at 10**300)")
 @pytest.mark.parametrize("op", [Op("set_relation", ("robot", "truss", [10**400, 0, 0], Nominal())),
                                 Op("shift", ("robot", [0, 0, -(10**400)]))], ids=["set_relation", "shift"])
-def test_bug_huge_integer_components_are_not_an_integrity_error(op: Op) -> None:
+def test_found_huge_integer_components_are_an_integrity_error(op: Op) -> None:
+    """as_vector let float()'s OverflowError through for integers beyond the range of floats."""
     _fails_cleanly_or_succeeds(fresh_world(), op)
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="the same as_vector bug, reached from a scenario file (and `agrikb scenarios run` prints "
-                          "an internal error); TOML_COMPONENTS keeps to 64-bit integers")
-def test_bug_a_huge_integer_in_a_scenario_file_is_not_an_input_error(workspace: Path) -> None:
-    path = workspace / "bug-huge.toml"
+def test_found_a_huge_integer_in_a_scenario_file_is_an_input_error(workspace: Path) -> None:
+    """The same OverflowError, from a scenario file (``agrikb scenarios run`` said "internal error")."""
+    path = workspace / "found-huge.toml"
     text = BASE_TEXT.replace("robot = [1, 1, 3]", f"robot = [{10**400}, 1, 3]")
     assert text != BASE_TEXT
     path.write_text(text, encoding="utf-8")
@@ -1186,73 +1182,64 @@ def test_bug_a_huge_integer_in_a_scenario_file_is_not_an_input_error(workspace: 
     assert str(path) in str(err.value)
 
 
-@pytest.mark.xfail(strict=True, raises=UnicodeEncodeError,
-                   reason="object and source names are percent-encoded as UTF-8 without a check; a lone surrogate "
-                          "raises UnicodeEncodeError (TEXT excludes surrogates)")
 @pytest.mark.parametrize("op", [Op("add_object", ("leaf-\ud800", "Leaf")),
                                 Op("set_relation", ("robot", "truss", [1, 2, 3], Nominal("file-\udcff")))],
                          ids=["object name", "nominal source"])
-def test_bug_lone_surrogates_in_names_are_not_an_agrikb_error(op: Op) -> None:
+def test_found_lone_surrogates_in_names_are_an_agrikb_error(op: Op) -> None:
+    """Names and sources were percent-encoded as UTF-8 unchecked: UnicodeEncodeError."""
     _fails_cleanly_or_succeeds(fresh_world(), op)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="add_physical_relation commits the reverse relation, then raises NotInvertibleError "
-                          "reading it back (programs() only draws physical relations out of the robot)")
-def test_bug_a_reversed_physical_relation_fails_after_writing() -> None:
+def test_found_a_reversed_physical_relation_leaves_the_world_unchanged() -> None:
+    """add_physical_relation committed the reverse relation, then raised NotInvertibleError reading the
+    stored one back: a failed write that changed the world."""
     world = fresh_world()
     world.add_physical_relation("robot", "truss", AGK.ForceBalance, Nominal())
     _fails_cleanly_or_succeeds(world, Op("add_physical_relation", ("truss", "robot", AGK.ForceBalance, Nominal())))
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="prepare() raises the simulator's and the machine's errors without the scenario file "
-                          "(UNNAMED_BUGS lets exactly these messages through in the property)")
 @pytest.mark.parametrize("change", ['robot = "arm"', 'task = "pick the truss"'])
-def test_bug_prepare_errors_that_do_not_name_the_scenario_file(workspace: Path, change: str) -> None:
-    path = workspace / f"bug-{change.split()[0]}.toml"
+def test_found_prepare_errors_name_the_scenario_file(workspace: Path, change: str) -> None:
+    """The simulator's and the machine's errors (a robot without a true position, an unknown task) came
+    out of prepare() without the scenario file."""
+    path = workspace / f"found-{change.split()[0]}.toml"
     text = BASE_TEXT.replace('task = "reach the truss"', change)
     assert text != BASE_TEXT
     path.write_text(text, encoding="utf-8")
-    with fast_reasoner():
-        try:
-            prepare(load_scenario(path))
-        except AgrikbError as e:
-            assert str(path) in str(e), str(e)
+    with fast_reasoner(), pytest.raises(AgrikbError) as err:
+        prepare(load_scenario(path))
+    assert str(path) in str(err.value)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="generate passes a negative --seed to numpy, whose ValueError reaches the catch-all "
-                          "(command_lines() draws seeds of 0 or more)")
-def test_bug_a_negative_seed_is_an_internal_error(cli_root: Path) -> None:
+def test_found_a_negative_seed_is_a_clean_error(cli_root: Path) -> None:
+    """generate passed a negative --seed to numpy, whose ValueError reached the catch-all."""
     where = Path(tempfile.mkdtemp(dir=cli_root))
     argv = ["generate", "--plants", "1", "--seed", "-1", "--out", str(where / "g.ttl"), "--quiet"]
     code, _, err = run_cli(argv)
     assert_clean(code, err, argv)
+    assert code == 2
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="queries that pass check_syntax but fail in rdflib's translation or evaluation reach "
-                          "the catch-all (queries() avoids these forms)")
 @pytest.mark.parametrize("query", [
+    "ASK { ?s a agk:Robot }",  # an undeclared prefix
     "SELECT * WHERE { ?s ?p ?o } OFFSET 100000000000000000000",
     "CONSTRUCT WHERE { ?s ?p ?o } LIMIT 3",
     "SELECT ?s WHERE { ?s ?p ?o } ORDER BY (?s + 1)",
     "SELECT (SUM(?o) AS ?total) WHERE { ?s ?p ?o }",
     'SELECT * WHERE { ?s ?p ?o FILTER(REGEX(STR(?o), "[")) }',
 ])
-def test_bug_queries_rdflib_cannot_evaluate_are_internal_errors(query: str) -> None:
+def test_found_queries_rdflib_cannot_evaluate_are_clean_errors(query: str) -> None:
+    """Queries that pass the syntax check but fail in rdflib's translation or evaluation reached the
+    catch-all ("internal error")."""
     argv = ["query", query, "--world", str(PRIOR)]
     code, _, err = run_cli(argv)
     assert_clean(code, err, argv)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="malformed SHACL in a skill file makes pyshacl raise in validate; its errors reach the "
-                          "catch-all (skill_texts() only writes well-formed shapes)")
 @pytest.mark.parametrize("constraint", ["sh:property [ sh:minCount 1 ]", 'sh:property [ sh:path "x" ]',
                                         "sh:minCount 1", "sh:or ( )", 'sh:pattern "["'])
-def test_bug_malformed_shapes_in_a_skill_file_are_internal_errors(cli_root: Path, constraint: str) -> None:
+def test_found_malformed_shapes_in_a_skill_file_are_clean_errors(cli_root: Path, constraint: str) -> None:
+    """Malformed SHACL in a skill file made pyshacl raise in validate; its errors reached the catch-all."""
     where = Path(tempfile.mkdtemp(dir=cli_root))
     skill = where / "probe.ttl"
     skill.write_text("\n".join([
@@ -1261,5 +1248,28 @@ def test_bug_malformed_shapes_in_a_skill_file_are_internal_errors(cli_root: Path
         'ext:probe a agk:DetectionSkill ; rdfs:label "probe" ; agk:appliesTo agk:Truss ; '
         "agk:precondition ext:pre .", f"ext:pre a sh:NodeShape ; {constraint} ."]) + "\n", encoding="utf-8")
     argv = ["validate", "--skill", "probe", "--target", "truss", "--world", str(PRIOR), "--skills", str(skill)]
+    code, _, err = run_cli(argv)
+    assert_clean(code, err, argv)
+
+
+# --------------------------------------------------------------------------- found late, fixed
+#
+# Two more bugs the properties found, fixed at the end of the session; the strategies still leave these
+# inputs out (lone surrogates in derivation methods, user queries on memory:oxigraph), so these pin them.
+
+
+def test_found_a_derivation_method_with_a_lone_surrogate_is_refused() -> None:
+    world = fresh_world()
+    op = Op("set_relation", ("arm", "base", [0.0, 0.0, 0.0], Derived((), "leaf-\ud800")))
+    try:
+        op(world)
+    except AgrikbError:
+        return
+    assert not unencodable(canonical(world))
+
+
+@pytest.mark.parametrize("query", ["ASK { ?s a agk:Robot }", "CONSTRUCT { ?s agk:name ?n } WHERE { }"])
+def test_found_oxigraph_query_errors_are_clear_errors(query: str) -> None:
+    argv = ["query", query, "--world", str(PRIOR), "--store", "memory:oxigraph"]
     code, _, err = run_cli(argv)
     assert_clean(code, err, argv)

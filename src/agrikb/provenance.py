@@ -131,6 +131,12 @@ def value_triples(value: URIRef, relation: URIRef, revision: int, vector: np.nda
         if robot is not None:
             triples.append((value, PROV.wasAttributedTo, robot))
     else:
+        try:
+            origin.method.encode("utf-8")
+        except (UnicodeEncodeError, AttributeError):
+            from .errors import IntegrityError
+
+            raise IntegrityError(f"derivation method {origin.method!r}: not valid Unicode text") from None
         activity = URIRef(f"{value}/derivation")
         triples += [
             (activity, RDF.type, PROV.Activity),

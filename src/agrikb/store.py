@@ -189,7 +189,10 @@ class OxigraphMemoryStore(MemoryStore):
     def query(self, text: str, bindings: dict[str, Node] | None = None) -> Result:
         from .backends import from_oxigraph
 
-        answer = self._ox.query(bound(text, bindings), use_default_graph_as_union=True)
+        try:
+            answer = self._ox.query(bound(text, bindings), use_default_graph_as_union=True)
+        except (SyntaxError, ValueError, OSError) as e:  # pyoxigraph's parse and evaluation errors
+            raise InputError(f"query: {type(e).__name__}: {str(e).splitlines()[0]}") from None
         if isinstance(answer, bool) or type(answer).__name__ == "QueryBoolean":
             result = Result("ASK")
             result.askAnswer = bool(answer)

@@ -147,8 +147,8 @@ def load_scenario(path: str | Path) -> Scenario:
     noise, seed = truth.get("noise", 0.0), truth.get("seed", 0)
     if isinstance(noise, bool) or not isinstance(noise, int | float) or not np.isfinite(noise) or noise < 0:
         raise _fail(path, f"[truth] noise must be a non-negative number, got {noise!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise _fail(path, f"[truth] seed must be an integer, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise _fail(path, f"[truth] seed must be an integer of 0 or more, got {seed!r}")
     disturbances = data.get("disturbances", [])
     if not isinstance(disturbances, list):
         raise _fail(path, "disturbances must be an array of tables ([[disturbances]])")

@@ -97,6 +97,8 @@ class Simulator:
         self.positions = {k: as_vector(v, f"true position of {k!r}") for k, v in self.positions.items()}
         if not (self.noise >= 0 and np.isfinite(self.noise)):
             raise IntegrityError(f"noise must be a finite non-negative number, got {self.noise!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise IntegrityError(f"the seed must be an integer of 0 or more, got {self.seed!r}")
         self._rng = np.random.default_rng(self.seed)
 
     @classmethod

@@ -175,7 +175,11 @@ FLEET_WORKER = textwrap.dedent("""
         def detect():
             execution = world.record_execution(SKILL.look, "truss", robot, instruments=[robot + "-camera"])
             world.set_relation(robot, "truss", [float(i), 0.0, 0.0], Measured(execution))
+        def move():  # a small motion: every relation of this robot shifts
+            execution = world.record_execution(SKILL.move, "truss", robot)
+            world.shift(robot, [0.5, 0.0, 0.0], execution=execution)
         world.transact(detect, retries=40, backoff=0.02)
+        world.transact(move, retries=40, backoff=0.02)
     print("done", robot, flush=True)
 """)
 
@@ -200,13 +204,19 @@ def test_four_robots_share_one_world_model_and_lose_no_update(oxigraph_server: O
     invariants(world)
     prov = world.graph(PROVENANCE)
     executions = list(prov.subjects(RDF.type, AGK.SkillExecution))
-    assert len(executions) == len(robots) * count, "every robot's every detection is in the store"
+    assert len(executions) == 2 * len(robots) * count, "every robot's every detection and move is stored"
     for r in robots:
-        history = world.values(r, "truss")
-        assert len(history) == count, r
-        assert all(prov.value(v.iri, PROV.wasAttributedTo) == ID[r] for v in history), r
-        assert sorted(v.revision for v in history) == list(range(1, count + 1)), "one linear chain"
-        assert [float(v.vector[0]) for v in history] == [float(i) for i in reversed(range(count))]
+        history = world.values(r, "truss")  # newest first: shifted, measured, shifted, measured, ...
+        assert len(history) == 2 * count, r
+        assert [v.origin for v in history] == ["derived", "measured"] * count
+        measured = [v for v in history if v.origin == "measured"]
+        assert all(prov.value(v.iri, PROV.wasAttributedTo) == ID[r] for v in measured), r
+        assert [float(v.vector[0]) for v in measured] == [float(i) for i in reversed(range(count))]
+        assert float(history[0].vector[0]) == count - 1 - 0.5, "the last move shifted the last detection"
+        assert sorted(v.revision for v in history) == list(range(1, 2 * count + 1)), "one linear chain"
+        for v in history[::2]:  # each shift was made by this robot's move
+            activity = prov.value(v.iri, PROV.wasGeneratedBy)
+            assert prov.value(activity, PROV.wasAssociatedWith) == ID[r]
     world.close()
 
 

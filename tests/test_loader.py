@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rdflib import RDF, RDFS, Literal, URIRef
+from rdflib import RDF, RDFS, Literal
 from rdflib.namespace import PROV
 
 from agrikb import (
@@ -23,10 +23,7 @@ from agrikb import (
 from agrikb.namespace import AGK, ID
 from agrikb.world import ASSERTED, PROVENANCE
 
-WORLDS = Path(__file__).resolve().parents[1] / "scenarios" / "worlds"
-PRIOR = WORLDS / "thesis-prior.ttl"
-PLANT = WORLDS / "thesis-plant.ttl"
-LOOK = URIRef("https://w3id.org/agrikb/skills#look")
+from .data import LOOK, PLANT, PRIOR
 
 HEADER = (
     "@prefix agk: <https://w3id.org/agrikb/ontology#> .\n"

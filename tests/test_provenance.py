@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 from datetime import UTC, datetime, timedelta
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,10 +15,8 @@ from agrikb import Measured, Nominal, UnknownTermError, WorldModel
 from agrikb.namespace import AGK, ID
 from agrikb.world import PROVENANCE
 
-WORLDS = Path(__file__).resolve().parents[1] / "scenarios" / "worlds"
-PRIOR = WORLDS / "thesis-prior.ttl"
-PLANT = WORLDS / "thesis-plant.ttl"
-LOOK = URIRef("https://w3id.org/agrikb/skills#look")
+from .data import LOOK, PLANT, PRIOR
+
 START = datetime(2024, 5, 1, 12, 0, 0, tzinfo=UTC)
 
 

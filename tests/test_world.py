@@ -4,7 +4,6 @@ neighbours, inference of plant parts, bad writes that must change nothing, and a
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,10 +22,7 @@ from agrikb import (
 from agrikb.namespace import AGK, ID
 from agrikb.world import ASSERTED, INFERRED
 
-WORLDS = Path(__file__).resolve().parents[1] / "scenarios" / "worlds"
-PRIOR = WORLDS / "thesis-prior.ttl"
-PLANT = WORLDS / "thesis-plant.ttl"
-LOOK = URIRef("https://w3id.org/agrikb/skills#look")
+from .data import LOOK, PLANT, PRIOR
 
 
 def vec(relation) -> list[float]:

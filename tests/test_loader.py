@@ -225,18 +225,14 @@ def test_an_unreadable_or_unknown_kind_of_file_is_an_input_error(thesis: WorldMo
     assert thesis.snapshot() == before
 
 
-def test_an_iri_with_a_space_is_malformed_turtle(thesis: WorldModel, tmp_path: Path) -> None:
-    path = write(tmp_path, "spaced.ttl", "<https://w3id.org/agrikb/id/x y> a agk:Leaf .\n")
+@pytest.mark.parametrize(("name", "body", "error"), [
+    ("spaced.ttl", "<https://w3id.org/agrikb/id/x y> a agk:Leaf .\n", InputError),  # an IRI with a space
+    ("rename.ttl", ":stem agk:name \"stalk\" .\n", IntegrityError),  # a second name for an object
+])
+def test_a_refused_file_changes_nothing(thesis: WorldModel, tmp_path: Path, name: str, body: str, error) -> None:
+    path = write(tmp_path, name, body)
     before = thesis.snapshot()
-    with pytest.raises(InputError):
-        thesis.load(path)
-    assert thesis.snapshot() == before
-
-
-def test_a_file_cannot_give_an_existing_object_a_second_name(thesis: WorldModel, tmp_path: Path) -> None:
-    path = write(tmp_path, "rename.ttl", ":stem agk:name \"stalk\" .\n")
-    before = thesis.snapshot()
-    with pytest.raises(IntegrityError):
+    with pytest.raises(error):
         thesis.load(path)
     assert thesis.snapshot() == before
 

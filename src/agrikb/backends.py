@@ -19,10 +19,11 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Protocol
 
-from rdflib import XSD, BNode, Literal, URIRef
+from rdflib import BNode, Literal, URIRef
 from rdflib.term import Node
 
 from .errors import AgrikbError, InputError
+from .terms import _literal, from_oxigraph
 
 Triple = tuple[Node, Node, Node]
 COMMITTED = URIRef("urn:agrikb:committed")
@@ -85,29 +86,6 @@ def commit(backend: Backend, removes: dict[URIRef, list[Triple]], adds: dict[URI
                                     "model to see what was committed") from None
     if not applied:
         raise ConflictError("another writer changed the same facts first; the transaction was not applied")
-
-
-def _literal(value: str, datatype: str | None) -> Literal:
-    # RDF 1.1 has no plain literals: a simple literal is an xsd:string. rdflib keeps them apart,
-    # and agrikb writes plain ones, so xsd:string comes back plain.
-    if datatype is None or datatype == str(XSD.string):
-        return Literal(value)
-    return Literal(value, datatype=URIRef(datatype))
-
-
-def from_oxigraph(term: object) -> Node:
-    """A pyoxigraph term as an rdflib term."""
-    import pyoxigraph as ox
-
-    if isinstance(term, ox.NamedNode):
-        return URIRef(term.value)
-    if isinstance(term, ox.BlankNode):
-        return BNode(term.value)
-    if isinstance(term, ox.Literal):
-        if term.language:
-            return Literal(term.value, lang=term.language)
-        return _literal(term.value, term.datatype.value)
-    raise AgrikbError(f"unsupported term {term!r}")
 
 
 class OxigraphFile:

@@ -1,23 +1,174 @@
 """The reasoner seam: what follows from the asserted facts under the ontology's OWL 2 RL axioms.
 
-:func:`owlrl_closure` is the reference reasoner (owlrl). Any function with its signature can be
-passed to :class:`agrikb.world.WorldModel` instead, without touching callers.
+A reasoner fills the world model's inferred graph: :meth:`closure` from scratch, :meth:`absorb`
+after statements were added (a detection, a new connection), looking only at what they touch.
+
+:class:`RuleReasoner` (the default) compiles the ontology's axioms into flat tables
+(``queries/rule_tables.rq``) and runs the OWL 2 RL rules the ontology uses (``queries/rules/*.ru``:
+subclasses, subproperties, domains, ranges, inverses, symmetric and transitive properties, chains of
+two) as SPARQL updates inside Oxigraph, semi-naively: each round joins only the statements new in
+the last round. :func:`owlrl_closure` is the reference (owlrl over the whole world); any function
+with its signature can be passed to :class:`agrikb.world.WorldModel` instead.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
+from functools import cache
+from typing import Any, Protocol
 
 import owlrl
-from rdflib import OWL, RDFS, Graph, Literal
+import pyoxigraph as ox
+from rdflib import OWL, RDF, RDFS, Graph, Literal, URIRef
 from rdflib.namespace import DCTERMS, SKOS
 
-from .store import Triple
+from .namespace import AGK, GRAPH
+from .resources import query_text, rule_texts
+from .store import Store, Triple, inline
+from .terms import quad, to_oxigraph, triple
 
-Reasoner = Callable[[Graph, Graph], set[Triple]]
+ClosureFunction = Callable[[Graph, Graph], set[Triple]]
 
+# Predicates that hold a relation's current value. No ontology axiom reasons over them, so they are
+# kept out of the reasoner's input and changing a value does not make the inferred graph stale.
+VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.currentValue})
+# Statements that change the rule tables themselves (a world file defining classes or properties).
+SCHEMA_PREDICATES = frozenset({RDFS.subClassOf, RDFS.subPropertyOf, RDFS.domain, RDFS.range, OWL.inverseOf,
+                               OWL.equivalentClass, OWL.equivalentProperty, OWL.propertyChainAxiom})
+SCHEMA_TYPES = frozenset({OWL.TransitiveProperty, OWL.SymmetricProperty})
 # Annotations change no entailment; leaving them out spares the reasoner their literals.
 _ANNOTATIONS = {RDFS.label, RDFS.comment, SKOS.definition, DCTERMS.description, OWL.versionInfo}
+
+_DELTA, _FRESH, _TABLES = GRAPH.delta, GRAPH.fresh, GRAPH.rules
+
+
+class Reasoner(Protocol):
+    """What the world model needs from a reasoner."""
+
+    def closure(self, store: Store) -> int:
+        """Recompute the inferred graph from the ontology and the asserted facts; its size."""
+        ...
+
+    def absorb(self, store: Store, added: Sequence[Triple]) -> int:
+        """Bring the inferred graph up to date after ``added`` were asserted; the new statements."""
+        ...
+
+
+def structural(triples: Iterable[Triple]) -> list[Triple]:
+    """The statements a reasoner looks at (a relation's current value is not one)."""
+    return [t for t in triples if t[1] not in VALUE_PREDICATES]
+
+
+def changes_schema(triples: Iterable[Triple]) -> bool:
+    """Whether statements define classes or properties (the rules must then be compiled again)."""
+    return any(p in SCHEMA_PREDICATES or (p == RDF.type and o in SCHEMA_TYPES) for _, p, o in triples)
+
+
+@cache
+def _rules() -> tuple[str, ...]:
+    return tuple(rule_texts())
+
+
+class RuleReasoner:
+    """The ontology's OWL 2 RL rules run inside Oxigraph, incrementally (see the module's text).
+
+    On an Oxigraph-backed store the rules run in the store itself; on another store (rdflib, the
+    reference) the world is copied into a scratch Oxigraph store and the closure copied back.
+    """
+
+    def closure(self, store: Store) -> int:
+        engine = _engine(store)
+        if engine is None:
+            return self._via_scratch(store)
+        self._compile(engine)
+        engine.clear_graph(to_oxigraph(GRAPH.inferred))
+        self._rounds(engine, GRAPH.asserted)
+        return _size(engine, GRAPH.inferred)
+
+    def absorb(self, store: Store, added: Sequence[Triple]) -> int:
+        engine = _engine(store)
+        if engine is None or changes_schema(added):
+            before = len(store.graph(GRAPH.inferred))
+            return self.closure(store) - before
+        before = _size(engine, GRAPH.inferred)
+        delta = to_oxigraph(_DELTA)
+        engine.clear_graph(delta)
+        engine.extend(quad(t, delta) for t in structural(added))
+        self._rounds(engine, _DELTA)
+        return _size(engine, GRAPH.inferred) - before
+
+    @staticmethod
+    def _compile(engine: Any) -> None:
+        tables = to_oxigraph(_TABLES)
+        engine.clear_graph(tables)
+        found = engine.query(query_text("rule_tables"), default_graph=[to_oxigraph(GRAPH.ontology),
+                                                                        to_oxigraph(GRAPH.asserted)])
+        engine.extend(ox.Quad(t.subject, t.predicate, t.object, tables) for t in found)
+
+    @staticmethod
+    def _rounds(engine: Any, first: URIRef) -> None:
+        fresh, delta, inferred = (to_oxigraph(g) for g in (_FRESH, _DELTA, GRAPH.inferred))
+        current = first
+        while True:
+            for rule in _rules():
+                engine.update(inline(rule, {"delta": current}))
+            if not any(True for _ in engine.quads_for_pattern(None, None, None, fresh)):
+                break
+            engine.clear_graph(delta)
+            engine.update(f"ADD <{_FRESH}> TO <{GRAPH.inferred}> ; MOVE <{_FRESH}> TO <{_DELTA}>")
+            current = _DELTA
+        for g in (fresh, delta):
+            engine.clear_graph(g)
+        del inferred
+
+    def _via_scratch(self, store: Store) -> int:
+        engine = ox.Store()
+        for name in (GRAPH.ontology, GRAPH.asserted):
+            g = to_oxigraph(name)
+            engine.extend(quad(t, g) for t in store.graph(name) if t[1] not in VALUE_PREDICATES)
+        self._compile(engine)
+        self._rounds(engine, GRAPH.asserted)
+        closure = [triple(q) for q in engine.quads_for_pattern(None, None, None, to_oxigraph(GRAPH.inferred))]
+        store.replace(GRAPH.inferred, closure)
+        return len(closure)
+
+
+class ClosureReasoner:
+    """A reasoner from a function of (ontology, asserted facts) to the closure, such as
+    :func:`owlrl_closure`: every change recomputes the whole closure."""
+
+    def __init__(self, function: ClosureFunction) -> None:
+        self.function = function
+
+    def closure(self, store: Store) -> int:
+        abox = Graph()
+        for t in store.graph(GRAPH.asserted):
+            if t[1] not in VALUE_PREDICATES:
+                abox.add(t)
+        closure = self.function(store.graph(GRAPH.ontology), abox)
+        store.replace(GRAPH.inferred, closure)
+        return len(closure)
+
+    def absorb(self, store: Store, added: Sequence[Triple]) -> int:
+        before = len(store.graph(GRAPH.inferred))
+        return self.closure(store) - before
+
+
+def as_reasoner(reasoner: Reasoner | ClosureFunction | None) -> Reasoner:
+    """A :class:`Reasoner` for a reasoner, a closure function, or None (the default)."""
+    if reasoner is None:
+        return RuleReasoner()
+    if hasattr(reasoner, "closure") and hasattr(reasoner, "absorb"):
+        return reasoner  # type: ignore[return-value]
+    return ClosureReasoner(reasoner)  # type: ignore[arg-type]
+
+
+def _engine(store: Store) -> Any:
+    return getattr(store, "oxigraph", None)
+
+
+def _size(engine: Any, name: URIRef) -> int:
+    return sum(1 for _ in engine.quads_for_pattern(None, None, None, to_oxigraph(name)))
 
 
 def _logical(tbox: Graph) -> Graph:

@@ -48,3 +48,10 @@ def query_text(name: str) -> str:
 
         raise UnknownTermError(f"no packaged query named {name!r}")
     return resource.read_text(encoding="utf-8")
+
+
+def rule_texts() -> list[str]:
+    """The texts of the packaged inference rules, ``queries/rules/*.ru``, in the order of their names."""
+    rules = files("agrikb") / "queries" / "rules"
+    return [f.read_text(encoding="utf-8") for f in sorted(rules.iterdir(), key=lambda f: f.name)
+            if f.name.endswith(".ru")]

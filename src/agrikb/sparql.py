@@ -72,4 +72,4 @@ def run(store: Store, name: str, bindings: Mapping[str, Node] | None = None,
     text = packaged(name)
     if _EXCLUDE_MARK.search(text):
         text = _with_values(text, values or {})
-    return store.query(text, dict(bindings or {}))
+    return store.query(text, dict(bindings or {}), prepared=True)

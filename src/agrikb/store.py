@@ -1,8 +1,9 @@
 """The store seam: where the world model's quads live and how they are read, written and queried.
 
 The world model talks only to a :class:`Store`; which one is chosen by a spec string
-(:func:`open_store`): ``memory`` (rdflib in memory, the default), ``disk:PATH`` (an Oxigraph database)
-or ``sparql:URL`` (a SPARQL 1.1 server shared by several robots). Writes are grouped in
+(:func:`open_store`): ``memory`` (Oxigraph in memory, the default), ``memory:rdflib`` (rdflib, the
+reference), ``disk:PATH`` (an Oxigraph database) or ``sparql:URL`` (a SPARQL 1.1 server shared by
+several robots). Writes are grouped in
 transactions: if anything inside raises, every quad written since the transaction began is undone,
 and a persistent store receives each transaction whole or not at all.
 """
@@ -13,7 +14,7 @@ import re
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 from urllib.parse import quote
 
 from rdflib import Dataset, Graph, Literal, URIRef, Variable
@@ -25,6 +26,7 @@ from rdflib.term import Node
 from .backends import Backend, Triple, commit
 from .errors import AgrikbError, InputError
 from .namespace import GRAPH
+from .terms import from_oxigraph, quad, to_oxigraph, triple
 
 WORLD_GRAPHS = (GRAPH.asserted, GRAPH.inferred, GRAPH.provenance)
 # What a persistent or shared store keeps; the rest is derived again by each process.
@@ -38,7 +40,7 @@ class Store(Protocol):
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None: ...
     def remove(self, name: URIRef, triples: Iterable[Triple]) -> None: ...
     def replace(self, name: URIRef, triples: Iterable[Triple]) -> None: ...
-    def query(self, text: str, bindings: dict[str, Node] | None = None) -> Result: ...
+    def query(self, text: str, bindings: dict[str, Node] | None = None, *, prepared: bool = False) -> Result: ...
     def transaction(self) -> Iterator[None]: ...
     def dataset(self) -> Dataset: ...
     def refresh(self) -> bool: ...
@@ -101,17 +103,18 @@ class MemoryStore:
     def close(self) -> None:
         """Release the store."""
 
-    def query(self, text: str, bindings: dict[str, Node] | None = None) -> Result:
-        prepared = self._prepared.get(text)
-        if prepared is None:
+    def query(self, text: str, bindings: dict[str, Node] | None = None, *, prepared: bool = False) -> Result:
+        """Run a SPARQL query over the union of the graphs, ``bindings`` as initial bindings."""
+        parsed = self._prepared.get(text)
+        if parsed is None:
             try:
-                prepared = prepareQuery(text)
+                parsed = prepareQuery(text)
             except Exception as e:  # rdflib raises bare Exceptions for unknown prefixes and the like
                 raise InputError(f"query: {e}") from None
             if len(self._prepared) < 256:
-                self._prepared[text] = prepared
+                self._prepared[text] = parsed
         try:
-            result = self._ds.query(prepared, initBindings=bindings or {})
+            result = self._ds.query(parsed, initBindings=bindings or {})
             if result.type == "SELECT":
                 result.bindings  # noqa: B018  (rdflib evaluates lazily; fail here, with a message)
         except AgrikbError:
@@ -174,23 +177,117 @@ def bound(text: str, bindings: dict[str, Node] | None) -> str:
     return body[:where.end()] + block + body[where.end():]
 
 
+_TOKEN = re.compile(r'''"""(?:[^"\\]|\\.|"(?!""))*"""|\'\'\'(?:[^'\\]|\\.|'(?!''))*\'\'\''''
+                    r'''|"(?:[^"\\\n]|\\.)*"|'(?:[^'\\\n]|\\.)*'|<[^<>"{}|^`\\\s]*>|#[^\n]*|[?$](\w+)''')
+
+
+def inline(text: str, bindings: dict[str, Node] | None) -> str:
+    """``text`` with each bound variable replaced by its term, checked and rendered as SPARQL, the
+    way a driver prepares a statement: the engine then plans with constants. Strings, IRIs and
+    comments are skipped; for queries of agrikb's own, which never project a bound variable."""
+    if not bindings:
+        return text
+    rendered = {v: _render(v, t) for v, t in bindings.items()}
+
+    def sub(m: re.Match[str]) -> str:
+        if m.group(0).startswith("#"):
+            return ""
+        var = m.group(1)
+        return rendered.get(var, m.group(0)) if var else m.group(0)
+
+    return _TOKEN.sub(sub, text)
+
+
+def _render(var: str, term: Node) -> str:
+    from .sparql import plain_iri
+
+    if not var.isidentifier():
+        raise InputError(f"cannot bind {var!r}: not a variable name")
+    if isinstance(term, URIRef) and plain_iri(term):
+        return f"<{term}>"
+    if isinstance(term, Literal) and (term.datatype is None or plain_iri(term.datatype)):
+        return term.n3()
+    raise InputError(f"cannot bind ?{var} to {term!r}")
+
+
+def _rdflib_view(ox_store: Any) -> Any:
+    """oxrdflib's rdflib store over ``ox_store``, reading literals as agrikb writes them (a simple
+    literal comes back plain, not typed xsd:string)."""
+    from oxrdflib import OxigraphStore
+    from oxrdflib._converter import from_ox_graph_name, to_ox_quad_pattern
+
+    class View(OxigraphStore):  # type: ignore[misc]
+        def triples(self, pattern: Any, context: Any = None) -> Iterator[Any]:
+            try:
+                found = self._inner.quads_for_pattern(*to_ox_quad_pattern(pattern, context))
+            except (TypeError, ValueError):  # a pattern no quad can match (a literal subject)
+                return iter(())
+            return ((triple(q), iter((from_ox_graph_name(q.graph_name, self),))) for q in found)
+
+    return View(store=ox_store)
+
+
 class OxigraphMemoryStore(MemoryStore):
-    """Oxigraph in memory: the quads in a pyoxigraph store (read through oxrdflib's rdflib API) and
-    SPARQL answered by Oxigraph's engine, 30-70 times faster than rdflib's on property paths."""
+    """Oxigraph in memory, the default store: the quads in a pyoxigraph store (read through
+    oxrdflib's rdflib API, written directly) and SPARQL answered by Oxigraph's engine, 30-70 times
+    faster than rdflib's on property paths."""
 
     def __init__(self) -> None:
         import pyoxigraph as ox
-        from oxrdflib import OxigraphStore
 
         super().__init__()
         self._ox = ox.Store()
-        self._ds = Dataset(store=OxigraphStore(store=self._ox), default_union=True)
+        self._ds = Dataset(store=_rdflib_view(self._ox), default_union=True)
 
-    def query(self, text: str, bindings: dict[str, Node] | None = None) -> Result:
-        from .backends import from_oxigraph
+    @property
+    def oxigraph(self) -> Any:
+        """The pyoxigraph store itself, for bulk loading and for rules run inside the engine."""
+        return self._ox
 
+    def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
+        g = to_oxigraph(name)
+        ox_store, journal = self._ox, self._journal
+        for t in triples:
+            q = quad(t, g)
+            if q not in ox_store:
+                ox_store.add(q)
+                if journal is not None:
+                    journal.append(("add", name, t))
+
+    def remove(self, name: URIRef, triples: Iterable[Triple]) -> None:
+        g = to_oxigraph(name)
+        ox_store, journal = self._ox, self._journal
+        for t in list(triples):
+            q = quad(t, g)
+            if q in ox_store:
+                ox_store.remove(q)
+                if journal is not None:
+                    journal.append(("remove", name, t))
+
+    def replace(self, name: URIRef, triples: Iterable[Triple]) -> None:
+        if self._journal is not None:
+            super().replace(name, triples)
+            return
+        g = to_oxigraph(name)
+        self._ox.clear_graph(g)
+        self._ox.extend(quad(t, g) for t in triples)
+
+    def _undo(self, mark: int) -> None:
+        journal = self._journal or []
+        for op, name, t in reversed(journal[mark:]):
+            q = quad(t, to_oxigraph(name))
+            if op == "add":
+                self._ox.remove(q)
+            else:
+                self._ox.add(q)
+        del journal[mark:]
+
+    def query(self, text: str, bindings: dict[str, Node] | None = None, *, prepared: bool = False) -> Result:
+        """Run a query; ``prepared`` (agrikb's own queries) puts the bound terms in place of their
+        variables, otherwise they come as a leading ``VALUES`` row, exactly as initial bindings."""
         try:
-            answer = self._ox.query(bound(text, bindings), use_default_graph_as_union=True)
+            answer = self._ox.query(inline(text, bindings) if prepared else bound(text, bindings),
+                                    use_default_graph_as_union=True)
         except (SyntaxError, ValueError, OSError) as e:  # pyoxigraph's parse and evaluation errors
             raise InputError(f"query: {type(e).__name__}: {str(e).splitlines()[0]}") from None
         if isinstance(answer, bool) or type(answer).__name__ == "QueryBoolean":
@@ -205,14 +302,15 @@ class OxigraphMemoryStore(MemoryStore):
             result.graph = g
             return result
         variables = [Variable(v.value) for v in answer.variables]
+        names = [v.value for v in answer.variables]
         result = Result("SELECT")
         result.vars = variables
-        result.bindings = [{v: from_oxigraph(row[v.toPython()[1:]]) for v in variables
-                            if row[v.toPython()[1:]] is not None} for row in answer]
+        result.bindings = [{v: from_oxigraph(row[n]) for v, n in zip(variables, names, strict=True)
+                            if row[n] is not None} for row in answer]
         return result
 
 
-class MirrorStore(MemoryStore):
+class MirrorStore(OxigraphMemoryStore):
     """A local in-memory copy of the world graphs kept in a :class:`~agrikb.backends.Backend`.
 
     Reads and queries run on the copy; each transaction goes to the backend as one guarded update
@@ -238,10 +336,7 @@ class MirrorStore(MemoryStore):
         if not force and commits == self._seen:
             return False
         for local, name in self._remote.items():
-            g = self._ds.graph(local)
-            g.remove((None, None, None))
-            for t in self.backend.triples(name):
-                g.add(t)
+            self.replace(local, self.backend.triples(name))
         self._seen = commits
         return True
 
@@ -285,7 +380,7 @@ class MirrorStore(MemoryStore):
         graphs = [*self._remote.values(), self._commits]
         self.backend.update(" ; ".join(f"DROP SILENT GRAPH <{g}>" for g in graphs))
         for local in self._remote:
-            self._ds.graph(local).remove((None, None, None))
+            self.replace(local, [])
         self._seen = 0
 
     def close(self) -> None:
@@ -293,18 +388,19 @@ class MirrorStore(MemoryStore):
 
 
 def open_store(spec: str = "memory", *, dataset: str | None = None) -> Store:
-    """The store a spec names: ``memory`` (rdflib), ``memory:oxigraph`` (Oxigraph's engine in memory;
-    the start of the fast path), ``disk:PATH`` or ``sparql:URL``."""
+    """The store a spec names: ``memory`` (Oxigraph in memory, the default; also ``memory:oxigraph``),
+    ``memory:rdflib`` (rdflib's store and SPARQL engine, the reference), ``disk:PATH`` or ``sparql:URL``."""
     from .backends import OxigraphFile, SparqlEndpoint
 
     kind, _, where = spec.partition(":")
-    if kind == "memory" and where in ("", "rdflib"):
-        return MemoryStore()
-    if kind == "memory" and where == "oxigraph":
+    if kind == "memory" and where in ("", "oxigraph"):
         return OxigraphMemoryStore()
+    if kind == "memory" and where == "rdflib":
+        return MemoryStore()
     if kind == "disk" and where:
         path = Path(where) / quote(dataset, safe="") if dataset else Path(where)
         return MirrorStore(OxigraphFile(path))
     if kind == "sparql" and where:
         return MirrorStore(SparqlEndpoint(where), dataset)
-    raise InputError(f"unknown store {spec!r}; expected memory, memory:oxigraph, disk:PATH or sparql:URL")
+    raise InputError(f"unknown store {spec!r}; expected memory, memory:oxigraph, memory:rdflib, disk:PATH "
+                     "or sparql:URL")

@@ -30,19 +30,16 @@ from .backends import ConflictError
 from .errors import InputError, IntegrityError, NotInvertibleError, UnknownTermError
 from .namespace import AGK, GRAPH, ID
 from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
-from .reasoning import Reasoner, owlrl_closure
+from .reasoning import ClosureFunction, Reasoner, as_reasoner, structural
 from .relations import Relation, as_vector, format_vector, kind_class
 from .resources import data_files
-from .store import WORLD_GRAPHS, MemoryStore, Store, Triple, open_store
+from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, Triple, open_store
 
 T = TypeVar("T")
 ONTOLOGY = GRAPH.ontology
 ASSERTED = GRAPH.asserted
 INFERRED = GRAPH.inferred
 PROVENANCE = GRAPH.provenance
-# Predicates that hold a relation's current value. No ontology axiom reasons over them, so they are
-# kept out of the reasoner's input and changing a value does not make the inferred graph stale.
-VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.currentValue})
 
 
 def object_iri(name: str) -> URIRef:
@@ -114,19 +111,21 @@ def _double(v: float) -> Literal:
 class WorldModel:
     """A robot's beliefs about the greenhouse and itself.
 
-    ``store`` holds the quads (rdflib in memory by default), ``clock`` stamps provenance (wall clock
-    by default; scenarios pass a simulated one) and ``reasoner`` computes the inferred graph
-    (owlrl by default).
+    ``store`` holds the quads (Oxigraph in memory by default), ``clock`` stamps provenance (wall
+    clock by default; scenarios pass a simulated one) and ``reasoner`` computes the inferred graph
+    (:class:`~agrikb.reasoning.RuleReasoner` by default; a closure function such as
+    :func:`~agrikb.reasoning.owlrl_closure` is accepted too).
     """
 
     def __init__(self, store: Store | None = None, *, clock: Clock | None = None,
-                 reasoner: Reasoner | None = None, writer: str | None = None) -> None:
-        self.store: Store = store or MemoryStore()
+                 reasoner: Reasoner | ClosureFunction | None = None, writer: str | None = None) -> None:
+        self.store: Store = store or OxigraphMemoryStore()
         self.clock: Clock = clock or utc_now
-        self.reasoner: Reasoner = reasoner or owlrl_closure
+        self.reasoner: Reasoner = as_reasoner(reasoner)
         # Several writers on one shared store mint value IRIs of their own.
         self.writer = writer
-        self._stale = True
+        self._stale = True  # the inferred graph must be computed again from scratch
+        self._added: list[Triple] = []  # asserted since the last inference; absorbed incrementally
         self._depth = 0
         for prefix, ns in (("agk", str(AGK._NS)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
@@ -220,7 +219,11 @@ class WorldModel:
         with self.transaction():
             op(graph, triples)
         if graph == ASSERTED and not self._stale:
-            self._stale = any(p not in VALUE_PREDICATES for _, p, _ in triples)
+            changed = structural(triples)
+            if op == self.store.add:
+                self._added.extend(changed)
+            elif changed:
+                self._stale = True  # what a removed statement entailed is found again from scratch
 
     def snapshot(self) -> dict[URIRef, frozenset[Triple]]:
         """The content of the world graphs, for comparing before and after."""
@@ -337,13 +340,16 @@ class WorldModel:
             raise NotInvertibleError(
                 f"the physical relation between {source!r} and {target!r} is stored from {target!r} "
                 f"to {source!r}; a physical model cannot be reversed")
+        g = self.graph(ASSERTED)
+        comps = [g.value(row.relation, p) for p in (AGK.x, AGK.y, AGK.z)]
         vector = None
-        if row.x is not None:
-            vector = np.array([float(row.x), float(row.y), float(row.z)])
+        if all(c is not None for c in comps):
+            vector = np.array([float(c) for c in comps])  # type: ignore[arg-type]
             if reverse:
                 vector = -vector
+        value = g.value(row.relation, AGK.currentValue)
         return Relation(iri=row.relation, kind=kind, source=source, target=target, vector=vector,
-                        model=row.model, origin=self._origin_name(row.value), value=row.value,
+                        model=g.value(row.relation, AGK.model), origin=self._origin_name(value), value=value,
                         stored_reversed=reverse)
 
     def _origin_name(self, value: Node | None) -> str | None:
@@ -617,19 +623,23 @@ class WorldModel:
 
     def infer(self) -> int:
         """Recompute the inferred graph from the ontology and the asserted facts; returns its size."""
-        abox = Graph()
-        for t in self.graph(ASSERTED):
-            if t[1] not in VALUE_PREDICATES:
-                abox.add(t)
-        closure = self.reasoner(self.graph(ONTOLOGY), abox)
-        self.store.replace(INFERRED, closure)
+        size = self.reasoner.closure(self.store)
         self._stale = False
-        return len(closure)
+        self._added = []
+        return size
 
     def ensure_inferred(self) -> None:
-        """Recompute the inferred graph if anything asserted changed since the last inference."""
+        """Bring the inferred graph up to date: absorb what was added since the last inference, or
+        recompute it if anything was removed."""
         if self._stale:
             self.infer()
+        elif self._added:
+            added, self._added = self._added, []
+            try:
+                self.reasoner.absorb(self.store, added)
+            except BaseException:
+                self._stale = True
+                raise
 
     def query(self, text: str, bindings: Mapping[str, Node] | None = None, *, where: str = "query") -> Result:
         """Run a SPARQL 1.1 query over all graphs, with ``bindings`` as bound parameters."""

@@ -176,10 +176,14 @@ def _table(result) -> str:  # noqa: ANN001
 def cmd_scenarios_run(args: argparse.Namespace) -> int:
     from .scenario import load_scenario, packaged_scenarios, prepare, run_scenario
 
+    if args.report:
+        from .drawing import require_plotting
+
+        require_plotting()  # say so before running anything
     files = [Path(f) for f in args.files] or packaged_scenarios()
     scenarios = [load_scenario(f) for f in files]
     machines = [prepare(sc, args.store) for sc in scenarios]  # read and check every file before running any
-    results = []
+    results, sections, anchors = [], [], set()
     for sc, machine in zip(scenarios, machines, strict=True):
         res = run_scenario(sc, machine)
         results.append(res)
@@ -194,7 +198,15 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
                 target = target.with_name(f"{target.stem}-{sc.name}{target.suffix or '.trig'}")
             res.world.save(target)
             print(f"world model of {sc.name} saved to {target}", file=sys.stderr)
+        if args.report:
+            from .report import section
+
+            sections.append(section(res, args.report, anchors))
         res.world.close()
+    if args.report:
+        from .report import write_report
+
+        print(f"report written to {write_report(sections, args.report)}", file=sys.stderr)
     met = sum(r.met is True for r in results)
     missed = sum(r.met is False for r in results)
     free = sum(r.met is None for r in results)
@@ -202,6 +214,17 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
                f"{missed} did not, {free} without expectations")
     print(summary, file=sys.stderr if args.json else sys.stdout)
     return EXIT_NO if missed else EXIT_OK
+
+
+def cmd_draw(args: argparse.Namespace) -> int:
+    from .drawing import check_format, draw_world, require_plotting
+
+    require_plotting()
+    check_format(args.out)  # before loading anything
+    world = open_world(args.world, store=args.store, dataset=args.dataset)
+    path = draw_world(world, args.out)
+    print(f"world graph of {len(world.objects())} objects written to {path}", file=sys.stderr)
+    return EXIT_OK
 
 
 def cmd_scenarios_list(args: argparse.Namespace) -> int:
@@ -324,6 +347,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("files", nargs="*", metavar="FILE")
     r.add_argument("--json", action="store_true", help="one JSON object per scenario, per line")
     r.add_argument("--save", metavar="FILE", help="write the final world model, provenance included, as TriG")
+    r.add_argument("--report", metavar="DIR", help="write DIR/index.html: per run the trace, the 3D scene, the "
+                                                   "world graph and the provenance (needs the plot extra)")
     store_options(r, dataset=False)
     r.set_defaults(func=cmd_scenarios_run)
     ls = ssub.add_parser("list", help="list the packaged scenarios")
@@ -357,6 +382,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, metavar="FILE")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=cmd_generate)
+
+    dr = sub.add_parser("draw", help="draw the world graph as SVG or PNG (needs the plot extra)", epilog=EPILOG)
+    dr.add_argument("--world", "-w", action="append", help=world_help)
+    dr.add_argument("--out", "-o", required=True, metavar="FILE", help="FILE.svg or FILE.png")
+    store_options(dr)
+    dr.set_defaults(func=cmd_draw)
 
     k = sub.add_parser("skills", help="list the skills")
     k.add_argument("--skills", action="append", help="extra skill file (Turtle); repeatable")

@@ -81,6 +81,7 @@ class Result:
     world: WorldModel
     met: bool | None
     mismatches: list[str] = field(default_factory=list)
+    simulator: Simulator | None = None  # the true greenhouse after the run (positions, moves)
 
     def to_json(self) -> dict[str, Any]:
         """The JSON trace contract: scenario, outcome, steps (and more keys)."""
@@ -318,9 +319,9 @@ def run_scenario(scenario: Scenario, machine: QueryMachine | None = None) -> Res
     world = machine.world
     run = machine.run()
     if not scenario.has_expectations:
-        return Result(scenario, run, world, None)
+        return Result(scenario, run, world, None, simulator=machine.sim)
     mismatches = compare(scenario, run, world)
-    return Result(scenario, run, world, not mismatches, mismatches)
+    return Result(scenario, run, world, not mismatches, mismatches, simulator=machine.sim)
 
 
 def packaged_scenarios() -> list[Path]:

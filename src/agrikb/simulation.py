@@ -80,6 +80,18 @@ class Outcome:
     blocked_by: str | None = None
 
 
+@dataclass(frozen=True, eq=False)
+class Move:
+    """One commanded motion of the robot as the simulator ran it; ``end`` is where it was headed."""
+
+    skill: str
+    target: str
+    start: np.ndarray
+    end: np.ndarray
+    success: bool
+    blocked_by: str | None = None
+
+
 @dataclass
 class Simulator:
     """Ground truth: positions (world frame, metres), true connections and disturbances."""
@@ -90,6 +102,8 @@ class Simulator:
     connections: set[frozenset[str]] = field(default_factory=set)
     noise: float = 0.0
     seed: int = 0
+    moves: list[Move] = field(default_factory=list, init=False)  # every act(), in order
+    start: np.ndarray = field(init=False, repr=False)  # where the robot stood before any move
 
     def __post_init__(self) -> None:
         if self.robot not in self.positions:
@@ -100,6 +114,11 @@ class Simulator:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise IntegrityError(f"the seed must be an integer of 0 or more, got {self.seed!r}")
         self._rng = np.random.default_rng(self.seed)
+        self.start = self.positions[self.robot].copy()
+
+    def route(self) -> list[np.ndarray]:
+        """The robot's true positions: where it started, then after each successful move."""
+        return [self.start.copy()] + [m.end.copy() for m in self.moves if m.success]
 
     @classmethod
     def build(cls, positions: Mapping[str, Sequence[float]], *, robot: str = "robot",
@@ -154,6 +173,8 @@ class Simulator:
         d = as_vector(displacement, f"displacement of {skill.name} to {target}")
         start = self.where(self.robot)
         blocker = self._blocker(skill, start, start + d)
+        self.moves.append(Move(skill.name, target, start.copy(), start + d, blocker is None,
+                               blocker.name if blocker is not None else None))
         if blocker is not None:
             return Outcome(False, f"{skill.name} to {target} blocked by {blocker.name}", blocked_by=blocker.name)
         self.positions[self.robot] = start + d

@@ -1,0 +1,505 @@
+"""Pictures of a run: the 3D scene and the world graph, drawn with matplotlib and networkx.
+
+The plotting libraries are an optional extra (``pip install 'agrikb[plot]'``) and are imported only
+when a picture is drawn; :func:`require_plotting` says which extra is missing. Figures are drawn on
+matplotlib's Agg canvas, without pyplot, so no window or global state is involved.
+
+What is drawn comes from public data only: the simulator's true positions, disturbances and moves,
+the run's trace, and the world model's objects and relations (values read with ``WorldModel.values``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import io
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from rdflib import RDF
+
+from .errors import AgrikbError, InputError
+from .machine import Step
+from .namespace import AGK
+from .relations import format_vector
+from .simulation import Disturbance, Simulator
+from .world import ASSERTED, INFERRED, WorldModel
+
+if TYPE_CHECKING:  # only for annotations; the libraries are imported lazily
+    import networkx as nx
+    from matplotlib.figure import Figure
+
+PLOT_EXTRA = "pip install 'agrikb[plot]'"
+PLOT_MODULES = ("matplotlib", "networkx", "scipy")  # scipy: networkx's Kamada-Kawai layout
+LAYOUT_EXACT = 80  # parts of the graph up to this many objects get the Kamada-Kawai layout
+FORMATS = (".svg", ".png")
+
+ORIGIN_COLOURS = {"nominal": "#1f77b4", "measured": "#ff7f0e", "derived": "#9467bd"}
+KIND_COLOURS = {"VisualOcclusion": "#7fc97f", "SpatialOcclusion": "#a6761d", "StemObstruction": "#e7298a"}
+MORE_COLOURS = ("#66a61e", "#e6ab02", "#666666", "#1b9e77", "#7570b3", "#d95f02")
+CATEGORY_STYLE = {  # node colour and marker per kind of object
+    "robot": ("#4d4d4d", "s"),
+    "plant organ": ("#2ca02c", "o"),
+    "environment": ("#bcbd22", "D"),
+    "other": ("#17becf", "^"),
+}
+ROUTE_COLOUR, BLOCKED_COLOUR = "#000000", "#d62728"
+PART_COLOUR, CONNECTION_COLOUR, PHYSICAL_COLOUR = "#7f7f7f", "#8c564b", "#000000"
+
+
+class MissingExtraError(AgrikbError):
+    """A plotting library of the ``plot`` extra is not installed."""
+
+
+def require_plotting() -> None:
+    """Import matplotlib, networkx and scipy, or raise :class:`MissingExtraError` naming the extra to install."""
+    missing = []
+    for module in PLOT_MODULES:
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            missing.append(module)
+    if missing:
+        verb = "is" if len(missing) == 1 else "are"
+        raise MissingExtraError(f"drawing needs {', '.join(missing)}, which {verb} not installed; install the "
+                                f"plot extra: {PLOT_EXTRA}")
+
+
+def check_format(path: str | Path) -> str:
+    """The image format of ``path`` (``svg`` or ``png``) from its extension, or an :class:`InputError`."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in FORMATS:
+        raise InputError(f"{path}: unknown image format {suffix or '(no extension)'!r}; expected .svg or .png")
+    return suffix[1:]
+
+
+def _figure(width: float, height: float) -> Figure:
+    require_plotting()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=100)
+    FigureCanvasAgg(fig)  # the Agg canvas, explicitly: no pyplot, no display
+    return fig
+
+
+def save_figure(fig: Figure, path: str | Path, *, dpi: int = 100) -> Path:
+    """Write ``fig`` as SVG or PNG, chosen by the extension of ``path``; a PNG is reduced to a
+    256-colour palette (with Pillow, which matplotlib depends on), about a third of the size."""
+    fmt = check_format(path)
+    path = Path(path)
+    try:
+        if fmt == "png":
+            from PIL import Image
+
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=dpi)
+            buf.seek(0)
+            with Image.open(buf) as im:
+                im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
+        else:
+            fig.savefig(path, format=fmt, dpi=dpi)
+    except OSError as e:
+        raise InputError(f"{path}: cannot write: {e.strerror or e}") from None
+    return path
+
+
+# --------------------------------------------------------------------------- what the scene shows
+
+
+@dataclass(frozen=True, eq=False)
+class Leg:
+    """One commanded motion of the robot, with the query step that ran it."""
+
+    step: int
+    skill: str
+    target: str
+    start: np.ndarray
+    end: np.ndarray
+    success: bool
+    blocked_by: str | None = None
+    crossing: np.ndarray | None = None  # where a blocked motion meets its blocking disturbance
+
+
+@dataclass(frozen=True, eq=False)
+class Belief:
+    """A topographic relation value the robot held, drawn from where its source truly was."""
+
+    source: str
+    target: str
+    anchor: np.ndarray
+    vector: np.ndarray
+    origin: str
+    step: int | None  # the query step that wrote it; None for prior knowledge
+
+
+def crossing_point(d: Disturbance, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """Where the segment from ``a`` to ``b`` meets the disturbance's plane, if it does within both."""
+    m = np.column_stack([b - a, -d.u, -d.v])
+    if abs(np.linalg.det(m)) < 1e-12:
+        return None
+    lam, s, t = np.linalg.solve(m, d.p0 - a)
+    if not all(-1e-9 <= x <= 1 + 1e-9 for x in (lam, s, t)):
+        return None
+    return a + lam * (b - a)
+
+
+def route(simulator: Simulator, steps: Sequence[Step]) -> list[Leg]:
+    """The robot's motions in order, each paired with the E step of the trace that commanded it."""
+    acts = [s for s in steps if s.query == "E"]
+    blockers = {d.name: d for d in simulator.disturbances}
+    legs = []
+    for step, move in zip(acts, simulator.moves, strict=False):
+        cross = None
+        if move.blocked_by is not None and move.blocked_by in blockers:
+            cross = crossing_point(blockers[move.blocked_by], move.start, move.end)
+        legs.append(Leg(step.step, move.skill, move.target, move.start, move.end, move.success,
+                        move.blocked_by, cross))
+    return legs
+
+
+def beliefs(world: WorldModel, simulator: Simulator, steps: Sequence[Step]) -> list[Belief]:
+    """The relation values that informed the run: the prior (nominal) value of every topographic
+    relation, from its source's true starting position, and every value a detection measured or
+    derived (query C), from where the robot truly stood at that step.
+
+    Values rewritten only because the robot moved (the shift after each E) are left out: the route
+    shows that motion, and the provenance section lists every revision."""
+    out = []
+    for rel in world.relations("topographic"):
+        oldest = world.values(rel.source, rel.target)[-1]
+        anchor = simulator.start if rel.source == simulator.robot else simulator.positions.get(rel.source)
+        if oldest.origin == "nominal" and oldest.vector is not None and anchor is not None:
+            out.append(Belief(rel.source, rel.target, np.array(anchor), oldest.vector, "nominal", None))
+    here = simulator.start.copy()
+    moves = iter(simulator.moves)
+    for s in steps:
+        if s.query == "E":
+            move = next(moves, None)
+            if move is not None and move.success:
+                here = move.end.copy()
+        if s.query == "C" and s.conclusion == "successful" and s.relation and s.vector is not None:
+            out.append(Belief(*s.relation, here.copy(), np.array(s.vector), "measured", s.step))
+            if s.derived:
+                out.append(Belief(*s.derived["relation"], here.copy(), np.array(s.derived["vector"]), "derived",
+                                  s.step))
+    return out
+
+
+def kind_names(d: Disturbance) -> str:
+    """The disturbance's kinds as one label, e.g. ``SpatialOcclusion + VisualOcclusion``."""
+    return " + ".join(sorted(k.fragment or str(k) for k in d.kinds))
+
+
+def kind_colours(disturbances: Sequence[Disturbance]) -> dict[str, str]:
+    """A colour for each combination of kinds that occurs, the same one for the same kinds."""
+    out: dict[str, str] = {}
+    spare = iter(MORE_COLOURS * 4)
+    for d in disturbances:
+        label = kind_names(d)
+        if label not in out:
+            out[label] = KIND_COLOURS.get(label) or next(spare)
+    return out
+
+
+# --------------------------------------------------------------------------- the 3D scene
+
+
+def _same_segment(a: np.ndarray, v: np.ndarray, b: np.ndarray, w: np.ndarray) -> bool:
+    """Whether ``a + [0, 1] v`` and ``b + [0, 1] w`` are the same segment, either way round."""
+    return bool(np.allclose(a, b) and np.allclose(v, w) or np.allclose(a, b + w) and np.allclose(v, -w))
+
+
+def scene_figure(world: WorldModel, simulator: Simulator, steps: Sequence[Step], title: str = "") -> Figure:
+    """The scene in 3D: objects at their true positions, the disturbances, the robot's route step by
+    step (blocked motions dashed, up to where they were stopped) and the relation values of
+    :func:`beliefs`, coloured by origin."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = _figure(11, 8.5)
+    ax = fig.add_axes((0.0, 0.02, 0.68, 0.92), projection="3d")
+    legs = route(simulator, steps)
+    believed = beliefs(world, simulator, steps)
+    robot = simulator.robot
+    points = [p for n, p in simulator.positions.items() if n != robot] + simulator.route()
+    for d in simulator.disturbances:
+        points += [d.p0, d.p0 + d.u, d.p0 + d.v, d.p0 + d.u + d.v]
+    pts = np.array(points)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    span = float(max(np.max(hi - lo), 1.0))
+    nudge = 0.025 * span
+
+    colours = kind_colours(simulator.disturbances)
+    for d in simulator.disturbances:
+        corners = [d.p0, d.p0 + d.u, d.p0 + d.u + d.v, d.p0 + d.v]
+        colour = colours[kind_names(d)]
+        ax.add_collection3d(Poly3DCollection([corners], facecolors=colour, edgecolors=colour, alpha=0.35,
+                                             linewidths=1.5))
+
+    # Route legs first: a relation value along the same segment is then shifted aside, so both show.
+    drawn: list[tuple[np.ndarray, np.ndarray]] = [(leg.start, leg.end - leg.start) for leg in legs]
+    for i, b in enumerate(believed):
+        if float(np.linalg.norm(b.vector)) < 1e-9:
+            continue
+        start = b.anchor.copy()
+        for a, v in drawn:  # the same segment drawn already: shift this one aside so both show
+            if _same_segment(a, v, start, b.vector):
+                side = np.cross(b.vector, [0.0, 0.0, 1.0])
+                side = side if np.linalg.norm(side) > 1e-9 else np.array([1.0, 0.0, 0.0])
+                start = start + 2 * nudge * side / np.linalg.norm(side)
+        drawn.append((start, b.vector))
+        colour = ORIGIN_COLOURS.get(b.origin, "#999999")
+        ax.quiver(*start, *b.vector, color=colour, linewidth=1.6, arrow_length_ratio=min(0.3, 0.35 / max(
+            float(np.linalg.norm(b.vector)), 1e-9)))
+        mid = start + (0.3 + 0.2 * (i % 3)) * b.vector
+        when = f", step {b.step}" if b.step is not None else ""
+        ax.text(*mid, f"{b.source}→{b.target}{when}", fontsize=7, color=colour)
+
+    waypoints = simulator.route()
+    for leg in legs:
+        if leg.success:
+            ax.plot(*np.column_stack([leg.start, leg.end]), color=ROUTE_COLOUR, linewidth=2.6, alpha=0.8)
+            ax.quiver(*leg.start, *(leg.end - leg.start), color=ROUTE_COLOUR, linewidth=0,
+                      arrow_length_ratio=min(0.35, 0.4 / max(float(np.linalg.norm(leg.end - leg.start)), 1e-9)))
+            label_at = leg.start + 0.4 * (leg.end - leg.start)
+            ax.text(*(label_at + [0, 0, nudge]), f"{leg.step}: {leg.skill} → {leg.target}", fontsize=8,
+                    fontweight="bold", color=ROUTE_COLOUR)
+        else:
+            stop = leg.crossing if leg.crossing is not None else leg.end
+            ax.plot(*np.column_stack([leg.start, stop]), color=BLOCKED_COLOUR, linewidth=2.2, linestyle="--")
+            ax.plot(*np.column_stack([stop, leg.end]), color=BLOCKED_COLOUR, linewidth=1, linestyle=":")
+            ax.scatter(*stop, color=BLOCKED_COLOUR, marker="X", s=90, depthshade=False)
+            ax.text(*(stop + [0, 0, -2.5 * nudge]), f"{leg.step}: {leg.skill} → {leg.target} blocked",
+                    fontsize=8, fontweight="bold", color=BLOCKED_COLOUR)
+
+    for name, p in sorted(simulator.positions.items()):
+        if name == robot:
+            continue
+        colour, marker = CATEGORY_STYLE[category(world, name)]
+        ax.scatter(*p, color=colour, marker=marker, s=70, depthshade=False, edgecolors="black")
+        ax.text(*(p + [nudge, nudge, nudge]), name, fontsize=10, fontweight="bold")
+    ax.scatter(*waypoints[0], color=CATEGORY_STYLE["robot"][0], marker="s", s=90, depthshade=False,
+               edgecolors="black")
+    ax.text(*(waypoints[0] + [nudge, nudge, -3 * nudge]), f"{robot} (start)", fontsize=10, fontweight="bold")
+    if len(waypoints) > 1:
+        ax.scatter(*waypoints[-1], color="white", marker="*", s=260, depthshade=False, edgecolors="black")
+
+    lo, hi = lo - 2 * nudge, hi + 2 * nudge
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(tuple(hi - lo), zoom=1.05)  # metres are metres along every axis
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.view_init(elev=16, azim=-140)
+
+    handles: list[Any] = [Line2D([], [], color=ROUTE_COLOUR, linewidth=2.6, label="robot's route (step: skill)"),
+                          Line2D([], [], color=BLOCKED_COLOUR, linewidth=2.2, linestyle="--", marker="X",
+                                 label="blocked motion, stopped at ×")]
+    handles += [Line2D([], [], color=c, linewidth=2, label=f"{o} relation value") for o, c in ORIGIN_COLOURS.items()]
+    handles += [Patch(facecolor=colours[kind_names(d)], edgecolor=colours[kind_names(d)], alpha=0.5,
+                      label=f"{kind_names(d)}:\n  {d.name}") for d in simulator.disturbances]
+    cats = sorted({category(world, n) for n in simulator.positions if world.has_object(n)} | {"robot"})
+    handles += [Line2D([], [], color=CATEGORY_STYLE[c][0], marker=CATEGORY_STYLE[c][1], linestyle="",
+                       markeredgecolor="black", markersize=8, label=c) for c in cats]
+    if len(waypoints) > 1:
+        handles.append(Line2D([], [], color="white", marker="*", markersize=14, markeredgecolor="black",
+                              linestyle="", label=f"{robot} at the end"))
+    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.68, 0.9), fontsize=9, frameon=True,
+               title="legend", title_fontsize=10)
+    fig.text(0.69, 0.16, "Objects at their true (simulated) positions.\nRelation values: the prior ones, and those\n"
+             "each detection wrote (step number), drawn\nfrom where the robot truly stood. Values\n"
+             "rewritten when the robot moved are in\nthe provenance, not drawn.", fontsize=8, va="top",
+             color="#333333")
+    if title:
+        fig.suptitle(title, fontsize=13, x=0.05, ha="left")
+    return fig
+
+
+# --------------------------------------------------------------------------- the world graph
+
+
+def category(world: WorldModel, name: str) -> str:
+    """Which kind of object for styling: robot, plant organ, environment or other."""
+    if not world.has_object(name):
+        return "other"
+    if world.is_a(name, AGK.RobotComponent):
+        return "robot"
+    if world.is_a(name, AGK.PlantOrgan):
+        return "plant organ"
+    if world.is_a(name, AGK.EnvironmentObject):
+        return "environment"
+    return "other"
+
+
+def _class_label(world: WorldModel, name: str) -> str:
+    cls = world.graph(ASSERTED).value(world.iri(name), RDF.type)
+    return getattr(cls, "fragment", "") or ""
+
+
+def world_graph(world: WorldModel) -> nx.MultiDiGraph:
+    """The world model as a networkx graph: a node per object (``category``, ``cls``), and edges of
+    ``kind`` partOf (part to whole; ``inferred`` when only the reasoner concluded it, reduced to the
+    nearest whole), connection (``label`` attachedTo or connects, ``origin``), topographic (``vector``,
+    ``origin``) and physical (``model``)."""
+    require_plotting()
+    import networkx as nx
+    from rdflib import URIRef
+
+    world.ensure_inferred()
+    g = nx.MultiDiGraph()
+    for name in world.objects():
+        g.add_node(name, category=category(world, name), cls=_class_label(world, name))
+    asserted, inferred = world.graph(ASSERTED), world.graph(INFERRED)
+
+    def pairs(graph: Any) -> set[tuple[str, str]]:
+        out = set()
+        for part, whole in graph.subject_objects(AGK.partOf):
+            out.add((part, whole))
+        for whole, part in graph.subject_objects(AGK.hasPart):
+            out.add((part, whole))
+        names = set()
+        for part, whole in out:
+            if isinstance(part, URIRef) and isinstance(whole, URIRef) and (part, AGK.name, None) in asserted \
+                    and (whole, AGK.name, None) in asserted:
+                names.add((world.name(part), world.name(whole)))
+        return names
+
+    stated = pairs(asserted)
+    every = stated | pairs(inferred)
+    parts = nx.DiGraph(list(every))
+    if nx.is_directed_acyclic_graph(parts):
+        parts = nx.transitive_reduction(parts)
+    for part, whole in sorted(set(parts.edges()) | stated):
+        g.add_edge(part, whole, kind="partOf", inferred=(part, whole) not in stated)
+    for rel in world.relations("topological"):
+        prop = asserted.value(rel.iri, AGK.connection)
+        label = getattr(prop, "fragment", None) or "connects"
+        g.add_edge(rel.source, rel.target, kind="connection", label=label, origin=rel.origin)
+    for rel in world.relations("topographic"):
+        g.add_edge(rel.source, rel.target, kind="topographic", vector=rel.vector, origin=rel.origin)
+    for rel in world.relations("physical"):
+        model = getattr(rel.model, "fragment", None) or str(rel.model)
+        g.add_edge(rel.source, rel.target, kind="physical", model=model, origin=rel.origin)
+    return g
+
+
+def _layout(g: nx.MultiDiGraph) -> dict[str, np.ndarray]:
+    """Node positions: a spring layout per connected part of the graph (seeded, so the same world
+    gives the same picture), the parts side by side, largest first, each scaled by its size."""
+    import networkx as nx
+
+    simple = nx.Graph()
+    simple.add_nodes_from(g.nodes)
+    simple.add_edges_from(g.edges())  # one spring per pair of objects, however many edges join them
+    parts = sorted((sorted(c) for c in nx.connected_components(simple)), key=lambda c: (-len(c), c[0]))
+    pos: dict[str, np.ndarray] = {}
+    x = 0.0
+    for nodes in parts:
+        sub = simple.subgraph(nodes)
+        size = float(np.sqrt(len(nodes)))
+        if len(nodes) == 1:
+            local = {nodes[0]: np.zeros(2)}
+        else:
+            # Kamada-Kawai spreads small graphs evenly; it is quadratic, so big parts get a spring layout.
+            local = nx.kamada_kawai_layout(sub, scale=size / 2) if len(nodes) <= LAYOUT_EXACT else \
+                nx.spring_layout(sub, k=2.0 / size, iterations=100, seed=7, scale=size / 2)
+        xs = [float(p[0]) for p in local.values()]
+        shift = x - min(xs)
+        for n, p in local.items():
+            pos[n] = np.array([float(p[0]) + shift, float(p[1])])
+        x += (max(xs) - min(xs)) + 1.2
+    return pos
+
+
+def graph_figure(world: WorldModel, title: str = "") -> Figure:
+    """The world graph: objects coloured by kind, part-of edges grey (dashed where inferred),
+    connections brown, topographic relations coloured by origin and labelled with their vector,
+    physical relations black."""
+    import networkx as nx
+    from matplotlib.lines import Line2D
+
+    g = world_graph(world)
+    n = max(len(g), 1)
+    fig = _figure(min(16, 7 + 0.35 * n), min(12, 5.5 + 0.25 * n))
+    ax = fig.add_axes((0.01, 0.01, 0.72, 0.9))
+    ax.set_axis_off()
+    ax.margins(0.1)
+    pos = _layout(g)
+    for cat, (colour, marker) in CATEGORY_STYLE.items():
+        nodes = [v for v, d in g.nodes(data=True) if d["category"] == cat]
+        if nodes:
+            nx.draw_networkx_nodes(g, pos, nodelist=nodes, node_color=colour, node_shape=marker, node_size=700,
+                                   edgecolors="black", alpha=0.9, ax=ax)
+    labels = {v: f"{v}\n({d['cls']})" if d["cls"] else v for v, d in g.nodes(data=True)}
+    ys = [float(p[1]) for p in pos.values()] or [0.0]
+    below = 0.055 * max(max(ys) - min(ys), 1.0)  # names under the markers, so both stay visible
+    label_pos = {v: (float(p[0]), float(p[1]) - below) for v, p in pos.items()}
+    nx.draw_networkx_labels(g, label_pos, labels=labels, font_size=8, ax=ax, verticalalignment="top",
+                            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
+
+    seen: dict[frozenset[str], int] = {}
+    edge_labels: dict[float, dict[tuple[str, str], str]] = {}
+    edge_label_colours: dict[float, str] = {}
+    for a, b, data in g.edges(data=True):
+        key = frozenset((a, b))
+        i = seen.get(key, 0)
+        seen[key] = i + 1
+        rad = [0.0, 0.25, -0.25, 0.45, -0.45][i % 5]
+        style = f"arc3,rad={rad}"
+        kind = data["kind"]
+        if kind == "partOf":
+            colour, line, arrow, width = PART_COLOUR, "dashed" if data["inferred"] else "solid", "-|>", 1.4
+            text = ""
+        elif kind == "connection":
+            colour, line, arrow, width = CONNECTION_COLOUR, "solid", "-", 2.5
+            text = f"{data['label']} ({data['origin']})" if data["origin"] else data["label"]
+        elif kind == "topographic":
+            colour, line, arrow, width = ORIGIN_COLOURS.get(data["origin"], "#999999"), "solid", "-|>", 1.8
+            text = format_vector(data["vector"]) if data["vector"] is not None else ""
+        else:
+            colour, line, arrow, width = PHYSICAL_COLOUR, "dotted", "-|>", 1.8
+            text = data["model"]
+        nx.draw_networkx_edges(g, pos, edgelist=[(a, b)], edge_color=colour, style=line, width=width,
+                               arrows=True, arrowstyle=arrow, arrowsize=14, connectionstyle=style, node_size=700,
+                               ax=ax)
+        if text:
+            edge_labels.setdefault(rad, {})[(a, b)] = text
+            edge_label_colours[rad] = "#333333"
+    for rad, lab in edge_labels.items():
+        nx.draw_networkx_edge_labels(g, pos, edge_labels=lab, font_size=7, connectionstyle=f"arc3,rad={rad}",
+                                     font_color=edge_label_colours[rad], ax=ax,
+                                     bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.8})
+
+    handles: list[Any] = [Line2D([], [], color=PART_COLOUR, linewidth=1.4, marker=">", label="partOf (asserted)"),
+                          Line2D([], [], color=PART_COLOUR, linewidth=1.4, linestyle="--", marker=">",
+                                 label="partOf (inferred)"),
+                          Line2D([], [], color=CONNECTION_COLOUR, linewidth=2.5, label="connection (label: kind)")]
+    handles += [Line2D([], [], color=c, linewidth=1.8, marker=">", label=f"topographic, {o}\n  [x, y, z] in m")
+                for o, c in ORIGIN_COLOURS.items()]
+    if any(d["kind"] == "physical" for _, _, d in g.edges(data=True)):
+        handles.append(Line2D([], [], color=PHYSICAL_COLOUR, linestyle=":", label="physical (model)"))
+    cats = sorted({d["category"] for _, d in g.nodes(data=True)})
+    handles += [Line2D([], [], color=CATEGORY_STYLE[c][0], marker=CATEGORY_STYLE[c][1], linestyle="",
+                       markeredgecolor="black", markersize=9, label=c) for c in cats]
+    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.74, 0.92), fontsize=9, title="legend",
+               title_fontsize=10)
+    if title:
+        fig.suptitle(title, fontsize=13, x=0.02, ha="left")
+    return fig
+
+
+def draw_world(world: WorldModel, path: str | Path, title: str = "") -> Path:
+    """Draw the world graph of ``world`` to ``path`` (.svg or .png)."""
+    check_format(path)
+    return save_figure(graph_figure(world, title), path)
+
+
+__all__ = ["PLOT_EXTRA", "MissingExtraError", "require_plotting", "check_format", "save_figure", "Leg", "Belief",
+           "route", "beliefs", "crossing_point", "scene_figure", "world_graph", "graph_figure", "draw_world",
+           "category"]

@@ -1,0 +1,178 @@
+"""A report to look at: per scenario run, the trace, the scene, the world graph and the provenance
+of every topographic relation, on one HTML page.
+
+The page is self-contained: its pictures are PNG files beside it, its style is inline, and it loads
+nothing from the network (a Content-Security-Policy forbids it). One page holds every run of a
+``scenarios run --report DIR`` call, a section each, with a table of contents at the top.
+"""
+
+from __future__ import annotations
+
+import html
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+from . import __version__
+from .drawing import graph_figure, require_plotting, save_figure, scene_figure
+from .errors import InputError
+from .explain import explain_lines
+from .scenario import Result
+
+VERDICT = {True: "expectations met", False: "expectations NOT met", None: "no expectations"}
+
+STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1200px; color: #222; padding: 0 1em; }
+h1 { margin-bottom: 0.2em; } h2 { border-bottom: 2px solid #ccc; padding-bottom: 0.2em; margin-top: 2.5em; }
+table.trace { border-collapse: collapse; font-size: 0.9em; width: 100%; }
+table.trace th, table.trace td { border: 1px solid #ddd; padding: 0.25em 0.5em; text-align: left;
+  vertical-align: top; }
+table.trace th { background: #f0f0f0; } table.trace td.n { text-align: right; }
+tr.failed td, tr.no td { background: #fff1f0; } tr.successful td, tr.yes td { background: #f3fbf3; }
+.outcome { font-weight: bold; } .outcome.failed { color: #b00; } .outcome.success { color: #070; }
+figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
+figcaption { font-size: 0.9em; color: #555; }
+pre { background: #f7f7f7; padding: 0.6em; overflow-x: auto; font-size: 0.85em; border-left: 3px solid #9467bd; }
+nav li { margin: 0.2em 0; }
+"""
+
+
+@dataclass
+class Section:
+    """One run as the page shows it: text, picture file names (beside the page) and provenance."""
+
+    anchor: str
+    name: str
+    title: str
+    outcome: str
+    reason: str
+    verdict: str
+    rows: list[tuple[int, str, str, str]]  # step, query, what was read or written, conclusion
+    scene: str | None
+    graph: str
+    provenance: list[tuple[str, list[str]]]  # "robot -> truss", its explanation lines
+    mismatches: list[str] = field(default_factory=list)
+
+
+def _anchor(name: str, taken: set[str]) -> str:
+    base = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.") or "run"
+    anchor, i = base, 2
+    while anchor in taken:
+        anchor, i = f"{base}-{i}", i + 1
+    taken.add(anchor)
+    return anchor
+
+
+def section(result: Result, directory: str | Path, taken: set[str] | None = None) -> Section:
+    """Draw one run's scene and world graph into ``directory`` and gather its trace and provenance.
+
+    Call it while ``result.world`` is still open. ``taken`` holds the anchors used on the page so far."""
+    require_plotting()
+    directory = Path(directory)
+    _make_dir(directory)
+    sc, run, world = result.scenario, result.run, result.world
+    anchor = _anchor(sc.name, taken if taken is not None else set())
+    scene = None
+    if result.simulator is not None:
+        scene = f"{anchor}-scene.png"
+        save_figure(scene_figure(world, result.simulator, run.steps, f"{sc.name}: {sc.title}" if sc.title
+                                 else sc.name), directory / scene)
+    graph = f"{anchor}-graph.png"
+    save_figure(graph_figure(world, f"{sc.name}: the world graph at the end of the run"), directory / graph)
+    provenance = [(f"{r.source} -> {r.target}", explain_lines(world, r.source, r.target))
+                  for r in world.relations("topographic")]
+    rows = [(s.step, s.query, s.text, s.headline()) for s in run.steps]
+    return Section(anchor, sc.name, sc.title, run.outcome, run.reason, VERDICT[result.met], rows, scene, graph,
+                   provenance, list(result.mismatches))
+
+
+def _e(text: object) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def _section_html(s: Section) -> str:
+    out = [f'<section id="{_e(s.anchor)}">', f"<h2>{_e(s.name)}{': ' + _e(s.title) if s.title else ''}</h2>",
+           f'<p class="outcome {_e(s.outcome)}">outcome: {_e(s.outcome)} ({_e(s.reason)}); {len(s.rows)} steps; '
+           f"{_e(s.verdict)}</p>"]
+    if s.mismatches:
+        out.append("<ul>" + "".join(f"<li>{_e(m)}</li>" for m in s.mismatches) + "</ul>")
+    out.append("<h3>Trace</h3>")
+    out.append('<table class="trace"><thead><tr><th>step</th><th>query</th><th>read or written</th>'
+               "<th>conclusion</th></tr></thead><tbody>")
+    for step, query, text, conclusion in s.rows:
+        word = conclusion.split(":")[0].lower()
+        out.append(f'<tr class="{_e(word)}"><td class="n">{step}</td><td>{_e(query)}</td><td>{_e(text)}</td>'
+                   f"<td>{_e(conclusion)}</td></tr>")
+    out.append("</tbody></table>")
+    out.append("<h3>Scene</h3>")
+    if s.scene is not None:
+        out.append(f'<figure><img src="{_e(s.scene)}" alt="3D scene of {_e(s.name)}: objects, disturbances, the '
+                   'robot\'s route and the relation values it held"><figcaption>Objects at their true positions, '
+                   "the disturbances, the robot's route (each motion labelled with its query step; blocked ones "
+                   "dashed, up to where they were stopped) and the relation values it held, coloured by origin."
+                   "</figcaption></figure>")
+    else:
+        out.append("<p>No simulator was kept for this run, so there is no scene.</p>")
+    out.append("<h3>World graph at the end</h3>")
+    out.append(f'<figure><img src="{_e(s.graph)}" alt="world graph of {_e(s.name)} at the end of the run">'
+               "<figcaption>Objects, part-of edges (dashed: inferred), connections and topographic relations "
+               "with their current values, coloured by origin.</figcaption></figure>")
+    out.append("<h3>Provenance of the topographic relations</h3>")
+    ids = [f"{s.anchor}-{_anchor(heading.replace(' -> ', '-'), set())}" for heading, _ in s.provenance]
+    out.append("<p>Each relation's current value, then the values it had before; indented below a derived "
+               "value are the values it was derived from.</p>")
+    out.append("<p>" + " · ".join(f'<a href="#{_e(i)}">{_e(h)}</a>' for i, (h, _) in zip(ids, s.provenance,
+                                                                                       strict=True)) + "</p>")
+    for i, (heading, lines) in zip(ids, s.provenance, strict=True):
+        out.append(f'<h4 id="{_e(i)}">{_e(heading)}</h4><pre>{_e(chr(10).join(lines))}</pre>')
+    out.append("</section>")
+    return "\n".join(out)
+
+
+def page(sections: Sequence[Section], title: str = "agrikb scenario report") -> str:
+    """The HTML page for ``sections``."""
+    now = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    toc = "".join(f'<li><a href="#{_e(s.anchor)}">{_e(s.name)}</a>{": " + _e(s.title) if s.title else ""} '
+                  f"({_e(s.outcome)}, {len(s.rows)} steps)</li>" for s in sections)
+    body = "\n".join(_section_html(s) for s in sections)
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta http-equiv="Content-Security-Policy" content="default-src 'none'; img-src 'self'; style-src 'unsafe-inline'">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>{_e(title)}</title>
+<style>{STYLE}</style>
+</head>
+<body>
+<h1>{_e(title)}</h1>
+<p>{len(sections)} run{'s' if len(sections) != 1 else ''}, written by agrikb {_e(__version__)} on {_e(now)}.</p>
+<nav><ul>{toc}</ul></nav>
+{body}
+</body>
+</html>
+"""
+
+
+def _make_dir(directory: Path) -> None:
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"{directory}: cannot create the report directory: {e.strerror or e}") from None
+
+
+def write_report(sections: Sequence[Section], directory: str | Path) -> Path:
+    """Write ``directory/index.html`` for ``sections`` (their pictures are there already)."""
+    directory = Path(directory)
+    _make_dir(directory)
+    index = directory / "index.html"
+    try:
+        index.write_text(page(sections), encoding="utf-8")
+    except OSError as e:
+        raise InputError(f"{index}: cannot write: {e.strerror or e}") from None
+    return index
+
+
+__all__ = ["Section", "section", "page", "write_report"]

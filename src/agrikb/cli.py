@@ -176,10 +176,12 @@ def _table(result) -> str:  # noqa: ANN001
 def cmd_scenarios_run(args: argparse.Namespace) -> int:
     from .scenario import load_scenario, packaged_scenarios, prepare, run_scenario
 
-    if args.report:
+    if args.report:  # a missing extra or an unusable directory is said before anything runs
         from .drawing import require_plotting
+        from .report import report_dir
 
-        require_plotting()  # say so before running anything
+        require_plotting()
+        report_dir(args.report)
     files = [Path(f) for f in args.files] or packaged_scenarios()
     scenarios = [load_scenario(f) for f in files]
     machines = [prepare(sc, args.store) for sc in scenarios]  # read and check every file before running any

@@ -71,7 +71,7 @@ def section(result: Result, directory: str | Path, taken: set[str] | None = None
     Call it while ``result.world`` is still open. ``taken`` holds the anchors used on the page so far."""
     require_plotting()
     directory = Path(directory)
-    _make_dir(directory)
+    report_dir(directory)
     sc, run, world = result.scenario, result.run, result.world
     anchor = _anchor(sc.name, taken if taken is not None else set())
     scene = None
@@ -156,17 +156,20 @@ def page(sections: Sequence[Section], title: str = "agrikb scenario report") -> 
 """
 
 
-def _make_dir(directory: Path) -> None:
+def report_dir(directory: str | Path) -> Path:
+    """Create the report directory if needed; an :class:`InputError` if it cannot be."""
+    directory = Path(directory)
     try:
         directory.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise InputError(f"{directory}: cannot create the report directory: {e.strerror or e}") from None
+    return directory
 
 
 def write_report(sections: Sequence[Section], directory: str | Path) -> Path:
     """Write ``directory/index.html`` for ``sections`` (their pictures are there already)."""
     directory = Path(directory)
-    _make_dir(directory)
+    report_dir(directory)
     index = directory / "index.html"
     try:
         index.write_text(page(sections), encoding="utf-8")
@@ -175,4 +178,4 @@ def write_report(sections: Sequence[Section], directory: str | Path) -> Path:
     return index
 
 
-__all__ = ["Section", "section", "page", "write_report"]
+__all__ = ["Section", "section", "page", "write_report", "report_dir"]

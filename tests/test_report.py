@@ -225,6 +225,22 @@ def test_scene_is_labelled_and_has_a_legend() -> None:
     assert fig.axes[0].get_xlabel() == "x [m]" and fig.axes[0].get_zlabel() == "z [m]"
 
 
+def test_png_keeps_the_legend_colours_exact(tmp_path: Path) -> None:
+    """A PNG is reduced to 256 colours; colours drawn on a few legend pixels only must survive it."""
+    sc = load_scenario(ROOT / "scenarios" / "nothing-works.toml")  # measured, derived: only in the legend
+    res = run_scenario(sc)
+    fig = drawing.scene_figure(res.world, res.simulator, res.run.steps, sc.title)
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert not any("route" in t or "blocked" in t for t in legend)  # the robot never moved
+    png = drawing.save_figure(fig, tmp_path / "scene.png")
+    import matplotlib.image as mpimg
+
+    pixels = (np.asarray(mpimg.imread(png))[..., :3] * 255).round().astype(int).reshape(-1, 3)
+    for colour in drawing.ORIGIN_COLOURS.values():
+        rgb = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])
+        assert int(np.sum(np.all(pixels == rgb, axis=1))) > 20, colour
+
+
 def test_world_graph_of_the_default_world() -> None:
     world = open_world(None)
     g = drawing.world_graph(world)

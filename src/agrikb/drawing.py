@@ -85,9 +85,30 @@ def _figure(width: float, height: float) -> Figure:
     return fig
 
 
+def _key_colours() -> list[tuple[int, int, int]]:
+    named = [*ORIGIN_COLOURS.values(), *KIND_COLOURS.values(), *MORE_COLOURS,
+             *(c for c, _ in CATEGORY_STYLE.values()), ROUTE_COLOUR, BLOCKED_COLOUR, PART_COLOUR, CONNECTION_COLOUR,
+             "#ffffff", "#333333"]
+    return list(dict.fromkeys(tuple(int(c[i:i + 2], 16) for i in (1, 3, 5)) for c in named))
+
+
+def _to_palette(im: Any) -> Any:
+    """``im`` with 256 colours: every colour the legends use, exactly, and the image's own most
+    representative others (median cut), so that a colour drawn on only a few pixels keeps its hue."""
+    from PIL import Image
+
+    keys = _key_colours()
+    rest = im.quantize(colors=256 - len(keys), method=Image.Quantize.MEDIANCUT).getpalette() or []
+    others = [tuple(rest[i:i + 3]) for i in range(0, min(len(rest), 3 * (256 - len(keys))), 3)]
+    palette = Image.new("P", (1, 1))
+    palette.putpalette([c for rgb in keys + others for c in rgb] + [0] * 3 * (256 - len(keys) - len(others)))
+    return im.quantize(palette=palette, dither=Image.Dither.NONE)
+
+
 def save_figure(fig: Figure, path: str | Path, *, dpi: int = 100) -> Path:
     """Write ``fig`` as SVG or PNG, chosen by the extension of ``path``; a PNG is reduced to a
-    256-colour palette (with Pillow, which matplotlib depends on), about a third of the size."""
+    256-colour palette (with Pillow, which matplotlib depends on), about a third of the size, keeping
+    the colours of the legend exact."""
     fmt = check_format(path)
     path = Path(path)
     try:
@@ -98,7 +119,7 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: int = 100) -> Path:
             fig.savefig(buf, format="png", dpi=dpi)
             buf.seek(0)
             with Image.open(buf) as im:
-                im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
+                _to_palette(im.convert("RGB")).save(path, optimize=True)
         else:
             fig.savefig(path, format=fmt, dpi=dpi)
     except OSError as e:
@@ -242,12 +263,13 @@ def scene_figure(world: WorldModel, simulator: Simulator, steps: Sequence[Step],
 
     # Route legs first: a relation value along the same segment is then shifted aside, so both show.
     drawn: list[tuple[np.ndarray, np.ndarray]] = [(leg.start, leg.end - leg.start) for leg in legs]
-    for i, b in enumerate(believed):
+    for b in believed:
         if float(np.linalg.norm(b.vector)) < 1e-9:
             continue
-        start = b.anchor.copy()
+        start, shifts = b.anchor.copy(), 0
         for a, v in drawn:  # the same segment drawn already: shift this one aside so both show
             if _same_segment(a, v, start, b.vector):
+                shifts += 1
                 side = np.cross(b.vector, [0.0, 0.0, 1.0])
                 side = side if np.linalg.norm(side) > 1e-9 else np.array([1.0, 0.0, 0.0])
                 start = start + 2 * nudge * side / np.linalg.norm(side)
@@ -255,7 +277,7 @@ def scene_figure(world: WorldModel, simulator: Simulator, steps: Sequence[Step],
         colour = ORIGIN_COLOURS.get(b.origin, "#999999")
         ax.quiver(*start, *b.vector, color=colour, linewidth=1.6, arrow_length_ratio=min(0.3, 0.35 / max(
             float(np.linalg.norm(b.vector)), 1e-9)))
-        mid = start + (0.3 + 0.2 * (i % 3)) * b.vector
+        mid = start + (0.55, 0.3, 0.75)[shifts % 3] * b.vector  # labels of parallel arrows apart
         when = f", step {b.step}" if b.step is not None else ""
         ax.text(*mid, f"{b.source}→{b.target}{when}", fontsize=7, color=colour)
 
@@ -298,9 +320,12 @@ def scene_figure(world: WorldModel, simulator: Simulator, steps: Sequence[Step],
     ax.set_zlabel("z [m]")
     ax.view_init(elev=16, azim=-140)
 
-    handles: list[Any] = [Line2D([], [], color=ROUTE_COLOUR, linewidth=2.6, label="robot's route (step: skill)"),
-                          Line2D([], [], color=BLOCKED_COLOUR, linewidth=2.2, linestyle="--", marker="X",
-                                 label="blocked motion, stopped at ×")]
+    handles: list[Any] = []
+    if any(leg.success for leg in legs):
+        handles.append(Line2D([], [], color=ROUTE_COLOUR, linewidth=2.6, label="robot's route (step: skill)"))
+    if any(not leg.success for leg in legs):
+        handles.append(Line2D([], [], color=BLOCKED_COLOUR, linewidth=2.2, linestyle="--", marker="X",
+                              label="blocked motion, stopped at ×"))
     handles += [Line2D([], [], color=c, linewidth=2, label=f"{o} relation value") for o, c in ORIGIN_COLOURS.items()]
     handles += [Patch(facecolor=colours[kind_names(d)], edgecolor=colours[kind_names(d)], alpha=0.5,
                       label=f"{kind_names(d)}:\n  {d.name}") for d in simulator.disturbances]

@@ -13,6 +13,7 @@ with its signature can be passed to :class:`agrikb.world.WorldModel` instead.
 
 from __future__ import annotations
 
+import uuid
 from collections.abc import Callable, Iterable, Sequence
 from functools import cache
 from typing import Any, Protocol
@@ -39,7 +40,8 @@ SCHEMA_TYPES = frozenset({OWL.TransitiveProperty, OWL.SymmetricProperty})
 # Annotations change no entailment; leaving them out spares the reasoner their literals.
 _ANNOTATIONS = {RDFS.label, RDFS.comment, SKOS.definition, DCTERMS.description, OWL.versionInfo}
 
-_DELTA, _FRESH, _TABLES = GRAPH.delta, GRAPH.fresh, GRAPH.rules
+_TABLES = GRAPH.rules
+_SAME_AS = ox.NamedNode(str(OWL.sameAs))
 
 
 class Reasoner(Protocol):
@@ -65,7 +67,7 @@ def changes_schema(triples: Iterable[Triple]) -> bool:
 
 
 @cache
-def _rules() -> tuple[str, ...]:
+def _rules() -> tuple[tuple[str, str | None], ...]:
     return tuple(rule_texts())
 
 
@@ -75,6 +77,10 @@ class RuleReasoner:
     On an Oxigraph-backed store the rules run in the store itself; on another store (rdflib, the
     reference) the world is copied into a scratch Oxigraph store and the closure copied back.
     """
+
+    def __init__(self) -> None:
+        self._id = uuid.uuid4().hex
+        self._graphs = 0
 
     def closure(self, store: Store) -> int:
         engine = _engine(store)
@@ -91,11 +97,16 @@ class RuleReasoner:
             before = len(store.graph(GRAPH.inferred))
             return self.closure(store) - before
         before = _size(engine, GRAPH.inferred)
-        delta = to_oxigraph(_DELTA)
-        engine.clear_graph(delta)
-        engine.extend(quad(t, delta) for t in structural(added))
-        self._rounds(engine, _DELTA)
+        delta = self._scratch_graph()
+        engine.extend(quad(t, to_oxigraph(delta)) for t in structural(added))
+        self._rounds(engine, delta)
         return _size(engine, GRAPH.inferred) - before
+
+    def _scratch_graph(self) -> URIRef:
+        # A graph name is never reused: Oxigraph keeps what was removed from a graph in its indexes,
+        # so a reused scratch graph would make every later scan of it slower.
+        self._graphs += 1
+        return URIRef(f"urn:agrikb:graph:scratch:{self._id}:{self._graphs}")
 
     @staticmethod
     def _compile(engine: Any) -> None:
@@ -105,21 +116,58 @@ class RuleReasoner:
                                                                         to_oxigraph(GRAPH.asserted)])
         engine.extend(ox.Quad(t.subject, t.predicate, t.object, tables) for t in found)
 
-    @staticmethod
-    def _rounds(engine: Any, first: URIRef) -> None:
-        fresh, delta, inferred = (to_oxigraph(g) for g in (_FRESH, _DELTA, GRAPH.inferred))
-        current = first
+    def _rounds(self, engine: Any, first: URIRef) -> None:
+        """Semi-naive rounds: each joins the statements new in the last round with everything, then
+        keeps of its conclusions those not known yet and about resources the world describes (as
+        :func:`owlrl_closure` keeps them). Oxigraph answers a ``FILTER NOT EXISTS`` by evaluating it
+        again for every row, so that filtering is done here, by index lookups."""
+        asserted, inferred = to_oxigraph(GRAPH.asserted), to_oxigraph(GRAPH.inferred)
+        delta = first
         while True:
-            for rule in _rules():
-                engine.update(inline(rule, {"delta": current}))
-            if not any(True for _ in engine.quads_for_pattern(None, None, None, fresh)):
+            fresh, kept = self._scratch_graph(), self._scratch_graph()
+            for rule, rows in _rules():
+                for params in _rows(engine, rows):
+                    engine.update(inline(rule, {"delta": delta, "fresh": fresh, **params}))
+            self._joins(engine, delta, fresh)
+            if delta != first:
+                engine.clear_graph(to_oxigraph(delta))
+            new = []
+            for q in engine.quads_for_pattern(None, None, None, to_oxigraph(fresh)):
+                s, p, o = q.subject, q.predicate, q.object
+                if (ox.Quad(s, p, o, asserted) in engine or ox.Quad(s, p, o, inferred) in engine
+                        or (p == _SAME_AS and s == o) or isinstance(s, ox.Literal)
+                        or next(engine.quads_for_pattern(s, None, None, asserted), None) is None):
+                    continue
+                new.append(ox.Quad(s, p, o, to_oxigraph(kept)))
+            engine.clear_graph(to_oxigraph(fresh))
+            if not new:
                 break
-            engine.clear_graph(delta)
-            engine.update(f"ADD <{_FRESH}> TO <{GRAPH.inferred}> ; MOVE <{_FRESH}> TO <{_DELTA}>")
-            current = _DELTA
-        for g in (fresh, delta):
-            engine.clear_graph(g)
-        del inferred
+            engine.extend(new)
+            engine.update(f"ADD <{kept}> TO <{GRAPH.inferred}>")
+            delta = kept
+        if first != GRAPH.asserted:
+            engine.clear_graph(to_oxigraph(first))
+
+    @staticmethod
+    def _joins(engine: Any, delta: URIRef, fresh: URIRef) -> None:
+        """prp-trp and prp-spo2 (``x p1 y``, ``y p2 z`` give ``x q z``), with the new statement on
+        either side, for the transitive properties and chains the tables hold. These two joins run
+        here, by index lookups from each new statement: Oxigraph's planner answers them with a
+        hash join over every statement of the property, round after round."""
+        graphs = [to_oxigraph(GRAPH.asserted), to_oxigraph(GRAPH.inferred)]
+        d, out = to_oxigraph(delta), to_oxigraph(fresh)
+        chains = [(r["p"], r["p"], r["p"]) for r in _rows(engine, query_text("rule_transitive"))]
+        chains += [(r["p1"], r["p2"], r["q"]) for r in _rows(engine, query_text("rule_chains"))]
+        found = []
+        for p1, p2, q in ((to_oxigraph(a), to_oxigraph(b), to_oxigraph(c)) for a, b, c in chains):
+            for st in engine.quads_for_pattern(None, p1, None, d):  # x p1 y, new: y p2 z known
+                if not isinstance(st.object, ox.Literal):
+                    found += [ox.Quad(st.subject, q, z.object, out) for g in graphs
+                              for z in engine.quads_for_pattern(st.object, p2, None, g)]
+            for st in engine.quads_for_pattern(None, p2, None, d):  # y p2 z, new: x p1 y known
+                found += [ox.Quad(x.subject, q, st.object, out) for g in graphs
+                          for x in engine.quads_for_pattern(None, p1, st.subject, g)]
+        engine.extend(found)
 
     def _via_scratch(self, store: Store) -> int:
         engine = ox.Store()
@@ -161,6 +209,15 @@ def as_reasoner(reasoner: Reasoner | ClosureFunction | None) -> Reasoner:
     if hasattr(reasoner, "closure") and hasattr(reasoner, "absorb"):
         return reasoner  # type: ignore[return-value]
     return ClosureReasoner(reasoner)  # type: ignore[arg-type]
+
+
+def _rows(engine: Any, query: str | None) -> list[dict[str, URIRef]]:
+    """The parameter rows a rule is applied with (one empty row for a rule without a query)."""
+    if query is None:
+        return [{}]
+    answer = engine.query(query)
+    names = [v.value for v in answer.variables]
+    return [{n: URIRef(row[n].value) for n in names} for row in answer]
 
 
 def _engine(store: Store) -> Any:

@@ -23,6 +23,7 @@ import pytest
 from rdflib import Dataset, URIRef
 
 from agrikb.cli import main
+from agrikb.scenario import packaged_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -313,14 +314,16 @@ def suite() -> dict[str, dict]:
     assert code == 0, err
     lines = out.splitlines()
     traces = [json.loads(line) for line in lines]
-    assert len(traces) == len(lines) == 6
+    assert len(traces) == len(lines) == len(packaged_scenarios())
     return {t["scenario"]: t for t in traces}
 
 
 def test_scenarios_run_packaged_suite(suite):
-    assert set(suite) == {"thesis-1", "thesis-2", "thesis-3", "thesis-4", "rfid-clip", "nothing-works"}
+    assert {"thesis-1", "thesis-2", "thesis-3", "thesis-4", "rfid-clip", "nothing-works"} <= set(suite)
+    expected_failures = {n for n in suite if n == "nothing-works" or n.endswith("-impossible")}
     assert suite["nothing-works"]["outcome"] == "failed"
-    assert all(suite[n]["outcome"] == "success" for n in suite if n != "nothing-works")
+    assert all(suite[n]["outcome"] == "failed" for n in expected_failures)
+    assert all(suite[n]["outcome"] == "success" for n in suite if n not in expected_failures)
 
 
 def test_scenarios_json_trace_contract(suite):
@@ -359,7 +362,7 @@ def test_scenarios_thesis_3_measures_peduncle_and_reads_truss(suite):
 def test_scenarios_list(capsys):
     code, out, _ = run(["scenarios", "list"], capsys)
     assert code == 0
-    assert len(out.splitlines()) == 6
+    assert len(out.splitlines()) == len(packaged_scenarios())
     assert "thesis-1-no-disturbance.toml" in out
 
 

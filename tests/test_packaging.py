@@ -77,7 +77,7 @@ def test_wheel_contains_data_and_queries(wheel):
 def test_installed_console_script_runs_the_suite_outside_the_tree(venv, tmp_path):
     proc = _run([venv / BIN / "agrikb", "scenarios", "run", "--json"], cwd=tmp_path)
     lines = proc.stdout.splitlines()
-    assert len(lines) == 6, proc.stdout
+    assert len(lines) == len(list((ROOT / "scenarios").glob("*.toml"))), proc.stdout
     traces = [json.loads(line) for line in lines]
     assert {"thesis-1", "thesis-2", "thesis-3", "thesis-4"} <= {t["scenario"] for t in traces}
     assert all(t["expectations_met"] is True for t in traces)

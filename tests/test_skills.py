@@ -31,7 +31,7 @@ def world() -> WorldModel:
 
 
 def test_the_thesis_skills_come_from_data(library: SkillLibrary) -> None:
-    assert sorted(library.skills) == ["follow", "look", "move", "shake"]
+    assert sorted(library.skills) == ["cut", "follow", "grasp", "look", "move", "place", "shake"]
     look, shake, move = library.skill("look"), library.skill("shake"), library.skill("move")
     assert look.kind == "detection" and set(look.applies_to) == {AGK.Truss, AGK.Stem}
     assert look.sensor == AGK.Camera and look.blocked_by == (AGK.VisualOcclusion,)
@@ -71,8 +71,8 @@ def test_a_relation_stored_towards_the_robot_counts(library: SkillLibrary, world
 
 
 def test_unknown_skill_names_the_known_ones(library: SkillLibrary, world: WorldModel) -> None:
-    with pytest.raises(UnknownTermError, match="known skills: follow, look, move, shake"):
-        library.check(world, "grasp", "truss")
+    with pytest.raises(UnknownTermError, match="known skills: cut, follow, grasp, look, move, place, shake"):
+        library.check(world, "climb", "truss")
     with pytest.raises(UnknownTermError, match="unknown object"):
         library.check(world, "look", "tomato-42")
 

@@ -156,17 +156,34 @@ def cmd_explain(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _table(result) -> str:  # noqa: ANN001
+def _explanations(result) -> list[list[str]]:  # noqa: ANN001
+    """For every step of a run, the facts it used and where they came from (``--explain``)."""
+    from .explain import describe_fact
+
+    out = []
+    for st in result.run.steps:
+        lines = list(st.reasons) if st.query == "G" else []
+        for fact in st.facts:
+            lines += describe_fact(result.world, fact)
+        out.append(lines)
+    return out
+
+
+def _table(result, explain: bool = False) -> str:  # noqa: ANN001
     s = result.scenario
     lines = [f"{s.name}: {s.title}" if s.title else s.name]
+    if result.mode != "thesis":
+        lines[0] += f" [{result.mode} mode]"
     rows = [(str(st.step), st.query, st.text, st.headline()) for st in result.run.steps]
     head = ("step", "query", "read or written", "conclusion")
     widths = [max(len(head[i]), *(len(r[i]) for r in rows)) if rows else len(head[i]) for i in range(4)]
     widths[2] = min(widths[2], 100)
     lines.append("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip())
-    for r in rows:
+    why = _explanations(result) if explain else [[] for _ in rows]
+    for r, because in zip(rows, why, strict=True):
         text = r[2] if len(r[2]) <= widths[2] else r[2][: widths[2] - 1] + "…"
         lines.append("  ".join((r[0].rjust(widths[0]), r[1].ljust(widths[1]), text.ljust(widths[2]), r[3])))
+        lines += [" " * (widths[0] + 2) + "| " + b for b in because]
     verdict = {True: "expectations met", False: "EXPECTATIONS NOT MET", None: "no expectations"}[result.met]
     lines.append(f"outcome: {result.run.outcome} ({result.run.reason}); {len(rows)} steps; {verdict}")
     lines += [f"  - {m}" for m in result.mismatches]
@@ -178,15 +195,20 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
 
     files = [Path(f) for f in args.files] or packaged_scenarios()
     scenarios = [load_scenario(f) for f in files]
-    machines = [prepare(sc, args.store) for sc in scenarios]  # read and check every file before running any
+    planner = True if args.planner else None
+    machines = [prepare(sc, args.store, planner) for sc in scenarios]  # read and check every file before running any
     results = []
     for sc, machine in zip(scenarios, machines, strict=True):
         res = run_scenario(sc, machine)
         results.append(res)
         if args.json:
-            print(json.dumps(res.to_json()))
+            doc = res.to_json()
+            if args.explain:
+                for step, lines in zip(doc["steps"], _explanations(res), strict=True):
+                    step["explanation"] = lines
+            print(json.dumps(doc))
         else:
-            print(_table(res))
+            print(_table(res, args.explain))
             print()
         if args.save:
             target = Path(args.save)
@@ -324,6 +346,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("files", nargs="*", metavar="FILE")
     r.add_argument("--json", action="store_true", help="one JSON object per scenario, per line")
     r.add_argument("--save", metavar="FILE", help="write the final world model, provenance included, as TriG")
+    r.add_argument("--planner", action="store_true",
+                   help="planner mode for every file: plans composed by the planner from the skills' conditions, "
+                        "replanning after a failure (a thesis file's step expectations are then not checked)")
+    r.add_argument("--explain", action="store_true",
+                   help="for every step, the facts it used and where they came from (PROV)")
     store_options(r, dataset=False)
     r.set_defaults(func=cmd_scenarios_run)
     ls = ssub.add_parser("list", help="list the packaged scenarios")

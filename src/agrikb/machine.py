@@ -20,13 +20,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
+from urllib.parse import quote
 
 import numpy as np
 from rdflib import RDFS, URIRef
 from rdflib.collection import Collection
 
+from . import effects, planning
 from .errors import IntegrityError, UnknownTermError
-from .namespace import AGK
+from .namespace import AGK, ID
 from .provenance import Measured
 from .relations import format_vector
 from .simulation import Simulator
@@ -49,6 +51,7 @@ class Step:
     vector: list[float] | None = None
     derived: dict[str, Any] | None = None
     reasons: list[str] = field(default_factory=list)
+    facts: list[URIRef] = field(default_factory=list)  # the relation values and failures it used
 
     def to_json(self) -> dict[str, Any]:
         """The step as the JSON trace contract has it (README, "scenarios run --json"): keys only where
@@ -65,6 +68,8 @@ class Step:
             out["derived"] = self.derived
         if self.reasons:
             out["reasons"] = self.reasons
+        if self.facts:
+            out["facts"] = [str(f) for f in self.facts]
         if self.text:
             out["text"] = self.text
         return out
@@ -128,7 +133,8 @@ class QueryMachine:
     """Decides and runs skills for one task on one world model, with one simulated greenhouse."""
 
     def __init__(self, world: WorldModel, library: SkillLibrary, simulator: Simulator, task: str | None = None,
-                 *, robot: str = "robot", max_steps: int = 100, tick: Callable[[], None] | None = None) -> None:
+                 *, robot: str = "robot", max_steps: int = 100, tick: Callable[[], None] | None = None,
+                 planner: bool = False, engine: str = planning.ENGINE) -> None:
         if max_steps < 1:
             raise IntegrityError(f"max_steps must be at least 1, got {max_steps}")
         self.world, self.library, self.sim = world, library, simulator
@@ -153,6 +159,11 @@ class QueryMachine:
         self.f_passed: list[str] = []
         self.f_found: list[str] = []
         self._detection: Skill | None = None
+        # Planner mode: plans come from the planner, failures are recorded, and a failure replans.
+        self.planner, self.engine = planner, engine
+        self.domain = planning.Domain(library) if planner else None
+        self.proposals: list[planning.Proposal] = []
+        self._learned = True  # something was recorded since the last plan
 
     # ----------------------------------------------------------------- data
 
@@ -212,19 +223,22 @@ class QueryMachine:
             report = self.library.check_shape(self.world, t.initial, t.object)
             if not report:
                 return Run("failed", f"the task's initial state does not hold: {'; '.join(report.failures)}", [])
-        plan_iri = t.plan
-        if plan_iri is None:
-            rows = list(self.world.select("plans_from", {"object": self.world.iri(t.object)}))
-            if not rows:
-                return Run("failed", f"no plan starts at {t.object} and the task names none", [])
-            plan_iri = rows[0].plan
-        self.plan = self.load_plan(plan_iri)
-        self.index = 0
+        state = "A"
+        if self.planner:
+            state = "G"
+        else:
+            plan_iri = t.plan
+            if plan_iri is None:
+                rows = list(self.world.select("plans_from", {"object": self.world.iri(t.object)}))
+                if not rows:
+                    return Run("failed", f"no plan starts at {t.object} and the task names none", [])
+                plan_iri = rows[0].plan
+            self.plan = self.load_plan(plan_iri)
+            self.index = 0
         steps: dict[str, Callable[[], str]] = {
             "A": self.a_preconditions, "B": self.b_detection, "C": self.c_detect,
             "D": self.d_related_object, "E": self.e_act, "F": self.f_connected_object, "G": self.g_plan,
         }
-        state = "A"
         while state in steps:
             if len(self.steps) >= self.max_steps:
                 return Run("failed", f"step limit of {self.max_steps} reached", self.steps)
@@ -247,14 +261,15 @@ class QueryMachine:
         reading = f"read topographic relation {self.robot} - {act.target}"
         if rel is not None and rel.vector is not None:
             reading += f": {format_vector(rel.vector)}"
+        facts = [rel.value] if rel is not None and rel.value is not None else []
         if report:
             self._record("A", "yes", skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
                          vector=_vec(rel.vector) if rel else None, text=f"{reading}; preconditions of "
-                         f"{act.skill.name} hold")
+                         f"{act.skill.name} hold", facts=facts)
             return "E"
         self._record("A", "no", skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
                      vector=_vec(rel.vector) if rel else None, reasons=list(report.failures),
-                     text=f"{reading}; {'; '.join(report.failures)}")
+                     text=f"{reading}; {'; '.join(report.failures)}", facts=facts)
         self.interest = act.target
         if act.target not in self.passed:
             self.passed.append(act.target)
@@ -293,21 +308,24 @@ class QueryMachine:
                 skill.iri, obj, self.robot, instruments=self._instruments(skill),
                 outcome="successful" if outcome.success else "failed")
             if not outcome.success:
+                facts = [self._remember_failure(skill, obj, execution)] if self.planner else []
                 self._record("C", "failed", skill=skill.name, object=obj, relation=(self.robot, obj),
-                                    reasons=[outcome.reason],
-                                    text=f"write topographic relation {self.robot} - {obj}: {outcome.reason}")
+                             reasons=[outcome.reason], facts=facts,
+                             text=f"write topographic relation {self.robot} - {obj}: {outcome.reason}")
                 return "D"
             rel = self.world.set_relation(self.robot, obj, outcome.vector, Measured(execution))  # type: ignore[arg-type]
             for a, b in outcome.connections:
                 self.world.connect(a, b, origin=Measured(execution))
             text = f"write topographic relation {self.robot} - {obj}: {format_vector(rel.vector)} (measured)"
             derived = None
+            facts = [rel.value] if rel.value is not None else []
             if obj != target and self.world.relation(self.robot, target) is None:
                 d = self.world.derive(self.robot, target, execution=execution)
                 derived = {"relation": [self.robot, target], "vector": _vec(d.vector)}
                 text += f"; derive {self.robot} - {target}: {format_vector(d.vector)} (derived)"
+                facts += [d.value] if d.value is not None else []
             self._record("C", "successful", skill=skill.name, object=obj, relation=(self.robot, obj),
-                         vector=_vec(rel.vector), derived=derived, text=text)
+                         vector=_vec(rel.vector), derived=derived, text=text, facts=facts)
         return "A"
 
     def d_related_object(self) -> str:
@@ -316,44 +334,71 @@ class QueryMachine:
         if found:
             here, self.interest = self.interest, found[0]
             self.passed.append(self.interest)
+            hop = self.world.relation(here, self.interest)
             self._record("D", "yes", object=self.interest, relation=(here, self.interest),
-                         text=f"read topographic relation {here} - {self.interest}")
+                         text=f"read topographic relation {here} - {self.interest}",
+                         facts=[hop.value] if hop is not None and hop.value is not None else [])
             return "B"
         self._record("D", "no", object=self.interest,
                      text=f"read topographic relations of {self.interest}: none to an object not passed")
         self.failed_plans.add(self.plan.iri)  # type: ignore[union-attr]
+        if self.planner:
+            return "G"
         self._start_f()
         return "F"
 
     def e_act(self) -> str:
-        """E: run the action; on success the robot is at its target and its relations shift."""
+        """E: run the action; on success write its effects (for a motion: the robot is at its
+        target and its relations shift)."""
         act = self.action
         rel = self.world.relation(self.robot, act.target)
-        assert rel is not None and rel.vector is not None
-        displacement = rel.vector
+        if AGK.RobotAtTarget in act.skill.obtains:
+            assert rel is not None and rel.vector is not None
+        displacement = rel.vector if AGK.RobotAtTarget in act.skill.obtains else np.zeros(3)  # type: ignore[union-attr]
+        used = [rel.value] if rel is not None and rel.value is not None else []
         outcome = self.sim.act(act.skill, act.target, displacement)
         with self.world.transaction():
             execution = self.world.record_execution(
                 act.skill.iri, act.target, self.robot, instruments=self._instruments(act.skill),
                 outcome="successful" if outcome.success else "failed")
             if not outcome.success:
+                facts = [*used, self._remember_failure(act.skill, act.target, execution)] if self.planner else used
                 self._record("E", "failed", skill=act.skill.name, object=act.target,
-                             relation=(self.robot, act.target), reasons=[outcome.reason],
+                             relation=(self.robot, act.target), reasons=[outcome.reason], facts=facts,
                              text=f"write topographic relation {self.robot} - {act.target}: {outcome.reason}")
                 self.failed_plans.add(self.plan.iri)  # type: ignore[union-attr]
+                if self.planner:
+                    return "G"
                 self._start_f()
                 return "F"
-            self.world.shift(self.robot, displacement, execution=execution, skip=[act.target])
-            self.world.set_relation(self.robot, act.target, np.zeros(3), Measured(execution))
+            written = effects.apply(self.world, self.library, act.skill, act.target, self.robot, execution,
+                                    displacement)
+        after = self.world.relation(self.robot, act.target)
+        moved = AGK.RobotAtTarget in act.skill.obtains
         self._record("E", "successful", skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
-                     vector=[0.0, 0.0, 0.0],
-                     text=f"write topographic relation {self.robot} - {act.target}: [0.0, 0.0, 0.0]")
-        self.tried.clear()
-        self.failed_plans.clear()
+                     vector=[0.0, 0.0, 0.0] if moved else (_vec(after.vector) if after else None),
+                     text="; ".join(written) or f"ran {act.skill.name} on {act.target}",
+                     facts=used + ([after.value] if moved and after is not None and after.value else []))
+        if moved:
+            self.tried.clear()
+            self.failed_plans.clear()
+        broken = self._broken_invariants()
+        if broken:
+            return f"failed: the task's invariant no longer holds after {act.skill.name} {act.target}: {broken}"
         self.index += 1
         if self.index < len(self.plan.actions):  # type: ignore[union-attr]
             return "A"
         return self._finish()
+
+    def _broken_invariants(self) -> str:
+        if not self.planner:
+            return ""
+        bad = []
+        for g in {(g.shape, g.focus) for g in self._goals() if g.invariant}:
+            report = self.library.check_shape(self.world, *g)
+            if not report:
+                bad.extend(report.failures)
+        return "; ".join(bad)
 
     def _finish(self) -> str:
         t = self.task
@@ -391,7 +436,10 @@ class QueryMachine:
         return str(self.world.graph(ASSERTED).value(iri, RDFS.label) or iri)
 
     def g_plan(self) -> str:
-        """G: is there a plan starting at the object F found?"""
+        """G: is there a plan starting at the object F found? In planner mode: is there a plan, from
+        the planner, from the world model as it is now?"""
+        if self.planner:
+            return self._replan()
         obj = self.f_found[-1]
         rows = list(self.world.select("plans_from", {"object": self.world.iri(obj)},
                                       values={"excluded": sorted(self.failed_plans)}))
@@ -402,3 +450,42 @@ class QueryMachine:
             return "A"
         self._record("G", "no", object=obj, text=f"plan starting at {obj}: none")
         return "F"
+
+    # ----------------------------------------------------------------- planner mode
+
+    def _goals(self) -> list[planning.Goal]:
+        t = self.task
+        assert self.domain is not None
+        return planning.task_goals(self.world, self.library, self.domain, t.iri, t.object, t.desired)
+
+    def _remember_failure(self, skill: Skill, target: str, execution: URIRef) -> URIRef:
+        self._learned = True
+        return planning.record_failure(self.world, skill, target, self.robot, execution)
+
+    def _replan(self) -> str:
+        """G in planner mode: plan again from the world model, recorded failures included."""
+        first = not self.proposals
+        if not first and not self._learned:
+            self._record("G", "no", text="no plan: nothing was learned since the last plan failed",
+                         reasons=["the planner would propose the plan that just failed"])
+            return f"failed: plan {self.plan.name} failed and nothing new was recorded to plan around"  # type: ignore[union-attr]
+        proposal = planning.plan(self.world, self.library, self._goals(), self.robot, self.engine, self.domain)
+        self.proposals.append(proposal)
+        self._learned = False
+        if not proposal.solved:
+            unreachable = "; ".join(g.label for g in proposal.unreachable) or "the conditions together"
+            self._record("G", "no", reasons=proposal.reasons, facts=proposal.facts,
+                         text=f"plan from the planner: none; cannot reach {unreachable}")
+            return f"failed: {self.task.name}: no plan reaches {unreachable}"
+        n = len(self.proposals)
+        actions = tuple(Action(s.skill, s.target) for s in proposal.actions)
+        self.plan = Plan(ID[f"plan/{quote(self.task.name, safe='')}/{n}"], proposal.name, actions)
+        self.index = 0
+        self._action_key = None
+        verb = "plan" if first else "plan again"
+        self._record("G", "yes", plan=proposal.name, reasons=proposal.reasons, facts=proposal.facts,
+                     text=f"{verb} with {proposal.engine}: {', '.join(str(s) for s in proposal.steps) or 'nothing'}"
+                          f" (cost {proposal.cost})")
+        if not actions:
+            return self._finish()
+        return "A"

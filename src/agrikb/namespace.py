@@ -20,8 +20,10 @@ class AGK(DefinedNamespace):
     Arm: URIRef
     Box: URIRef
     Camera: URIRef
+    Cutter: URIRef
     Derivation: URIRef
     DerivedValue: URIRef
+    DetachesTarget: URIRef
     DetectionSkill: URIRef
     Disturbance: URIRef
     Effect: URIRef
@@ -33,11 +35,11 @@ class AGK(DefinedNamespace):
     Greenhouse: URIRef
     Gripper: URIRef
     Ground: URIRef
+    HoldsTarget: URIRef
     Joint: URIRef
     JointEncoder: URIRef
     Leaf: URIRef
     Link: URIRef
-    locates: URIRef
     MaximumPressure: URIRef
     MeasuredValue: URIRef
     NominalValue: URIRef
@@ -46,6 +48,7 @@ class AGK(DefinedNamespace):
     PhysicalModel: URIRef
     PhysicalObject: URIRef
     PhysicalRelation: URIRef
+    PlacesHeld: URIRef
     Plan: URIRef
     Plant: URIRef
     PlantOrgan: URIRef
@@ -61,10 +64,12 @@ class AGK(DefinedNamespace):
     Sensor: URIRef
     Skill: URIRef
     SkillExecution: URIRef
+    SkillFailure: URIRef
     SpatialOcclusion: URIRef
     Stem: URIRef
     StemObstruction: URIRef
     Task: URIRef
+    TaskCondition: URIRef
     Tomato: URIRef
     TopographicRelation: URIRef
     TopologicalRelation: URIRef
@@ -72,23 +77,29 @@ class AGK(DefinedNamespace):
     VisualOcclusion: URIRef
     Wire: URIRef
     WorldFrame: URIRef
-    actionTarget: URIRef
     actions: URIRef
+    actionTarget: URIRef
     anchor: URIRef
     appliesTo: URIRef
     attachedTo: URIRef
     blockedBy: URIRef
+    conditionFocus: URIRef
+    conditionShape: URIRef
     connection: URIRef
     connects: URIRef
     currentValue: URIRef
     desiredState: URIRef
     executedSkill: URIRef
     executionTarget: URIRef
+    failedAt: URIRef
+    failedSkill: URIRef
+    failedTarget: URIRef
     hasPart: URIRef
     inFrame: URIRef
     initialPlan: URIRef
     initialState: URIRef
     invariant: URIRef
+    locates: URIRef
     model: URIRef
     name: URIRef
     obtains: URIRef
@@ -102,6 +113,7 @@ class AGK(DefinedNamespace):
     target: URIRef
     taskObject: URIRef
     usesSensor: URIRef
+    usesTool: URIRef
     valueOf: URIRef
     x: URIRef
     y: URIRef

@@ -26,7 +26,8 @@ from .skills import SkillLibrary
 from .world import WorldModel
 
 TOP_KEYS = {"name", "title", "description", "world", "skills", "task", "robot", "max_steps", "truth",
-            "disturbances", "expect"}
+            "disturbances", "expect", "mode"}
+MODES = ("thesis", "planner")
 TRUTH_KEYS = {"positions", "connections", "noise", "seed"}
 DISTURBANCE_KEYS = {"name", "kinds", "p0", "u", "v"}
 EXPECT_KEYS = {"outcome", "steps", "relations"}
@@ -66,6 +67,7 @@ class Scenario:
     seed: int
     disturbances: list[dict[str, Any]]
     expect: dict[str, Any] | None
+    mode: str = "thesis"  # thesis: the plans the world files name; planner: plans from the planner
 
     @property
     def has_expectations(self) -> bool:
@@ -81,12 +83,13 @@ class Result:
     world: WorldModel
     met: bool | None
     mismatches: list[str] = field(default_factory=list)
+    mode: str = "thesis"
 
     def to_json(self) -> dict[str, Any]:
         """The JSON trace contract: scenario, outcome, steps (and more keys)."""
         return {"scenario": self.scenario.name, "outcome": self.run.outcome, "reason": self.run.reason,
-                "title": self.scenario.title, "expectations_met": self.met, "mismatches": self.mismatches,
-                "steps": [s.to_json() for s in self.run.steps]}
+                "title": self.scenario.title, "mode": self.mode, "expectations_met": self.met,
+                "mismatches": self.mismatches, "steps": [s.to_json() for s in self.run.steps]}
 
 
 def _fail(path: Path, msg: str) -> InputError:
@@ -188,14 +191,17 @@ def load_scenario(path: str | Path) -> Scenario:
     max_steps = data.get("max_steps", 100)
     if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
         raise _fail(path, f"max_steps must be a positive integer, got {max_steps!r}")
-    for key in ("name", "title", "description", "task", "robot"):
+    for key in ("name", "title", "description", "task", "robot", "mode"):
         if key in data and not isinstance(data[key], str):
             raise _fail(path, f"{key} must be a string")
+    mode = data.get("mode", "thesis")
+    if mode not in MODES:
+        raise _fail(path, f"mode must be \"thesis\" or \"planner\", got {mode!r}")
     return Scenario(path=path, name=data.get("name", path.stem), title=data.get("title", ""),
                     description=data.get("description", ""), worlds=worlds, skills=skills,
                     task=data.get("task"), robot=data.get("robot", "robot"), max_steps=max_steps,
                     positions=positions, connections=connections, noise=float(noise), seed=seed,
-                    disturbances=checked, expect=expect)
+                    disturbances=checked, expect=expect, mode=mode)
 
 
 def disturbance_kind(world: WorldModel, kind: str, where: str) -> URIRef:
@@ -263,13 +269,15 @@ def _describe_step(step: Step) -> str:
     return f"{step.query} {step.conclusion}" + (f" {value}" if value and step.conclusion in ("yes",) else "")
 
 
-def compare(scenario: Scenario, run: Run, world: WorldModel) -> list[str]:
-    """Where the run differs from the scenario's expectations (empty: it met them)."""
+def compare(scenario: Scenario, run: Run, world: WorldModel, mode: str | None = None) -> list[str]:
+    """Where the run differs from the scenario's expectations (empty: it met them). A run in another
+    mode than the file's (``--planner`` on a thesis file) is held to its outcome and relation
+    values, not to its steps, which belong to the file's mode."""
     exp = scenario.expect or {}
     out = []
     if "outcome" in exp and exp["outcome"] != run.outcome:
         out.append(f"outcome {run.outcome!r} ({run.reason}), expected {exp['outcome']!r}")
-    steps = exp.get("steps", [])
+    steps = exp.get("steps", []) if (mode or scenario.mode) == scenario.mode else []
     if steps:
         for i, want in enumerate(steps):
             if i >= len(run.steps):
@@ -300,14 +308,16 @@ def compare(scenario: Scenario, run: Run, world: WorldModel) -> list[str]:
     return out
 
 
-def prepare(scenario: Scenario, store: str = "memory") -> QueryMachine:
+def prepare(scenario: Scenario, store: str = "memory", planner: bool | None = None) -> QueryMachine:
     """Build a scenario's world, skills and simulator, and the machine that will run it; every
-    file the scenario names is read and checked here, before anything runs."""
+    file the scenario names is read and checked here, before anything runs. ``planner`` overrides
+    the file's mode (True: planner mode, False: thesis mode)."""
     clock = SimClock()
     world, library, sim = build(scenario, clock, store)
+    use_planner = scenario.mode == "planner" if planner is None else planner
     try:
         return QueryMachine(world, library, sim, scenario.task, robot=scenario.robot,
-                            max_steps=scenario.max_steps, tick=clock.tick)
+                            max_steps=scenario.max_steps, tick=clock.tick, planner=use_planner)
     except AgrikbError as e:
         raise type(e)(f"{scenario.path}: {e}") from None
 
@@ -317,10 +327,11 @@ def run_scenario(scenario: Scenario, machine: QueryMachine | None = None) -> Res
     machine = machine or prepare(scenario)
     world = machine.world
     run = machine.run()
+    mode = "planner" if machine.planner else "thesis"
     if not scenario.has_expectations:
-        return Result(scenario, run, world, None)
-    mismatches = compare(scenario, run, world)
-    return Result(scenario, run, world, not mismatches, mismatches)
+        return Result(scenario, run, world, None, mode=mode)
+    mismatches = compare(scenario, run, world, mode)
+    return Result(scenario, run, world, not mismatches, mismatches, mode=mode)
 
 
 def packaged_scenarios() -> list[Path]:
@@ -329,5 +340,5 @@ def packaged_scenarios() -> list[Path]:
     return [Path(str(f)) for f in sorted(root.iterdir(), key=lambda f: f.name) if f.name.endswith(".toml")]
 
 
-__all__ = ["Scenario", "Result", "load_scenario", "build", "prepare", "run_scenario", "packaged_scenarios", "compare",
-           "SimClock"]
+__all__ = ["MODES", "Scenario", "Result", "load_scenario", "build", "prepare", "run_scenario", "packaged_scenarios",
+           "compare", "SimClock"]

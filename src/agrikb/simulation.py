@@ -90,6 +90,7 @@ class Simulator:
     connections: set[frozenset[str]] = field(default_factory=set)
     noise: float = 0.0
     seed: int = 0
+    held: set[str] = field(default_factory=set)  # what the robot's gripper holds; it moves with the robot
 
     def __post_init__(self) -> None:
         if self.robot not in self.positions:
@@ -150,11 +151,43 @@ class Simulator:
         return Outcome(True, vector=self._noisy(goal - robot), connections=tuple(connections))
 
     def act(self, skill: Skill, target: str, displacement: Sequence[float] | np.ndarray) -> Outcome:
-        """Run an action skill: move the robot by ``displacement`` unless the motion is blocked."""
+        """Run an action skill: move the robot (and what it holds) by ``displacement`` unless the
+        motion is blocked, then bring about the other effects the skill obtains (hold, detach,
+        place), each only if the true state allows it."""
         d = as_vector(displacement, f"displacement of {skill.name} to {target}")
         start = self.where(self.robot)
         blocker = self._blocker(skill, start, start + d)
         if blocker is not None:
             return Outcome(False, f"{skill.name} to {target} blocked by {blocker.name}", blocked_by=blocker.name)
+        problem = self._effects_refused(skill, target, d)
+        if problem:
+            return Outcome(False, f"{skill.name} of {target}: {problem}")
         self.positions[self.robot] = start + d
+        for h in self.held:
+            self.positions[h] = self.positions[h] + d
+        self._bring_about(skill, target)
         return Outcome(True, vector=d)
+
+    def _effects_refused(self, skill: Skill, target: str, d: np.ndarray) -> str:
+        here = AGK.RobotAtTarget not in skill.obtains and target not in self.at()
+        if AGK.HoldsTarget in skill.obtains and here:
+            return "the robot is not at it"
+        if AGK.DetachesTarget in skill.obtains and target not in self.held:
+            return "the robot does not hold it"
+        if AGK.PlacesHeld in skill.obtains and (here or not self.held):
+            return "the robot is not at it" if here else "the robot holds nothing"
+        if AGK.RobotAtTarget in skill.obtains and any(
+                c & self.held and not c <= self.held | {self.robot} for c in self.connections) and np.any(d):
+            return "what the robot holds is still attached"
+        return ""
+
+    def _bring_about(self, skill: Skill, target: str) -> None:
+        if AGK.HoldsTarget in skill.obtains:
+            self.held.add(target)
+        if AGK.DetachesTarget in skill.obtains:
+            self.connections = {c for c in self.connections if target not in c}
+        if AGK.PlacesHeld in skill.obtains:
+            for h in sorted(self.held):
+                self.connections.add(frozenset((h, target)))
+                self.positions[h] = self.where(target).copy()
+            self.held.clear()

@@ -1,0 +1,585 @@
+"""Plans composed by a planner from data: the world model's abstract state, the skills' own
+conditions and the task, compiled into a unified-planning problem and solved by Fast Downward.
+
+* The abstract state: the predicates of ``shapes/planning.ttl``, each filled by a packaged SPARQL
+  query on the world model (which relations the robot knows, where it is, what is connected, which
+  skill failed where).
+* The skills: every skill of the library becomes an action with parameters ``?target`` and
+  ``?from`` (where the robot is). Its precondition is the rule every skill obeys
+  (``plan:AnySkill``) and the planning meaning of the condition shapes in its SHACL precondition;
+  its effects are the meaning of the shapes in its postcondition; its cost is ``plan:cost``.
+* The task: its desired state and its invariants (shapes on a focus object), as goals; an invariant
+  is also demanded before every action, so that it holds in every state of the plan.
+
+The plan maps back onto skills and targets. Detections in it say how the planner expects a
+precondition to be obtained; the query machine still decides those itself (its steps B, C, D), and
+still checks every action's preconditions with SHACL on the live world model before running it.
+
+Engine: Fast Downward, optimal configuration (A* with LM-cut), through up-fast-downward: the
+skills' costs decide between plans of equal length, which pyperplan (plan length only, positive
+STRIPS) cannot; see the README for the measurements.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+from rdflib import RDF, RDFS, Namespace, URIRef
+from rdflib.collection import Collection
+from rdflib.namespace import SH
+
+from .errors import IntegrityError, UnknownTermError
+from .formulas import TRUE, Atom, Formula, Op, conjunction, literals, parse, substitute, support, variables
+from .namespace import AGK
+from .skills import Skill, SkillLibrary
+from .world import WorldModel
+
+PLAN = Namespace("https://w3id.org/agrikb/planning#")
+#: The planning object for the robot's place when it is at no known object.
+ELSEWHERE = "elsewhere"
+#: The unified-planning engine used, and the others that were measured (README, "The planner").
+ENGINE = "fast-downward-opt"
+ENGINES = ("fast-downward-opt", "fast-downward", "pyperplan")
+SOLVED = ("SOLVED_SATISFICING", "SOLVED_OPTIMALLY")
+
+
+@dataclass(frozen=True)
+class Predicate:
+    """A predicate of the abstract state and the query that fills it."""
+
+    name: str
+    types: tuple[str, ...]  # "thing" or "skill", one per argument
+    query: str
+    cls: URIRef | None
+
+
+@dataclass(frozen=True)
+class Schema:
+    """A skill as a planning action."""
+
+    skill: Skill
+    params: tuple[str, ...]  # ?target, ?from, then the further variables
+    pre: Formula
+    effects: tuple[tuple[Atom, bool], ...]
+    cost: int
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A condition of the task the plan must reach (and, for an invariant, keep)."""
+
+    label: str
+    shape: URIRef
+    focus: str
+    formula: Formula  # ground, but for variables meaning "some object"
+    invariant: bool = False
+
+
+@dataclass(frozen=True)
+class PlannedStep:
+    """One step of a plan: a skill on a target, from where the robot is then."""
+
+    skill: Skill
+    target: str
+    place: str
+    args: tuple[tuple[str, str], ...]
+    cost: int
+
+    def __str__(self) -> str:
+        return f"{self.skill.name} {self.target}"
+
+
+@dataclass
+class Proposal:
+    """What the planner proposes (or why it cannot), with the reasons for each step."""
+
+    steps: list[PlannedStep]
+    solved: bool
+    engine: str = ENGINE
+    reasons: list[str] = field(default_factory=list)
+    facts: list[URIRef] = field(default_factory=list)
+    unreachable: list[Goal] = field(default_factory=list)
+
+    @property
+    def actions(self) -> list[PlannedStep]:
+        """The action skills of the plan, in order (what the query machine runs)."""
+        return [s for s in self.steps if s.skill.kind == "action"]
+
+    @property
+    def cost(self) -> int:
+        return sum(s.cost for s in self.steps)
+
+    @property
+    def name(self) -> str:
+        """The plan named by its actions: ``move stem, follow peduncle, move truss``."""
+        return ", ".join(str(s) for s in self.actions) or "nothing to do"
+
+
+# ----------------------------------------------------------------- the domain, from data
+
+
+def _where(iri: URIRef) -> str:
+    return f"planning data of {iri}"
+
+
+class Domain:
+    """The planning vocabulary and every skill as a planning action, read from the library's data."""
+
+    def __init__(self, library: SkillLibrary) -> None:
+        self.library = library
+        g = library.graph
+        self.predicates: dict[str, Predicate] = {}
+        for p in sorted(g.subjects(RDF.type, PLAN.Predicate)):
+            name = str(p).removeprefix(str(PLAN))
+            args = g.value(p, PLAN.arguments)
+            query = g.value(p, PLAN.query)
+            if args is None or query is None:
+                raise IntegrityError(f"planning predicate {name}: needs plan:arguments and plan:query")
+            types = tuple({PLAN.Thing: "thing", PLAN.Skill: "skill"}.get(t, "?") for t in Collection(g, args))
+            if "?" in types:
+                raise IntegrityError(f"planning predicate {name}: arguments must be plan:Thing or plan:Skill")
+            self.predicates[name] = Predicate(name, types, str(query), g.value(p, PLAN["class"]))  # type: ignore[arg-type]
+        rule = g.value(PLAN.AnySkill, PLAN.holds)
+        self.any_skill = parse(str(rule), _where(PLAN.AnySkill)) if rule is not None else TRUE
+        self.schemas = {s.name: self._schema(s) for s in library.skills.values()}
+
+    def shape_formula(self, shape: URIRef, role: str = "holds", seen: tuple[URIRef, ...] = ()) -> Formula:
+        """What a condition shape means for the planner: its own ``plan:holds`` (``plan:brings``),
+        or the conjunction of the shapes it names with ``sh:node``."""
+        g = self.library.graph
+        own = g.value(shape, PLAN[role])
+        if own is not None:
+            f = parse(str(own), _where(shape))
+            self._check(f, shape)
+            return f
+        nodes = sorted(g.objects(shape, SH.node))
+        if not nodes or shape in seen:
+            label = g.value(shape, RDFS.label)
+            what = "precondition or state" if role == "holds" else "postcondition"
+            raise IntegrityError(f"shape {shape}{f' ({label})' if label else ''} has no planning meaning as a "
+                                 f"{what} (plan:{role} in shapes/planning.ttl)")
+        return conjunction(self.shape_formula(n, role, (*seen, shape)) for n in nodes)  # type: ignore[arg-type]
+
+    def _check(self, f: Formula, shape: URIRef) -> None:
+        if isinstance(f, Op):
+            for p in f.parts:
+                self._check(p, shape)
+            return
+        pred = self.predicates.get(f.predicate)
+        if pred is None:
+            raise IntegrityError(f"{_where(shape)}: unknown planning predicate {f.predicate!r}; known: "
+                                 f"{', '.join(sorted(self.predicates))}")
+        if len(pred.types) != len(f.args):
+            raise IntegrityError(f"{_where(shape)}: {f} needs {len(pred.types)} arguments")
+
+    def _schema(self, skill: Skill) -> Schema:
+        pre = conjunction([substitute(self.any_skill, {"?skill": skill.name}), self.shape_formula(skill.precondition)])
+        post = self.shape_formula(skill.postcondition, "brings") if skill.postcondition is not None else TRUE
+        effects = tuple(literals(post, f"postcondition of {skill.name}"))
+        extra = [v for v in variables(pre) + [v for a, _ in effects for v in a.args if v.startswith("?")]
+                 if v not in ("?target", "?from")]
+        params = ("?target", "?from", *dict.fromkeys(extra))
+        cost = self.library.graph.value(skill.iri, PLAN.cost)
+        try:
+            value = int(cost) if cost is not None else 1
+        except ValueError:
+            raise IntegrityError(f"skill {skill.name}: plan:cost must be a whole number, got {cost}") from None
+        if value < 0:
+            raise IntegrityError(f"skill {skill.name}: plan:cost must not be negative, got {value}")
+        return Schema(skill, params, pre, effects, value)
+
+
+# ----------------------------------------------------------------- the state, from the world model
+
+
+def task_goals(world: WorldModel, library: SkillLibrary, domain: Domain, task: URIRef, task_object: str,
+               desired: URIRef | None) -> list[Goal]:
+    """The task's desired state, one goal per condition it names, and its invariants."""
+    goals: list[Goal] = []
+
+    def add(shape: URIRef, focus: str, invariant: bool) -> None:
+        parts = sorted(library.graph.objects(shape, SH.node)) or [shape]
+        if library.graph.value(shape, PLAN.holds) is not None:
+            parts = [shape]
+        for part in parts:
+            f = substitute(domain.shape_formula(part), {"?target": focus})  # type: ignore[arg-type]
+            label = library.graph.value(part, RDFS.label) or library.graph.value(shape, RDFS.label) or part
+            goals.append(Goal(f"{label} ({focus})", part, focus, f, invariant))  # type: ignore[arg-type]
+
+    if desired is not None:
+        add(desired, task_object, False)
+    for row in world.select("task_invariants", {"task": task}):
+        shape = row.shape if row.shape is not None else row.condition
+        focus = world.name(row.focus) if row.focus is not None else task_object
+        add(shape, focus, True)
+    return goals
+
+
+def state(world: WorldModel, library: SkillLibrary, domain: Domain, robot: str) -> set[Atom]:
+    """The abstract state: every true atom, with object and skill names as arguments."""
+    facts: set[Atom] = set()
+    me = world.iri(robot)
+    for pred in domain.predicates.values():
+        bindings = {"robot": me}
+        if pred.cls is not None:
+            bindings["class"] = pred.cls
+        for row in world.select(pred.query, bindings):
+            args = []
+            for kind, col in zip(pred.types, ("a", "b", "c"), strict=False):
+                term = row[col]
+                if term is None:
+                    args.append(ELSEWHERE)
+                elif kind == "skill":
+                    args.append(library.skill(term).name)
+                else:
+                    args.append(world.name(term))
+            facts.add(Atom(pred.name, tuple(args)))
+        if pred.name == "at" and not any(a.predicate == "at" for a in facts):
+            facts.add(Atom("at", (ELSEWHERE,)))
+    return facts
+
+
+# ----------------------------------------------------------------- compiling to unified-planning
+
+_PDDL_NAME = re.compile(r"[^a-z0-9_-]")
+
+
+class _Names:
+    """Names for PDDL: lower case letters, digits, - and _, starting with a letter; unique."""
+
+    def __init__(self) -> None:
+        self.taken: set[str] = set()
+
+    def __call__(self, name: str, prefix: str = "o") -> str:
+        base = _PDDL_NAME.sub("_", name.lower())
+        if not base or not base[0].isalpha():
+            base = f"{prefix}_{base}"
+        out, n = base, 1
+        while out in self.taken:
+            n += 1
+            out = f"{base}_{n}"
+        self.taken.add(out)
+        return out
+
+
+@dataclass
+class Compiled:
+    """A unified-planning problem and the way back from its names to the world model's."""
+
+    problem: object
+    environment: object
+    domain: Domain
+    facts: set[Atom]
+    goals: list[Goal]
+    objects: dict[str, str]  # PDDL object name -> object or skill name
+    actions: dict[str, Schema]  # PDDL action name -> schema
+
+
+def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Goal], robot: str = "robot",
+                    domain: Domain | None = None, facts: set[Atom] | None = None, name: str = "agrikb") -> Compiled:
+    """The planning problem of reaching ``goals`` from the world model as it is now."""
+    from unified_planning.model import Fluent, InstantaneousAction, Object, Problem, Variable
+    from unified_planning.model.metrics import MinimizeActionCosts
+
+    domain = domain or Domain(library)
+    facts = state(world, library, domain, robot) if facts is None else facts
+    env = _environment()
+    em, tm = env.expression_manager, env.type_manager
+    names = _Names()
+    types = {"thing": tm.UserType(names("thing")), "skill": tm.UserType(names("skill"))}
+    fluents = {p.name: Fluent(names(p.name, "p"), tm.BoolType(), environment=env,
+                              **{f"x{i}": types[t] for i, t in enumerate(p.types)})
+               for p in domain.predicates.values()}
+    action_names = {s: names(s, "a") for s in domain.schemas}
+    problem = Problem(names(name, "p"), environment=env)
+    for f in fluents.values():
+        problem.add_fluent(f, default_initial_value=False)
+    things: dict[str, object] = {}
+    skills: dict[str, object] = {}
+    back: dict[str, str] = {}
+    for obj in [*world.objects(), ELSEWHERE]:
+        o = Object(names(obj), types["thing"], environment=env)
+        things[obj] = o
+        back[o.name] = obj
+    for s in domain.schemas:
+        o = Object(names(f"{s}-skill"), types["skill"], environment=env)
+        skills[s] = o
+        back[o.name] = s
+    problem.add_objects([*things.values(), *skills.values()])
+
+    def constant(pred: str, i: int, arg: str):  # noqa: ANN202
+        table = skills if domain.predicates[pred].types[i] == "skill" else things
+        if arg not in table:
+            raise UnknownTermError(f"planning: unknown {domain.predicates[pred].types[i]} {arg!r} in ({pred} ...)")
+        return table[arg]
+
+    def expr(f: Formula, scope: dict[str, object]):  # noqa: ANN202
+        if isinstance(f, Atom):
+            args = [scope[a] if a.startswith("?") else constant(f.predicate, i, a) for i, a in enumerate(f.args)]
+            return fluents[f.predicate](*args)
+        parts = [expr(p, scope) for p in f.parts]
+        if f.op == "not":
+            return em.Not(parts[0])
+        return em.And(*parts) if f.op == "and" else em.Or(*parts)
+
+    def closed(f: Formula):  # noqa: ANN202  (a ground formula; its variables mean "some object")
+        free = variables(f)
+        scope = {v: Variable(names(v[1:], "v"), types["thing"], environment=env) for v in free}
+        e = expr(f, scope)
+        return em.Exists(e, *scope.values()) if free else e
+
+    for atom in sorted(facts, key=str):
+        if atom.predicate in fluents:
+            problem.set_initial_value(expr(atom, {}), True)
+    invariants = [closed(g.formula) for g in goals if g.invariant]
+    costs = {}
+    actions: dict[str, Schema] = {}
+    for sname, schema in domain.schemas.items():
+        act = InstantaneousAction(action_names[sname], _env=env,
+                                  **{names(p[1:], "v"): types["thing"] for p in schema.params})
+        scope = dict(zip(schema.params, act.parameters, strict=True))
+        act.add_precondition(expr(schema.pre, scope))
+        for inv in invariants:
+            act.add_precondition(inv)
+        for atom, value in schema.effects:
+            act.add_effect(expr(atom, scope), value)
+        problem.add_action(act)
+        costs[act] = em.Int(schema.cost)
+        actions[act.name] = schema
+    for g in goals:
+        problem.add_goal(closed(g.formula))
+    problem.add_quality_metric(MinimizeActionCosts(costs, environment=env))
+    return Compiled(problem, env, domain, facts, list(goals), back, actions)
+
+
+def _environment() -> object:
+    """unified-planning's environment. It must be the library's global one: up-fast-downward builds
+    expressions in it. Engine credits are not printed (they would mix into the command's output)."""
+    from unified_planning.environment import get_environment
+
+    env = get_environment()
+    env.credits_stream = None
+    return env
+
+
+def solve(compiled: Compiled, engine: str = ENGINE) -> list[PlannedStep] | None:
+    """Solve the problem with ``engine``; the plan as skills on targets, or None if there is none.
+
+    ``pyperplan`` handles only positive STRIPS and plan length: the problem is compiled down to that
+    first (the costs are dropped), and the plan mapped back through the compilations."""
+    problem, backs = compiled.problem, []
+    if engine == "pyperplan":
+        problem, backs = _strips(compiled)
+    with compiled.environment.factory.OneshotPlanner(name=engine) as planner:  # type: ignore[attr-defined]
+        result = planner.solve(problem)
+    if result.status.name not in SOLVED:
+        return None
+    found = result.plan
+    for back in reversed(backs):
+        found = found.replace_action_instances(back)
+    return map_back(compiled, found)
+
+
+def map_back(compiled: Compiled, plan: object) -> list[PlannedStep]:
+    """A unified-planning plan (of this problem, or read back from its PDDL) as skills on targets."""
+    steps = []
+    for ai in plan.actions:  # type: ignore[attr-defined]
+        schema = compiled.actions[ai.action.name]
+        args = [compiled.objects[str(p.object().name)] for p in ai.actual_parameters]
+        binding = dict(zip(schema.params, args, strict=True))
+        steps.append(PlannedStep(schema.skill, binding["?target"], binding["?from"],
+                                 tuple((k, v) for k, v in binding.items() if k not in ("?target", "?from")),
+                                 schema.cost))
+    return steps
+
+
+def _strips(compiled: Compiled) -> tuple[object, list[object]]:
+    from unified_planning.engines import CompilationKind
+
+    kinds = [CompilationKind.QUANTIFIERS_REMOVING, CompilationKind.DISJUNCTIVE_CONDITIONS_REMOVING,
+             CompilationKind.NEGATIVE_CONDITIONS_REMOVING]
+    problem = compiled.problem.clone()  # type: ignore[attr-defined]
+    problem.clear_quality_metrics()
+    backs = []
+    for kind in kinds:
+        with compiled.environment.factory.Compiler(problem_kind=problem.kind,  # type: ignore[attr-defined]
+                                                   compilation_kind=kind) as compiler:
+            result = compiler.compile(problem, kind)
+        problem = result.problem
+        backs.append(result.map_back_action_instance)
+    return problem, backs
+
+
+# ----------------------------------------------------------------- planning, with reasons
+
+
+def plan(world: WorldModel, library: SkillLibrary, goals: Sequence[Goal], robot: str = "robot",
+         engine: str = ENGINE, domain: Domain | None = None) -> Proposal:
+    """A plan to reach ``goals`` from the world model as it is now, or the goals it cannot reach."""
+    domain = domain or Domain(library)
+    compiled = compile_problem(world, library, goals, robot, domain)
+    steps = solve(compiled, engine)
+    if steps is None:
+        unreachable = [g for g in goals if solve(compile_problem(world, library, [g], robot, domain,
+                                                                  compiled.facts), engine) is None]
+        reasons = [f"cannot be reached: {g.label}" for g in unreachable] or [
+            "each condition can be reached alone, but not all of them together"]
+        reasons += _missing_equipment(world, library, robot)
+        reasons += _failure_notes(world, library, robot, None)
+        return Proposal([], False, engine, reasons, _failure_facts(world, robot), unreachable)
+    reasons, used = explain_plan(world, compiled, steps, robot, engine)
+    return Proposal(steps, True, engine, reasons, used)
+
+
+def explain_plan(world: WorldModel, compiled: Compiled, steps: Sequence[PlannedStep],
+                 robot: str, engine: str = ENGINE) -> tuple[list[str], list[URIRef]]:
+    """Why each step can run, in words: the atoms its precondition rests on, and whether each holds
+    now (with the world-model value behind it) or is brought about by an earlier step."""
+    facts = set(compiled.facts)
+    made: dict[Atom, str] = {}
+    lines = [f"plan by {engine}: {', '.join(str(s) for s in steps) or 'nothing to do'} "
+             f"(cost {sum(s.cost for s in steps)})"]
+    used: list[URIRef] = []
+    for i, step in enumerate(steps, 1):
+        schema = compiled.domain.schemas[step.skill.name]
+        binding = {"?target": step.target, "?from": step.place, **dict(step.args)}
+        pre = substitute(schema.pre, binding)
+        why = []
+        for atom, positive in dict.fromkeys(support(pre, facts)):
+            if atom.predicate == "applicable":
+                continue
+            if not positive:
+                why.append(f"not {atom}")
+                continue
+            if atom in made:
+                why.append(f"{atom} by step {made[atom]}")
+                continue
+            text = f"{atom} now"
+            if atom.predicate in ("locates", "at") and atom.args[0] != ELSEWHERE:
+                rel = world.relation(robot, atom.args[0])
+                if rel is not None and rel.value is not None:
+                    text += f" ({rel.describe()})"
+                    used.append(rel.value)
+            why.append(text)
+        lines.append(f"{i}. {step} from {step.place} (cost {step.cost}): " + "; ".join(why))
+        for atom, value in schema.effects:
+            ground = substitute(atom, binding)
+            assert isinstance(ground, Atom)
+            if value:
+                facts.add(ground)
+                made[ground] = f"{i} ({step})"
+            else:
+                facts.discard(ground)
+    lines += _failure_notes(world, compiled.domain.library, robot, compiled.facts)
+    return lines, [*dict.fromkeys(used), *_failure_facts(world, robot)]
+
+
+def _failure_facts(world: WorldModel, robot: str) -> list[URIRef]:
+    return [r.failure for r in world.select("failures", {"robot": world.iri(robot)})]
+
+
+def _failure_notes(world: WorldModel, library: SkillLibrary, robot: str, facts: set[Atom] | None) -> list[str]:
+    facts = facts if facts is not None else set()
+    notes = []
+    for f in failures(world, library, robot):
+        place = ", ".join(f.places) or ELSEWHERE
+        recent = Atom("failed-recently", (f.skill, f.target)) in facts
+        note = f"respected: {f.skill} on {f.target} failed at {f.time} with the robot at {place}: not again from there"
+        note += ("; the robot has not moved since, so only from an object connected to " + f.target if recent
+                 else "; the robot has moved since")
+        notes.append(note)
+    return notes
+
+
+def _missing_equipment(world: WorldModel, library: SkillLibrary, robot: str) -> list[str]:
+    out = []
+    me = world.iri(robot)
+    for s in library.skills.values():
+        tool = library.graph.value(s.iri, AGK.usesTool)
+        for what, cls in (("sensor", s.sensor), ("tool", tool)):
+            if cls is not None and not list(world.select("sensors", {"robot": me, "class": cls})):
+                out.append(f"{s.name} cannot run: the robot has no {what} of class {cls.fragment or cls}")
+    return out
+
+
+# ----------------------------------------------------------------- failures as facts
+
+
+@dataclass(frozen=True)
+class Failure:
+    """A recorded failure, as the planner reads it."""
+
+    iri: URIRef
+    skill: str
+    target: str
+    places: tuple[str, ...]
+    time: str
+    execution: URIRef
+
+
+def failures(world: WorldModel, library: SkillLibrary, robot: str) -> list[Failure]:
+    """The robot's recorded failures, oldest first."""
+    from .world import ASSERTED
+
+    out = []
+    for r in world.select("failures", {"robot": world.iri(robot)}):
+        places = tuple(sorted(world.name(p) for p in world.graph(ASSERTED).objects(r.failure, AGK.failedAt)))
+        out.append(Failure(r.failure, library.skill(r.skill).name, world.name(r.target), places, str(r.time),
+                           r.execution))
+    return out
+
+
+def record_failure(world: WorldModel, skill: Skill, target: str, robot: str, execution: URIRef) -> URIRef:
+    """Write that ``skill`` failed on ``target`` where the robot is now, as a fact generated by the
+    failed ``execution`` (PROV), so that the next plan respects it. (A function over the world
+    model's public API, not a method of it.)"""
+    from rdflib import XSD, Literal
+    from rdflib.namespace import PROV
+
+    from .world import ASSERTED, PROVENANCE
+
+    me = world.iri(robot)
+    places = [r.a for r in world.select("plan_robot_at", {"robot": me})]
+    n = 1 + len(list(world.select("failures", {"robot": me})))
+    node = _failure_iri(robot, n)
+    asserted = [(node, RDF.type, AGK.SkillFailure), (node, AGK.failedSkill, skill.iri),
+                (node, AGK.failedTarget, world.iri(target))]
+    asserted += [(node, AGK.failedAt, p) for p in places]
+    prov = [(node, RDF.type, PROV.Entity), (node, RDF.type, AGK.SkillFailure),
+            (node, PROV.wasGeneratedBy, execution), (node, PROV.wasAttributedTo, me),
+            (node, PROV.generatedAtTime, Literal(world.clock().isoformat(), datatype=XSD.dateTime)),
+            (node, RDFS.label, Literal(f"{skill.name} on {target} failed"))]
+    with world.transaction():
+        world.store.add(ASSERTED, asserted)
+        world.store.add(PROVENANCE, prov)
+    return node
+
+
+def _failure_iri(robot: str, n: int) -> URIRef:
+    from urllib.parse import quote
+
+    from .namespace import ID
+
+    return ID[f"failure/{quote(robot, safe='')}/{n}"]
+
+
+def describe_failure(world: WorldModel, library: SkillLibrary, iri: URIRef, robot: str) -> str | None:
+    """One line about a recorded failure, or None if ``iri`` is none."""
+    for f in failures(world, library, robot):
+        if f.iri == iri:
+            return (f"{f.skill} on {f.target} failed ({f.time}, robot at {', '.join(f.places) or ELSEWHERE}): "
+                    f"generated by {f.execution.rsplit('/', 2)[-2]}/{f.execution.rsplit('/', 1)[-1]}, "
+                    f"attributed to {robot}")
+    return None
+
+
+def names_of(steps: Iterable[PlannedStep]) -> list[str]:
+    """The steps as ``skill target`` strings."""
+    return [str(s) for s in steps]
+
+
+__all__ = ["PLAN", "ELSEWHERE", "ENGINE", "Domain", "Goal", "PlannedStep", "Proposal", "Compiled", "Failure",
+           "task_goals", "state", "compile_problem", "solve", "map_back", "plan", "explain_plan", "failures",
+           "record_failure", "describe_failure", "names_of"]

@@ -226,6 +226,24 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
     return EXIT_NO if missed else EXIT_OK
 
 
+def cmd_pddl(args: argparse.Namespace) -> int:
+    from . import planning
+    from .pddl import export
+    from .scenario import load_scenario, prepare
+
+    machine = prepare(load_scenario(args.scenario), planner=True)
+    done = export(machine, args.out)
+    print(f"wrote {done.domain} and {done.problem}", file=sys.stderr)
+    if args.solve:
+        steps = planning.solve(done.compiled)
+        if steps is None:
+            print("no plan")
+            return EXIT_NO
+        for s in steps:
+            print(f"{s.skill.name} {s.target} (from {s.place})")
+    return EXIT_OK
+
+
 def cmd_scenarios_list(args: argparse.Namespace) -> int:
     from .scenario import load_scenario, packaged_scenarios
 
@@ -355,6 +373,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_scenarios_run)
     ls = ssub.add_parser("list", help="list the packaged scenarios")
     ls.set_defaults(func=cmd_scenarios_list)
+
+    pd = sub.add_parser("pddl", help="write a scenario's planning problem as PDDL (domain.pddl, problem.pddl)",
+                        epilog=EPILOG)
+    pd.add_argument("--scenario", required=True, metavar="FILE", help="the scenario file (its world, task, skills)")
+    pd.add_argument("--out", required=True, metavar="DIR", help="directory for domain.pddl and problem.pddl")
+    pd.add_argument("--solve", action="store_true", help="also print the plan Fast Downward finds for it")
+    pd.set_defaults(func=cmd_pddl)
 
     v = sub.add_parser("validate", help="check a skill's preconditions on a target with SHACL", epilog=EPILOG)
     v.add_argument("--world", "-w", action="append", help=world_help)

@@ -226,6 +226,9 @@ class QueryMachine:
         state = "A"
         if self.planner:
             state = "G"
+            broken = self._broken_invariants()
+            if broken:
+                return Run("failed", f"the task's invariant does not hold at the start: {broken}", [])
         else:
             plan_iri = t.plan
             if plan_iri is None:
@@ -394,7 +397,7 @@ class QueryMachine:
         if not self.planner:
             return ""
         bad = []
-        for g in {(g.shape, g.focus) for g in self._goals() if g.invariant}:
+        for g in sorted({(g.shape, g.focus) for g in self._goals() if g.invariant}):
             report = self.library.check_shape(self.world, *g)
             if not report:
                 bad.extend(report.failures)

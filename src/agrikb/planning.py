@@ -200,13 +200,13 @@ def task_goals(world: WorldModel, library: SkillLibrary, domain: Domain, task: U
     goals: list[Goal] = []
 
     def add(shape: URIRef, focus: str, invariant: bool) -> None:
-        parts = sorted(library.graph.objects(shape, SH.node)) or [shape]
-        if library.graph.value(shape, PLAN.holds) is not None:
-            parts = [shape]
+        g = library.graph
+        parts = [shape] if g.value(shape, PLAN.holds) is not None else sorted(g.objects(shape, SH.node)) or [shape]
         for part in parts:
             f = substitute(domain.shape_formula(part), {"?target": focus})  # type: ignore[arg-type]
-            label = library.graph.value(part, RDFS.label) or library.graph.value(shape, RDFS.label) or part
-            goals.append(Goal(f"{label} ({focus})", part, focus, f, invariant))  # type: ignore[arg-type]
+            own = g.value(shape, RDFS.label) if len(parts) == 1 else None
+            label = str(own or g.value(part, RDFS.label) or part)
+            goals.append(Goal(f"'{label}' ({focus})", part, focus, f, invariant))  # type: ignore[arg-type]
 
     if desired is not None:
         add(desired, task_object, False)

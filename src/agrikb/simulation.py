@@ -172,7 +172,7 @@ class Simulator:
         here = AGK.RobotAtTarget not in skill.obtains and target not in self.at()
         if AGK.HoldsTarget in skill.obtains and here:
             return "the robot is not at it"
-        if AGK.DetachesTarget in skill.obtains and target not in self.held:
+        if AGK.DetachesTarget in skill.obtains and target not in self.held and AGK.HoldsTarget not in skill.obtains:
             return "the robot does not hold it"
         if AGK.PlacesHeld in skill.obtains and (here or not self.held):
             return "the robot is not at it" if here else "the robot holds nothing"

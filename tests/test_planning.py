@@ -1,0 +1,357 @@
+"""Planner mode: plans composed by a planner from the skills' own conditions, failures recorded and
+respected on replanning, tasks as graphs, harvesting, PDDL export, explanations."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rdflib import RDF, Graph, Literal
+from rdflib.collection import Collection
+from rdflib.namespace import PROV
+
+from agrikb import planning
+from agrikb.cli import main
+from agrikb.errors import InputError, IntegrityError
+from agrikb.formulas import Atom, parse
+from agrikb.namespace import AGK, ID
+from agrikb.provenance import Measured
+from agrikb.resources import data_dir
+from agrikb.scenario import load_scenario, prepare, run_scenario
+from agrikb.skills import SKILL, SkillLibrary
+from agrikb.world import ASSERTED, PROVENANCE, WorldModel
+
+SCENARIOS = Path(str(data_dir("scenarios")))
+WORLDS = SCENARIOS / "worlds"
+S3 = "thesis-3-spatial-occlusion.toml"
+
+
+def _plan_in_file(label: str) -> list[str]:
+    """A hand-written plan of thesis-task.ttl, as ``skill target`` strings (to compare with)."""
+    g = Graph().parse(WORLDS / "thesis-task.ttl")
+    from rdflib import RDFS
+
+    plan = next(g.subjects(RDFS.label, Literal(label)))
+    return [f"{g.value(a, AGK.skill).fragment} {g.value(a, AGK.actionTarget).split('/')[-1]}"
+            for a in Collection(g, g.value(plan, AGK.actions))]
+
+
+@pytest.fixture
+def reach() -> tuple[WorldModel, SkillLibrary, list[planning.Goal]]:
+    """The thesis' prior world with the task only (no plan in any file)."""
+    world = WorldModel()
+    world.load(WORLDS / "thesis-prior.ttl")
+    world.load(WORLDS / "reach-task.ttl")
+    library = SkillLibrary.load()
+    library.attach(world)
+    return world, library, _goals(world, library, "reach the truss")
+
+
+def _goals(world: WorldModel, library: SkillLibrary, label: str) -> list[planning.Goal]:
+    row = next(r for r in world.select("tasks") if str(r.label) == label)
+    return planning.task_goals(world, library, planning.Domain(library), row.task, world.name(row.object),
+                               row.desired)
+
+
+def _fail(world: WorldModel, library: SkillLibrary, skill: str, target: str) -> None:
+    """A failed execution of ``skill`` on ``target``, recorded as the machine records it."""
+    execution = world.record_execution(library.skill(skill).iri, target, "robot", outcome="failed")
+    planning.record_failure(world, library.skill(skill), target, "robot", execution)
+
+
+def _move(world: WorldModel, library: SkillLibrary, target: str) -> None:
+    """A successful move to ``target`` (the world model as E leaves it)."""
+    execution = world.record_execution(library.skill("move").iri, target, "robot", instruments=["encoders"])
+    world.shift("robot", world.relation("robot", target).vector, execution=execution, skip=[target])
+    world.set_relation("robot", target, np.zeros(3), Measured(execution))
+
+
+# --------------------------------------------------------------------------------------- plans A and B
+
+
+def test_plan_a_comes_from_the_planner(reach) -> None:
+    world, library, goals = reach
+    proposal = planning.plan(world, library, goals)
+    assert proposal.solved
+    assert [str(s) for s in proposal.steps] == ["look truss", "move truss"]
+    assert [str(s) for s in proposal.actions] == _plan_in_file("A") == ["move truss"]
+    assert proposal.cost == 3
+
+
+def test_plan_b_comes_from_the_planner_after_a_blocked_move(reach) -> None:
+    world, library, goals = reach
+    world.set_relation("robot", "stem", [2, 4, 0], Measured(world.record_execution(SKILL.look, "stem", "robot")))
+    world.derive("robot", "truss")
+    _fail(world, library, "move", "truss")
+    proposal = planning.plan(world, library, goals)
+    assert [str(s) for s in proposal.steps] == ["move stem", "shake peduncle", "follow peduncle", "move truss"]
+    assert [str(s) for s in proposal.actions] == _plan_in_file("B")
+    assert [s.place for s in proposal.steps] == ["elsewhere", "stem", "stem", "peduncle"]
+
+
+def test_without_the_failure_the_same_state_gives_the_shorter_plan(reach) -> None:
+    world, library, goals = reach
+    world.set_relation("robot", "stem", [2, 4, 0], Measured(world.record_execution(SKILL.look, "stem", "robot")))
+    world.derive("robot", "truss")
+    assert [str(s) for s in planning.plan(world, library, goals).steps] == ["move truss"]
+
+
+# --------------------------------------------------------------------------------------- replanning
+
+
+def test_a_failure_is_a_fact_with_provenance(reach) -> None:
+    world, library, _ = reach
+    _fail(world, library, "move", "truss")
+    failure = ID["failure/robot/1"]
+    a, p = world.graph(ASSERTED), world.graph(PROVENANCE)
+    assert (failure, RDF.type, AGK.SkillFailure) in a
+    assert a.value(failure, AGK.failedSkill) == SKILL.move
+    assert a.value(failure, AGK.failedTarget) == world.iri("truss")
+    assert a.value(failure, AGK.failedAt) is None, "the robot was at no known object"
+    execution = p.value(failure, PROV.wasGeneratedBy)
+    assert str(p.value(execution, AGK.outcome)) == "failed"
+    assert p.value(failure, PROV.wasAttributedTo) == world.iri("robot")
+    assert p.value(failure, PROV.generatedAtTime) is not None
+    facts = planning.state(world, library, planning.Domain(library), "robot")
+    assert Atom("blocked", ("move", "truss", "elsewhere")) in facts
+    assert Atom("failed-recently", ("move", "truss")) in facts
+
+
+def test_the_next_plan_respects_a_failure_until_the_robot_moves(reach) -> None:
+    world, library, goals = reach
+    world.set_relation("robot", "stem", [2, 4, 0], Measured(world.record_execution(SKILL.look, "stem", "robot")))
+    world.derive("robot", "truss")
+    _fail(world, library, "move", "truss")
+    assert "move truss" not in [f"{s} {s.place}" for s in planning.plan(world, library, goals).steps]
+    _move(world, library, "stem")
+    facts = planning.state(world, library, planning.Domain(library), "robot")
+    assert Atom("failed-recently", ("move", "truss")) not in facts, "the robot has moved since"
+    assert Atom("blocked", ("move", "truss", "elsewhere")) in facts, "that motion, from there, stays blocked"
+    proposal = planning.plan(world, library, goals)
+    assert [(str(s), s.place) for s in proposal.steps] == [("move truss", "stem")]
+    assert any("the robot has moved since" in r for r in proposal.reasons)
+
+
+def test_a_failure_from_the_place_the_robot_is_at_rules_the_skill_out_there(reach) -> None:
+    world, library, goals = reach
+    world.set_relation("robot", "stem", [2, 4, 0], Measured(world.record_execution(SKILL.look, "stem", "robot")))
+    world.derive("robot", "truss")
+    _move(world, library, "stem")
+    _fail(world, library, "move", "truss")  # now from the stem
+    assert ID["failure/robot/1"] in world.graph(ASSERTED).subjects(AGK.failedAt, world.iri("stem"))
+    steps = planning.plan(world, library, goals).steps
+    assert ("move truss", "stem") not in [(str(s), s.place) for s in steps]
+    assert steps[-1].place == "peduncle", "reached along the plant"
+
+
+@pytest.fixture(scope="module")
+def planner_runs() -> dict:
+    names = ["planner-1-no-disturbance.toml", "planner-2-visual-occlusion.toml", "planner-3-spatial-occlusion.toml",
+             "planner-4-stem-obstruction.toml", "harvest-1-clean.toml", "harvest-2-disturbed.toml",
+             "harvest-3-impossible.toml"]
+    return {n.split("-")[0] + "-" + n.split("-")[1]: run_scenario(load_scenario(SCENARIOS / n)) for n in names}
+
+
+@pytest.mark.parametrize("name", ["planner-1", "planner-2", "planner-3", "planner-4"])
+def test_planner_mode_reaches_the_truss_in_the_thesis_scenarios(planner_runs, name) -> None:
+    res = planner_runs[name]
+    assert res.mode == "planner"
+    assert res.run.outcome == "success" and res.met is True, res.mismatches
+    assert res.run.steps[0].query == "G" and res.run.steps[0].plan == "move truss"
+
+
+def test_scenario_4_takes_plan_a_again_because_its_preconditions_hold(planner_runs) -> None:
+    steps = planner_runs["planner-4"].run.steps
+    plans = [(s.step, s.plan) for s in steps if s.query == "G"]
+    assert plans == [(1, "move truss"), (12, "move stem, follow peduncle, move truss"), (20, "move truss")]
+    why = " ".join(steps[19].reasons)
+    assert "move truss from stem" in why and "(locates truss) now" in why and "[1.0, -1.0, 3.5]" in why
+    assert "move on truss failed" in why and "the robot has moved since" in why
+    assert "follow on peduncle failed" in why
+    assert [f for f in steps[19].facts if "failure" in str(f)] == [ID[f"failure/robot/{i}"] for i in (1, 2, 3)]
+
+
+def test_thesis_files_in_planner_mode_meet_outcome_and_values() -> None:
+    sc = load_scenario(SCENARIOS / S3)
+    res = run_scenario(sc, prepare(sc, planner=True))
+    assert res.mode == "planner" and res.run.outcome == "success" and res.met is True
+    assert len(res.run.steps) == 21, "not the thesis' 23: its step expectations are not held against it"
+
+
+def test_thesis_mode_records_no_failures_and_keeps_its_trace() -> None:
+    res = run_scenario(load_scenario(SCENARIOS / "thesis-4-stem-obstruction.toml"))
+    assert res.mode == "thesis" and res.met is True and len(res.run.steps) == 27
+    assert not list(res.world.graph(ASSERTED).subjects(RDF.type, AGK.SkillFailure))
+
+
+def test_nothing_works_in_planner_mode_says_what_cannot_be_reached() -> None:
+    sc = load_scenario(SCENARIOS / "nothing-works.toml")
+    res = run_scenario(sc, prepare(sc, planner=True))
+    assert res.run.outcome == "failed" and res.met is True
+    last = res.run.steps[-1]
+    assert last.query == "G" and last.conclusion == "no"
+    assert "no plan reaches 'the robot is at the object' (truss)" in res.run.reason
+    assert any("look on stem failed" in r for r in last.reasons)
+
+
+# --------------------------------------------------------------------------------------- harvesting
+
+
+def test_harvest_in_a_clean_world() -> None:
+    sc = load_scenario(SCENARIOS / "harvest-1-clean.toml")
+    machine = prepare(sc)
+    res = run_scenario(sc, machine)
+    assert res.run.outcome == "success" and res.met is True, res.mismatches
+    world = res.world
+    assert res.run.steps[0].plan == "move truss, grasp truss, cut truss, move box, place box"
+    assert world.is_a("truss", AGK.PlantOrgan)
+    assert (world.iri("truss"), AGK.connects, world.iri("box")) in world.graph(ASSERTED)
+    assert world.graph(ASSERTED).value(world.iri("truss"), AGK.attachedTo) is None, "cut off its plant"
+    assert world.relation("gripper", "truss", "topological") is None, "released"
+    assert (world.iri("box"), AGK.connects, world.iri("ground")) in world.graph(ASSERTED), "the invariant"
+    assert "truss" not in world.parts("plant"), "no longer part of the plant"
+    sim = machine.sim  # the truth: the truss travelled in the gripper and lies in the box
+    assert np.allclose(sim.where("truss"), sim.where("box")) and not sim.held
+    assert frozenset(("truss", "box")) in sim.connections and frozenset(("truss", "peduncle")) not in sim.connections
+
+
+def test_harvest_past_the_thesis_disturbances(planner_runs) -> None:
+    res = planner_runs["harvest-2"]
+    assert res.run.outcome == "success" and res.met is True, res.mismatches
+    assert [s.plan for s in res.run.steps if s.query == "G"] == [
+        "move truss, grasp truss, cut truss, move box, place box",
+        "move stem, follow peduncle, move truss, grasp truss, cut truss, move box, place box",
+        "move truss, grasp truss, cut truss, move box, place box"]
+
+
+def test_an_impossible_harvest_names_the_condition_and_the_missing_tool(planner_runs) -> None:
+    res = planner_runs["harvest-3"]
+    assert res.run.outcome == "failed" and res.met is True
+    assert res.run.reason == "harvest the truss: no plan reaches 'the truss is in a box' (truss)"
+    step = res.run.steps[0]
+    assert step.query == "G" and step.conclusion == "no"
+    assert "cut cannot run: the robot has no tool of class Cutter" in step.reasons
+
+
+def test_the_invariant_is_checked_at_the_start() -> None:
+    sc = load_scenario(SCENARIOS / "harvest-1-clean.toml")
+    machine = prepare(sc)
+    machine.world.disconnect("box", "ground")
+    run = machine.run()
+    assert run.outcome == "failed" and run.steps == []
+    assert "invariant does not hold at the start" in run.reason and "ground" in run.reason
+
+
+def test_the_invariant_is_a_precondition_of_every_planned_action() -> None:
+    sc = load_scenario(SCENARIOS / "harvest-1-clean.toml")
+    machine = prepare(sc, planner=True)
+    world, library = machine.world, machine.library
+    world.disconnect("box", "ground")
+    proposal = planning.plan(world, library, machine._goals())
+    assert not proposal.solved
+    assert "cannot be reached: 'the box stays on the ground' (box)" in proposal.reasons
+
+
+def test_a_new_skill_as_data_only_changes_the_plan(tmp_path: Path) -> None:
+    skill = tmp_path / "pick.ttl"
+    skill.write_text("""
+@prefix agk:   <https://w3id.org/agrikb/ontology#> .
+@prefix cond:  <https://w3id.org/agrikb/conditions#> .
+@prefix plan:  <https://w3id.org/agrikb/planning#> .
+@prefix sh:    <http://www.w3.org/ns/shacl#> .
+@prefix rdfs:  <http://www.w3.org/2000/01/rdf-schema#> .
+@prefix ex:    <https://example.org/skills#> .
+ex:pick a agk:ActionSkill ; rdfs:label "pick" ;
+    agk:appliesTo agk:Truss ; agk:obtains agk:HoldsTarget, agk:DetachesTarget ;
+    agk:usesTool agk:Gripper ; plan:cost 1 ;
+    agk:precondition ex:pick-pre ; agk:postcondition ex:pick-post .
+ex:pick-pre a sh:NodeShape ; sh:node cond:RobotAtFocus, cond:AttachedToPlant .
+ex:pick-post a sh:NodeShape ; sh:node cond:HeldByRobot, cond:Detached .
+""")
+    text = (SCENARIOS / "harvest-3-impossible.toml").read_text()  # no cutter: cut cannot run, pick can
+    text = text.replace('"worlds/', f'"{WORLDS.as_posix()}/').replace('mode = "planner"',
+                                                                     f'mode = "planner"\nskills = ["{skill}"]')
+    text = text[:text.index("[expect]")]
+    f = tmp_path / "pick.toml"
+    f.write_text(text)
+    res = run_scenario(load_scenario(f))
+    assert res.run.outcome == "success", res.run.reason
+    assert res.run.steps[0].plan == "move truss, pick truss, move box, place box"
+    assert (res.world.iri("truss"), AGK.connects, res.world.iri("box")) in res.world.graph(ASSERTED)
+
+
+# --------------------------------------------------------------------------------------- PDDL
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_pddl_export_reads_back_and_gives_the_same_plan(tmp_path: Path, capsys) -> None:
+    scenario = SCENARIOS / "harvest-1-clean.toml"
+    assert main(["pddl", "--scenario", str(scenario), "--out", str(tmp_path)]) == 0
+    domain, problem = tmp_path / "domain.pddl", tmp_path / "problem.pddl"
+    assert "(:action place" in domain.read_text() and "(:init" in problem.read_text()
+    from agrikb.pddl import compile_for, read_back
+
+    parsed = read_back(domain, problem)
+    planning._environment()
+    from unified_planning.shortcuts import OneshotPlanner
+
+    with OneshotPlanner(name=planning.ENGINE) as planner:
+        result = planner.solve(parsed)
+    assert result.status.name in planning.SOLVED
+    compiled = compile_for(prepare(load_scenario(scenario), planner=True))
+    again = [str(s) for s in planning.map_back(compiled, result.plan)]
+    assert again == [str(s) for s in planning.solve(compiled)]
+    assert again == ["look truss", "move truss", "grasp truss", "cut truss", "move box", "place box"]
+
+
+# --------------------------------------------------------------------------------------- explanations
+
+
+def test_explain_prints_the_facts_of_every_step_and_their_origins(capsys) -> None:
+    code = main(["scenarios", "run", "--explain", str(SCENARIOS / "planner-2-visual-occlusion.toml")])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "| failure: look on truss with the robot at no known object" in out
+    assert "| peduncle -> truss [1.0, -1.0, -0.5] (revision 1, nominal" in out
+    assert "prior knowledge from thesis-prior.ttl" in out
+    assert "measured by look on stem, run by robot with camera" in out
+    assert "| 2. move truss from elsewhere (cost 2)" in out
+
+
+def test_explain_in_json(capsys) -> None:
+    import json
+
+    code = main(["scenarios", "run", "--json", "--explain", str(SCENARIOS / "thesis-1-no-disturbance.toml")])
+    doc = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert code == 0 and doc["mode"] == "thesis"
+    c = doc["steps"][2]
+    assert c["query"] == "C" and c["facts"] == [str(ID["relation/topographic/robot/truss/value/1"])]
+    assert c["explanation"][0].startswith("robot -> truss [3.0, 3.0, 3.5] (revision 1, measured")
+
+
+# --------------------------------------------------------------------------------------- data errors
+
+
+def test_malformed_formulas_are_named() -> None:
+    with pytest.raises(InputError, match="missing '\\)'"):
+        parse("(and (at ?x)", "here")
+    with pytest.raises(InputError, match="'not' takes exactly one formula"):
+        parse("(not (a) (b))", "here")
+    assert str(parse("(or (not (at ?from)) (connected ?from ?target))", "here")) == \
+        "(or (not (at ?from)) (connected ?from ?target))"
+
+
+def test_a_skill_whose_conditions_have_no_planning_meaning_is_refused(tmp_path: Path) -> None:
+    skill = tmp_path / "odd.ttl"
+    skill.write_text("""
+@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix sh:  <http://www.w3.org/ns/shacl#> .
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+@prefix ex:  <https://example.org/skills#> .
+ex:odd a agk:ActionSkill ; rdfs:label "odd" ; agk:appliesTo agk:Truss ;
+    agk:precondition ex:odd-pre .
+ex:odd-pre a sh:NodeShape ; rdfs:label "something unmapped" ; sh:property [ sh:path agk:name ; sh:minCount 1 ] .
+""")
+    with pytest.raises(IntegrityError, match="something unmapped.*no planning meaning"):
+        planning.Domain(SkillLibrary.load([skill]))

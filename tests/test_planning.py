@@ -355,3 +355,21 @@ ex:odd-pre a sh:NodeShape ; rdfs:label "something unmapped" ; sh:property [ sh:p
 """)
     with pytest.raises(IntegrityError, match="something unmapped.*no planning meaning"):
         planning.Domain(SkillLibrary.load([skill]))
+
+
+def test_the_abstract_state_is_the_same_on_oxigraph(planner_runs) -> None:
+    """The planning queries (failures, times, class filters) mean the same on both engines."""
+    sc = load_scenario(SCENARIOS / "planner-4-stem-obstruction.toml")
+    ox = run_scenario(sc, prepare(sc, "memory:oxigraph"))
+    assert ox.met is True, ox.mismatches
+    mem = planner_runs["planner-4"]
+    domain = planning.Domain(SkillLibrary.load())
+    for res in (mem, ox):
+        res.world.refresh()
+    facts = [planning.state(res.world, SkillLibrary.load(), domain, "robot") for res in (mem, ox)]
+    assert facts[0] == facts[1]
+    assert not [a for a in facts[0] if a.predicate == "failed-recently"], "the robot moved after every failure"
+    assert {a for a in facts[0] if a.predicate == "blocked"} == {
+        Atom("blocked", ("look", "truss", "elsewhere")), Atom("blocked", ("move", "truss", "elsewhere")),
+        Atom("blocked", ("follow", "peduncle", "stem"))}
+    assert Atom("at", ("truss",)) in facts[0]

@@ -185,6 +185,8 @@ def _table(result, explain: bool = False) -> str:  # noqa: ANN001
         lines.append("  ".join((r[0].rjust(widths[0]), r[1].ljust(widths[1]), text.ljust(widths[2]), r[3])))
         lines += [" " * (widths[0] + 2) + "| " + b for b in because]
     verdict = {True: "expectations met", False: "EXPECTATIONS NOT MET", None: "no expectations"}[result.met]
+    if result.mode != s.mode and (s.expect or {}).get("steps"):
+        verdict += f" (outcome and values; its steps are expected of {s.mode} mode, not compared)"
     lines.append(f"outcome: {result.run.outcome} ({result.run.reason}); {len(rows)} steps; {verdict}")
     lines += [f"  - {m}" for m in result.mismatches]
     return "\n".join(lines)

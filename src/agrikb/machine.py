@@ -426,8 +426,10 @@ class QueryMachine:
             if found:
                 self.f_found.append(found[0])
                 self.f_passed.append(found[0])
+                link = self.world.relation(here, found[0], "topological")
                 self._record("F", "yes", object=found[0], relation=(here, found[0]),
-                             text=f"read topological relation {here} - {found[0]}")
+                             text=f"read topological relation {here} - {found[0]}",
+                             facts=[link.value] if link is not None and link.value is not None else [])
                 return "G"
         self._record("F", "no", object=self.f_from,
                      text=f"read topological relations around {self.f_from}: no object left to try")

@@ -156,18 +156,37 @@ def cmd_explain(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _table(result) -> str:  # noqa: ANN001
+def _explanations(result) -> list[list[str]]:  # noqa: ANN001
+    """For every step of a run, the facts it used and where they came from (``--explain``)."""
+    from .explain import describe_fact
+
+    out = []
+    for st in result.run.steps:
+        lines = list(st.reasons) if st.query == "G" else []
+        for fact in st.facts:
+            lines += describe_fact(result.world, fact)
+        out.append(lines)
+    return out
+
+
+def _table(result, explain: bool = False) -> str:  # noqa: ANN001
     s = result.scenario
     lines = [f"{s.name}: {s.title}" if s.title else s.name]
+    if result.mode != "thesis":
+        lines[0] += f" [{result.mode} mode]"
     rows = [(str(st.step), st.query, st.text, st.headline()) for st in result.run.steps]
     head = ("step", "query", "read or written", "conclusion")
     widths = [max(len(head[i]), *(len(r[i]) for r in rows)) if rows else len(head[i]) for i in range(4)]
     widths[2] = min(widths[2], 100)
     lines.append("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip())
-    for r in rows:
+    why = _explanations(result) if explain else [[] for _ in rows]
+    for r, because in zip(rows, why, strict=True):
         text = r[2] if len(r[2]) <= widths[2] else r[2][: widths[2] - 1] + "…"
         lines.append("  ".join((r[0].rjust(widths[0]), r[1].ljust(widths[1]), text.ljust(widths[2]), r[3])))
+        lines += [" " * (widths[0] + 2) + "| " + b for b in because]
     verdict = {True: "expectations met", False: "EXPECTATIONS NOT MET", None: "no expectations"}[result.met]
+    if result.mode != s.mode and (s.expect or {}).get("steps"):
+        verdict += f" (outcome and values; its steps are expected of {s.mode} mode, not compared)"
     lines.append(f"outcome: {result.run.outcome} ({result.run.reason}); {len(rows)} steps; {verdict}")
     lines += [f"  - {m}" for m in result.mismatches]
     return "\n".join(lines)
@@ -184,15 +203,20 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
         report_dir(args.report)
     files = [Path(f) for f in args.files] or packaged_scenarios()
     scenarios = [load_scenario(f) for f in files]
-    machines = [prepare(sc, args.store) for sc in scenarios]  # read and check every file before running any
+    planner = True if args.planner else None
+    machines = [prepare(sc, args.store, planner) for sc in scenarios]  # read and check every file before running any
     results, sections, anchors = [], [], set()
     for sc, machine in zip(scenarios, machines, strict=True):
         res = run_scenario(sc, machine)
         results.append(res)
         if args.json:
-            print(json.dumps(res.to_json()))
+            doc = res.to_json()
+            if args.explain:
+                for step, lines in zip(doc["steps"], _explanations(res), strict=True):
+                    step["explanation"] = lines
+            print(json.dumps(doc))
         else:
-            print(_table(res))
+            print(_table(res, args.explain))
             print()
         if args.save:
             target = Path(args.save)
@@ -226,6 +250,24 @@ def cmd_draw(args: argparse.Namespace) -> int:
     world = open_world(args.world, store=args.store, dataset=args.dataset)
     path = draw_world(world, args.out)
     print(f"world graph of {len(world.objects())} objects written to {path}", file=sys.stderr)
+    return EXIT_OK
+
+
+def cmd_pddl(args: argparse.Namespace) -> int:
+    from . import planning
+    from .pddl import export
+    from .scenario import load_scenario, prepare
+
+    machine = prepare(load_scenario(args.scenario), planner=True)
+    done = export(machine, args.out)
+    print(f"wrote {done.domain} and {done.problem}", file=sys.stderr)
+    if args.solve:
+        steps = planning.solve(done.compiled)
+        if steps is None:
+            print("no plan")
+            return EXIT_NO
+        for s in steps:
+            print(f"{s.skill.name} {s.target} (from {s.place})")
     return EXIT_OK
 
 
@@ -351,10 +393,22 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--save", metavar="FILE", help="write the final world model, provenance included, as TriG")
     r.add_argument("--report", metavar="DIR", help="write DIR/index.html: per run the trace, the 3D scene, the "
                                                    "world graph and the provenance (needs the plot extra)")
+    r.add_argument("--planner", action="store_true",
+                   help="planner mode for every file: plans composed by the planner from the skills' conditions, "
+                        "replanning after a failure (a thesis file's step expectations are then not checked)")
+    r.add_argument("--explain", action="store_true",
+                   help="for every step, the facts it used and where they came from (PROV)")
     store_options(r, dataset=False)
     r.set_defaults(func=cmd_scenarios_run)
     ls = ssub.add_parser("list", help="list the packaged scenarios")
     ls.set_defaults(func=cmd_scenarios_list)
+
+    pd = sub.add_parser("pddl", help="write a scenario's planning problem as PDDL (domain.pddl, problem.pddl)",
+                        epilog=EPILOG)
+    pd.add_argument("--scenario", required=True, metavar="FILE", help="the scenario file (its world, task, skills)")
+    pd.add_argument("--out", required=True, metavar="DIR", help="directory for domain.pddl and problem.pddl")
+    pd.add_argument("--solve", action="store_true", help="also print the plan Fast Downward finds for it")
+    pd.set_defaults(func=cmd_pddl)
 
     v = sub.add_parser("validate", help="check a skill's preconditions on a target with SHACL", epilog=EPILOG)
     v.add_argument("--world", "-w", action="append", help=world_help)

@@ -10,6 +10,7 @@ from agrikb.resources import data_dir
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 WORLDS = SCENARIOS / "worlds"
+EXTENSIONS = SCENARIOS / "extensions"
 PRIOR = WORLDS / "thesis-prior.ttl"
 PLANT = WORLDS / "thesis-plant.ttl"
 LOOK = URIRef("https://w3id.org/agrikb/skills#look")

@@ -16,10 +16,8 @@ The examples per property come from the ``agrikb-properties`` settings profile b
 (``AGRIKB_HYPOTHESIS_EXAMPLES`` sets another number), derandomized so that CI is reproducible.
 
 To keep 500 examples cheap, each world-model example starts from a copy of a world loaded once (the
-triples are copied; nothing is parsed), and the reasoner is memoized on its input: OWL 2 RL over the
-same ontology and asserted facts gives the same closure, so a cached closure is only reused for an
-identical abox (and never when blank nodes are involved). World files used on hot paths have no
-blank nodes for that reason.
+triples are copied; nothing is parsed), and the reasoner is agrikb's default (the OWL 2 RL rules run
+inside Oxigraph, milliseconds a closure).
 
 The bugs the properties found (all fixed since) are each reproduced by a short test at the end.
 """
@@ -41,20 +39,18 @@ from decimal import Decimal
 from functools import cache, reduce
 from pathlib import Path
 from typing import Any
-from unittest import mock
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, event, given, note, settings
 from hypothesis import strategies as st
-from rdflib import BNode, Graph, URIRef
+from rdflib import Graph, URIRef
 
 import agrikb.world as world_module
 from agrikb.cli import build_parser, main
 from agrikb.errors import AgrikbError
 from agrikb.namespace import AGK, ID
 from agrikb.provenance import Derived, Measured, Nominal
-from agrikb.reasoning import owlrl_closure
 from agrikb.relations import as_vector
 from agrikb.scenario import load_scenario, prepare, run_scenario
 from agrikb.skills import SKILL
@@ -97,31 +93,10 @@ RUN_PROFILE = settings(PROFILE, max_examples=max(1, EXAMPLES // 50))
 
 # --------------------------------------------------------------------------- shared helpers
 
-_CLOSURES: dict[tuple[Any, ...], frozenset] = {}
-
-
-def _has_bnode(triples: Any) -> bool:
-    return any(isinstance(term, BNode) for triple in triples for term in triple)
-
-
-def _memo_closure(tbox: Graph, abox: Graph) -> set:
-    """owlrl_closure, memoized on its input (the ontology up to blank-node labels, the abox exactly)."""
-    if _has_bnode(abox):
-        return owlrl_closure(tbox, abox)
-    key = (frozenset(tuple(None if isinstance(t, BNode) else t for t in triple) for triple in tbox), len(tbox),
-           frozenset(abox))
-    hit = _CLOSURES.get(key)
-    if hit is None:
-        closure = owlrl_closure(tbox, abox)
-        if _has_bnode(closure) or len(_CLOSURES) > 2048:
-            return closure
-        hit = _CLOSURES[key] = frozenset(closure)
-    return set(hit)
-
-
 def fast_reasoner() -> contextlib.AbstractContextManager:
-    """World models created inside use the memoized reasoner (the same closures, computed once)."""
-    return mock.patch.object(world_module, "owlrl_closure", _memo_closure)
+    """World models created inside use the default reasoner, the OWL 2 RL rules run in Oxigraph
+    (milliseconds a closure; owlrl, the reference, took most of the time of these properties)."""
+    return contextlib.nullcontext()
 
 
 def canonical(world: WorldModel) -> dict[str, list[str]]:
@@ -199,7 +174,7 @@ def fresh_world() -> WorldModel:
     p = prototype()
     store = MemoryStore()
     store.add(ONTOLOGY, p.ontology)
-    world = WorldModel(store, clock=_clock, reasoner=_memo_closure)
+    world = WorldModel(store, clock=_clock)
     store.add(ASSERTED, p.asserted)
     store.add(INFERRED, p.inferred)
     store.add(PROVENANCE, p.provenance)

@@ -3,17 +3,12 @@
 A reasoner fills the world model's inferred graph: :meth:`closure` from scratch, :meth:`absorb`
 after statements were added (a detection, a new connection), looking only at what they touch.
 
-:class:`RuleReasoner` (the default) compiles the ontology's axioms into flat tables
-(``queries/rule_tables.rq``) and runs the OWL 2 RL rules the ontology uses (``queries/rules/*.ru``:
-subclasses, subproperties, domains, ranges, inverses, symmetric and transitive properties, chains of
-two) as SPARQL updates inside Oxigraph, semi-naively: each round joins only the statements new in
-the last round. :func:`owlrl_closure` is the reference (owlrl over the whole world); any function
-with its signature can be passed to :class:`agrikb.world.WorldModel` instead.
+:class:`RuleReasoner` is the default; :func:`owlrl_closure` is the reference (owlrl over the whole
+world), and any function with its signature can be passed to :class:`agrikb.world.WorldModel`.
 """
 
 from __future__ import annotations
 
-import uuid
 from collections.abc import Callable, Iterable, Sequence
 from functools import cache
 from typing import Any, Protocol
@@ -24,8 +19,8 @@ from rdflib import OWL, RDF, RDFS, Graph, Literal, URIRef
 from rdflib.namespace import DCTERMS, SKOS
 
 from .namespace import AGK, GRAPH
-from .resources import query_text, rule_texts
-from .store import Store, Triple, inline
+from .resources import query_text
+from .store import Store, Triple
 from .terms import quad, to_oxigraph, triple
 
 ClosureFunction = Callable[[Graph, Graph], set[Triple]]
@@ -40,8 +35,15 @@ SCHEMA_TYPES = frozenset({OWL.TransitiveProperty, OWL.SymmetricProperty})
 # Annotations change no entailment; leaving them out spares the reasoner their literals.
 _ANNOTATIONS = {RDFS.label, RDFS.comment, SKOS.definition, DCTERMS.description, OWL.versionInfo}
 
-_TABLES = GRAPH.rules
+_RULE = "https://w3id.org/agrikb/rules#"
+_TYPE = ox.NamedNode(str(RDF.type))
+_SUBCLASS = ox.NamedNode(str(RDFS.subClassOf))
+_EQUIVALENT = ox.NamedNode(str(OWL.equivalentClass))
 _SAME_AS = ox.NamedNode(str(OWL.sameAs))
+_ASSERTED = ox.NamedNode(str(GRAPH.asserted))
+_SCHEMA = [ox.NamedNode(str(p)) for p in sorted(SCHEMA_PREDICATES | {OWL.equivalentClass})]
+_SCHEMA_TYPES = [ox.NamedNode(str(c)) for c in (OWL.Class, OWL.TransitiveProperty, OWL.SymmetricProperty)]
+_VALUES = frozenset(ox.NamedNode(str(p)) for p in VALUE_PREDICATES)
 
 
 class Reasoner(Protocol):
@@ -66,119 +68,161 @@ def changes_schema(triples: Iterable[Triple]) -> bool:
     return any(p in SCHEMA_PREDICATES or (p == RDF.type and o in SCHEMA_TYPES) for _, p, o in triples)
 
 
-@cache
-def _rules() -> tuple[tuple[str, str | None], ...]:
-    return tuple(rule_texts())
+class _Tables:
+    """The ontology's axioms as lookup tables, from ``queries/rule_tables.rq``."""
+
+    def __init__(self, rows: Iterable[Any]) -> None:
+        self.supers: dict[Any, list[Any]] = {}
+        self.superproperties: dict[Any, list[Any]] = {}
+        self.domains: dict[Any, list[Any]] = {}
+        self.ranges: dict[Any, list[Any]] = {}
+        self.inverses: dict[Any, list[Any]] = {}
+        self.symmetric: set[Any] = set()
+        chains: dict[Any, dict[str, Any]] = {}
+        tables = {"super": self.supers, "superProperty": self.superproperties, "domain": self.domains,
+                  "range": self.ranges, "inverse": self.inverses}
+        transitive = []
+        for t in rows:
+            name = t.predicate.value[len(_RULE):] if t.predicate.value.startswith(_RULE) else None
+            if name in tables:
+                tables[name].setdefault(t.subject, []).append(t.object)
+            elif name in ("first", "second", "implies"):
+                chains.setdefault(t.subject, {})[name] = t.object
+            elif t.predicate == _TYPE and t.object.value == _RULE + "Symmetric":
+                self.symmetric.add(t.subject)
+            elif t.predicate == _TYPE and t.object.value == _RULE + "Transitive":
+                transitive.append(t.subject)
+        # prp-trp is the chain p, p implies p.
+        links = [(p, p, p) for p in transitive] + [(c["first"], c["second"], c["implies"]) for c in chains.values()]
+        self.after: dict[Any, list[tuple[Any, Any]]] = {}  # p1 -> (p2, q)
+        self.before: dict[Any, list[tuple[Any, Any]]] = {}  # p2 -> (p1, q)
+        for p1, p2, q in links:
+            self.after.setdefault(p1, []).append((p2, q))
+            self.before.setdefault(p2, []).append((p1, q))
 
 
 class RuleReasoner:
-    """The ontology's OWL 2 RL rules run inside Oxigraph, incrementally (see the module's text).
+    """The OWL 2 RL rules the ontology's axioms call for, over the store's own Oxigraph indexes.
 
-    On an Oxigraph-backed store the rules run in the store itself; on another store (rdflib, the
-    reference) the world is copied into a scratch Oxigraph store and the closure copied back.
+    The axioms are compiled by SPARQL (``queries/rule_tables.rq``: every superclass, superproperty,
+    domain and range a class or property implies, inverses, symmetric and transitive properties,
+    chains of two) into lookup tables; the rules (cax-sco, prp-spo1, prp-dom, prp-rng, prp-inv,
+    prp-symp, prp-trp, prp-spo2) then run semi-naively: each round looks only at the statements new
+    in the last one, joining them with what is known by index lookups. A conclusion is kept when it
+    is new and about a resource the asserted facts describe, as :func:`owlrl_closure` keeps them.
+    (Measured: the same rules as SPARQL updates inside Oxigraph were slower by orders of magnitude,
+    since Oxigraph evaluates ``FILTER NOT EXISTS`` again for every row and joins a round's new
+    statements with every statement of a property by hashing; scratch graphs left Oxigraph's
+    indexes full of removed quads.) On a store without Oxigraph indexes (rdflib, the reference) the
+    world is copied into a scratch Oxigraph store and the closure copied back.
     """
 
     def __init__(self) -> None:
-        self._id = uuid.uuid4().hex
-        self._graphs = 0
+        self._tables: tuple[Any, _Tables] | None = None  # the engine they were compiled on, and they
 
     def closure(self, store: Store) -> int:
         engine = _engine(store)
         if engine is None:
             return self._via_scratch(store)
-        self._compile(engine)
         engine.clear_graph(to_oxigraph(GRAPH.inferred))
-        self._rounds(engine, GRAPH.asserted)
-        return _size(engine, GRAPH.inferred)
+        self._tables = (engine, _compile(engine))
+        asserted = engine.quads_for_pattern(None, None, None, to_oxigraph(GRAPH.asserted))
+        return self._rounds(engine, self._tables[1], (q for q in asserted if q.predicate not in _VALUES))
 
     def absorb(self, store: Store, added: Sequence[Triple]) -> int:
         engine = _engine(store)
-        if engine is None or changes_schema(added):
+        if engine is None or changes_schema(added) or self._tables is None or self._tables[0] is not engine:
             before = len(store.graph(GRAPH.inferred))
             return self.closure(store) - before
-        before = _size(engine, GRAPH.inferred)
-        delta = self._scratch_graph()
-        engine.extend(quad(t, to_oxigraph(delta)) for t in structural(added))
-        self._rounds(engine, delta)
-        return _size(engine, GRAPH.inferred) - before
-
-    def _scratch_graph(self) -> URIRef:
-        # A graph name is never reused: Oxigraph keeps what was removed from a graph in its indexes,
-        # so a reused scratch graph would make every later scan of it slower.
-        self._graphs += 1
-        return URIRef(f"urn:agrikb:graph:scratch:{self._id}:{self._graphs}")
+        return self._rounds(engine, self._tables[1], [quad(t, _ASSERTED) for t in structural(added)])
 
     @staticmethod
-    def _compile(engine: Any) -> None:
-        tables = to_oxigraph(_TABLES)
-        engine.clear_graph(tables)
-        found = engine.query(query_text("rule_tables"), default_graph=[to_oxigraph(GRAPH.ontology),
-                                                                        to_oxigraph(GRAPH.asserted)])
-        engine.extend(ox.Quad(t.subject, t.predicate, t.object, tables) for t in found)
+    def _rounds(engine: Any, tables: _Tables, delta: Iterable[Any]) -> int:
+        asserted, inferred = _ASSERTED, to_oxigraph(GRAPH.inferred)
+        described: dict[Any, bool] = {}
+        total = 0
 
-    def _rounds(self, engine: Any, first: URIRef) -> None:
-        """Semi-naive rounds: each joins the statements new in the last round with everything, then
-        keeps of its conclusions those not known yet and about resources the world describes (as
-        :func:`owlrl_closure` keeps them). Oxigraph answers a ``FILTER NOT EXISTS`` by evaluating it
-        again for every row, so that filtering is done here, by index lookups."""
-        asserted, inferred = to_oxigraph(GRAPH.asserted), to_oxigraph(GRAPH.inferred)
-        delta = first
+        # Within a round nothing is written, so each lookup is made once: a hub (the greenhouse, whose
+        # parts are many) is then looked up once a round, not once for each new statement about it.
+        @cache
+        def objects(s: Any, p: Any) -> list[Any]:
+            return [q.object for g in (asserted, inferred) for q in engine.quads_for_pattern(s, p, None, g)]
+
+        @cache
+        def subjects(p: Any, o: Any) -> list[Any]:
+            return [q.subject for g in (asserted, inferred) for q in engine.quads_for_pattern(None, p, o, g)]
+
         while True:
-            fresh, kept = self._scratch_graph(), self._scratch_graph()
-            for rule, rows in _rules():
-                for params in _rows(engine, rows):
-                    engine.update(inline(rule, {"delta": delta, "fresh": fresh, **params}))
-            self._joins(engine, delta, fresh)
-            if delta != first:
-                engine.clear_graph(to_oxigraph(delta))
-            new = []
-            for q in engine.quads_for_pattern(None, None, None, to_oxigraph(fresh)):
+            objects.cache_clear()
+            subjects.cache_clear()
+            found: set[tuple[Any, Any, Any]] = set()
+            for q in delta:
                 s, p, o = q.subject, q.predicate, q.object
-                if (ox.Quad(s, p, o, asserted) in engine or ox.Quad(s, p, o, inferred) in engine
-                        or (p == _SAME_AS and s == o) or isinstance(s, ox.Literal)
-                        or next(engine.quads_for_pattern(s, None, None, asserted), None) is None):
+                if p == _TYPE:
+                    found.update((s, _TYPE, c) for c in tables.supers.get(o, ()))
+                elif p == _SUBCLASS and s in tables.supers:  # scm-cls, scm-sco: a class a world file defines
+                    found.update((s, _SUBCLASS, c) for c in tables.supers[s])
+                    found.update(((s, _SUBCLASS, s), (s, _EQUIVALENT, s)))
+                found.update((s, sp, o) for sp in tables.superproperties.get(p, ()))
+                found.update((s, _TYPE, c) for c in tables.domains.get(p, ()))
+                for p1, q1 in tables.before.get(p, ()):
+                    found.update((x, q1, o) for x in subjects(p1, s))
+                if isinstance(o, ox.Literal):
                     continue
-                new.append(ox.Quad(s, p, o, to_oxigraph(kept)))
-            engine.clear_graph(to_oxigraph(fresh))
+                found.update((o, _TYPE, c) for c in tables.ranges.get(p, ()))
+                found.update((o, ip, s) for ip in tables.inverses.get(p, ()))
+                if p in tables.symmetric:
+                    found.add((o, p, s))
+                for p2, q2 in tables.after.get(p, ()):
+                    found.update((s, q2, z) for z in objects(o, p2))
+            new = []
+            for s, p, o in found:
+                if isinstance(s, ox.Literal) or (p == _SAME_AS and s == o):
+                    continue
+                if ox.Quad(s, p, o, asserted) in engine or ox.Quad(s, p, o, inferred) in engine:
+                    continue
+                known = described.get(s)
+                if known is None:
+                    known = described[s] = next(engine.quads_for_pattern(s, None, None, asserted), None) is not None
+                if known:
+                    new.append(ox.Quad(s, p, o, inferred))
             if not new:
-                break
+                return total
             engine.extend(new)
-            engine.update(f"ADD <{kept}> TO <{GRAPH.inferred}>")
-            delta = kept
-        if first != GRAPH.asserted:
-            engine.clear_graph(to_oxigraph(first))
-
-    @staticmethod
-    def _joins(engine: Any, delta: URIRef, fresh: URIRef) -> None:
-        """prp-trp and prp-spo2 (``x p1 y``, ``y p2 z`` give ``x q z``), with the new statement on
-        either side, for the transitive properties and chains the tables hold. These two joins run
-        here, by index lookups from each new statement: Oxigraph's planner answers them with a
-        hash join over every statement of the property, round after round."""
-        graphs = [to_oxigraph(GRAPH.asserted), to_oxigraph(GRAPH.inferred)]
-        d, out = to_oxigraph(delta), to_oxigraph(fresh)
-        chains = [(r["p"], r["p"], r["p"]) for r in _rows(engine, query_text("rule_transitive"))]
-        chains += [(r["p1"], r["p2"], r["q"]) for r in _rows(engine, query_text("rule_chains"))]
-        found = []
-        for p1, p2, q in ((to_oxigraph(a), to_oxigraph(b), to_oxigraph(c)) for a, b, c in chains):
-            for st in engine.quads_for_pattern(None, p1, None, d):  # x p1 y, new: y p2 z known
-                if not isinstance(st.object, ox.Literal):
-                    found += [ox.Quad(st.subject, q, z.object, out) for g in graphs
-                              for z in engine.quads_for_pattern(st.object, p2, None, g)]
-            for st in engine.quads_for_pattern(None, p2, None, d):  # y p2 z, new: x p1 y known
-                found += [ox.Quad(x.subject, q, st.object, out) for g in graphs
-                          for x in engine.quads_for_pattern(None, p1, st.subject, g)]
-        engine.extend(found)
+            total += len(new)
+            delta = new
 
     def _via_scratch(self, store: Store) -> int:
         engine = ox.Store()
         for name in (GRAPH.ontology, GRAPH.asserted):
             g = to_oxigraph(name)
             engine.extend(quad(t, g) for t in store.graph(name) if t[1] not in VALUE_PREDICATES)
-        self._compile(engine)
-        self._rounds(engine, GRAPH.asserted)
+        self._rounds(engine, _compile(engine), list(engine.quads_for_pattern(None, None, None, _ASSERTED)))
         closure = [triple(q) for q in engine.quads_for_pattern(None, None, None, to_oxigraph(GRAPH.inferred))]
         store.replace(GRAPH.inferred, closure)
         return len(closure)
+
+
+def _compile(engine: Any) -> _Tables:
+    """The rule tables of the ontology and of the schema statements among the asserted facts, compiled
+    in a scratch store that holds only those (the greenhouse's own statements cannot matter)."""
+    schema = ox.Store()
+    schema.extend(ox.Quad(q.subject, q.predicate, q.object) for q in
+                  engine.quads_for_pattern(None, None, None, to_oxigraph(GRAPH.ontology)))
+    for p in _SCHEMA:
+        schema.extend(ox.Quad(q.subject, q.predicate, q.object)
+                      for q in engine.quads_for_pattern(None, p, None, _ASSERTED))
+    for o in _SCHEMA_TYPES:
+        schema.extend(ox.Quad(q.subject, q.predicate, q.object)
+                      for q in engine.quads_for_pattern(None, _TYPE, o, _ASSERTED))
+    lists = [q.object for q in schema.quads_for_pattern(None, to_oxigraph(OWL.propertyChainAxiom), None)]
+    while lists:  # the RDF lists of property chains
+        node = lists.pop()
+        for q in engine.quads_for_pattern(node, None, None, _ASSERTED):
+            schema.add(ox.Quad(q.subject, q.predicate, q.object))
+            if q.predicate.value == str(RDF.rest):
+                lists.append(q.object)
+    return _Tables(schema.query(query_text("rule_tables")))
 
 
 class ClosureReasoner:
@@ -209,15 +253,6 @@ def as_reasoner(reasoner: Reasoner | ClosureFunction | None) -> Reasoner:
     if hasattr(reasoner, "closure") and hasattr(reasoner, "absorb"):
         return reasoner  # type: ignore[return-value]
     return ClosureReasoner(reasoner)  # type: ignore[arg-type]
-
-
-def _rows(engine: Any, query: str | None) -> list[dict[str, URIRef]]:
-    """The parameter rows a rule is applied with (one empty row for a rule without a query)."""
-    if query is None:
-        return [{}]
-    answer = engine.query(query)
-    names = [v.value for v in answer.variables]
-    return [{n: URIRef(row[n].value) for n in names} for row in answer]
 
 
 def _engine(store: Store) -> Any:

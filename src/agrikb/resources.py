@@ -49,15 +49,3 @@ def query_text(name: str) -> str:
         raise UnknownTermError(f"no packaged query named {name!r}")
     return resource.read_text(encoding="utf-8")
 
-
-def rule_texts() -> list[tuple[str, str | None]]:
-    """The packaged inference rules, ``queries/rules/*.ru``, in the order of their names: each
-    update template with the text of its ``.rq`` of the same name, if any, which selects the rows of
-    parameters to apply it with."""
-    rules = files("agrikb") / "queries" / "rules"
-    out = []
-    for f in sorted(rules.iterdir(), key=lambda f: f.name):
-        if f.name.endswith(".ru"):
-            rows = rules / (f.name[:-3] + ".rq")
-            out.append((f.read_text(encoding="utf-8"), rows.read_text(encoding="utf-8") if rows.is_file() else None))
-    return out

@@ -1,0 +1,99 @@
+"""The fast reasoner against the reference: the OWL 2 RL rules agrikb runs (RuleReasoner) give the
+same inferred graph as owlrl on the thesis worlds, the extensions and a generated greenhouse, and
+absorbing additions one by one gives what a closure from scratch gives."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from agrikb.generate import generate
+from agrikb.provenance import Nominal
+from agrikb.reasoning import ClosureReasoner, RuleReasoner, owlrl_closure
+from agrikb.world import ASSERTED, INFERRED, WorldModel
+
+from .data import EXTENSIONS, WORLDS
+
+GENID = "/.well-known/genid/"
+
+
+def closure(world: WorldModel) -> Counter:
+    """The inferred graph, skolemized blank nodes made anonymous (each load names them anew)."""
+    world.ensure_inferred()
+    return Counter(tuple("GENID" if GENID in str(x) else x for x in t) for t in world.graph(INFERRED))
+
+
+def loaded(files: list[Path], spec: str = "memory", reasoner: object = None) -> WorldModel:
+    w = WorldModel.open(spec, reasoner=reasoner)
+    for f in files:
+        w.load(f)
+    return w
+
+
+THESIS = [WORLDS / "thesis-prior.ttl", WORLDS / "thesis-plant.ttl", WORLDS / "thesis-task.ttl"]
+
+
+@pytest.mark.parametrize("files", [
+    THESIS,
+    THESIS + [EXTENSIONS / "clip.ttl", EXTENSIONS / "rfid-scan.ttl"],  # classes a world file defines
+    THESIS[:2] + [WORLDS / "cutter.ttl", WORLDS / "harvest-task.ttl"],
+], ids=["thesis", "thesis+extensions", "harvest"])
+def test_rules_give_owlrls_closure(files: list[Path]) -> None:
+    fast = closure(loaded(files))
+    assert fast == closure(loaded(files, "memory:rdflib", owlrl_closure))
+    assert sum(fast.values()) > 100
+
+
+def test_rules_give_owlrls_closure_on_a_generated_greenhouse(tmp_path: Path) -> None:
+    path = generate(tmp_path / "gh.ttl", 4, seed=3, progress=False)
+    fast = closure(loaded([path]))
+    assert fast == closure(loaded([path], "memory:rdflib", owlrl_closure))
+    # The mereology the decision loop relies on: a tomato is part of its plant and of the greenhouse.
+    w = loaded([path])
+    assert "tomato-p0-0-0" in w.parts("plant-p0") and "tomato-p0-0-0" in w.parts("greenhouse")
+
+
+def test_the_rules_run_on_an_rdflib_store_too() -> None:
+    assert closure(loaded(THESIS, "memory:rdflib")) == closure(loaded(THESIS))
+
+
+def test_absorbing_additions_gives_the_closure_from_scratch() -> None:
+    w = loaded(THESIS)
+    w.ensure_inferred()
+    w.add_object("truss-2", "Truss")
+    w.add_object("peduncle-2", "Peduncle")
+    w.connect("peduncle-2", "stem", attached=True)
+    w.connect("truss-2", "peduncle-2", attached=True)
+    w.add_object("tomato-9", "Tomato", part_of="truss-2")
+    w.set_relation("peduncle-2", "truss-2", [0.1, 0.0, -0.1], Nominal("test"))
+    assert w._added and not w._stale  # absorbed, not recomputed
+    incremental = closure(w)
+    assert "tomato-9" in w.parts("plant")  # through attachedTo o partOf, two attachments deep
+    w.infer()
+    assert incremental == closure(w)
+    assert incremental == closure_of_reference(w)
+
+
+def closure_of_reference(world: WorldModel) -> Counter:
+    """What owlrl infers from the same asserted facts."""
+    ref = WorldModel.open("memory:rdflib", reasoner=owlrl_closure)
+    ref.store.add(ASSERTED, list(world.graph(ASSERTED)))
+    ref.infer()
+    return closure(ref)
+
+
+def test_a_removal_recomputes_what_it_entailed() -> None:
+    w = loaded(THESIS)
+    assert "truss" in w.parts("plant")
+    w.disconnect("truss", "peduncle")
+    assert "truss" not in w.parts("plant")
+    assert closure(w) == closure_of_reference(w)
+
+
+def test_a_closure_function_is_still_accepted() -> None:
+    w = loaded(THESIS, reasoner=owlrl_closure)
+    assert isinstance(w.reasoner, ClosureReasoner)
+    assert isinstance(loaded(THESIS).reasoner, RuleReasoner)
+    assert closure(w) == closure(loaded(THESIS))

@@ -93,7 +93,7 @@ def describe_fact(world: WorldModel, fact: URIRef, depth: int = 0) -> list[str]:
             for src in sorted(g.objects(fact, PROV.wasDerivedFrom)):
                 lines += describe_fact(world, src, depth + 1)  # type: ignore[arg-type]
         return lines
-    if (fact, RDF.type, AGK.SkillFailure) in g:
+    if (fact, RDF.type, AGK.SkillFailure) in world.graph(ASSERTED):
         act = g.value(fact, PROV.wasGeneratedBy)
         skill = _skill_name(world, world.graph(ASSERTED).value(fact, AGK.failedSkill))
         target = _name(world, world.graph(ASSERTED).value(fact, AGK.failedTarget))

@@ -602,6 +602,13 @@ class WorldModel:
                 out.append(self.set_relation(name, other_name, rel.vector - d, origin))
         return out
 
+    def assert_facts(self, asserted: Iterable[Triple], provenance: Iterable[Triple] = ()) -> None:
+        """Write statements of a kind the world model has no method for (a recorded failure, say),
+        with their provenance, in one transaction: checked, inferred from, undone on error."""
+        with self.transaction():
+            self._write(ASSERTED, asserted)
+            self._write(PROVENANCE, provenance)
+
     def record_execution(self, skill: URIRef, target: str, robot: str, *,
                          instruments: Sequence[str] = (), outcome: str = "successful") -> URIRef:
         """Record one skill execution as a PROV activity; measured values then cite it."""

@@ -23,6 +23,9 @@ if TYPE_CHECKING:
     from .world import WorldModel
 
 
+CHUNK = 250
+
+
 @lru_cache(maxsize=1)
 def integrity_shapes() -> Graph:
     """The shapes every world model conforms to (read once; never modified)."""
@@ -74,6 +77,11 @@ def check(world: WorldModel, nodes: Iterable[Node] | None = None) -> Report:
                 g.add(t)
         return validation.check_targets(g, integrity_shapes())
     focus = sorted({n for n in nodes if isinstance(n, URIRef)})
-    if not focus:
-        return Report(True)
-    return validation.check_targets(extract(world, focus), integrity_shapes(), focus)
+    failures: list[str] = []
+    # pyshacl's cost grows faster than the number of focus nodes (measured: 0.9 ms a node for 250,
+    # 1.5 ms for 1,400), so a large write (a world file) is checked in chunks.
+    for start in range(0, len(focus), CHUNK):
+        chunk = focus[start:start + CHUNK]
+        report = validation.check_targets(extract(world, chunk), integrity_shapes(), chunk)
+        failures += report.failures
+    return Report(not failures, tuple(sorted(set(failures))))

@@ -120,7 +120,7 @@ class SkillLibrary:
         if (shape, RDF.type, SH.NodeShape) not in self.graph:
             raise UnknownTermError(f"unknown shape {shape}")
         world.ensure_inferred()
-        return validation.check(validation_graph(world), self.graph, focus, shape)
+        return validation.check(focused_graph(world, self.graph, shape, focus), self.graph, focus, shape)
 
     def check(self, world: WorldModel, skill: str | URIRef | Skill, target: str,
               condition: str = "pre") -> Report:
@@ -141,16 +141,31 @@ class SkillLibrary:
         shape = s.precondition if condition == "pre" else s.postcondition
         if shape is None:
             return Report(True)
-        return validation.check(validation_graph(world), self.graph, focus, shape)
+        return validation.check(focused_graph(world, self.graph, shape, focus), self.graph, focus, shape)
 
 
 def validation_graph(world: WorldModel) -> Graph:
-    """What shapes see: the ontology, the asserted and the inferred facts."""
+    """What shapes see: the ontology, the asserted and the inferred facts (the whole world; the
+    reference for :func:`focused_graph`)."""
     g = Graph()
     for name in (ONTOLOGY, ASSERTED, INFERRED):
         for t in world.graph(name):
             g.add(t)
     return g
+
+
+def focused_graph(world: WorldModel, shapes: Graph, shape: URIRef, focus: URIRef) -> Graph:
+    """What validating ``focus`` against ``shape`` looks at, read from the asserted and inferred
+    facts along the shape's paths (see :func:`agrikb.validation.focus_extract`); the whole world
+    for a shape that uses SHACL-SPARQL."""
+    asserted, inferred = world.graph(ASSERTED), world.graph(INFERRED)
+
+    def lookup(s, p, o):  # type: ignore[no-untyped-def]
+        yield from asserted.triples((s, p, o))
+        yield from inferred.triples((s, p, o))
+
+    extract = validation.focus_extract(lookup, shapes, shape, focus)
+    return validation_graph(world) if extract is None else extract
 
 
 def check_integrity(world: WorldModel, focus: Sequence[str] = ()) -> Report:
@@ -159,4 +174,5 @@ def check_integrity(world: WorldModel, focus: Sequence[str] = ()) -> Report:
     return integrity.check(world, [world.iri(n) for n in focus] if focus else None)
 
 
-__all__ = ["SKILL", "Skill", "SkillLibrary", "check_integrity", "integrity_shapes", "validation_graph"]
+__all__ = ["SKILL", "Skill", "SkillLibrary", "check_integrity", "focused_graph", "integrity_shapes",
+           "validation_graph"]

@@ -10,11 +10,12 @@ second also filters the value nodes of nested shapes, and both then report a fal
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 from pyshacl import validate
-from rdflib import RDF, Graph, URIRef
+from rdflib import RDF, BNode, Graph, Literal, URIRef
+from rdflib.collection import Collection
 from rdflib.namespace import SH
 from rdflib.term import Node
 
@@ -89,3 +90,104 @@ def check_targets(data: Graph, shapes: Graph, focus: Sequence[Node] | None = Non
                 if line not in lines:
                     lines.append(line)
     return Report(False, tuple(sorted(lines)))
+
+
+Lookup = Callable[[Node | None, Node | None, Node | None], Iterable[tuple[Node, Node, Node]]]
+_NESTED = (SH.node, SH.qualifiedValueShape, SH["not"])
+_LISTS = (SH["and"], SH["or"], SH.xone)
+
+
+class _Unbounded(Exception):
+    """A shape reaches data no path walk can bound (SHACL-SPARQL): validate on the whole graph."""
+
+
+def focus_extract(lookup: Lookup, shapes: Graph, shape: URIRef, focus: Node) -> Graph | None:
+    """Everything validating ``focus`` against ``shape`` can look at: the types of the nodes reached,
+    and the triples along the shape's paths, followed from the focus node through nested shapes
+    (``sh:property``, ``sh:node``, ``sh:qualifiedValueShape``, ``sh:and``/``or``/``xone``/``not``).
+    ``lookup(s, p, o)`` gives the world's triples for a pattern. The extract is what the decision
+    touches, not the greenhouse, so a check costs the same for 10 plants or 10,000. None when a
+    shape uses SHACL-SPARQL (the whole graph must be validated then)."""
+    out = Graph()
+    seen: set[tuple[Node, Node, bool]] = set()
+    try:
+        _visit(lookup, shapes, shape, {focus}, out, seen)
+    except _Unbounded:
+        return None
+    return out
+
+
+def _visit(lookup: Lookup, shapes: Graph, shape: Node, nodes: set[Node], out: Graph,
+           seen: set[tuple[Node, Node, bool]], values: bool = False) -> None:
+    """Collect what ``shape`` looks at on ``nodes``; for a property shape, ``values`` says whether
+    ``nodes`` are its value nodes already (reached through ``sh:property``) or its focus nodes."""
+    path = shapes.value(shape, SH.path)
+    if path is not None and not values:
+        reached: set[Node] = set()
+        for n in nodes:
+            reached |= _walk(lookup, shapes, path, n, out)
+        _visit(lookup, shapes, shape, reached, out, seen, values=True)
+        return
+    todo = {n for n in nodes if (shape, n, values) not in seen}
+    if not todo:
+        return
+    seen.update((shape, n, values) for n in todo)
+    if (shape, SH.sparql, None) in shapes:
+        raise _Unbounded
+    for n in todo:
+        if not isinstance(n, Literal):
+            for t in lookup(n, RDF.type, None):
+                out.add(t)
+    for p in _NESTED:
+        for inner in shapes.objects(shape, p):
+            _visit(lookup, shapes, inner, todo, out, seen)
+    for p in _LISTS:
+        for lst in shapes.objects(shape, p):
+            for inner in Collection(shapes, lst):
+                _visit(lookup, shapes, inner, todo, out, seen)
+    for prop in shapes.objects(shape, SH.property):
+        _visit(lookup, shapes, prop, todo, out, seen)
+
+
+def _walk(lookup: Lookup, shapes: Graph, path: Node | None, node: Node, out: Graph) -> set[Node]:
+    """The value nodes of ``path`` from ``node``, adding the triples walked to ``out``."""
+    if path is None or isinstance(node, Literal):
+        return set()
+    if isinstance(path, URIRef):
+        found = set()
+        for t in lookup(node, path, None):
+            out.add(t)
+            found.add(t[2])
+        return found
+    inverse = shapes.value(path, SH.inversePath)
+    if isinstance(inverse, URIRef):
+        found = set()
+        for t in lookup(None, inverse, node):
+            out.add(t)
+            found.add(t[0])
+        return found
+    alternatives = shapes.value(path, SH.alternativePath)
+    if alternatives is not None:
+        found = set()
+        for p in Collection(shapes, alternatives):
+            found |= _walk(lookup, shapes, p, node, out)
+        return found
+    for kind in (SH.zeroOrMorePath, SH.oneOrMorePath, SH.zeroOrOnePath):
+        inner = shapes.value(path, kind)
+        if inner is not None:
+            reached: set[Node] = {node} if kind != SH.oneOrMorePath else set()
+            frontier = {node}
+            while frontier:
+                nxt: set[Node] = set()
+                for n in frontier:
+                    nxt |= _walk(lookup, shapes, inner, n, out)
+                nxt -= reached
+                reached |= nxt
+                frontier = nxt if kind != SH.zeroOrOnePath else set()
+            return reached
+    if isinstance(path, BNode) and (path, RDF.first, None) in shapes:  # a sequence path
+        current = {node}
+        for p in Collection(shapes, path):
+            current = {v for n in current for v in _walk(lookup, shapes, p, n, out)}
+        return current
+    raise _Unbounded

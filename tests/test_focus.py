@@ -1,0 +1,77 @@
+"""Focused SHACL checks against the reference: a skill check validates only what the shape's paths
+reach from the target (skills.focused_graph), and must judge exactly as validating the whole world
+(skills.validation_graph) does, for every skill, condition and object, before and after the runs."""
+
+from __future__ import annotations
+
+import pytest
+from rdflib.collection import Collection
+from rdflib.namespace import SH
+
+from agrikb import validation
+from agrikb.scenario import load_scenario, prepare, run_scenario
+from agrikb.skills import SkillLibrary, focused_graph, validation_graph
+from agrikb.world import WorldModel
+
+from .data import SCENARIOS
+
+RUNS = ["thesis-2-visual-occlusion", "thesis-4-stem-obstruction", "harvest-2-disturbed", "extension-rfid-clip"]
+
+
+def judgements(world: WorldModel, library: SkillLibrary) -> tuple[list, list]:
+    """Every (skill, condition, object) report, focused and on the whole world."""
+    world.ensure_inferred()
+    whole = validation_graph(world)
+    focused, reference = [], []
+    for skill in library.skills.values():
+        for condition, shape in (("pre", skill.precondition), ("post", skill.postcondition)):
+            if shape is None:
+                continue
+            for name in world.objects():
+                focus = world.iri(name)
+                extract = focused_graph(world, library.graph, shape, focus)
+                # Only a SHACL-SPARQL condition (place's "holds a cut-off organ") needs the whole world.
+                assert (len(extract) < len(whole)) != uses_sparql(library, shape)
+                focused.append((skill.name, condition, name, validation.check(extract, library.graph, focus, shape)))
+                reference.append((skill.name, condition, name, validation.check(whole, library.graph, focus, shape)))
+    return focused, reference
+
+
+def uses_sparql(library: SkillLibrary, shape: object) -> bool:
+    """Whether the shape reaches a SHACL-SPARQL constraint through nested shapes."""
+    g, todo, seen = library.graph, [shape], set()
+    while todo:
+        s = todo.pop()
+        if s in seen:
+            continue
+        seen.add(s)
+        if (s, SH.sparql, None) in g:
+            return True
+        for p in (SH.node, SH.qualifiedValueShape, SH["not"], SH.property):
+            todo.extend(g.objects(s, p))
+        for p in (SH["and"], SH["or"], SH.xone):
+            for lst in g.objects(s, p):
+                todo.extend(Collection(g, lst))
+    return False
+
+
+@pytest.mark.parametrize("name", RUNS)
+def test_focused_checks_judge_as_the_whole_world_does(name: str) -> None:
+    scenario = load_scenario(SCENARIOS / f"{name}.toml")
+    machine = prepare(scenario)
+    before = judgements(machine.world, machine.library)
+    assert before[0] == before[1]
+    assert any(r.conforms for *_, r in before[0]) and any(not r.conforms for *_, r in before[0])
+    run_scenario(scenario, machine)
+    after = judgements(machine.world, machine.library)
+    assert after[0] == after[1]
+    assert after[0] != before[0]  # the run changed what holds
+
+
+def test_a_check_reads_a_handful_of_statements() -> None:
+    machine = prepare(load_scenario(SCENARIOS / "thesis-1-no-disturbance.toml"))
+    w, lib = machine.world, machine.library
+    w.ensure_inferred()
+    move = lib.skill("move")
+    extract = focused_graph(w, lib.graph, move.precondition, w.iri("truss"))
+    assert 0 < len(extract) < len(validation_graph(w)) / 10

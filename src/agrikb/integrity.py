@@ -11,12 +11,12 @@ from collections.abc import Iterable
 from functools import lru_cache
 from typing import TYPE_CHECKING
 
-from rdflib import RDF, Graph, URIRef
+from rdflib import RDF, RDFS, Graph, URIRef
 from rdflib.term import Node
 
 from . import validation
 from .namespace import AGK, GRAPH
-from .resources import data_dir
+from .resources import data_dir, data_files
 from .validation import Report
 
 if TYPE_CHECKING:
@@ -36,12 +36,22 @@ def integrity_shapes() -> Graph:
     return g
 
 
+@lru_cache(maxsize=1)
+def class_hierarchy() -> frozenset[tuple[Node, Node, Node]]:
+    """The ontology's subclass and type statements: what ``sh:class`` needs of the ontology (for the
+    frames it defines, and for a node whose inferred classes are not computed yet)."""
+    g = Graph()
+    for f in data_files("ontology", ".ttl"):
+        g.parse(data=f.read_text(encoding="utf-8"), format="turtle")
+    return frozenset(t for p in (RDFS.subClassOf, RDF.type) for t in g.triples((None, p, None)))
+
+
 def extract(world: WorldModel, nodes: Iterable[Node]) -> Graph:
-    """What the integrity shapes need to judge ``nodes``: the ontology, the nodes' own triples, the
-    types of the nodes they point to, and their part-whole ancestors."""
+    """What the integrity shapes need to judge ``nodes``: the ontology's class hierarchy, the nodes'
+    own triples, the types of the nodes they point to, and their part-whole ancestors."""
     asserted, inferred = world.graph(GRAPH.asserted), world.graph(GRAPH.inferred)
     g = Graph()
-    for t in world.graph(GRAPH.ontology):
+    for t in class_hierarchy():
         g.add(t)
     seen: set[Node] = set()
     todo = [n for n in nodes if isinstance(n, URIRef)]

@@ -274,9 +274,11 @@ def cmd_pddl(args: argparse.Namespace) -> int:
 def cmd_scenarios_list(args: argparse.Namespace) -> int:
     from .scenario import load_scenario, packaged_scenarios
 
-    for f in packaged_scenarios():
-        sc = load_scenario(f)
-        print(f"{sc.name:12} {f.name:36} {sc.title}")
+    rows = [(load_scenario(f), f) for f in packaged_scenarios()]
+    width = max((len(sc.name) for sc, _ in rows), default=0)
+    files = max((len(f.name) for _, f in rows), default=0)
+    for sc, f in rows:
+        print(f"{sc.name:{width}}  {f.name:{files}}  {sc.title}")
     return EXIT_OK
 
 

@@ -34,3 +34,18 @@ def test_the_command_line_writes_a_greenhouse(tmp_path: Path, capsys) -> None:
     assert main(["generate", "--plants", "4", "--seed", "2", "--out", str(out), "--quiet"]) == 0
     assert out.read_text().count("a agk:Plant") == 4
     assert main(["generate", "--plants", "-1", "--out", str(out)]) == 2
+
+
+def test_without_its_header_a_greenhouse_adds_plants_to_the_thesis_world(tmp_path: Path) -> None:
+    from agrikb.resources import data_dir
+
+    path = generate(tmp_path / "plants.ttl", 2, seed=1, progress=False, header=False)
+    text = path.read_text()
+    assert "a agk:Robot" not in text and "a agk:Greenhouse" not in text
+    worlds = Path(str(data_dir("scenarios"))) / "worlds"
+    world = WorldModel()
+    for f in ("thesis-prior.ttl", "thesis-plant.ttl"):
+        world.load(worlds / f)
+    world.load(path)
+    assert "plant-p1" in world.objects() and "robot" in world.objects()
+    assert "stem-p1" in world.parts("plant-p1") and "stem" not in world.parts("plant-p1")

@@ -18,6 +18,8 @@ from tqdm import tqdm
 from .errors import InputError
 from .resources import data_dir
 
+PREFIXES = ("@prefix agk: <https://w3id.org/agrikb/ontology#> .\n"
+            "@prefix : <https://w3id.org/agrikb/id/> .\n")
 PLANTS_PER_ROW = 50
 ROW_SPACING, PLANT_SPACING = 1.6, 0.5
 
@@ -55,16 +57,25 @@ def plant(i: int, rng: np.random.Generator) -> Iterator[str]:
         yield _rel(f"stem-{p}", name, np.array([rng.normal(0.1, 0.05), rng.normal(0, 0.05), 0.5 + 0.6 * leaf]))
 
 
-def write_greenhouse(out: TextIO, plants: int, seed: int = 0, *, progress: bool = True) -> None:
-    """Write a greenhouse of ``plants`` plants as Turtle to ``out``."""
+def write_greenhouse(out: TextIO, plants: int, seed: int = 0, *, progress: bool = True, header: bool = True) -> None:
+    """Write a greenhouse of ``plants`` plants as Turtle to ``out``.
+
+    ``header`` (the default) starts with ``greenhouse-robot.ttl``: the greenhouse, the ground, the
+    origin and the robot. Without it only the prefixes are written, for plants added to a world that
+    defines ``:greenhouse`` and ``:ground`` itself (the benchmarks add them to the thesis' worlds).
+    """
     rng = np.random.default_rng(seed)
-    out.write((data_dir("scenarios") / "worlds" / "greenhouse-robot.ttl").read_text(encoding="utf-8"))
+    if header:
+        out.write((data_dir("scenarios") / "worlds" / "greenhouse-robot.ttl").read_text(encoding="utf-8"))
+    else:
+        out.write(PREFIXES)
     for i in tqdm(range(plants), desc="plants", unit="plant", disable=not progress, file=None):
         out.write("".join(plant(i, rng)))
 
 
-def generate(path: str | Path, plants: int, seed: int = 0, *, progress: bool = True) -> Path:
-    """Write a greenhouse of ``plants`` plants to ``path`` (Turtle); returns the path."""
+def generate(path: str | Path, plants: int, seed: int = 0, *, progress: bool = True, header: bool = True) -> Path:
+    """Write a greenhouse of ``plants`` plants to ``path`` (Turtle); returns the path. ``header``: as
+    :func:`write_greenhouse` has it."""
     if plants < 0:
         raise InputError(f"plants must be 0 or more, got {plants}")
     if seed < 0:
@@ -72,7 +83,7 @@ def generate(path: str | Path, plants: int, seed: int = 0, *, progress: bool = T
     path = Path(path)
     try:
         with path.open("w", encoding="utf-8") as f:
-            write_greenhouse(f, plants, seed, progress=progress)
+            write_greenhouse(f, plants, seed, progress=progress, header=header)
     except OSError as e:
         raise InputError(f"{path}: cannot write: {e.strerror or e}") from None
     return path

@@ -1,0 +1,141 @@
+"""Regression benchmark of agrikb's packaged SPARQL queries (``src/agrikb/queries/*.rq``).
+
+Each query runs as agrikb runs it, ``agrikb.sparql.run(world.store, name, bindings, values)`` on the
+inferred world, with the bindings the code gives it (world.py, machine.py, effects.py, planning.py)
+aimed at the thesis' objects in the middle of a greenhouse of generated plants. A query whose cost
+grows with the greenhouse shows as a ratio to its 10-plant figure above 1 (``python -m bench``
+reports it); the queries of the decision loop should stay near 1, those of the planner's abstract
+state (``plan_*``) read the whole greenhouse by design.
+
+The reasoner's own queries (``rule_*.rq``) run inside the reasoner, on its tables; ``absorb_ms``
+measures them. Standalone: ``python -m bench.queries --plants N`` prints this table for one world.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from importlib.resources import files
+from pathlib import Path
+
+from rdflib import Literal
+from rdflib.term import Node
+
+from agrikb import WorldModel, sparql
+from agrikb.namespace import AGK
+from agrikb.skills import SkillLibrary
+
+from .world import median_ms
+
+Terms = Callable[[WorldModel], Mapping[str, Node]]
+Sets = Callable[[WorldModel], Mapping[str, Iterable[Node]]]
+
+
+@dataclass(frozen=True)
+class Query:
+    """One packaged query with the bindings the code gives it."""
+
+    name: str
+    shows: str  # the bindings, in words
+    bindings: Terms
+    values: Sets = lambda w: {}  # noqa: E731
+
+
+def _task(world: WorldModel) -> Node:
+    return next(iter(sparql.run(world.store, "tasks"))).task
+
+
+def _robot(w: WorldModel) -> dict[str, Node]:
+    return {"robot": w.iri("robot")}
+
+
+QUERIES: tuple[Query, ...] = (
+    # The decision loop (world.py, machine.py, effects.py).
+    Query("relation_between", "a=stem b=peduncle kind=topographic",
+          lambda w: {"a": w.iri("stem"), "b": w.iri("peduncle"), "kind": AGK.TopographicRelation}),
+    Query("neighbours", "object=stem kind=topographic excluded=[robot]",
+          lambda w: {"object": w.iri("stem"), "kind": AGK.TopographicRelation},
+          lambda w: {"excluded": [w.iri("robot")]}),
+    Query("touching", "object=robot", lambda w: {"object": w.iri("robot")}),
+    Query("reachable", "source=robot target=truss", lambda w: {"source": w.iri("robot"), "target": w.iri("truss")}),
+    Query("parts", "whole=plant-p0 (a generated plant)", lambda w: {"whole": w.iri("plant-p0")}),
+    Query("detection_skills", "object=truss robot=robot excluded=[]",
+          lambda w: {"object": w.iri("truss"), "robot": w.iri("robot")}, lambda w: {"excluded": []}),
+    Query("sensors", "robot=robot class=Camera", lambda w: {"robot": w.iri("robot"), "class": AGK.Camera}),
+    Query("object_by_name", 'name="truss"', lambda w: {"name": Literal("truss")}),
+    Query("plans", "", lambda w: {}),
+    Query("plans_from", "object=stem excluded=[]", lambda w: {"object": w.iri("stem")}, lambda w: {"excluded": []}),
+    Query("tasks", "", lambda w: {}),
+    Query("task_invariants", "task=reach the truss", lambda w: {"task": _task(w)}),
+    Query("failures", "robot=robot", _robot),
+    # The planner's abstract state (planning.py: every predicate is bound with robot, and class).
+    Query("plan_applicable", "robot=robot", _robot),
+    Query("plan_attached", "robot=robot", _robot),
+    Query("plan_connected", "robot=robot", _robot),
+    Query("plan_failures", "robot=robot", _robot),
+    Query("plan_held", "robot=robot", _robot),
+    Query("plan_instances", "robot=robot class=Stem", lambda w: {"robot": w.iri("robot"), "class": AGK.Stem}),
+    Query("plan_recent_failures", "robot=robot", _robot),
+    Query("plan_robot_at", "robot=robot", _robot),
+    Query("plan_robot_locates", "robot=robot", _robot),
+)
+REASONER_QUERIES = ("rule_chains", "rule_tables", "rule_transitive")
+
+
+def packaged_names() -> list[str]:
+    """The names of the packaged queries (``queries/*.rq``)."""
+    return sorted(f.name[:-3] for f in (files("agrikb") / "queries").iterdir() if f.name.endswith(".rq"))
+
+
+def unmeasured() -> list[str]:
+    """Packaged queries that this benchmark does not run (a new query should be added above)."""
+    known = {q.name for q in QUERIES} | set(REASONER_QUERIES)
+    return [n for n in packaged_names() if n not in known]
+
+
+def measure(world: WorldModel, repeat: int) -> list[dict]:
+    """The median milliseconds of each query on ``world`` (inferred first), and its row count (for
+    an ASK: 1 for true, 0 for false)."""
+    world.ensure_inferred()
+    out = []
+    for q in QUERIES:
+        bindings, values = q.bindings(world), q.values(world)
+
+        def once(q: Query = q, bindings: Mapping[str, Node] = bindings, values: Mapping = values) -> int:
+            result = sparql.run(world.store, q.name, bindings, values)
+            return int(bool(result.askAnswer)) if result.type == "ASK" else len(list(result))
+
+        rows = once()
+        out.append({"query": q.name, "bindings": q.shows, "rows": rows, "ms": median_ms(once, repeat, warmup=0)})
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .world import open_world, plants_file, thesis_scenarios, world_files
+
+    parser = argparse.ArgumentParser(prog="python -m bench.queries", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--plants", type=int, default=10)
+    parser.add_argument("--repeat", type=int, default=20)
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="agrikb-bench-") as tmp:
+        world = open_world(reference=False)
+        scenario = thesis_scenarios()[0]
+        for f in world_files(scenario, plants_file(Path(tmp), args.plants)):
+            world.load(f)
+        SkillLibrary.load(scenario.skills).attach(world)
+        rows = measure(world, args.repeat)
+    print(f"{'query':22} {'rows':>6} {'ms':>9}  bindings")
+    for r in rows:
+        print(f"{r['query']:22} {r['rows']:6d} {r['ms']:9.3f}  {r['bindings']}")
+    missing = unmeasured()
+    if missing:
+        print(f"not measured: {', '.join(missing)}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

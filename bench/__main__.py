@@ -276,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--quick", action="store_true",
                         help=f"sizes {','.join(map(str, QUICK_SIZES))}, 3 repetitions, the steps of "
-                             f"{QUICK_STEP_SCENARIOS} only, the reference at 10 plants only and not for the suite")
+                             f"{QUICK_STEP_SCENARIOS} only, the reference at 10 plants only, once")
     parser.add_argument("--sizes", type=parse_sizes, help="plants, comma-separated (default 10,100,1000,10000)")
     parser.add_argument("--budget", type=float, default=600, help="seconds for each size (default 600)")
     parser.add_argument("--reference-max", type=int, help="the largest size the reference runs at (default 100; "
@@ -299,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
             extra += ["--step-scenarios", step_scenarios]
         results.append(complete(child(["--plants", str(n), *common, *extra], args.budget, f"{n} plants"), n))
     say("the thesis scenarios on their own worlds")
-    suite = child(["--suite", *common, *([] if args.quick else ["--reference"])], args.budget, "suite")
+    suite = child(["--suite", *common, "--reference"], args.budget, "suite")
     suite["scenarios_vs_reference"] = ratio(suite.get("scenarios_s"), suite.get("reference_scenarios_s"))
 
     base = next((r for r in results if r["plants"] == 10), None)

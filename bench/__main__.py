@@ -35,7 +35,9 @@ figure divided by its baseline, so below 1 is faster than the baseline: ``X_vs_d
 figure at 10 plants, when 10 is among the sizes). ``targets`` holds issue 5's targets, evaluated at
 the largest size that has each figure.
 
-Progress goes to stderr, the results to stdout: a table, or with ``--json`` one JSON object.
+Progress goes to stderr, the results to stdout: a table, or with ``--json`` one JSON object. The
+exit code is 1 if a size or the suite failed or ran out of its budget (the figures are printed all
+the same), else 0.
 """
 
 from __future__ import annotations
@@ -90,11 +92,15 @@ def machine() -> dict[str, Any]:
     with contextlib.suppress(OSError, StopIteration):
         cpu = next(line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
                    if line.startswith("model name"))
-    try:
-        commit = subprocess.run(["git", "-C", str(HERE), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, timeout=10).stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        commit = None
+    commit = None
+    with contextlib.suppress(OSError, subprocess.SubprocessError):
+        git = ["git", "-C", str(HERE.parent)]
+        commit = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                timeout=10).stdout.strip() or None
+        changed = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                                 text=True, timeout=10).stdout.strip()
+        if commit and changed:
+            commit += "+changes"
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return {"cpu_count": os.cpu_count(), "cpus_usable": usable, "cpu": cpu, "memory_gib": memory,
             "python": platform.python_version(), "implementation": platform.python_implementation(),
@@ -210,7 +216,7 @@ def report(data: dict[str, Any]) -> str:
     rs = data["results"]
     m = data["machine"]
     parts = [f"machine: {m['cpu']} ({m['cpus_usable']} usable of {m['cpu_count']} CPUs), {m['memory_gib']} GiB, "
-             f"Python {m['python']}, {m['platform']}; agrikb {m['versions']['agrikb']} at {m['commit']}, "
+             f"Python {m['python']}, {m['platform']}; agrikb {m['versions']['agrikb']}, checkout {m['commit']}, "
              f"pyoxigraph {m['versions']['pyoxigraph']}, rdflib {m['versions']['rdflib']}"]
     parts.append(table(
         ["plants", "triples", "ready s", "peak MiB", "check ms", "hop ms", "path ms", "step ms", "absorb ms",

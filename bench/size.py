@@ -129,13 +129,12 @@ def absorb(world: WorldModel, target: str, vector: tuple[float, float, float]) -
     world.ensure_inferred()
 
 
-def ready(files: list[Path]) -> Callable[[bool], tuple[WorldModel, dict[str, float]]]:
-    def make(reference: bool) -> tuple[WorldModel, dict[str, float]]:
-        world = open_world(reference)
-        load = seconds(lambda: [world.load(f) for f in files])
-        infer = seconds(world.ensure_inferred)
-        return world, {"load_s": load, "infer_s": infer, "ready_s": load + infer}
-    return make
+def ready(files: list[Path], reference: bool) -> tuple[WorldModel, dict[str, float]]:
+    """A world model of ``files`` ready to decide (loaded, then inferred), and how long that took."""
+    world = open_world(reference)
+    load = seconds(lambda: [world.load(f) for f in files])
+    infer = seconds(world.ensure_inferred)
+    return world, {"load_s": load, "infer_s": infer, "ready_s": load + infer}
 
 
 def micro(world: WorldModel, library: SkillLibrary, figures: Figures, prefix: str, plants: int, repeat: int,
@@ -225,7 +224,7 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
         figures.put(generate_s=gen, world_files=[f.name for f in files])
 
         # The fast path: ready to decide, then each operation, the floor, the queries, the steps.
-        world, times = ready(files)(False)
+        world, times = ready(files, reference=False)
         counts = triples(world)
         figures.put(**times, triples=sum(counts.values()), graphs=counts, peak_mib=peak_mib())
         say(n, f"ready in {times['ready_s']:.2f} s (load {times['load_s']:.2f} s, infer {times['infer_s']:.2f} s), "
@@ -252,7 +251,7 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
         left = reference_budget(args)
         try:
             with budget(left):
-                ref, times = ready(files)(True)
+                ref, times = ready(files, reference=True)
                 figures.put(**{f"reference_{k}": v for k, v in times.items()},
                             reference_triples=sum(triples(ref).values()))
                 say(n, f"reference ready in {times['ready_s']:.2f} s")

@@ -42,6 +42,7 @@ GREENHOUSE = """@prefix agk: <https://w3id.org/agrikb/ontology#> .
 :greenhouse a agk:Greenhouse ; agk:name "greenhouse" .
 :ground a agk:Ground ; agk:name "ground" ; agk:partOf :greenhouse .
 """
+FAST_STORE = "memory"  # the store agrikb.scenario.prepare uses by default
 REFERENCE_STORE = "memory:rdflib"
 # The query machine's step methods (machine.py, one per query of the thesis' figure 3.3).
 STEP_METHODS = {"A": "a_preconditions", "B": "b_detection", "C": "c_detect", "D": "d_related_object",
@@ -93,11 +94,12 @@ def in_greenhouse(scenario: Scenario, plants: Path) -> Scenario:
 def prepare_reference(scenario: Scenario) -> QueryMachine:
     """:func:`agrikb.scenario.prepare` on the base stack: rdflib's memory store and owlrl over the
     whole world after every structural change (pyshacl checks the conditions on both stacks).
-    ``build`` reads the files (nothing is inferred while loading); the reasoner is set before the
-    machine's first query, so the whole closure is owlrl's."""
+    ``build`` reads the files; the reasoner is then replaced by owlrl and the inferred graph
+    computed again from scratch, so all of it is owlrl's."""
     clock = SimClock()
     world, library, sim = build(scenario, clock, REFERENCE_STORE)
     world.reasoner = as_reasoner(owlrl_closure)
+    world.infer()
     return QueryMachine(world, library, sim, scenario.task, robot=scenario.robot, max_steps=scenario.max_steps,
                         tick=clock.tick)
 
@@ -106,7 +108,7 @@ def open_world(reference: bool) -> WorldModel:
     """An empty world model on the fast path or on the reference stack, with a simulated clock."""
     if reference:
         return WorldModel.open(REFERENCE_STORE, reasoner=owlrl_closure, clock=SimClock())
-    return WorldModel(clock=SimClock())
+    return WorldModel.open(FAST_STORE, clock=SimClock())
 
 
 def prepare_fast(scenario: Scenario) -> QueryMachine:

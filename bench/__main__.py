@@ -67,8 +67,10 @@ TARGETS = (("ready_s", 30.0, "ready to decide <= 30 s"), ("peak_mib", 4096.0, "p
            ("step_vs_10", 2.0, "step within 2x of 10 plants"), ("scenarios_s", 1.0, "thesis suite < 1 s"))
 RATIO_FIGURES = ("ready_s", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms")
 DICT_FIGURES = ("check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms")
-NULL_FIGURES = ("triples", "ready_s", "load_s", "infer_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "step_ms",
-                "absorb_ms", "dict_step_ms", "reference_step_ms", "reference_ready_s")
+# The figures every result has, null where they were not measured.
+NULL_FIGURES = ("triples", "ready_s", "load_s", "infer_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "derive_ms",
+                "step_ms", "steps", "absorb_ms", *(f"dict_{f}" for f in DICT_FIGURES),
+                *(f"reference_{f}" for f in (*RATIO_FIGURES, "derive_ms", "steps")))
 
 
 def say(text: str) -> None:

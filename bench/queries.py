@@ -14,6 +14,7 @@ measures them. Standalone: ``python -m bench.queries --plants N`` prints this ta
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import tempfile
 from collections.abc import Callable, Iterable, Mapping
@@ -28,7 +29,10 @@ from agrikb import WorldModel, sparql
 from agrikb.namespace import AGK
 from agrikb.skills import SkillLibrary
 
-from .world import median_ms
+from .world import seconds
+
+MAX_REPEAT = 25
+CHEAP_S = 0.25
 
 Terms = Callable[[WorldModel], Mapping[str, Node]]
 Sets = Callable[[WorldModel], Mapping[str, Iterable[Node]]]
@@ -96,9 +100,19 @@ def unmeasured() -> list[str]:
     return [n for n in packaged_names() if n not in known]
 
 
+def median_query_ms(fn: Callable[[], object], repeat: int) -> tuple[float, int]:
+    """The median milliseconds of ``fn`` over ``repeat`` calls, and more (up to :data:`MAX_REPEAT`)
+    while they take less than :data:`CHEAP_S` in all: cheap queries get more samples, and the
+    whole-greenhouse ones no more than asked for. Returns the median and the number of calls."""
+    times: list[float] = []
+    while len(times) < max(1, repeat) or (len(times) < MAX_REPEAT and sum(times) < CHEAP_S):
+        times.append(seconds(fn))
+    return statistics.median(times) * 1000, len(times)
+
+
 def measure(world: WorldModel, repeat: int) -> list[dict]:
-    """The median milliseconds of each query on ``world`` (inferred first), and its row count (for
-    an ASK: 1 for true, 0 for false)."""
+    """The median milliseconds of each query on ``world`` (inferred first; see
+    :func:`median_query_ms`), and its row count (for an ASK: 1 for true, 0 for false)."""
     world.ensure_inferred()
     out = []
     for q in QUERIES:
@@ -108,8 +122,9 @@ def measure(world: WorldModel, repeat: int) -> list[dict]:
             result = sparql.run(world.store, q.name, bindings, values)
             return int(bool(result.askAnswer)) if result.type == "ASK" else len(list(result))
 
-        rows = once()
-        out.append({"query": q.name, "bindings": q.shows, "rows": rows, "ms": median_ms(once, repeat, warmup=0)})
+        rows = once()  # also the warm-up
+        ms, runs = median_query_ms(once, repeat)
+        out.append({"query": q.name, "bindings": q.shows, "rows": rows, "ms": ms, "runs": runs})
     return out
 
 

@@ -52,7 +52,7 @@ def describe_value(world: WorldModel, rec: ValueRecord) -> str:
         return text + (f" with {', '.join(used)}" if used else "")
     act = g.value(rec.iri, PROV.wasGeneratedBy)
     method = g.value(act, RDFS.label) if act is not None else None
-    return f"{head}: derived by {method or 'a derivation'} from"
+    return f"{head}: derived ({method or 'a derivation'}) from"
 
 
 def explain_lines(world: WorldModel, source: str, target: str, kind: str = "topographic") -> list[str]:

@@ -9,11 +9,10 @@ benchmark reports each agrikb figure as a multiple of it.
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 from agrikb import WorldModel
+from agrikb.world import shortest_chain
 
 RELATIONS = """PREFIX agk: <https://w3id.org/agrikb/ontology#>
 SELECT ?s ?t ?x ?y ?z WHERE {
@@ -64,22 +63,8 @@ class DictWorld:
 
     def path(self, source: str, target: str) -> list[tuple[str, str]]:
         """The shortest chain of (from, to) pairs from ``source`` to ``target``; empty if none."""
-        parent = {source: source}
-        todo = deque([source])
-        while todo:
-            here = todo.popleft()
-            for nxt in self.neighbours(here):
-                if nxt in parent:
-                    continue
-                parent[nxt] = here
-                if nxt == target:
-                    chain = [target]
-                    while chain[-1] != source:
-                        chain.append(parent[chain[-1]])
-                    chain.reverse()
-                    return list(zip(chain, chain[1:], strict=False))
-                todo.append(nxt)
-        return []
+        chain = shortest_chain(source, target, self.neighbours)  # the same breadth-first walk as world.path
+        return list(zip(chain, chain[1:], strict=False))
 
     def composed(self, source: str, target: str) -> np.ndarray | None:
         """The sum of the vectors along the shortest path, or None."""

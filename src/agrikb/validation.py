@@ -154,18 +154,10 @@ def _walk(lookup: Lookup, shapes: Graph, path: Node | None, node: Node, out: Gra
     if path is None or isinstance(node, Literal):
         return set()
     if isinstance(path, URIRef):
-        found = set()
-        for t in lookup(node, path, None):
-            out.add(t)
-            found.add(t[2])
-        return found
+        return _step(lookup(node, path, None), out, 2)
     inverse = shapes.value(path, SH.inversePath)
     if isinstance(inverse, URIRef):
-        found = set()
-        for t in lookup(None, inverse, node):
-            out.add(t)
-            found.add(t[0])
-        return found
+        return _step(lookup(None, inverse, node), out, 0)
     alternatives = shapes.value(path, SH.alternativePath)
     if alternatives is not None:
         found = set()
@@ -191,3 +183,12 @@ def _walk(lookup: Lookup, shapes: Graph, path: Node | None, node: Node, out: Gra
             current = {v for n in current for v in _walk(lookup, shapes, p, n, out)}
         return current
     raise _Unbounded
+
+
+def _step(triples: Iterable[tuple[Node, Node, Node]], out: Graph, end: int) -> set[Node]:
+    """The ``end`` (0: subject, 2: object) of each triple, adding the triples to ``out``."""
+    found = set()
+    for t in triples:
+        out.add(t)
+        found.add(t[end])
+    return found

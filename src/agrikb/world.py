@@ -104,6 +104,28 @@ def reaches(start: Node, goal: Node, step: Callable[[Node], Iterable[Node]]) -> 
     return False
 
 
+def shortest_chain(source: str, target: str, step: Callable[[str], Iterable[str]]) -> list[str]:
+    """The objects along the shortest way from ``source`` to ``target`` by repeated ``step``s
+    (breadth first, in the order ``step`` gives); empty when there is none or they are the same."""
+    if source == target:
+        return []
+    parent: dict[str, str] = {source: source}
+    todo = deque([source])
+    while todo:
+        here = todo.popleft()
+        for nxt in step(here):
+            if nxt in parent:
+                continue
+            parent[nxt] = here
+            if nxt == target:
+                chain = [target]
+                while chain[-1] != source:
+                    chain.append(parent[chain[-1]])
+                return chain[::-1]
+            todo.append(nxt)
+    return []
+
+
 def _double(v: float) -> Literal:
     return Literal(float(v), datatype=XSD.double)
 
@@ -388,24 +410,8 @@ class WorldModel:
         """The shortest chain of topographic relations from ``source`` to ``target``, each oriented
         along the way; empty when there is none (ties are broken by object name)."""
         self.iri(source), self.iri(target)
-        if source == target:
-            return []
-        parent: dict[str, str] = {source: source}
-        todo = deque([source])
-        while todo:
-            here = todo.popleft()
-            for nxt in self.neighbours(here, "topographic"):
-                if nxt in parent:
-                    continue
-                parent[nxt] = here
-                if nxt == target:
-                    chain = [target]
-                    while chain[-1] != source:
-                        chain.append(parent[chain[-1]])
-                    chain.reverse()
-                    return [self.relation(a, b) for a, b in zip(chain, chain[1:], strict=False)]  # type: ignore[misc]
-                todo.append(nxt)
-        return []
+        chain = shortest_chain(source, target, lambda here: self.neighbours(here, "topographic"))
+        return [self.relation(a, b) for a, b in zip(chain, chain[1:], strict=False)]  # type: ignore[misc]
 
     def inconsistencies(self, tolerance: float = 1e-6) -> list[Inconsistency]:
         """Topographic relations that disagree with another way round between the same objects:

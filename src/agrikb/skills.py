@@ -22,6 +22,7 @@ from .integrity import integrity_shapes
 from .loader import parse, read
 from .namespace import AGK, GRAPH
 from .resources import data_dir, data_files
+from .terms import to_oxigraph, triple
 from .validation import Report
 from .world import ASSERTED, INFERRED, ONTOLOGY, WorldModel
 
@@ -58,6 +59,7 @@ class SkillLibrary:
 
     def __init__(self, graph: Graph) -> None:
         self.graph = graph
+        self._reachable: dict[URIRef, Graph] = {}
         self.skills: dict[str, Skill] = {}
         for iri in sorted(set(graph.subjects(RDF.type, AGK.DetectionSkill)) |
                           set(graph.subjects(RDF.type, AGK.ActionSkill))):
@@ -120,7 +122,15 @@ class SkillLibrary:
         if (shape, RDF.type, SH.NodeShape) not in self.graph:
             raise UnknownTermError(f"unknown shape {shape}")
         world.ensure_inferred()
-        return validation.check(focused_graph(world, self.graph, shape, focus), self.graph, focus, shape)
+        return self._check(world, shape, focus)
+
+    def _check(self, world: WorldModel, shape: URIRef, focus: URIRef) -> Report:
+        # pyshacl walks every shape of the graph it is given: give it only those ``shape`` reaches
+        # (measured: 5.0 ms with the library's 391 statements, 2.4 ms with move's 36).
+        shapes = self._reachable.get(shape)
+        if shapes is None:
+            shapes = self._reachable[shape] = validation.reachable_shapes(self.graph, shape)
+        return validation.check(focused_graph(world, shapes, shape, focus), shapes, focus, shape)
 
     def check(self, world: WorldModel, skill: str | URIRef | Skill, target: str,
               condition: str = "pre") -> Report:
@@ -141,7 +151,7 @@ class SkillLibrary:
         shape = s.precondition if condition == "pre" else s.postcondition
         if shape is None:
             return Report(True)
-        return validation.check(focused_graph(world, self.graph, shape, focus), self.graph, focus, shape)
+        return self._check(world, shape, focus)
 
 
 def validation_graph(world: WorldModel) -> Graph:
@@ -158,11 +168,21 @@ def focused_graph(world: WorldModel, shapes: Graph, shape: URIRef, focus: URIRef
     """What validating ``focus`` against ``shape`` looks at, read from the asserted and inferred
     facts along the shape's paths (see :func:`agrikb.validation.focus_extract`); the whole world
     for a shape that uses SHACL-SPARQL."""
-    asserted, inferred = world.graph(ASSERTED), world.graph(INFERRED)
+    engine = getattr(world.store, "oxigraph", None)
+    if engine is not None:  # straight to Oxigraph's indexes, not through rdflib's Graph API
+        graphs = [to_oxigraph(ASSERTED), to_oxigraph(INFERRED)]
 
-    def lookup(s, p, o):  # type: ignore[no-untyped-def]
-        yield from asserted.triples((s, p, o))
-        yield from inferred.triples((s, p, o))
+        def lookup(s, p, o):  # type: ignore[no-untyped-def]
+            pattern = [None if x is None else to_oxigraph(x) for x in (s, p, o)]
+            for g in graphs:
+                for q in engine.quads_for_pattern(*pattern, g):
+                    yield triple(q)
+    else:
+        asserted, inferred = world.graph(ASSERTED), world.graph(INFERRED)
+
+        def lookup(s, p, o):  # type: ignore[no-untyped-def]
+            yield from asserted.triples((s, p, o))
+            yield from inferred.triples((s, p, o))
 
     extract = validation.focus_extract(lookup, shapes, shape, focus)
     return validation_graph(world) if extract is None else extract

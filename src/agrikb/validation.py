@@ -192,3 +192,21 @@ def _step(triples: Iterable[tuple[Node, Node, Node]], out: Graph, end: int) -> s
         out.add(t)
         found.add(t[end])
     return found
+
+
+def reachable_shapes(shapes: Graph, shape: URIRef) -> Graph:
+    """The part of ``shapes`` that validating against ``shape`` can use: the statements about it and
+    about every node reached from it (nested shapes, paths, lists, prefixes)."""
+    out = Graph()
+    todo: list[Node] = [shape]
+    seen: set[Node] = set()
+    while todo:
+        node = todo.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        for t in shapes.triples((node, None, None)):
+            out.add(t)
+            if not isinstance(t[2], Literal):
+                todo.append(t[2])
+    return out

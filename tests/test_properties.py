@@ -981,7 +981,8 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
         return out
 
     def stores(oxigraph: bool = True) -> list[Any]:
-        # No user query on memory:oxigraph: its syntax errors are a known bug (see the end).
+        # memory:oxigraph is left out of user queries when it was a separate engine (its errors were a
+        # bug, pinned at the end); "memory", the default, is the same Oxigraph store now.
         odd = ["bogus", "disk:", "sparql:", "memory:x", "memory:rdflib"] + (["memory:oxigraph"] if oxigraph else [])
         spec = pick(st.sampled_from(["", "", "", "", "memory", "disk"]), st.sampled_from(odd))
         if not spec:

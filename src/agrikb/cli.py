@@ -356,8 +356,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     def store_options(cmd: argparse.ArgumentParser, dataset: bool = True) -> None:
         cmd.add_argument("--store", default="memory", metavar="SPEC",
-                         help="memory (default), disk:PATH (an Oxigraph database) or sparql:URL (a SPARQL "
-                              "1.1 server, e.g. sparql:http://127.0.0.1:7878)")
+                         help="memory (default: Oxigraph in memory), memory:rdflib (rdflib, the reference), "
+                              "disk:PATH (an Oxigraph database) or sparql:URL (a SPARQL 1.1 server, e.g. "
+                              "sparql:http://127.0.0.1:7878)")
         if dataset:
             cmd.add_argument("--dataset", metavar="NAME", help="which world model of a shared store")
 

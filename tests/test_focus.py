@@ -5,7 +5,6 @@ reach from the target (skills.focused_graph), and must judge exactly as validati
 from __future__ import annotations
 
 import pytest
-from rdflib.collection import Collection
 from rdflib.namespace import SH
 
 from agrikb import validation
@@ -39,20 +38,7 @@ def judgements(world: WorldModel, library: SkillLibrary) -> tuple[list, list]:
 
 def uses_sparql(library: SkillLibrary, shape: object) -> bool:
     """Whether the shape reaches a SHACL-SPARQL constraint through nested shapes."""
-    g, todo, seen = library.graph, [shape], set()
-    while todo:
-        s = todo.pop()
-        if s in seen:
-            continue
-        seen.add(s)
-        if (s, SH.sparql, None) in g:
-            return True
-        for p in (SH.node, SH.qualifiedValueShape, SH["not"], SH.property):
-            todo.extend(g.objects(s, p))
-        for p in (SH["and"], SH["or"], SH.xone):
-            for lst in g.objects(s, p):
-                todo.extend(Collection(g, lst))
-    return False
+    return (None, SH.sparql, None) in validation.reachable_shapes(library.graph, shape)
 
 
 @pytest.mark.parametrize("name", RUNS)

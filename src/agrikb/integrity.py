@@ -16,7 +16,7 @@ from rdflib.term import Node
 
 from . import validation
 from .namespace import AGK, GRAPH
-from .resources import data_dir, data_files
+from .resources import data_dir, ontology_triples
 from .validation import Report
 
 if TYPE_CHECKING:
@@ -40,10 +40,7 @@ def integrity_shapes() -> Graph:
 def class_hierarchy() -> frozenset[tuple[Node, Node, Node]]:
     """The ontology's subclass and type statements: what ``sh:class`` needs of the ontology (for the
     frames it defines, and for a node whose inferred classes are not computed yet)."""
-    g = Graph()
-    for f in data_files("ontology", ".ttl"):
-        g.parse(data=f.read_text(encoding="utf-8"), format="turtle")
-    return frozenset(t for p in (RDFS.subClassOf, RDF.type) for t in g.triples((None, p, None)))
+    return frozenset(t for t in ontology_triples() if t[1] in (RDFS.subClassOf, RDF.type))
 
 
 def extract(world: WorldModel, nodes: Iterable[Node]) -> Graph:

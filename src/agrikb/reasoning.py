@@ -31,7 +31,7 @@ VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.currentValue})
 # Statements that change the rule tables themselves (a world file defining classes or properties).
 SCHEMA_PREDICATES = frozenset({RDFS.subClassOf, RDFS.subPropertyOf, RDFS.domain, RDFS.range, OWL.inverseOf,
                                OWL.equivalentClass, OWL.equivalentProperty, OWL.propertyChainAxiom})
-SCHEMA_TYPES = frozenset({OWL.TransitiveProperty, OWL.SymmetricProperty})
+SCHEMA_TYPES = frozenset({OWL.Class, OWL.TransitiveProperty, OWL.SymmetricProperty})
 # Annotations change no entailment; leaving them out spares the reasoner their literals.
 _ANNOTATIONS = {RDFS.label, RDFS.comment, SKOS.definition, DCTERMS.description, OWL.versionInfo}
 
@@ -41,8 +41,8 @@ _SUBCLASS = ox.NamedNode(str(RDFS.subClassOf))
 _EQUIVALENT = ox.NamedNode(str(OWL.equivalentClass))
 _SAME_AS = ox.NamedNode(str(OWL.sameAs))
 _ASSERTED = ox.NamedNode(str(GRAPH.asserted))
-_SCHEMA = [ox.NamedNode(str(p)) for p in sorted(SCHEMA_PREDICATES | {OWL.equivalentClass})]
-_SCHEMA_TYPES = [ox.NamedNode(str(c)) for c in (OWL.Class, OWL.TransitiveProperty, OWL.SymmetricProperty)]
+_SCHEMA = [ox.NamedNode(str(p)) for p in sorted(SCHEMA_PREDICATES)]
+_SCHEMA_TYPES = [ox.NamedNode(str(c)) for c in sorted(SCHEMA_TYPES)]
 _VALUES = frozenset(ox.NamedNode(str(p)) for p in VALUE_PREDICATES)
 
 

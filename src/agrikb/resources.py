@@ -8,6 +8,7 @@ seen at once rather than a copy made at install time.
 
 from __future__ import annotations
 
+from functools import cache
 from importlib.resources import files
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -49,3 +50,14 @@ def query_text(name: str) -> str:
         raise UnknownTermError(f"no packaged query named {name!r}")
     return resource.read_text(encoding="utf-8")
 
+
+
+@cache
+def ontology_triples() -> frozenset[tuple]:
+    """The packaged ontology's statements, parsed once a process (every world model starts with them)."""
+    from rdflib import Graph
+
+    g = Graph()
+    for f in data_files("ontology", ".ttl"):
+        g.parse(data=f.read_text(encoding="utf-8"), format="turtle")
+    return frozenset(g)

@@ -157,18 +157,7 @@ def bound(text: str, bindings: dict[str, Node] | None) -> str:
     (checked) and literals (escaped by rdflib) are rendered."""
     if not bindings:
         return text
-    from .sparql import plain_iri
-
-    cells = []
-    for var, term in bindings.items():
-        if not var.isidentifier():
-            raise InputError(f"cannot bind {var!r}: not a variable name")
-        if isinstance(term, URIRef) and plain_iri(term):
-            cells.append(f"<{term}>")
-        elif isinstance(term, Literal) and (term.datatype is None or plain_iri(term.datatype)):
-            cells.append(term.n3())
-        else:
-            raise InputError(f"cannot bind ?{var} to {term!r}")
+    cells = [_render(var, term) for var, term in bindings.items()]
     body = "\n".join(ln for ln in text.splitlines() if not ln.lstrip().startswith("#"))
     where = re.search(r"\bWHERE\s*\{", body, re.IGNORECASE) or re.search(r"\{", body)
     if where is None:
@@ -199,6 +188,7 @@ def inline(text: str, bindings: dict[str, Node] | None) -> str:
 
 
 def _render(var: str, term: Node) -> str:
+    """One bound term as SPARQL text: a checked IRI or a literal escaped by rdflib, nothing else."""
     from .sparql import plain_iri
 
     if not var.isidentifier():

@@ -32,7 +32,7 @@ from .namespace import AGK, GRAPH, ID
 from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
 from .reasoning import ClosureFunction, Reasoner, as_reasoner, structural
 from .relations import Relation, as_vector, format_vector, kind_class
-from .resources import data_files
+from .resources import ontology_triples
 from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, Triple, open_store
 
 T = TypeVar("T")
@@ -152,10 +152,7 @@ class WorldModel:
         for prefix, ns in (("agk", str(AGK._NS)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
         if len(self.store.graph(ONTOLOGY)) == 0:
-            g = Graph()
-            for f in data_files("ontology", ".ttl"):
-                g.parse(data=f.read_text(encoding="utf-8"), format="turtle")
-            self.store.add(ONTOLOGY, g)
+            self.store.add(ONTOLOGY, ontology_triples())
 
     # ----------------------------------------------------------------- graphs and transactions
 

@@ -373,3 +373,22 @@ def test_the_abstract_state_is_the_same_on_oxigraph(planner_runs) -> None:
         Atom("blocked", ("look", "truss", "elsewhere")), Atom("blocked", ("move", "truss", "elsewhere")),
         Atom("blocked", ("follow", "peduncle", "stem"))}
     assert Atom("at", ("truss",)) in facts[0]
+
+
+@pytest.mark.parametrize("case", ["missing", "malformed", "unwritable"])
+def test_pddl_refuses_bad_input_with_one_message_and_writes_nothing(tmp_path: Path, capsys, case: str) -> None:
+    scenario, out = SCENARIOS / "planner-1-no-disturbance.toml", tmp_path / "pddl"
+    if case == "missing":
+        scenario = tmp_path / "nowhere.toml"
+    elif case == "malformed":
+        scenario = tmp_path / "broken.toml"
+        scenario.write_text('name = "x"\nworld = [', encoding="utf-8")
+    else:
+        (tmp_path / "a-file").write_text("", encoding="utf-8")
+        out = tmp_path / "a-file" / "pddl"
+    code = main(["pddl", "--scenario", str(scenario), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and str(scenario if case != "unwritable" else out) in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "pddl").exists()

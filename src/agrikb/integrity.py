@@ -46,7 +46,7 @@ def class_hierarchy() -> frozenset[tuple[Node, Node, Node]]:
 def extract(world: WorldModel, nodes: Iterable[Node]) -> Graph:
     """What the integrity shapes need to judge ``nodes``: the ontology's class hierarchy, the nodes'
     own triples, the types of the nodes they point to, and their part-whole ancestors."""
-    asserted, inferred = world.graph(GRAPH.asserted), world.graph(GRAPH.inferred)
+    store, asserted, inferred = world.store, (GRAPH.asserted,), (GRAPH.inferred,)
     g = Graph()
     for t in class_hierarchy():
         g.add(t)
@@ -57,20 +57,20 @@ def extract(world: WorldModel, nodes: Iterable[Node]) -> Graph:
         if node in seen:
             continue
         seen.add(node)
-        for t in asserted.triples((node, None, None)):
+        typed = False
+        for t in store.triples(asserted, (node, None, None)):
             g.add(t)
+            typed = typed or t[1] == RDF.type
             if isinstance(t[2], URIRef):
-                for typ in asserted.triples((t[2], RDF.type, None)):
-                    g.add(typ)
-                for typ in inferred.triples((t[2], RDF.type, None)):
+                for typ in store.triples(asserted + inferred, (t[2], RDF.type, None)):
                     g.add(typ)
             if t[1] == AGK.partOf:
                 todo.append(t[2])
-        for t in asserted.triples((None, AGK.hasPart, node)):
+        for t in store.triples(asserted, (None, AGK.hasPart, node)):
             g.add(t)
             todo.append(t[0])
-        if (node, RDF.type, None) in asserted:  # inferred types of a deleted node are stale
-            for t in inferred.triples((node, RDF.type, None)):
+        if typed:  # inferred types of a deleted node are stale
+            for t in store.triples(inferred, (node, RDF.type, None)):
                 g.add(t)
     return g
 

@@ -22,7 +22,6 @@ from .integrity import integrity_shapes
 from .loader import parse, read
 from .namespace import AGK, GRAPH
 from .resources import data_dir, data_files
-from .terms import to_oxigraph, triple
 from .validation import Report
 from .world import ASSERTED, INFERRED, ONTOLOGY, WorldModel
 
@@ -168,21 +167,8 @@ def focused_graph(world: WorldModel, shapes: Graph, shape: URIRef, focus: URIRef
     """What validating ``focus`` against ``shape`` looks at, read from the asserted and inferred
     facts along the shape's paths (see :func:`agrikb.validation.focus_extract`); the whole world
     for a shape that uses SHACL-SPARQL."""
-    engine = getattr(world.store, "oxigraph", None)
-    if engine is not None:  # straight to Oxigraph's indexes, not through rdflib's Graph API
-        graphs = [to_oxigraph(ASSERTED), to_oxigraph(INFERRED)]
-
-        def lookup(s, p, o):  # type: ignore[no-untyped-def]
-            pattern = [None if x is None else to_oxigraph(x) for x in (s, p, o)]
-            for g in graphs:
-                for q in engine.quads_for_pattern(*pattern, g):
-                    yield triple(q)
-    else:
-        asserted, inferred = world.graph(ASSERTED), world.graph(INFERRED)
-
-        def lookup(s, p, o):  # type: ignore[no-untyped-def]
-            yield from asserted.triples((s, p, o))
-            yield from inferred.triples((s, p, o))
+    def lookup(s, p, o):  # type: ignore[no-untyped-def]
+        return world.store.triples((ASSERTED, INFERRED), (s, p, o))
 
     extract = validation.focus_extract(lookup, shapes, shape, focus)
     return validation_graph(world) if extract is None else extract

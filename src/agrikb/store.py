@@ -37,6 +37,8 @@ class Store(Protocol):
     """What the world model needs from a quad store."""
 
     def graph(self, name: URIRef) -> Graph: ...
+    def triples(self, names: Iterable[URIRef], pattern: tuple[Node | None, Node | None, Node | None]
+                ) -> Iterator[Triple]: ...
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None: ...
     def remove(self, name: URIRef, triples: Iterable[Triple]) -> None: ...
     def replace(self, name: URIRef, triples: Iterable[Triple]) -> None: ...
@@ -64,6 +66,12 @@ class MemoryStore:
 
     def graph(self, name: URIRef) -> Graph:
         return self._ds.graph(name)
+
+    def triples(self, names: Iterable[URIRef], pattern: tuple[Node | None, Node | None, Node | None]
+                ) -> Iterator[Triple]:
+        """The triples of the named graphs that match ``pattern`` (None: any term), graph by graph."""
+        for name in names:
+            yield from self._ds.graph(name).triples(pattern)
 
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
         g = self._ds.graph(name)
@@ -233,6 +241,14 @@ class OxigraphMemoryStore(MemoryStore):
     def oxigraph(self) -> Any:
         """The pyoxigraph store itself, for bulk loading and for rules run inside the engine."""
         return self._ox
+
+    def triples(self, names: Iterable[URIRef], pattern: tuple[Node | None, Node | None, Node | None]
+                ) -> Iterator[Triple]:
+        # Straight to Oxigraph's indexes: the hot reads of a check, without rdflib's Graph API.
+        terms = [None if t is None else to_oxigraph(t) for t in pattern]
+        for name in names:
+            for q in self._ox.quads_for_pattern(*terms, to_oxigraph(name)):
+                yield triple(q)
 
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
         g = to_oxigraph(name)

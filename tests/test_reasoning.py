@@ -35,20 +35,27 @@ def loaded(files: list[Path], spec: str = "memory", reasoner: object = None) -> 
 THESIS = [WORLDS / "thesis-prior.ttl", WORLDS / "thesis-plant.ttl", WORLDS / "thesis-task.ttl"]
 
 
+# A full closure joins through Oxigraph's indexes below RuleReasoner.in_memory statements and over
+# Python sets above: both ways must give owlrl's closure.
+MODES = pytest.mark.parametrize("in_memory", [10**9, 0], ids=["indexes", "in-memory"])
+
+
+@MODES
 @pytest.mark.parametrize("files", [
     THESIS,
     THESIS + [EXTENSIONS / "clip.ttl", EXTENSIONS / "rfid-scan.ttl"],  # classes a world file defines
     THESIS[:2] + [WORLDS / "cutter.ttl", WORLDS / "harvest-task.ttl"],
 ], ids=["thesis", "thesis+extensions", "harvest"])
-def test_rules_give_owlrls_closure(files: list[Path]) -> None:
-    fast = closure(loaded(files))
+def test_rules_give_owlrls_closure(files: list[Path], in_memory: int) -> None:
+    fast = closure(loaded(files, reasoner=RuleReasoner(in_memory)))
     assert fast == closure(loaded(files, "memory:rdflib", owlrl_closure))
     assert sum(fast.values()) > 100
 
 
-def test_rules_give_owlrls_closure_on_a_generated_greenhouse(tmp_path: Path) -> None:
+@MODES
+def test_rules_give_owlrls_closure_on_a_generated_greenhouse(tmp_path: Path, in_memory: int) -> None:
     path = generate(tmp_path / "gh.ttl", 4, seed=3, progress=False)
-    fast = closure(loaded([path]))
+    fast = closure(loaded([path], reasoner=RuleReasoner(in_memory)))
     assert fast == closure(loaded([path], "memory:rdflib", owlrl_closure))
     # The mereology the decision loop relies on: a tomato is part of its plant and of the greenhouse.
     w = loaded([path])

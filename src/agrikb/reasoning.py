@@ -18,6 +18,7 @@ import pyoxigraph as ox
 from rdflib import OWL, RDF, RDFS, Graph, Literal, URIRef
 from rdflib.namespace import DCTERMS, SKOS
 
+from .bulkwrite import QuadWriter, paused_gc
 from .namespace import AGK, GRAPH
 from .resources import query_text
 from .store import Store, Triple
@@ -100,6 +101,12 @@ class _Tables:
             self.after.setdefault(p1, []).append((p2, q))
             self.before.setdefault(p2, []).append((p1, q))
 
+    def plan(self, p: Any) -> tuple[Any, ...]:
+        """What a statement with predicate ``p`` entails, gathered once per predicate: its
+        superproperties, domains, chains it ends, ranges, inverses, symmetry, chains it starts."""
+        return (self.superproperties.get(p, ()), self.domains.get(p, ()), self.before.get(p, ()),
+                self.ranges.get(p, ()), self.inverses.get(p, ()), p in self.symmetric, self.after.get(p, ()))
+
 
 class RuleReasoner:
     """The OWL 2 RL rules the ontology's axioms call for, over the store's own Oxigraph indexes.
@@ -110,6 +117,9 @@ class RuleReasoner:
     prp-symp, prp-trp, prp-spo2) then run semi-naively: each round looks only at the statements new
     in the last one, joining them with what is known by index lookups. A conclusion is kept when it
     is new and about a resource the asserted facts describe, as :func:`owlrl_closure` keeps them.
+    A few new statements (:meth:`absorb`) are joined through Oxigraph's indexes; a whole world of at
+    least ``in_memory`` statements is closed over Python sets and dictionaries and written in one
+    bulk load (a lookup costs 0.1 us there, 2 us through Oxigraph's API).
     (Measured: the same rules as SPARQL updates inside Oxigraph were slower by orders of magnitude,
     since Oxigraph evaluates ``FILTER NOT EXISTS`` again for every row and joins a round's new
     statements with every statement of a property by hashing; scratch graphs left Oxigraph's
@@ -117,90 +127,183 @@ class RuleReasoner:
     world is copied into a scratch Oxigraph store and the closure copied back.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, in_memory: int = 20_000) -> None:
+        self.in_memory = in_memory
         self._tables: tuple[Any, _Tables] | None = None  # the engine they were compiled on, and they
 
     def closure(self, store: Store) -> int:
         engine = _engine(store)
         if engine is None:
             return self._via_scratch(store)
-        engine.clear_graph(to_oxigraph(GRAPH.inferred))
-        self._tables = (engine, _compile(engine))
-        asserted = engine.quads_for_pattern(None, None, None, to_oxigraph(GRAPH.asserted))
-        return self._rounds(engine, self._tables[1], (q for q in asserted if q.predicate not in _VALUES))
+        inferred = to_oxigraph(GRAPH.inferred)
+        engine.clear_graph(inferred)
+        tables = _compile(engine)
+        self._tables = (engine, tables)
+        with paused_gc():
+            asserted = [(q.subject, q.predicate, q.object)
+                        for q in engine.quads_for_pattern(None, None, None, _ASSERTED) if q.predicate not in _VALUES]
+            if len(asserted) < self.in_memory:
+                return _rounds(_IndexFacts(engine), tables, asserted)
+            facts = _MemoryFacts(asserted, tables)
+            del asserted
+            total = _rounds(facts, tables, facts.asserted)
+            with QuadWriter(engine) as writer:
+                writer.add_triples(facts.inferred, inferred)
+            return total
 
     def absorb(self, store: Store, added: Sequence[Triple]) -> int:
         engine = _engine(store)
         if engine is None or changes_schema(added) or self._tables is None or self._tables[0] is not engine:
             before = len(store.graph(GRAPH.inferred))
             return self.closure(store) - before
-        return self._rounds(engine, self._tables[1], [quad(t, _ASSERTED) for t in structural(added)])
-
-    @staticmethod
-    def _rounds(engine: Any, tables: _Tables, delta: Iterable[Any]) -> int:
-        asserted, inferred = _ASSERTED, to_oxigraph(GRAPH.inferred)
-        described: dict[Any, bool] = {}
-        total = 0
-
-        # Within a round nothing is written, so each lookup is made once: a hub (the greenhouse, whose
-        # parts are many) is then looked up once a round, not once for each new statement about it.
-        @cache
-        def objects(s: Any, p: Any) -> list[Any]:
-            return [q.object for g in (asserted, inferred) for q in engine.quads_for_pattern(s, p, None, g)]
-
-        @cache
-        def subjects(p: Any, o: Any) -> list[Any]:
-            return [q.subject for g in (asserted, inferred) for q in engine.quads_for_pattern(None, p, o, g)]
-
-        while True:
-            objects.cache_clear()
-            subjects.cache_clear()
-            found: set[tuple[Any, Any, Any]] = set()
-            for q in delta:
-                s, p, o = q.subject, q.predicate, q.object
-                if p == _TYPE:
-                    found.update((s, _TYPE, c) for c in tables.supers.get(o, ()))
-                elif p == _SUBCLASS and s in tables.supers:  # scm-cls, scm-sco: a class a world file defines
-                    found.update((s, _SUBCLASS, c) for c in tables.supers[s])
-                    found.update(((s, _SUBCLASS, s), (s, _EQUIVALENT, s)))
-                found.update((s, sp, o) for sp in tables.superproperties.get(p, ()))
-                found.update((s, _TYPE, c) for c in tables.domains.get(p, ()))
-                for p1, q1 in tables.before.get(p, ()):
-                    found.update((x, q1, o) for x in subjects(p1, s))
-                if isinstance(o, ox.Literal):
-                    continue
-                found.update((o, _TYPE, c) for c in tables.ranges.get(p, ()))
-                found.update((o, ip, s) for ip in tables.inverses.get(p, ()))
-                if p in tables.symmetric:
-                    found.add((o, p, s))
-                for p2, q2 in tables.after.get(p, ()):
-                    found.update((s, q2, z) for z in objects(o, p2))
-            new = []
-            for s, p, o in found:
-                if isinstance(s, ox.Literal) or (p == _SAME_AS and s == o):
-                    continue
-                if ox.Quad(s, p, o, asserted) in engine or ox.Quad(s, p, o, inferred) in engine:
-                    continue
-                known = described.get(s)
-                if known is None:
-                    known = described[s] = next(engine.quads_for_pattern(s, None, None, asserted), None) is not None
-                if known:
-                    new.append(ox.Quad(s, p, o, inferred))
-            if not new:
-                return total
-            engine.extend(new)
-            total += len(new)
-            delta = new
+        delta = [(q.subject, q.predicate, q.object) for q in (quad(t, _ASSERTED) for t in structural(added))]
+        return _rounds(_IndexFacts(engine), self._tables[1], delta)
 
     def _via_scratch(self, store: Store) -> int:
         engine = ox.Store()
         for name in (GRAPH.ontology, GRAPH.asserted):
             g = to_oxigraph(name)
             engine.extend(quad(t, g) for t in store.graph(name) if t[1] not in VALUE_PREDICATES)
-        self._rounds(engine, _compile(engine), list(engine.quads_for_pattern(None, None, None, _ASSERTED)))
+        delta = [(q.subject, q.predicate, q.object) for q in engine.quads_for_pattern(None, None, None, _ASSERTED)]
+        _rounds(_IndexFacts(engine), _compile(engine), delta)
         closure = [triple(q) for q in engine.quads_for_pattern(None, None, None, to_oxigraph(GRAPH.inferred))]
         store.replace(GRAPH.inferred, closure)
         return len(closure)
+
+
+OxTriple = tuple[Any, Any, Any]
+
+
+class _IndexFacts:
+    """What is known, read from the store's Oxigraph indexes; conclusions are written there."""
+
+    def __init__(self, engine: Any) -> None:
+        self.engine = engine
+        self.inferred = to_oxigraph(GRAPH.inferred)
+        self._described: dict[Any, bool] = {}
+        self.objects = cache(self._objects)
+        self.subjects = cache(self._subjects)
+
+    def _objects(self, s: Any, p: Any) -> list[Any]:
+        return [q.object for g in (_ASSERTED, self.inferred) for q in self.engine.quads_for_pattern(s, p, None, g)]
+
+    def _subjects(self, p: Any, o: Any) -> list[Any]:
+        return [q.subject for g in (_ASSERTED, self.inferred) for q in self.engine.quads_for_pattern(None, p, o, g)]
+
+    def new_round(self) -> None:
+        # Within a round nothing is written, so each lookup is made once: a hub (the greenhouse, whose
+        # parts are many) is then looked up once a round, not once for each new statement about it.
+        self.objects.cache_clear()
+        self.subjects.cache_clear()
+
+    def unknown(self, found: set[OxTriple]) -> Iterable[OxTriple]:
+        engine, inferred = self.engine, self.inferred
+        return (t for t in found if ox.Quad(*t, _ASSERTED) not in engine and ox.Quad(*t, inferred) not in engine)
+
+    def described(self, s: Any) -> bool:
+        known = self._described.get(s)
+        if known is None:
+            known = self._described[s] = next(self.engine.quads_for_pattern(s, None, None, _ASSERTED), None) is not None
+        return known
+
+    def write(self, new: list[OxTriple]) -> None:
+        self.engine.extend(ox.Quad(s, p, o, self.inferred) for s, p, o in new)
+
+
+class _MemoryFacts:
+    """Every structural statement of the world in Python sets, indexed for the chains' joins only."""
+
+    def __init__(self, asserted: list[OxTriple], tables: _Tables) -> None:
+        self.asserted = asserted
+        self.inferred: list[OxTriple] = []
+        self._known = set(asserted)
+        self._subjects = {s for s, _, _ in asserted}
+        joined_forward = {p2 for links in tables.after.values() for p2, _ in links}
+        joined_backward = {p1 for links in tables.before.values() for p1, _ in links}
+        self._by_subject: dict[tuple[Any, Any], list[Any]] = {}
+        self._by_object: dict[tuple[Any, Any], list[Any]] = {}
+        self._forward, self._backward = joined_forward, joined_backward
+        self._index(asserted)
+
+    def _index(self, triples: Iterable[OxTriple]) -> None:
+        forward, backward = self._forward, self._backward
+        for s, p, o in triples:
+            if p in forward:
+                self._by_subject.setdefault((s, p), []).append(o)
+            if p in backward:
+                self._by_object.setdefault((p, o), []).append(s)
+
+    def new_round(self) -> None:
+        pass
+
+    def objects(self, s: Any, p: Any) -> list[Any]:
+        return self._by_subject.get((s, p), [])
+
+    def subjects(self, p: Any, o: Any) -> list[Any]:
+        return self._by_object.get((p, o), [])
+
+    def unknown(self, found: set[OxTriple]) -> Iterable[OxTriple]:
+        return found - self._known
+
+    def described(self, s: Any) -> bool:
+        return s in self._subjects
+
+    def write(self, new: list[OxTriple]) -> None:
+        self._known.update(new)
+        self.inferred.extend(new)
+        self._index(new)
+
+
+def _rounds(facts: _IndexFacts | _MemoryFacts, tables: _Tables, delta: Iterable[OxTriple]) -> int:
+    """Apply the rules semi-naively from ``delta`` until nothing new follows; the number of new
+    statements written through ``facts``."""
+    total = 0
+    objects, subjects, supers = facts.objects, facts.subjects, tables.supers
+    plans: dict[Any, tuple[Any, ...]] = {}
+    while True:
+        facts.new_round()
+        found: set[OxTriple] = set()
+        add = found.add
+        for s, p, o in delta:
+            plan = plans.get(p)
+            if plan is None:
+                plan = plans[p] = tables.plan(p)
+            superproperties, domains, before, ranges, inverses, symmetric, after = plan
+            if p == _TYPE:
+                for c in supers.get(o, ()):
+                    add((s, _TYPE, c))
+            elif p == _SUBCLASS and s in supers:  # scm-cls, scm-sco: a class a world file defines
+                for c in supers[s]:
+                    add((s, _SUBCLASS, c))
+                add((s, _SUBCLASS, s))
+                add((s, _EQUIVALENT, s))
+            for sp in superproperties:
+                add((s, sp, o))
+            for c in domains:
+                add((s, _TYPE, c))
+            for p1, q1 in before:
+                for x in subjects(p1, s):
+                    add((x, q1, o))
+            if isinstance(o, ox.Literal):
+                continue
+            for c in ranges:
+                add((o, _TYPE, c))
+            for ip in inverses:
+                add((o, ip, s))
+            if symmetric:
+                add((o, p, s))
+            for p2, q2 in after:
+                for z in objects(o, p2):
+                    add((s, q2, z))
+        new = [t for t in facts.unknown(found) if not isinstance(t[0], ox.Literal)
+               and not (t[1] == _SAME_AS and t[0] == t[2]) and facts.described(t[0])]
+        if not new:
+            return total
+        facts.write(new)
+        total += len(new)
+        # A concluded type entails nothing a closed superclass table did not give with it, unless
+        # rdf:type itself takes part in an axiom: such statements need no second look.
+        delta = new if any(plans.setdefault(_TYPE, tables.plan(_TYPE))) else [t for t in new if t[1] != _TYPE]
 
 
 def _compile(engine: Any) -> _Tables:

@@ -7,16 +7,20 @@ never on the whole greenhouse; a violation refuses the whole transaction.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from rdflib import RDF, RDFS, Graph, URIRef
+import pyoxigraph as ox
+from rdflib import RDF, RDFS, XSD, Graph, URIRef
+from rdflib.namespace import SH
 from rdflib.term import Node
 
 from . import validation
 from .namespace import AGK, GRAPH
 from .resources import data_dir, ontology_triples
+from .terms import to_oxigraph
 from .validation import Report
 
 if TYPE_CHECKING:
@@ -92,3 +96,111 @@ def check(world: WorldModel, nodes: Iterable[Node] | None = None) -> Report:
         report = validation.check_targets(extract(world, chunk), integrity_shapes(), chunk)
         failures += report.failures
     return Report(not failures, tuple(sorted(set(failures))))
+
+
+# ----------------------------------------------------------------- the shapes as plain checks, for bulk loads
+
+@dataclass(frozen=True)
+class PropertyCheck:
+    """One property shape of the subset a bulk load evaluates itself: a predicate path, counts,
+    a datatype, a class, and the shape's message."""
+
+    path: Any
+    message: str
+    min_count: int | None = None
+    max_count: int | None = None
+    datatype: Any = None
+    cls: Any = None
+
+
+@dataclass(frozen=True)
+class ShapeCheck:
+    """One node shape: its targets, its property shapes, and SPARQL selects with their messages."""
+
+    classes: frozenset[Any]
+    subjects_of: frozenset[Any]
+    nodes: frozenset[Any]
+    properties: tuple[PropertyCheck, ...]
+    selects: tuple[tuple[str, str], ...]
+
+
+_NODE_KEYS = {RDF.type, SH.targetClass, SH.targetSubjectsOf, SH.targetNode, SH.property, SH.sparql, SH.message,
+              SH.name, SH.description, RDFS.label, RDFS.comment}
+_PROPERTY_KEYS = {SH.path, SH.minCount, SH.maxCount, SH.datatype, SH["class"], SH.message, SH.name,
+                  SH.description, RDFS.label, RDFS.comment}
+_SPARQL_KEYS = {RDF.type, SH.select, SH.message, SH.prefixes}
+# SHACL's datatype constraint also refuses ill-typed literals: the numeric types a world holds.
+_NUMERIC = {str(XSD.double), str(XSD.float), str(XSD.decimal), str(XSD.integer)}
+
+
+@lru_cache(maxsize=1)
+def compiled() -> tuple[ShapeCheck, ...] | None:
+    """The integrity shapes as :class:`ShapeCheck` records, or None if one of them uses more of
+    SHACL than targets by class, subject or node, predicate paths, ``sh:minCount``,
+    ``sh:maxCount``, ``sh:datatype``, ``sh:class`` and SPARQL selects on ``$this``, each with a
+    message: pyshacl must judge such shapes (a bulk load then goes the ordinary way)."""
+    g = integrity_shapes()
+    out = []
+    for shape in sorted(set(g.subjects(RDF.type, SH.NodeShape))):
+        if set(g.predicates(shape)) - _NODE_KEYS or set(g.objects(shape, RDF.type)) != {SH.NodeShape}:
+            return None
+        properties = []
+        for prop in g.objects(shape, SH.property):
+            keys = set(g.predicates(prop))
+            path, message = g.value(prop, SH.path), g.value(prop, SH.message)
+            if keys - _PROPERTY_KEYS or not isinstance(path, URIRef) or message is None:
+                return None
+            counts = (g.value(prop, k) for k in (SH.minCount, SH.maxCount))
+            terms = (g.value(prop, k) for k in (SH.datatype, SH["class"]))
+            properties.append(PropertyCheck(to_oxigraph(path), str(message),
+                                            *(int(v) if v is not None else None for v in counts),
+                                            *(to_oxigraph(v) if v is not None else None for v in terms)))
+        selects = []
+        for constraint in g.objects(shape, SH.sparql):
+            select, message = g.value(constraint, SH.select), g.value(constraint, SH.message)
+            if set(g.predicates(constraint)) - _SPARQL_KEYS or select is None or message is None:
+                return None
+            prefixes = "".join(f"PREFIX {g.value(d, SH.prefix)}: <{g.value(d, SH.namespace)}>\n"
+                               for p in g.objects(constraint, SH.prefixes) for d in g.objects(p, SH.declare))
+            selects.append((prefixes + str(select).replace("$this", "?this"), str(message)))
+        out.append(ShapeCheck(*(frozenset(to_oxigraph(t) for t in g.objects(shape, k))
+                                for k in (SH.targetClass, SH.targetSubjectsOf, SH.targetNode)),
+                              tuple(properties), tuple(selects)))
+    return tuple(out)
+
+
+def _conforms_to_datatype(value: Any, datatype: Any) -> bool:
+    if not isinstance(value, ox.Literal) or value.datatype != datatype:
+        return False
+    if datatype.value in _NUMERIC:
+        try:
+            (int if datatype.value == str(XSD.integer) else float)(value.value)
+        except ValueError:
+            return False
+    return True
+
+
+def check_facts(checks: Sequence[ShapeCheck], focus: Iterable[Any], objects: Callable[[Any, Any], Sequence[Any]],
+                classes: Callable[[Any], set[Any]]) -> list[str]:
+    """The failures of ``focus`` nodes (pyoxigraph terms) against ``checks``' property shapes, each
+    ``"node: message"`` as pyshacl's report gives them. ``objects(node, predicate)`` and
+    ``classes(node)`` (every class, superclasses included) read the world as it would be."""
+    failures = set()
+    for node in focus:
+        mine = None
+        for shape in checks:
+            if not (shape.nodes and node in shape.nodes
+                    or shape.subjects_of and any(objects(node, p) for p in shape.subjects_of)):
+                mine = classes(node) if mine is None else mine
+                if not shape.classes & mine:
+                    continue
+            for prop in shape.properties:
+                values = objects(node, prop.path)
+                if (prop.min_count is not None and len(values) < prop.min_count
+                        or prop.max_count is not None and len(values) > prop.max_count
+                        or prop.datatype is not None and not all(_conforms_to_datatype(v, prop.datatype)
+                                                                 for v in values)
+                        or prop.cls is not None and not all(
+                            not isinstance(v, ox.Literal) and prop.cls in classes(v) for v in values)):
+                    failures.add(f"{node.value}: {prop.message}")
+    return sorted(failures)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from decimal import Decimal
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rdflib import OWL, RDF, RDFS, XSD, Dataset, Graph, Literal, URIRef
@@ -83,9 +83,19 @@ def read(source: str | Path, data: str | None, fmt: str | None) -> tuple[str, st
 
 
 def load_into(world: WorldModel, source: str | Path, *, data: str | None = None,
-              fmt: str | None = None) -> None:
-    """Check a world file and add it to ``world``; on any error ``world`` is left as it was."""
+              fmt: str | None = None, bulk: bool | None = None) -> None:
+    """Check a world file and add it to ``world``; on any error ``world`` is left as it was.
+
+    A large file goes through :mod:`agrikb.bulk` where it applies (``bulk``: True or False to
+    choose, None for files of at least :data:`agrikb.bulk.BULK_BYTES`); the world is the same.
+    """
+    from . import bulk as bulk_loader
+
     label, text, fmt = read(source, data, fmt)
+    if bulk is None:
+        bulk = len(text) >= bulk_loader.BULK_BYTES
+    if bulk and bulk_loader.applies(world, fmt) and bulk_loader.load(world, label, text, fmt):
+        return
     ds = parse(label, text, fmt)
     for graph in ds.graphs():
         _check_iris(label, graph)
@@ -289,7 +299,14 @@ def _check_part_cycles(world: WorldModel, label: str, g: Graph) -> None:
             edges.setdefault(p, set()).add(w)
         for w, p in gr.subject_objects(AGK.hasPart):
             edges.setdefault(p, set()).add(w)
-    state: dict[Node, int] = {}
+    node = part_cycle(edges)
+    if node is not None:
+        raise IntegrityError(f"{label}: part-whole cycle through {node}")
+
+
+def part_cycle(edges: dict[Any, set[Any]]) -> Any:
+    """A node on a cycle of part -> whole ``edges``, or None."""
+    state: dict[Any, int] = {}
     for start in list(edges):
         if state.get(start):
             continue
@@ -302,7 +319,8 @@ def _check_part_cycles(world: WorldModel, label: str, g: Graph) -> None:
                 state[node] = 2
                 stack.pop()
             elif state.get(nxt) == 1:
-                raise IntegrityError(f"{label}: part-whole cycle through {nxt}")
+                return nxt
             elif not state.get(nxt):
                 state[nxt] = 1
                 stack.append((nxt, iter(edges.get(nxt, ()))))
+    return None

@@ -723,11 +723,13 @@ class WorldModel:
 
     # ----------------------------------------------------------------- files
 
-    def load(self, source: str | Path, *, data: str | None = None, fmt: str | None = None) -> None:
-        """Add a world file (Turtle, or TriG as saved by :meth:`save`); see :mod:`agrikb.loader`."""
+    def load(self, source: str | Path, *, data: str | None = None, fmt: str | None = None,
+             bulk: bool | None = None) -> None:
+        """Add a world file (Turtle, or TriG as saved by :meth:`save`); see :mod:`agrikb.loader`
+        (``bulk``: load through :mod:`agrikb.bulk`, True, False or None for large files)."""
         from .loader import load_into
 
-        load_into(self, source, data=data, fmt=fmt)
+        load_into(self, source, data=data, fmt=fmt, bulk=bulk)
 
     def dataset(self, *, include_ontology: bool = False) -> Dataset:
         """The world graphs as an rdflib dataset (a copy)."""

@@ -1,0 +1,453 @@
+"""Loading a large world file (a greenhouse) in bulk: the same checks and the same world as
+:mod:`agrikb.loader`, at a fraction of the cost.
+
+The ordinary loader parses with rdflib, writes statement by statement into a journaled transaction
+and has pyshacl judge every written node: about 10 ms a plant, hours for 10,000 plants. Here
+Oxigraph parses the file, the loader's checks run over Python dictionaries of pyoxigraph terms, the
+integrity shapes run as the plain checks :func:`agrikb.integrity.compiled` makes of them (their
+SPARQL selects in Oxigraph), and everything is written by one
+:class:`~agrikb.bulkwrite.QuadWriter`; the inferred graph is then computed from scratch.
+
+It applies (:func:`applies`) to Turtle and N-Triples files on the default store (Oxigraph in
+memory) outside a transaction, when the integrity shapes compile. It hands a file back to the
+ordinary loader (``load`` returns False, before writing anything) when the file does not parse
+(rdflib then names the line), restates objects or relations the world has already, or carries
+topological relation records or current values of its own. tests/test_bulk.py loads the same files
+both ways and compares the worlds and the messages.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any
+from urllib.parse import quote
+
+import pyoxigraph as ox
+from rdflib import OWL, RDF, RDFS, XSD, URIRef
+
+from . import integrity
+from .bulkwrite import QuadWriter, paused_gc
+from .errors import IntegrityError, UnknownTermError
+from .loader import FOREIGN_OK, part_cycle
+from .namespace import AGK, GRAPH, ID
+from .provenance import Nominal, value_triples
+from .sparql import plain_iri
+from .store import OxigraphMemoryStore
+from .terms import from_oxigraph, to_oxigraph
+
+if TYPE_CHECKING:
+    from .world import WorldModel
+
+BULK_BYTES = 1 << 20  # from about 30 generated plants up; smaller files go the ordinary way
+FORMATS = {"turtle": ox.RdfFormat.TURTLE, "nt": ox.RdfFormat.N_TRIPLES}
+OxTriple = tuple[Any, Any, Any]
+
+
+def _n(term: URIRef) -> ox.NamedNode:
+    return to_oxigraph(term)  # type: ignore[return-value]
+
+
+TYPE, SUBCLASS, OWL_CLASS, NAME = _n(RDF.type), _n(RDFS.subClassOf), _n(OWL.Class), _n(AGK.name)
+SOURCE, TARGET, XYZ = _n(AGK.source), _n(AGK.target), (_n(AGK.x), _n(AGK.y), _n(AGK.z))
+MODEL, FRAME, LOCATES, CURRENT = _n(AGK.model), _n(AGK.inFrame), _n(AGK.locates), _n(AGK.currentValue)
+PART_OF, HAS_PART, CONNECTION = _n(AGK.partOf), _n(AGK.hasPart), _n(AGK.connection)
+CONNECTS, ATTACHED = _n(AGK.connects), _n(AGK.attachedTo)
+TOPOGRAPHIC, PHYSICAL, TOPOLOGICAL = _n(AGK.TopographicRelation), _n(AGK.PhysicalRelation), _n(AGK.TopologicalRelation)
+OBJECT, WORLD_FRAME, DOUBLE = _n(AGK.PhysicalObject), _n(AGK.WorldFrame), _n(XSD.double)
+ASSERTED, INFERRED, PROVENANCE, ONTOLOGY = (_n(g) for g in (GRAPH.asserted, GRAPH.inferred, GRAPH.provenance,
+                                                            GRAPH.ontology))
+# Literals whose lexical form is a plain decimal or double are read with float(); any other literal
+# goes through rdflib, as the ordinary loader reads it.
+_PLAIN_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+_NUMBER_TYPES = {str(XSD.decimal), str(XSD.double), str(XSD.integer), str(XSD.float)}
+_AGK = str(AGK._NS)
+_GENID = f"{ID}.well-known/genid/"
+_INTEGER = _n(XSD.integer)
+
+
+def applies(world: WorldModel, fmt: str) -> bool:
+    """Whether a file of format ``fmt`` may be loaded in bulk into ``world``."""
+    store = world.store
+    return (type(store) is OxigraphMemoryStore and store._journal is None and world._depth == 0
+            and fmt in FORMATS and integrity.compiled() is not None)
+
+
+class _Fallback(Exception):  # noqa: N818 - not an error: the file goes to the ordinary loader
+    """The file needs the ordinary loader."""
+
+
+def load(world: WorldModel, label: str, text: str, fmt: str) -> bool:
+    """Check ``text`` and add it to ``world`` in bulk; False (nothing written) if the ordinary loader
+    must read it instead. Raises what the ordinary loader raises, with the same messages."""
+    try:
+        with paused_gc():
+            _Load(world, label, text, fmt).run()
+    except _Fallback:
+        return False
+    return True
+
+
+class _Load:
+    """One bulk load: the file's triples, indexed, checked, then written."""
+
+    def __init__(self, world: WorldModel, label: str, text: str, fmt: str) -> None:
+        self.world, self.label, self.engine = world, label, world.store.oxigraph  # type: ignore[attr-defined]
+        try:
+            parsed = ox.parse(text.encode("utf-8"), format=FORMATS[fmt])
+            self.triples = [(_skolem(q.subject), q.predicate, _skolem(q.object)) for q in parsed]
+        except (SyntaxError, ValueError):
+            raise _Fallback from None
+        self.index: dict[tuple[Any, Any], list[Any]] = {}
+        for s, p, o in self.triples:
+            self.index.setdefault((s, p), []).append(o)
+        self.subjects = {s for s, _, _ in self.triples}
+        self._supers: dict[Any, frozenset[Any]] = {}
+
+    # -------------------------------------------------------------- reading the world and the file
+
+    def values(self, s: Any, p: Any) -> list[Any]:
+        return self.index.get((s, p), [])
+
+    def world_triples(self, s: Any = None, p: Any = None, o: Any = None, graph: Any = ASSERTED) -> Iterable[Any]:
+        return self.engine.quads_for_pattern(s, p, o, graph)
+
+    def supers(self, cls: Any) -> frozenset[Any]:
+        """``cls`` and every class above it (ontology, world and file)."""
+        found = self._supers.get(cls)
+        if found is None:
+            seen, todo = {cls}, [cls]
+            while todo:
+                c = todo.pop()
+                above = [q.object for g in (ONTOLOGY, ASSERTED) for q in self.world_triples(c, SUBCLASS, None, g)]
+                for d in above + self.values(c, SUBCLASS):
+                    if d not in seen:
+                        seen.add(d)
+                        todo.append(d)
+            found = self._supers[cls] = frozenset(seen)
+        return found
+
+    def fail(self, cls: type[Exception], text: str) -> None:
+        raise cls(f"{self.label}: {text}")
+
+    # -------------------------------------------------------------- the ordinary loader's checks
+
+    def run(self) -> None:
+        self.check_iris()
+        self.check_terms()
+        objects = self.find_objects()
+        names = self.name_objects(objects)
+        known = objects | self.world_objects
+        extra: list[OxTriple] = [(s, NAME, ox.Literal(n)) for s, n in names.items()]
+        dropped: set[OxTriple] = {(s, NAME, o) for s in objects for o in self.values(s, NAME)}
+        ends: dict[tuple[Any, frozenset[Any]], Any] = {}
+        world_pairs = self.world_pairs()
+        relations = []
+        for rel in sorted({s for s, p, o in self.triples if p == TYPE and o == TOPOGRAPHIC}, key=_key):
+            src, tgt = self.one(rel, SOURCE, known), self.one(rel, TARGET, known)
+            if src == tgt:
+                self.fail(IntegrityError, f"relation {rel.value} joins {src.value} to itself")
+            self.one_per_pair(ends, world_pairs, TOPOGRAPHIC, rel, src, tgt)
+            vec = [_double(self.number(rel, p)) for p in XYZ]
+            dropped.update((rel, p, o) for p in XYZ for o in self.values(rel, p))
+            extra += [(rel, p, c) for p, c in zip(XYZ, vec, strict=True)]
+            extra.append((src, LOCATES, tgt))
+            if not self.values(rel, FRAME):
+                extra.append((rel, FRAME, WORLD_FRAME))
+            relations.append((rel, vec))
+        for rel in sorted({s for s, p, o in self.triples if p == TYPE and o == PHYSICAL}, key=_key):
+            self.one_per_pair(ends, world_pairs, PHYSICAL, rel, self.one(rel, SOURCE, known),
+                              self.one(rel, TARGET, known))
+            if len(self.values(rel, MODEL)) != 1:
+                self.fail(IntegrityError, f"physical relation {rel.value} needs exactly one agk:model")
+            relations.append((rel, None))
+        connections = self.connections(known)
+        self.check_part_cycles()
+
+        asserted = [t for t in self.triples if t not in dropped] + extra
+        records, provenance = self.records(relations, connections, names)
+        asserted += records
+        self.check_integrity(asserted)
+        self.write(asserted, provenance)
+
+    def check_iris(self) -> None:
+        seen: set[Any] = set()
+        for triple in self.triples:
+            for term in triple:
+                if isinstance(term, ox.Literal):
+                    term = term.datatype
+                if isinstance(term, ox.NamedNode) and term not in seen:
+                    seen.add(term)
+                    if not plain_iri(URIRef(term.value)):
+                        self.fail(_input_error(), f"malformed IRI <{term.value}> (spaces and <>\"{{}}|^`\\ are "
+                                                  "not allowed)")
+
+    def check_terms(self) -> None:
+        known = {q.subject for q in self.world_triples(graph=ONTOLOGY)} | self.subjects
+        for triple in self.triples:
+            for term in triple:
+                if isinstance(term, ox.NamedNode) and term.value.startswith(_AGK) and term not in known:
+                    self.fail(UnknownTermError, f"unknown term agk:{term.value[len(_AGK):]}")
+
+    def find_objects(self) -> set[Any]:
+        classes = {q.subject for g in (ONTOLOGY, ASSERTED) for q in self.world_triples(None, TYPE, OWL_CLASS, g)}
+        classes |= {s for s, p, o in self.triples if p == TYPE and o == OWL_CLASS or p == SUBCLASS}
+        self.world_objects = {q.subject for q in self.world_triples(None, NAME, None)}
+        self.world_names = {q.object.value for q in self.world_triples(None, NAME, None)}
+        objects: set[Any] = set()
+        for s, p, cls in self.triples:
+            if p != TYPE:
+                continue
+            if cls not in classes and not cls.value.startswith(FOREIGN_OK):
+                self.fail(UnknownTermError, f"{s.value} has unknown class {cls.value}; define it with "
+                                            "rdfs:subClassOf an agrikb class")
+            if OBJECT in self.supers(cls):
+                if isinstance(s, ox.Literal):
+                    self.fail(IntegrityError, "a literal cannot be an object")
+                objects.add(s)
+        if objects & self.world_objects:
+            raise _Fallback  # the ordinary loader knows how an existing object may be restated
+        return objects
+
+    def name_objects(self, objects: set[Any]) -> dict[Any, str]:
+        from .world import name_from_iri
+
+        names: dict[Any, str] = {}
+        taken: set[str] = set()
+        for s in sorted(objects, key=_key):
+            given = self.values(s, NAME)
+            if len(given) > 1:
+                self.fail(IntegrityError, f"{s.value} has {len(given)} names")
+            name = given[0].value if given else name_from_iri(URIRef(s.value))
+            if not name or name != name.strip():
+                self.fail(IntegrityError, f"{s.value} has an empty or padded name {name!r}")
+            if name in taken or name in self.world_names:
+                self.fail(IntegrityError, f"two objects are called {name!r}")
+            taken.add(name)
+            names[s] = name
+        return names
+
+    def world_pairs(self) -> dict[Any, set[frozenset[Any]]]:
+        out: dict[Any, set[frozenset[Any]]] = {}
+        for kind in (TOPOGRAPHIC, PHYSICAL):
+            for q in self.world_triples(None, TYPE, kind):
+                ends = [next(iter(self.world_triples(q.subject, p)), None) for p in (SOURCE, TARGET)]
+                if all(e is not None for e in ends):
+                    out.setdefault(kind, set()).add(frozenset(e.object for e in ends))  # type: ignore[union-attr]
+        return out
+
+    def one(self, rel: Any, p: Any, objects: set[Any]) -> Any:
+        if next(iter(self.world_triples(rel)), None) is not None:
+            raise _Fallback  # a relation the world has: the ordinary loader restates its value
+        if self.values(rel, TOPOLOGICAL) or self.values(rel, CURRENT):
+            raise _Fallback
+        vals = self.values(rel, p)
+        local = p.value[len(_AGK):]
+        if len(vals) != 1:
+            self.fail(IntegrityError, f"relation {rel.value} needs exactly one agk:{local}, found {len(vals)}")
+        if vals[0] not in objects:
+            self.fail(UnknownTermError, f"relation {rel.value}: agk:{local} {vals[0].value} is not a known object")
+        return vals[0]
+
+    def one_per_pair(self, ends: dict[tuple[Any, frozenset[Any]], Any], world: dict[Any, set[frozenset[Any]]],
+                     kind: Any, rel: Any, src: Any, tgt: Any) -> None:
+        key = (kind, frozenset((src, tgt)))
+        if ends.setdefault(key, rel) != rel or key[1] in world.get(kind, ()):
+            self.fail(IntegrityError, f"{rel.value} is a second {kind.value[len(_AGK):]} between {src.value} and "
+                                      f"{tgt.value}; one relation per pair of objects, with its history as revisions")
+
+    def number(self, rel: Any, p: Any) -> float:
+        vals = self.values(rel, p)
+        what, local = f"relation {rel.value}", p.value[len(_AGK):]
+        if len(vals) != 1:
+            self.fail(IntegrityError, f"{what}: expected exactly one agk:{local}, found {len(vals)}")
+        v = vals[0]
+        if isinstance(v, ox.Literal) and v.datatype.value in _NUMBER_TYPES and _PLAIN_NUMBER.match(v.value):
+            f = float(v.value)
+        else:
+            value = from_oxigraph(v).toPython() if isinstance(v, ox.Literal) else None
+            if not isinstance(value, int | float) and type(value).__name__ != "Decimal" or isinstance(value, bool):
+                self.fail(IntegrityError, f"{what}: agk:{local} must be a number, got {from_oxigraph(v).n3()}")
+            f = float(value)  # type: ignore[arg-type]
+        if not math.isfinite(f):
+            self.fail(IntegrityError, f"{what}: agk:{local} must be finite, got {v.value}")
+        return f
+
+    def connections(self, known: set[Any]) -> list[tuple[Any, Any, Any]]:
+        out = []
+        for prop in (CONNECTS, ATTACHED):
+            for a, p, b in self.triples:
+                if p != prop:
+                    continue
+                for end in (a, b):
+                    if end not in known:
+                        self.fail(UnknownTermError, f"{a.value} {prop.value[len(_AGK):]} {b.value}: {end.value} "
+                                                    "is not a known object")
+                if a == b:
+                    self.fail(IntegrityError, f"{a.value} is connected to itself")
+                out.append((a, b, prop))
+        if any(s == TOPOLOGICAL for s in (o for _, p, o in self.triples if p == TYPE)):
+            raise _Fallback
+        return out
+
+    def check_part_cycles(self) -> None:
+        edges: dict[Any, set[Any]] = {}
+        pairs = [(q.subject, q.object) for q in self.world_triples(None, PART_OF)]
+        pairs += [(q.object, q.subject) for q in self.world_triples(None, HAS_PART)]
+        pairs += [(s, o) for s, p, o in self.triples if p == PART_OF] + [(o, s) for s, p, o in self.triples
+                                                                          if p == HAS_PART]
+        for part, whole in pairs:
+            edges.setdefault(part, set()).add(whole)
+        node = part_cycle(edges)
+        if node is not None:
+            self.fail(IntegrityError, f"part-whole cycle through {node.value}")
+
+    # -------------------------------------------------------------- what the load writes
+
+    def records(self, relations: list[tuple[Any, list[ox.Literal] | None]], connections: list[tuple[Any, Any, Any]],
+                names: dict[Any, str]) -> tuple[list[OxTriple], list[OxTriple]]:
+        """The current value of each new relation and its provenance, and a topological relation
+        record for each new connection, as :meth:`WorldModel.connect` writes them."""
+        world = self.world
+        source = Nominal(self.label)
+        template = _ValueTemplate(source, world.clock(), world)
+        asserted: list[OxTriple] = []
+        provenance: list[OxTriple] = list(template.shared)
+        suffix = f"@{quote(world.writer, safe='')}" if world.writer else ""
+
+        def value_of(rel: Any, vec: Sequence[ox.Literal] | None) -> None:
+            revision = 1
+            value = ox.NamedNode(f"{rel.value}/value/{revision}{suffix}")
+            while next(iter(self.world_triples(value, None, None, PROVENANCE)), None) is not None:
+                revision += 1
+                value = ox.NamedNode(f"{rel.value}/value/{revision}{suffix}")
+            asserted.append((rel, CURRENT, value))
+            provenance.extend(template.of(value, rel, revision, vec))
+
+        for rel, vec in relations:
+            value_of(rel, vec)
+        joined: set[frozenset[Any]] = set()
+        for a, b, prop in sorted(connections, key=lambda c: (c[0].value, c[1].value, c[2].value)):
+            pair = frozenset((a, b))
+            if pair in joined:
+                continue
+            an, bn = names.get(a) or world.name(from_oxigraph(a)), names.get(b) or world.name(from_oxigraph(b))  # type: ignore[arg-type]
+            if a not in names and b not in names and world.relation(an, bn, "topological") is not None:
+                raise _Fallback  # a connection the world has: a new value of it
+            joined.add(pair)
+            rel = ox.NamedNode(str(ID[f"relation/topological/{quote(an, safe='')}/{quote(bn, safe='')}"]))
+            asserted += [(rel, TYPE, TOPOLOGICAL), (rel, SOURCE, a), (rel, TARGET, b), (rel, CONNECTION, prop)]
+            value_of(rel, None)
+        return asserted, provenance
+
+    def check_integrity(self, asserted: list[OxTriple]) -> None:
+        """The integrity shapes on every node the load writes, as the end of a transaction checks
+        them: property shapes here, over the file and the world; SPARQL selects after writing."""
+        checks = integrity.compiled()
+        assert checks is not None
+        index: dict[tuple[Any, Any], list[Any]] = {}
+        for s, p, o in asserted:
+            index.setdefault((s, p), []).append(o)
+        new = {s for s in {s for s, _, _ in asserted} if next(iter(self.world_triples(s)), None) is None}
+        self.new = new
+        classes: dict[Any, set[Any]] = {}
+
+        def objects(s: Any, p: Any) -> list[Any]:
+            found = index.get((s, p), [])
+            if s not in new:
+                found = found + [q.object for q in self.world_triples(s, p) if q.object not in found]
+            return found
+
+        def classes_of(node: Any) -> set[Any]:
+            known = classes.get(node)
+            if known is None:
+                types = set(index.get((node, TYPE), []))
+                if node not in new:
+                    types |= {q.object for g in (ONTOLOGY, ASSERTED, INFERRED)
+                              for q in self.world_triples(node, TYPE, None, g)}
+                known = classes[node] = set().union(*(self.supers(t) for t in types)) if types else set()
+            return known
+
+        failures = integrity.check_facts(checks, {s for s, _, _ in asserted}, objects, classes_of)
+        if failures:
+            raise IntegrityError(f"the write would break the world model: {'; '.join(failures)}")
+        self.focus = {s for s, _, _ in asserted}
+
+    def write(self, asserted: list[OxTriple], provenance: list[OxTriple]) -> None:
+        engine = self.engine
+        fresh = [t for t in asserted if t[0] in self.new or ox.Quad(*t, ASSERTED) not in engine]
+        with QuadWriter(engine) as writer:
+            writer.add_triples(fresh, ASSERTED)
+            writer.add_triples(provenance, PROVENANCE)
+        failures = sorted({f"{row['this'].value}: {message}"
+                           for shape in integrity.compiled() or () for select, message in shape.selects
+                           for row in engine.query(select, default_graph=[ONTOLOGY, ASSERTED, INFERRED])
+                           if row["this"] in self.focus})
+        if failures:
+            for s, p, o in fresh:
+                engine.remove(ox.Quad(s, p, o, ASSERTED))
+            for s, p, o in provenance:
+                engine.remove(ox.Quad(s, p, o, PROVENANCE))
+            raise IntegrityError(f"the write would break the world model: {'; '.join(failures)}")
+        self.world._stale = True  # the closure is computed again, over the whole world
+        self.world._added = []
+
+
+class _ValueTemplate:
+    """:func:`agrikb.provenance.value_triples` of one nominal value, made once, then filled in for
+    each relation: the provenance the ordinary loader writes, without its cost per value."""
+
+    VALUE, RELATION = URIRef("urn:agrikb:template:value"), URIRef("urn:agrikb:template:relation")
+
+    def __init__(self, origin: Nominal, at: Any, world: WorldModel) -> None:
+        import numpy as np
+
+        def triples(vector: Any) -> list[OxTriple]:
+            return [tuple(to_oxigraph(x) for x in t) for t in value_triples(  # type: ignore[misc]
+                self.VALUE, self.RELATION, 1, vector, origin, None, at, world._robot_of)]
+
+        value, relation = to_oxigraph(self.VALUE), to_oxigraph(self.RELATION)
+        with_vector, without = triples(np.zeros(3)), triples(None)
+        self.shared = [t for t in without if t[0] != value]
+        revision = _n(AGK.revision)
+
+        def plan(triples: list[OxTriple]) -> list[tuple[Any, Any]]:
+            # (predicate, object or what fills it in: a component's index, "relation", "revision")
+            return [(p, XYZ.index(p) if p in XYZ else "relation" if o == relation else "revision" if p == revision
+                     else o) for s, p, o in triples if s == value]
+
+        self._with, self._without = plan(with_vector), plan(without)
+
+    def of(self, value: Any, rel: Any, revision: int, vector: Sequence[ox.Literal] | None) -> list[OxTriple]:
+        """The value's own triples (the shared agent's are in :attr:`shared`)."""
+        number = ox.Literal(str(revision), datatype=_INTEGER)
+        out = []
+        for p, o in self._with if vector is not None else self._without:
+            if isinstance(o, int):
+                o = vector[o]  # type: ignore[index]
+            elif o == "relation":
+                o = rel
+            elif o == "revision":
+                o = number
+            out.append((value, p, o))
+        return out
+
+
+def _double(c: float) -> ox.Literal:
+    # rdflib writes a double's lexical form as Python's repr (agrikb.world writes them through rdflib)
+    return ox.Literal(repr(float(c)), datatype=DOUBLE)
+
+
+def _key(term: Any) -> str:
+    return term.value
+
+
+def _skolem(term: Any) -> Any:
+    return ox.NamedNode(_GENID + term.value) if isinstance(term, ox.BlankNode) else term
+
+
+def _input_error() -> type[Exception]:
+    from .errors import InputError
+
+    return InputError

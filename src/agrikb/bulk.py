@@ -271,7 +271,7 @@ class _Load:
                 self.fail(IntegrityError, f"{what}: agk:{local} must be a number, got {from_oxigraph(v).n3()}")
             f = float(value)  # type: ignore[arg-type]
         if not math.isfinite(f):
-            self.fail(IntegrityError, f"{what}: agk:{local} must be finite, got {v.value}")
+            self.fail(IntegrityError, f"{what}: agk:{local} must be finite, got {from_oxigraph(v)}")
         return f
 
     def connections(self, known: set[Any]) -> list[tuple[Any, Any, Any]]:
@@ -299,7 +299,7 @@ class _Load:
                                                                           if p == HAS_PART]
         for part, whole in pairs:
             edges.setdefault(part, set()).add(whole)
-        node = part_cycle(edges)
+        node = part_cycle(edges, key=_key)
         if node is not None:
             self.fail(IntegrityError, f"part-whole cycle through {node.value}")
 
@@ -339,6 +339,8 @@ class _Load:
             rel = ox.NamedNode(str(ID[f"relation/topological/{quote(an, safe='')}/{quote(bn, safe='')}"]))
             asserted += [(rel, TYPE, TOPOLOGICAL), (rel, SOURCE, a), (rel, TARGET, b), (rel, CONNECTION, prop)]
             value_of(rel, None)
+        if len(provenance) == len(template.shared):
+            del provenance[:]  # no value: no agent to attribute one to
         return asserted, provenance
 
     def check_integrity(self, asserted: list[OxTriple]) -> None:

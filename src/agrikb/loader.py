@@ -14,6 +14,7 @@ part-whole cycles, duplicate names); only then is it written, in one transaction
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from decimal import Decimal
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -304,8 +305,9 @@ def _check_part_cycles(world: WorldModel, label: str, g: Graph) -> None:
         raise IntegrityError(f"{label}: part-whole cycle through {node}")
 
 
-def part_cycle(edges: dict[Any, set[Any]]) -> Any:
-    """A node on a cycle of part -> whole ``edges``, or None."""
+def part_cycle(edges: dict[Any, set[Any]], key: Callable[[Any], str] = str) -> Any:
+    """The first node by ``key`` of a cycle of part -> whole ``edges``, or None (the first, so that
+    the message does not depend on the order the edges were read in)."""
     state: dict[Any, int] = {}
     for start in list(edges):
         if state.get(start):
@@ -319,7 +321,8 @@ def part_cycle(edges: dict[Any, set[Any]]) -> Any:
                 state[node] = 2
                 stack.pop()
             elif state.get(nxt) == 1:
-                return nxt
+                path = [n for n, _ in stack]
+                return min(path[path.index(nxt):], key=key)
             elif not state.get(nxt):
                 state[nxt] = 1
                 stack.append((nxt, iter(edges.get(nxt, ()))))

@@ -1,0 +1,167 @@
+"""The bulk loader against the ordinary one: the same world from the same files, the same message
+for the same bad file, and nothing written when it refuses one."""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from agrikb import bulk, integrity, loader
+from agrikb.errors import AgrikbError
+from agrikb.generate import generate
+from agrikb.reasoning import RuleReasoner
+from agrikb.scenario import SimClock
+from agrikb.world import ASSERTED, INFERRED, PROVENANCE, WorldModel
+
+from .data import EXTENSIONS, WORLDS
+
+GENID = re.compile(r"/\.well-known/genid/[^/]*")
+THESIS = [WORLDS / "thesis-prior.ttl", WORLDS / "thesis-plant.ttl", WORLDS / "thesis-task.ttl"]
+PREFIXES = "@prefix agk: <https://w3id.org/agrikb/ontology#> .\n@prefix : <https://w3id.org/agrikb/id/> .\n"
+
+
+def contents(world: WorldModel) -> dict[str, Counter]:
+    """Each world graph, with the names of skolemized blank nodes left out (each parse names them anew)."""
+    world.ensure_inferred()
+    return {str(g): Counter(tuple(GENID.sub("/GENID", str(x)) for x in t) for t in world.graph(g))
+            for g in (ASSERTED, INFERRED, PROVENANCE)}
+
+
+def world_after(files: list[Path], bulk_last: bool, in_memory: int = 20_000) -> WorldModel:
+    w = WorldModel(clock=SimClock(), reasoner=RuleReasoner(in_memory))
+    for f in files[:-1]:
+        w.load(f, bulk=False)
+    w.load(files[-1], bulk=bulk_last)
+    return w
+
+
+@pytest.fixture(scope="module")
+def greenhouse(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return generate(tmp_path_factory.mktemp("bulk") / "gh.ttl", 6, seed=2, progress=False)
+
+
+@pytest.fixture(scope="module")
+def plants(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Plants without the greenhouse's header, to add to the thesis' world."""
+    directory = tmp_path_factory.mktemp("plants")
+    (directory / "gh.ttl").write_text(PREFIXES + ':greenhouse a agk:Greenhouse ; agk:name "greenhouse" .\n'
+                                      ':ground a agk:Ground ; agk:name "ground" ; agk:partOf :greenhouse .\n',
+                                      encoding="utf-8")
+    return generate(directory / "plants.ttl", 5, seed=4, progress=False, header=False)
+
+
+@pytest.mark.parametrize("in_memory", [20_000, 0], ids=["closure-by-indexes", "closure-in-memory"])
+@pytest.mark.parametrize("case", ["thesis", "extensions", "harvest", "greenhouse", "plants-in-thesis-world"])
+def test_bulk_gives_the_ordinary_loaders_world(case: str, in_memory: int, greenhouse: Path, plants: Path) -> None:
+    files = {"thesis": THESIS, "extensions": [*THESIS, EXTENSIONS / "clip.ttl", EXTENSIONS / "rfid-scan.ttl"],
+             "harvest": [*THESIS[:2], WORLDS / "cutter.ttl", WORLDS / "harvest-task.ttl"],
+             "greenhouse": [greenhouse],
+             "plants-in-thesis-world": [*THESIS, plants.with_name("gh.ttl"), plants]}[case]
+    fast = contents(world_after(files, True, in_memory))
+    assert fast == contents(world_after(files, False, in_memory))
+    assert sum(sum(c.values()) for c in fast.values()) > 300
+
+
+def test_a_large_file_goes_in_bulk_by_default(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = []
+    real = bulk.load
+
+    def spy(*args: object) -> bool:
+        seen.append(args[1])
+        return real(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(bulk, "load", spy)
+    small = generate(tmp_path / "small.ttl", 2, progress=False)
+    monkeypatch.setattr(bulk, "BULK_BYTES", small.stat().st_size + 1)
+    WorldModel().load(small)
+    assert seen == []
+    large = generate(tmp_path / "large.ttl", 4, progress=False)
+    w = WorldModel()
+    w.load(large)
+    assert seen == ["large.ttl"]
+    assert "tomato-p3-0-0" in w.parts("greenhouse")
+
+
+def test_bulk_applies_only_to_the_default_store_outside_a_transaction() -> None:
+    assert bulk.applies(WorldModel(), "turtle")
+    assert not bulk.applies(WorldModel(), "trig")
+    assert not bulk.applies(WorldModel.open("memory:rdflib"), "turtle")
+    w = WorldModel()
+    with w.transaction():
+        assert not bulk.applies(w, "turtle")
+
+
+def test_the_integrity_shapes_compile() -> None:
+    checks = integrity.compiled()
+    assert checks is not None
+    assert sum(len(c.properties) for c in checks) == 10 and sum(len(c.selects) for c in checks) == 1
+
+
+HEADER = (PREFIXES + ':house a agk:Greenhouse ; agk:name "house" .\n'
+          ':stem a agk:Stem ; agk:name "stem" ; agk:partOf :house .\n'
+          ':leaf a agk:Leaf ; agk:name "leaf" ; agk:attachedTo :stem .\n')
+REL = ":r a agk:TopographicRelation ; "
+BAD = {
+    "unknown term": ":stem agk:colour :leaf .",
+    "unknown class": ":x a agk:Banana .",
+    "two names": ':x a agk:Tomato ; agk:name "a", "b" .',
+    "same name": ':x a agk:Tomato ; agk:name "leaf" .',
+    "padded name": ':x a agk:Tomato ; agk:name " x" .',
+    "no target": REL + "agk:source :stem ; agk:x 1 ; agk:y 2 ; agk:z 3 .",
+    "unknown target": REL + "agk:source :stem ; agk:target :nowhere ; agk:x 1 ; agk:y 2 ; agk:z 3 .",
+    "to itself": REL + "agk:source :stem ; agk:target :stem ; agk:x 1 ; agk:y 2 ; agk:z 3 .",
+    "second relation": (REL + "agk:source :stem ; agk:target :leaf ; agk:x 1 ; agk:y 2 ; agk:z 3 .\n"
+                        ":s a agk:TopographicRelation ; agk:source :leaf ; agk:target :stem ; "
+                        "agk:x 1 ; agk:y 2 ; agk:z 3 ."),
+    "text for x": REL + 'agk:source :stem ; agk:target :leaf ; agk:x "one" ; agk:y 2 ; agk:z 3 .',
+    "infinite x": (REL + "agk:source :stem ; agk:target :leaf ; "
+                   'agk:x "INF"^^<http://www.w3.org/2001/XMLSchema#double> ; agk:y 2 ; agk:z 3 .'),
+    "two x": REL + "agk:source :stem ; agk:target :leaf ; agk:x 1, 4 ; agk:y 2 ; agk:z 3 .",
+    "no model": ":r a agk:PhysicalRelation ; agk:source :stem ; agk:target :leaf .",
+    "unknown end": ":stem agk:connects :nowhere .",
+    "self connection": ":stem agk:connects :stem .",
+    "part cycle": ":house agk:partOf :stem .",
+    "part of a non-object": ":leaf agk:partOf <https://w3id.org/agrikb/ontology#WorldFrame> .",
+    "frame not a frame": (REL + "agk:source :stem ; agk:target :leaf ; agk:x 1 ; agk:y 2 ; "
+                          "agk:z 3 ; agk:inFrame :leaf ."),
+    "two frames": (REL + "agk:source :stem ; agk:target :leaf ; agk:x 1 ; agk:y 2 ; "
+                   "agk:z 3 ; agk:inFrame agk:WorldFrame, agk:RobotFrame ."),
+    "syntax": ":stem agk:connects :leaf",
+    "bad IRI": "<https://w3id.org/agrikb/id/a b> a agk:Tomato .",
+}
+
+
+def refusal(text: str, use_bulk: bool) -> tuple[str, dict[str, Counter]]:
+    w = WorldModel(clock=SimClock())
+    w.load(data=PREFIXES + ':robot a agk:Robot ; agk:name "robot" .', source="robot.ttl", bulk=False)
+    before = contents(w)
+    with pytest.raises(AgrikbError) as caught:
+        if use_bulk:  # refused by the bulk loader itself, not handed back to the ordinary one
+            bulk.load(w, "bad.ttl", text, "turtle")
+        else:
+            loader.load_into(w, "bad.ttl", data=text, fmt="turtle", bulk=False)
+    assert contents(w) == before, "a refused file must leave the world as it was"
+    return f"{type(caught.value).__name__}: {caught.value}", before
+
+
+@pytest.mark.parametrize("case", sorted(set(BAD) - {"syntax", "bad IRI"}))
+def test_bulk_refuses_what_the_ordinary_loader_refuses_with_its_message(case: str) -> None:
+    text = HEADER + BAD[case] + "\n"
+    assert refusal(text, True)[0] == refusal(text, False)[0]
+
+
+@pytest.mark.parametrize("case", ["syntax", "bad IRI"])
+def test_a_file_oxigraph_cannot_parse_goes_to_rdflib_which_names_the_line(case: str) -> None:
+    w = WorldModel()
+    assert bulk.load(w, "bad.ttl", HEADER + BAD[case] + "\n", "turtle") is False
+    with pytest.raises(AgrikbError, match=r"bad.ttl, line \d+: malformed turtle|malformed IRI"):
+        loader.load_into(w, "bad.ttl", data=HEADER + BAD[case] + "\n", fmt="turtle", bulk=True)
+
+
+def test_a_file_restating_known_objects_goes_the_ordinary_way() -> None:
+    # The thesis plant restated: bulk hands it back, and the ordinary loader accepts it unchanged.
+    files = [*THESIS, WORLDS / "thesis-plant.ttl"]
+    assert contents(world_after(files, True)) == contents(world_after(files, False))

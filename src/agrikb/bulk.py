@@ -33,6 +33,7 @@ from .errors import IntegrityError, UnknownTermError
 from .loader import FOREIGN_OK, part_cycle
 from .namespace import AGK, GRAPH, ID
 from .provenance import Nominal, value_triples
+from .reasoning import SCHEMA_PREDICATES, SCHEMA_TYPES, VALUE_PREDICATES, RuleReasoner
 from .sparql import plain_iri
 from .store import OxigraphMemoryStore
 from .terms import from_oxigraph, to_oxigraph
@@ -65,6 +66,9 @@ _NUMBER_TYPES = {str(XSD.decimal), str(XSD.double), str(XSD.integer), str(XSD.fl
 _AGK = str(AGK._NS)
 _GENID = f"{ID}.well-known/genid/"
 _INTEGER = _n(XSD.integer)
+_SCHEMA = {_n(p) for p in SCHEMA_PREDICATES} | {_n(RDF.first), _n(RDF.rest)}
+_SCHEMA_TYPES = {_n(c) for c in SCHEMA_TYPES}
+_VALUES = {_n(p) for p in VALUE_PREDICATES}
 
 
 def applies(world: WorldModel, fmt: str) -> bool:
@@ -353,7 +357,7 @@ class _Load:
             index.setdefault((s, p), []).append(o)
         new = {s for s in {s for s, _, _ in asserted} if next(iter(self.world_triples(s)), None) is None}
         self.new = new
-        classes: dict[Any, set[Any]] = {}
+        by_types: dict[frozenset[Any], frozenset[Any]] = {}
 
         def objects(s: Any, p: Any) -> list[Any]:
             found = index.get((s, p), [])
@@ -361,14 +365,15 @@ class _Load:
                 found = found + [q.object for q in self.world_triples(s, p) if q.object not in found]
             return found
 
-        def classes_of(node: Any) -> set[Any]:
-            known = classes.get(node)
+        def classes_of(node: Any) -> frozenset[Any]:
+            types = index.get((node, TYPE), [])
+            if node not in new:
+                types = types + [q.object for g in (ONTOLOGY, ASSERTED, INFERRED)
+                                 for q in self.world_triples(node, TYPE, None, g)]
+            key = frozenset(types)
+            known = by_types.get(key)
             if known is None:
-                types = set(index.get((node, TYPE), []))
-                if node not in new:
-                    types |= {q.object for g in (ONTOLOGY, ASSERTED, INFERRED)
-                              for q in self.world_triples(node, TYPE, None, g)}
-                known = classes[node] = set().union(*(self.supers(t) for t in types)) if types else set()
+                known = by_types[key] = frozenset().union(*(self.supers(t) for t in key))
             return known
 
         failures = integrity.check_facts(checks, {s for s, _, _ in asserted}, objects, classes_of)
@@ -377,11 +382,29 @@ class _Load:
         self.focus = {s for s, _, _ in asserted}
 
     def write(self, asserted: list[OxTriple], provenance: list[OxTriple]) -> None:
-        engine = self.engine
+        """Write the load and, with the default reasoner, the new closure of the whole world while
+        Oxigraph indexes the load (the two take one core each); then the SPARQL selects."""
+        engine, world = self.engine, self.world
         fresh = [t for t in asserted if t[0] in self.new or ox.Quad(*t, ASSERTED) not in engine]
-        with QuadWriter(engine) as writer:
-            writer.add_triples(fresh, ASSERTED)
-            writer.add_triples(provenance, PROVENANCE)
+        reasoner = world.reasoner
+        closing = isinstance(reasoner, RuleReasoner)
+        if closing:
+            before = [(q.subject, q.predicate, q.object) for q in self.world_triples(None, None, None)
+                      if q.predicate not in _VALUES]
+        schema = [t for t in fresh if t[1] in _SCHEMA or t[1] == TYPE and t[2] in _SCHEMA_TYPES]
+        engine.extend(ox.Quad(*t, ASSERTED) for t in schema)  # the rule tables are compiled from the store
+        try:
+            with QuadWriter(engine) as writer:
+                writer.add_triples(fresh, ASSERTED)
+                writer.add_triples(provenance, PROVENANCE)
+                if closing:
+                    whole = before + [t for t in fresh if t[1] not in _VALUES]
+                    del before
+                    reasoner.close_over(world.store, whole, writer)  # type: ignore[union-attr]
+        except BaseException:
+            world._stale = True
+            raise
+        world._stale, world._added = not closing, []
         failures = sorted({f"{row['this'].value}: {message}"
                            for shape in integrity.compiled() or () for select, message in shape.selects
                            for row in engine.query(select, default_graph=[ONTOLOGY, ASSERTED, INFERRED])
@@ -391,9 +414,8 @@ class _Load:
                 engine.remove(ox.Quad(s, p, o, ASSERTED))
             for s, p, o in provenance:
                 engine.remove(ox.Quad(s, p, o, PROVENANCE))
+            world._stale = True  # the inferred graph held the refused statements' consequences
             raise IntegrityError(f"the write would break the world model: {'; '.join(failures)}")
-        self.world._stale = True  # the closure is computed again, over the whole world
-        self.world._added = []
 
 
 class _ValueTemplate:

@@ -181,19 +181,21 @@ def _conforms_to_datatype(value: Any, datatype: Any) -> bool:
 
 
 def check_facts(checks: Sequence[ShapeCheck], focus: Iterable[Any], objects: Callable[[Any, Any], Sequence[Any]],
-                classes: Callable[[Any], set[Any]]) -> list[str]:
+                classes: Callable[[Any], frozenset[Any]]) -> list[str]:
     """The failures of ``focus`` nodes (pyoxigraph terms) against ``checks``' property shapes, each
     ``"node: message"`` as pyshacl's report gives them. ``objects(node, predicate)`` and
     ``classes(node)`` (every class, superclasses included) read the world as it would be."""
     failures = set()
+    checks = [c for c in checks if c.properties]
+    by_classes: dict[frozenset[Any], list[ShapeCheck]] = {}
     for node in focus:
-        mine = None
-        for shape in checks:
-            if not (shape.nodes and node in shape.nodes
-                    or shape.subjects_of and any(objects(node, p) for p in shape.subjects_of)):
-                mine = classes(node) if mine is None else mine
-                if not shape.classes & mine:
-                    continue
+        mine = classes(node)
+        shapes = by_classes.get(mine)
+        if shapes is None:
+            shapes = by_classes[mine] = [c for c in checks if c.classes & mine]
+        others = [c for c in checks if c not in shapes and (
+            node in c.nodes or any(objects(node, p) for p in c.subjects_of))]
+        for shape in (shapes + others) if others else shapes:
             for prop in shape.properties:
                 values = objects(node, prop.path)
                 if (prop.min_count is not None and len(values) < prop.min_count

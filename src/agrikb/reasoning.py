@@ -25,6 +25,7 @@ from .store import Store, Triple
 from .terms import quad, to_oxigraph, triple
 
 ClosureFunction = Callable[[Graph, Graph], set[Triple]]
+OxTriple = tuple[Any, Any, Any]
 
 # Predicates that hold a relation's current value. No ontology axiom reasons over them, so they are
 # kept out of the reasoner's input and changing a value does not make the inferred graph stale.
@@ -135,21 +136,30 @@ class RuleReasoner:
         engine = _engine(store)
         if engine is None:
             return self._via_scratch(store)
-        inferred = to_oxigraph(GRAPH.inferred)
-        engine.clear_graph(inferred)
-        tables = _compile(engine)
-        self._tables = (engine, tables)
         with paused_gc():
             asserted = [(q.subject, q.predicate, q.object)
                         for q in engine.quads_for_pattern(None, None, None, _ASSERTED) if q.predicate not in _VALUES]
             if len(asserted) < self.in_memory:
+                engine.clear_graph(to_oxigraph(GRAPH.inferred))
+                tables = _compile(engine)
+                self._tables = (engine, tables)
                 return _rounds(_IndexFacts(engine), tables, asserted)
-            facts = _MemoryFacts(asserted, tables)
-            del asserted
-            total = _rounds(facts, tables, facts.asserted)
             with QuadWriter(engine) as writer:
-                writer.add_triples(facts.inferred, inferred)
-            return total
+                return self.close_over(store, asserted, writer)
+
+    def close_over(self, store: Store, asserted: list[OxTriple], writer: QuadWriter) -> int:
+        """The closure of ``asserted`` (every statement of the asserted graph but the value ones, as
+        pyoxigraph terms) computed over Python sets and written through ``writer``, which may still
+        be writing the asserted statements themselves: the store must hold the schema statements
+        among them (the rule tables are compiled from the store) and nothing may read it meanwhile."""
+        engine = _engine(store)
+        engine.clear_graph(to_oxigraph(GRAPH.inferred))
+        tables = _compile(engine)
+        self._tables = (engine, tables)
+        facts = _MemoryFacts(asserted, tables)
+        total = _rounds(facts, tables, facts.asserted)
+        writer.add_triples(facts.inferred, to_oxigraph(GRAPH.inferred))
+        return total
 
     def absorb(self, store: Store, added: Sequence[Triple]) -> int:
         engine = _engine(store)
@@ -170,8 +180,6 @@ class RuleReasoner:
         store.replace(GRAPH.inferred, closure)
         return len(closure)
 
-
-OxTriple = tuple[Any, Any, Any]
 
 
 class _IndexFacts:

@@ -41,7 +41,7 @@ from .terms import from_oxigraph, to_oxigraph
 if TYPE_CHECKING:
     from .world import WorldModel
 
-BULK_BYTES = 1 << 20  # from about 30 generated plants up; smaller files go the ordinary way
+BULK_BYTES = 1 << 16  # from about 20 generated plants up; smaller files go the ordinary way
 FORMATS = {"turtle": ox.RdfFormat.TURTLE, "nt": ox.RdfFormat.N_TRIPLES}
 OxTriple = tuple[Any, Any, Any]
 
@@ -100,7 +100,13 @@ class _Load:
         self.world, self.label, self.engine = world, label, world.store.oxigraph  # type: ignore[attr-defined]
         try:
             parsed = ox.parse(text.encode("utf-8"), format=FORMATS[fmt])
-            self.triples = [(_skolem(q.subject), q.predicate, _skolem(q.object)) for q in parsed]
+            # One Python object per distinct term (pyoxigraph makes a new one at each access): a
+            # third of the memory, and set lookups that stop at identity.
+            terms: dict[Any, Any] = {}
+            one = terms.setdefault
+            self.triples = [(one(s, s), one(p, p), one(o, o)) for s, p, o in
+                            ((_skolem(q.subject), q.predicate, _skolem(q.object)) for q in parsed)]
+            del terms
         except (SyntaxError, ValueError):
             raise _Fallback from None
         self.index: dict[tuple[Any, Any], list[Any]] = {}
@@ -173,6 +179,7 @@ class _Load:
         records, provenance = self.records(relations, connections, names)
         asserted += records
         self.check_integrity(asserted)
+        del self.triples, self.index, dropped, extra, records  # what the closure will not need
         self.write(asserted, provenance)
 
     def check_iris(self) -> None:
@@ -406,9 +413,8 @@ class _Load:
             raise
         world._stale, world._added = not closing, []
         failures = sorted({f"{row['this'].value}: {message}"
-                           for shape in integrity.compiled() or () for select, message in shape.selects
-                           for row in engine.query(select, default_graph=[ONTOLOGY, ASSERTED, INFERRED])
-                           if row["this"] in self.focus})
+                           for shape in integrity.compiled() or () for select, message, predicates in shape.selects
+                           for row in self.select(select, predicates) if row["this"] in self.focus})
         if failures:
             for s, p, o in fresh:
                 engine.remove(ox.Quad(s, p, o, ASSERTED))
@@ -416,6 +422,17 @@ class _Load:
                 engine.remove(ox.Quad(s, p, o, PROVENANCE))
             world._stale = True  # the inferred graph held the refused statements' consequences
             raise IntegrityError(f"the write would break the world model: {'; '.join(failures)}")
+
+
+    def select(self, text: str, predicates: frozenset[Any]) -> Any:
+        """A SPARQL select of an integrity shape, on a scratch store of the asserted statements with
+        the predicates it matches (Oxigraph walks a path with both ends free from every node of
+        the graph it is given: 3.6 s over the whole world at 1,000 plants)."""
+        scratch = ox.Store()
+        for p in predicates:
+            for g in (ONTOLOGY, ASSERTED):
+                scratch.extend(ox.Quad(q.subject, q.predicate, q.object) for q in self.world_triples(None, p, None, g))
+        return scratch.query(text)
 
 
 class _ValueTemplate:

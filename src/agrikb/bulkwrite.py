@@ -42,7 +42,7 @@ class QuadWriter:
         while (chunk := self._chunks.get()) is not None:
             if self._error is None:
                 try:
-                    self._store.bulk_load(chunk, format=ox.RdfFormat.N_QUADS)
+                    self._store.load(chunk, format=ox.RdfFormat.N_QUADS)
                 except BaseException as e:  # handed to the writing thread by close()
                     self._error = e
 

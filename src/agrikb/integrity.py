@@ -115,13 +115,14 @@ class PropertyCheck:
 
 @dataclass(frozen=True)
 class ShapeCheck:
-    """One node shape: its targets, its property shapes, and SPARQL selects with their messages."""
+    """One node shape: its targets, its property shapes, and SPARQL selects with their messages and
+    the predicates they match (what a scratch store must hold to answer them)."""
 
     classes: frozenset[Any]
     subjects_of: frozenset[Any]
     nodes: frozenset[Any]
     properties: tuple[PropertyCheck, ...]
-    selects: tuple[tuple[str, str], ...]
+    selects: tuple[tuple[str, str, frozenset[Any]], ...]
 
 
 _NODE_KEYS = {RDF.type, SH.targetClass, SH.targetSubjectsOf, SH.targetNode, SH.property, SH.sparql, SH.message,
@@ -162,11 +163,53 @@ def compiled() -> tuple[ShapeCheck, ...] | None:
                 return None
             prefixes = "".join(f"PREFIX {g.value(d, SH.prefix)}: <{g.value(d, SH.namespace)}>\n"
                                for p in g.objects(constraint, SH.prefixes) for d in g.objects(p, SH.declare))
-            selects.append((prefixes + str(select).replace("$this", "?this"), str(message)))
+            text = prefixes + str(select).replace("$this", "?this")
+            predicates = _predicates(text)
+            if predicates is None:
+                return None
+            selects.append((text, str(message), predicates))
         out.append(ShapeCheck(*(frozenset(to_oxigraph(t) for t in g.objects(shape, k))
                                 for k in (SH.targetClass, SH.targetSubjectsOf, SH.targetNode)),
                               tuple(properties), tuple(selects)))
     return tuple(out)
+
+
+def _predicates(text: str) -> frozenset[Any] | None:
+    """The predicates a SPARQL select matches, read off its algebra; None if it matches a variable
+    predicate, a negated path or another graph (it could then read anything)."""
+    from rdflib.paths import AlternativePath, InvPath, MulPath, NegatedPath, SequencePath
+    from rdflib.plugins.sparql import prepareQuery
+    from rdflib.plugins.sparql.parserutils import CompValue
+
+    found: set[Any] = set()
+
+    def path(p: Any) -> bool:
+        if isinstance(p, URIRef):
+            found.add(to_oxigraph(p))
+            return True
+        if isinstance(p, AlternativePath | SequencePath):
+            return all(path(q) for q in p.args)
+        if isinstance(p, InvPath):
+            return path(p.arg)
+        if isinstance(p, MulPath):
+            return path(p.path)
+        return False  # a variable, a negated path
+
+    def walk(node: Any) -> bool:
+        if isinstance(node, CompValue):
+            if node.name in ("ServiceGraphPattern", "Graph") or isinstance(node.get("p"), NegatedPath):
+                return False
+            if node.name == "BGP":
+                return all(path(p) for _, p, _ in node["triples"])
+            return all(walk(v) for v in node.values())
+        if isinstance(node, list | tuple):
+            return all(walk(v) for v in node)
+        return True
+
+    try:
+        return frozenset(found) if walk(prepareQuery(text).algebra) else None
+    except Exception:  # rdflib's parser raises bare Exceptions: such a select goes to pyshacl
+        return None
 
 
 def _conforms_to_datatype(value: Any, datatype: Any) -> bool:
@@ -187,15 +230,17 @@ def check_facts(checks: Sequence[ShapeCheck], focus: Iterable[Any], objects: Cal
     ``classes(node)`` (every class, superclasses included) read the world as it would be."""
     failures = set()
     checks = [c for c in checks if c.properties]
+    by_node = [c for c in checks if c.nodes or c.subjects_of]  # targets not by class
     by_classes: dict[frozenset[Any], list[ShapeCheck]] = {}
     for node in focus:
         mine = classes(node)
         shapes = by_classes.get(mine)
         if shapes is None:
             shapes = by_classes[mine] = [c for c in checks if c.classes & mine]
-        others = [c for c in checks if c not in shapes and (
-            node in c.nodes or any(objects(node, p) for p in c.subjects_of))]
-        for shape in (shapes + others) if others else shapes:
+        if by_node:
+            shapes = shapes + [c for c in by_node if all(c is not s for s in shapes) and (
+                node in c.nodes or any(objects(node, p) for p in c.subjects_of))]
+        for shape in shapes:
             for prop in shape.properties:
                 values = objects(node, prop.path)
                 if (prop.min_count is not None and len(values) < prop.min_count

@@ -194,6 +194,7 @@ def steps(scenarios: list[Scenario], prepare: Callable[[Scenario], Any], figures
         machine = prepare(sc)
         prepare_s.append(time.perf_counter() - start)
         timed = run_timed(sc, machine)
+        del machine  # one world at a time: the next one is built before this name is rebound
         by_scenario[sc.name] = [t * 1000 for _, t in timed]
         for letter, t in timed:
             by_query.setdefault(letter, []).append(t * 1000)

@@ -165,3 +165,23 @@ def test_a_file_restating_known_objects_goes_the_ordinary_way() -> None:
     # The thesis plant restated: bulk hands it back, and the ordinary loader accepts it unchanged.
     files = [*THESIS, WORLDS / "thesis-plant.ttl"]
     assert contents(world_after(files, True)) == contents(world_after(files, False))
+
+
+def test_the_quad_writer_writes_what_it_is_given() -> None:
+    import pyoxigraph as ox
+
+    from agrikb.bulkwrite import CHUNK, QuadWriter
+
+    g, p = ox.NamedNode("urn:g"), ox.NamedNode("urn:p")
+    objects = [ox.Literal('a "quoted"\nline\\ with é and 🍅'), ox.Literal("chat", language="fr"),
+               ox.Literal("0.5", datatype=ox.NamedNode("http://www.w3.org/2001/XMLSchema#double")),
+               ox.NamedNode("urn:o"), ox.BlankNode("b1"), ox.Literal("")]
+    quads = [ox.Quad(ox.NamedNode(f"urn:s{i}"), p, o, g) for i in range(CHUNK + 5) for o in objects[i % 6:i % 6 + 1]]
+    quads.append(ox.Quad(ox.BlankNode("b2"), p, ox.Literal("x"), g))
+    expected, written = ox.Store(), ox.Store()
+    expected.extend(quads)
+    with QuadWriter(written) as writer:
+        writer.extend(quads[:10])
+        writer.add_triples([(q.subject, q.predicate, q.object) for q in quads[10:]], g)
+    assert writer.written == len(quads)
+    assert set(written) == set(expected)

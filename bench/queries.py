@@ -17,6 +17,7 @@ import argparse
 import statistics
 import sys
 import tempfile
+import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from importlib.resources import files
@@ -33,6 +34,7 @@ from .world import seconds
 
 MAX_REPEAT = 25
 CHEAP_S = 0.25
+EXPENSIVE_S = 1.0
 
 Terms = Callable[[WorldModel], Mapping[str, Node]]
 Sets = Callable[[WorldModel], Mapping[str, Iterable[Node]]]
@@ -122,8 +124,11 @@ def measure(world: WorldModel, repeat: int) -> list[dict]:
             result = sparql.run(world.store, q.name, bindings, values)
             return int(bool(result.askAnswer)) if result.type == "ASK" else len(list(result))
 
+        start = time.perf_counter()
         rows = once()  # also the warm-up
-        ms, runs = median_query_ms(once, repeat)
+        warm = time.perf_counter() - start
+        # A whole-greenhouse query (the planner's, at 10,000 plants) takes seconds: timed once more.
+        ms, runs = median_query_ms(once, 1 if warm > EXPENSIVE_S else repeat)
         out.append({"query": q.name, "bindings": q.shows, "rows": rows, "ms": ms, "runs": runs})
     return out
 

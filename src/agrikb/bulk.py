@@ -178,8 +178,7 @@ class _Load:
         asserted = [t for t in self.triples if t not in dropped] + extra
         records, provenance = self.records(relations, connections, names)
         asserted += records
-        self.check_integrity(asserted)
-        del self.triples, self.index, dropped, extra, records  # what the closure will not need
+        del dropped, extra, records
         self.write(asserted, provenance)
 
     def check_iris(self) -> None:
@@ -362,8 +361,7 @@ class _Load:
         index: dict[tuple[Any, Any], list[Any]] = {}
         for s, p, o in asserted:
             index.setdefault((s, p), []).append(o)
-        new = {s for s in {s for s, _, _ in asserted} if next(iter(self.world_triples(s)), None) is None}
-        self.new = new
+        new = self.new
         by_types: dict[frozenset[Any], frozenset[Any]] = {}
 
         def objects(s: Any, p: Any) -> list[Any]:
@@ -383,46 +381,47 @@ class _Load:
                 known = by_types[key] = frozenset().union(*(self.supers(t) for t in key))
             return known
 
-        failures = integrity.check_facts(checks, {s for s, _, _ in asserted}, objects, classes_of)
+        failures = integrity.check_facts(checks, self.focus, objects, classes_of)
         if failures:
             raise IntegrityError(f"the write would break the world model: {'; '.join(failures)}")
-        self.focus = {s for s, _, _ in asserted}
 
     def write(self, asserted: list[OxTriple], provenance: list[OxTriple]) -> None:
-        """Write the load and, with the default reasoner, the new closure of the whole world while
-        Oxigraph indexes the load (the two take one core each); then the SPARQL selects."""
+        """Write the load while checking the integrity shapes' property shapes and, with the default
+        reasoner, computing the new closure of the whole world: Oxigraph indexes on one core what
+        Python does on the other. Then the shapes' SPARQL selects. A refusal removes what was written."""
         engine, world = self.engine, self.world
+        self.focus = {s for s, _, _ in asserted}
+        self.new = {s for s in self.focus if next(iter(self.world_triples(s)), None) is None}
         fresh = [t for t in asserted if t[0] in self.new or ox.Quad(*t, ASSERTED) not in engine]
         reasoner = world.reasoner
         closing = isinstance(reasoner, RuleReasoner)
         if closing:
             before = [(q.subject, q.predicate, q.object) for q in self.world_triples(None, None, None)
                       if q.predicate not in _VALUES]
-        schema = [t for t in fresh if t[1] in _SCHEMA or t[1] == TYPE and t[2] in _SCHEMA_TYPES]
-        engine.extend(ox.Quad(*t, ASSERTED) for t in schema)  # the rule tables are compiled from the store
         try:
+            schema = [t for t in fresh if t[1] in _SCHEMA or t[1] == TYPE and t[2] in _SCHEMA_TYPES]
+            engine.extend(ox.Quad(*t, ASSERTED) for t in schema)  # the rule tables are compiled from the store
             with QuadWriter(engine) as writer:
                 writer.add_triples(fresh, ASSERTED)
                 writer.add_triples(provenance, PROVENANCE)
+                self.check_integrity(asserted)
+                del self.triples, self.index  # what the closure does not need
                 if closing:
                     whole = before + [t for t in fresh if t[1] not in _VALUES]
                     del before
                     reasoner.close_over(world.store, whole, writer)  # type: ignore[union-attr]
+            failures = sorted({f"{row['this'].value}: {message}"
+                               for shape in integrity.compiled() or () for select, message, predicates in shape.selects
+                               for row in self.select(select, predicates) if row["this"] in self.focus})
+            if failures:
+                raise IntegrityError(f"the write would break the world model: {'; '.join(failures)}")
         except BaseException:
-            world._stale = True
+            for graph, triples in ((ASSERTED, fresh), (PROVENANCE, provenance)):
+                for s, p, o in triples:
+                    engine.remove(ox.Quad(s, p, o, graph))
+            world._stale = True  # the inferred graph is computed again, without the refused statements
             raise
         world._stale, world._added = not closing, []
-        failures = sorted({f"{row['this'].value}: {message}"
-                           for shape in integrity.compiled() or () for select, message, predicates in shape.selects
-                           for row in self.select(select, predicates) if row["this"] in self.focus})
-        if failures:
-            for s, p, o in fresh:
-                engine.remove(ox.Quad(s, p, o, ASSERTED))
-            for s, p, o in provenance:
-                engine.remove(ox.Quad(s, p, o, PROVENANCE))
-            world._stale = True  # the inferred graph held the refused statements' consequences
-            raise IntegrityError(f"the write would break the world model: {'; '.join(failures)}")
-
 
     def select(self, text: str, predicates: frozenset[Any]) -> Any:
         """A SPARQL select of an integrity shape, on a scratch store of the asserted statements with

@@ -1,6 +1,6 @@
 """agrikb's benchmark (issue 5): how fast the world model lets the robot decide, from 10 to 10,000 plants.
 
-    python -m bench [--json] [--quick] [--sizes 10,100,1000,10000] [--budget 600] [--reference-max 100]
+    python -m bench [--json] [--quick] [--sizes 10,100,1000,10000] [--budget 1200] [--reference-max 100]
 
 The world of size N is the thesis scenarios' world (its prior world and task) with a greenhouse and
 N generated plants around it (``bench/world.py``). Each size runs in its own process, within
@@ -286,7 +286,8 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"sizes {','.join(map(str, QUICK_SIZES))}, 3 repetitions, the steps of "
                              f"{QUICK_STEP_SCENARIOS} only, the reference at 10 plants only, once")
     parser.add_argument("--sizes", type=parse_sizes, help="plants, comma-separated (default 10,100,1000,10000)")
-    parser.add_argument("--budget", type=float, default=600, help="seconds for each size (default 600)")
+    parser.add_argument("--budget", type=float, default=1200,
+                        help="seconds for each size (default 1200; 10,000 plants take about 11 minutes)")
     parser.add_argument("--reference-max", type=int, help="the largest size the reference runs at (default 100; "
                                                           "--quick: 10)")
     parser.add_argument("--repeat", type=int, help="repetitions of each timed operation (default 7; --quick: 3)")

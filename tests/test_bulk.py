@@ -161,6 +161,14 @@ def test_a_file_oxigraph_cannot_parse_goes_to_rdflib_which_names_the_line(case: 
         loader.load_into(w, "bad.ttl", data=HEADER + BAD[case] + "\n", fmt="turtle", bulk=True)
 
 
+def test_a_statement_made_twice_is_one_statement(tmp_path: Path) -> None:
+    text = (HEADER + REL + "agk:source :stem ; agk:target :leaf ; agk:x 1 ; agk:y 2 ; agk:z 3 .\n"
+            ":r agk:x 1 .\n:leaf agk:attachedTo :stem .\n")
+    path = tmp_path / "twice.ttl"
+    path.write_text(text, encoding="utf-8")
+    assert contents(world_after([path], True)) == contents(world_after([path], False))
+
+
 def test_a_file_restating_known_objects_goes_the_ordinary_way() -> None:
     # The thesis plant restated: bulk hands it back, and the ordinary loader accepts it unchanged.
     files = [*THESIS, WORLDS / "thesis-plant.ttl"]

@@ -21,7 +21,8 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterable, Sequence
-from typing import TYPE_CHECKING, Any
+from decimal import Decimal
+from typing import TYPE_CHECKING, Any, NoReturn
 from urllib.parse import quote
 
 import pyoxigraph as ox
@@ -29,7 +30,7 @@ from rdflib import OWL, RDF, RDFS, XSD, URIRef
 
 from . import integrity
 from .bulkwrite import QuadWriter, paused_gc
-from .errors import IntegrityError, UnknownTermError
+from .errors import InputError, IntegrityError, UnknownTermError
 from .loader import FOREIGN_OK, part_cycle
 from .namespace import AGK, GRAPH, ID
 from .provenance import Nominal, value_triples
@@ -104,8 +105,9 @@ class _Load:
             # third of the memory, and set lookups that stop at identity.
             terms: dict[Any, Any] = {}
             one = terms.setdefault
-            self.triples = [(one(s, s), one(p, p), one(o, o)) for s, p, o in
-                            ((_skolem(q.subject), q.predicate, _skolem(q.object)) for q in parsed)]
+            triples = ((one(s, s), one(p, p), one(o, o)) for s, p, o in
+                       ((_skolem(q.subject), q.predicate, _skolem(q.object)) for q in parsed))
+            self.triples = list(dict.fromkeys(triples))  # a statement made twice is one statement
             del terms
         except (SyntaxError, ValueError):
             raise _Fallback from None
@@ -138,7 +140,7 @@ class _Load:
             found = self._supers[cls] = frozenset(seen)
         return found
 
-    def fail(self, cls: type[Exception], text: str) -> None:
+    def fail(self, cls: type[Exception], text: str) -> NoReturn:
         raise cls(f"{self.label}: {text}")
 
     # -------------------------------------------------------------- the ordinary loader's checks
@@ -190,7 +192,7 @@ class _Load:
                 if isinstance(term, ox.NamedNode) and term not in seen:
                     seen.add(term)
                     if not plain_iri(URIRef(term.value)):
-                        self.fail(_input_error(), f"malformed IRI <{term.value}> (spaces and <>\"{{}}|^`\\ are "
+                        self.fail(InputError, f"malformed IRI <{term.value}> (spaces and <>\"{{}}|^`\\ are "
                                                   "not allowed)")
 
     def check_terms(self) -> None:
@@ -277,7 +279,7 @@ class _Load:
             f = float(v.value)
         else:
             value = from_oxigraph(v).toPython() if isinstance(v, ox.Literal) else None
-            if not isinstance(value, int | float) and type(value).__name__ != "Decimal" or isinstance(value, bool):
+            if not isinstance(value, int | float | Decimal) or isinstance(value, bool):
                 self.fail(IntegrityError, f"{what}: agk:{local} must be a number, got {from_oxigraph(v).n3()}")
             f = float(value)  # type: ignore[arg-type]
         if not math.isfinite(f):
@@ -486,8 +488,3 @@ def _key(term: Any) -> str:
 def _skolem(term: Any) -> Any:
     return ox.NamedNode(_GENID + term.value) if isinstance(term, ox.BlankNode) else term
 
-
-def _input_error() -> type[Exception]:
-    from .errors import InputError
-
-    return InputError

@@ -193,3 +193,36 @@ def test_the_quad_writer_writes_what_it_is_given() -> None:
         writer.add_triples([(q.subject, q.predicate, q.object) for q in quads[10:]], g)
     assert writer.written == len(quads)
     assert set(written) == set(expected)
+
+
+def broken(damage: str) -> WorldModel:
+    """The thesis world with one statement written past the checks, straight into the store."""
+    import pyoxigraph as ox
+
+    w = world_after(THESIS, False)
+    w.ensure_inferred()
+    engine, asserted = w.store.oxigraph, ox.NamedNode(str(ASSERTED))
+    agk, ident = "https://w3id.org/agrikb/ontology#", "https://w3id.org/agrikb/id/"
+    rel = next(q.subject for q in engine.quads_for_pattern(None, ox.NamedNode(agk + "x"), None, asserted))
+    stem, leaf = ox.NamedNode(ident + "stem"), ox.NamedNode(ident + "peduncle")
+    writes = {
+        "none": [],
+        "text x": [ox.Quad(rel, ox.NamedNode(agk + "x"), ox.Literal("abc"), asserted)],
+        "second name": [ox.Quad(stem, ox.NamedNode(agk + "name"), ox.Literal("stalk"), asserted)],
+        "part of a frame": [ox.Quad(leaf, ox.NamedNode(agk + "partOf"), ox.NamedNode(agk + "WorldFrame"), asserted)],
+        "part cycle": [ox.Quad(stem, ox.NamedNode(agk + "partOf"), leaf, asserted),
+                       ox.Quad(leaf, ox.NamedNode(agk + "partOf"), stem, asserted)],
+        "no source": [],
+    }[damage]
+    engine.extend(writes)
+    if damage == "no source":
+        engine.remove(next(iter(engine.quads_for_pattern(rel, ox.NamedNode(agk + "source"), None, asserted))))
+    return w
+
+
+@pytest.mark.parametrize("damage", ["none", "text x", "second name", "part of a frame", "part cycle", "no source"])
+def test_the_whole_world_check_judges_as_pyshacl_does(damage: str) -> None:
+    w = broken(damage)
+    fast, reference = integrity.check(w), integrity.check(w, with_pyshacl=True)
+    assert fast == reference
+    assert fast.conforms == (damage == "none")

@@ -372,15 +372,22 @@ class _Load:
                 found = found + [q.object for q in self.world_triples(s, p) if q.object not in found]
             return found
 
+        of_world: dict[Any, frozenset[Any]] = {}
+
         def classes_of(node: Any) -> frozenset[Any]:
             types = index.get((node, TYPE), [])
             if node not in new:
+                known = of_world.get(node)  # once a node: a hub (the greenhouse) is slow to look up
+                if known is not None:
+                    return known
                 types = types + [q.object for g in (ONTOLOGY, ASSERTED, INFERRED)
                                  for q in self.world_triples(node, TYPE, None, g)]
             key = frozenset(types)
             known = by_types.get(key)
             if known is None:
                 known = by_types[key] = frozenset().union(*(self.supers(t) for t in key))
+            if node not in new:
+                of_world[node] = known
             return known
 
         failures = integrity.check_facts(checks, self.focus, objects, classes_of)
@@ -412,9 +419,8 @@ class _Load:
                     whole = before + [t for t in fresh if t[1] not in _VALUES]
                     del before
                     reasoner.close_over(world.store, whole, writer)  # type: ignore[union-attr]
-            failures = sorted({f"{row['this'].value}: {message}"
-                               for shape in integrity.compiled() or () for select, message, predicates in shape.selects
-                               for row in self.select(select, predicates) if row["this"] in self.focus})
+            failures = integrity.failures_of_selects(integrity.compiled() or (), self.focus, lambda p: (
+                q for g in (ONTOLOGY, ASSERTED) for q in self.world_triples(None, p, None, g)))
             if failures:
                 raise IntegrityError(f"the write would break the world model: {'; '.join(failures)}")
         except BaseException:
@@ -424,16 +430,6 @@ class _Load:
             world._stale = True  # the inferred graph is computed again, without the refused statements
             raise
         world._stale, world._added = not closing, []
-
-    def select(self, text: str, predicates: frozenset[Any]) -> Any:
-        """A SPARQL select of an integrity shape, on a scratch store of the asserted statements with
-        the predicates it matches (Oxigraph walks a path with both ends free from every node of
-        the graph it is given: 3.6 s over the whole world at 1,000 plants)."""
-        scratch = ox.Store()
-        for p in predicates:
-            for g in (ONTOLOGY, ASSERTED):
-                scratch.extend(ox.Quad(q.subject, q.predicate, q.object) for q in self.world_triples(None, p, None, g))
-        return scratch.query(text)
 
 
 class _ValueTemplate:

@@ -79,8 +79,14 @@ def extract(world: WorldModel, nodes: Iterable[Node]) -> Graph:
     return g
 
 
-def check(world: WorldModel, nodes: Iterable[Node] | None = None) -> Report:
-    """Check the world model's integrity, for ``nodes`` only (or everything)."""
+def check(world: WorldModel, nodes: Iterable[Node] | None = None, *, with_pyshacl: bool = False) -> Report:
+    """Check the world model's integrity, for ``nodes`` only (or everything). The whole world is
+    checked by the shapes' plain checks (:func:`compiled`) on an Oxigraph store when they compile
+    (measured at 1,000 plants: 1.6 s against pyshacl's 79 s), by pyshacl otherwise or when asked."""
+    checks = compiled()
+    engine = getattr(world.store, "oxigraph", None)
+    if nodes is None and checks is not None and engine is not None and not with_pyshacl:
+        return _check_whole(engine, checks)
     if nodes is None:
         g = Graph()
         for name in (GRAPH.ontology, GRAPH.asserted, GRAPH.inferred):
@@ -251,3 +257,59 @@ def check_facts(checks: Sequence[ShapeCheck], focus: Iterable[Any], objects: Cal
                             not isinstance(v, ox.Literal) and prop.cls in classes(v) for v in values)):
                     failures.add(f"{node.value}: {prop.message}")
     return sorted(failures)
+
+
+def failures_of_selects(checks: Sequence[ShapeCheck], focus: set[Any],
+                        triples: Callable[[Any], Iterable[Any]]) -> list[str]:
+    """The failures of ``focus`` nodes against the shapes' SPARQL selects, each run on a scratch
+    store of the statements with the predicates it matches (``triples(predicate)``): Oxigraph walks
+    a path with both ends free from every node of the graph it is given (3.6 s over a whole world
+    of 1,000 plants, against milliseconds on its part-whole statements)."""
+    failures = set()
+    for shape in checks:
+        for text, message, predicates in shape.selects:
+            scratch = ox.Store()
+            for p in predicates:
+                scratch.extend(ox.Quad(q.subject, q.predicate, q.object) for q in triples(p))
+            failures.update(f"{row['this'].value}: {message}" for row in scratch.query(text) if row["this"] in focus)
+    return sorted(failures)
+
+
+def _check_whole(engine: Any, checks: Sequence[ShapeCheck]) -> Report:
+    """The whole world against the plain checks: the data graph pyshacl would be given (ontology,
+    asserted and inferred statements), every node in it a candidate focus node."""
+    graphs = [to_oxigraph(g) for g in (GRAPH.ontology, GRAPH.asserted, GRAPH.inferred)]
+    subclass = to_oxigraph(RDFS.subClassOf)
+    supers: dict[Any, frozenset[Any]] = {}
+
+    def objects(s: Any, p: Any) -> list[Any]:
+        return list(dict.fromkeys(q.object for g in graphs for q in engine.quads_for_pattern(s, p, None, g)))
+
+    def above(cls: Any) -> frozenset[Any]:
+        found = supers.get(cls)
+        if found is None:
+            seen, todo = {cls}, [cls]
+            while todo:
+                for d in objects(todo.pop(), subclass):
+                    if d not in seen:
+                        seen.add(d)
+                        todo.append(d)
+            found = supers[cls] = frozenset(seen)
+        return found
+
+    rdf_type = to_oxigraph(RDF.type)
+
+    known: dict[Any, frozenset[Any]] = {}
+
+    def classes(node: Any) -> frozenset[Any]:
+        # Once a node: a hub (the greenhouse, that every organ is part of) is slow to look up.
+        found = known.get(node)
+        if found is None:
+            found = known[node] = frozenset().union(*(above(t) for t in objects(node, rdf_type)))
+        return found
+
+    focus = {q.subject for g in graphs for q in engine.quads_for_pattern(None, None, None, g)}
+    failures = check_facts(checks, focus, objects, classes)
+    failures += failures_of_selects(checks, focus, lambda p: (
+        q for g in graphs[:2] for q in engine.quads_for_pattern(None, p, None, g)))
+    return Report(not failures, tuple(sorted(set(failures))))

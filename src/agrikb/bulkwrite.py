@@ -1,10 +1,10 @@
 """Writing many quads into an Oxigraph store at once (a greenhouse file, a full closure).
 
-Oxigraph indexes a quad in about 3 us, Python prepares one in about 1 us: :class:`QuadWriter`
-hands N-Quads chunks to a second thread whose ``bulk_load`` runs without the GIL, so the two
-overlap on two cores (measured on 1.27 million quads: 2.3 s of indexing, hidden behind the Python
-work that produced them). Quads with a blank node keep their identity only within one Python
-object, so they are added directly at the end.
+Oxigraph's memory store indexes a quad in 3-4 us, Python prepares one in about 1 us:
+:class:`QuadWriter` hands N-Quads chunks to a second thread whose ``Store.load`` runs without the
+GIL, so the two overlap on two cores (measured on 1.27 million quads: ``load`` 3.9 s alone, 5.3 s
+beside a busy Python thread; ``bulk_load`` was slower there, 6.4 s). Quads with a blank node keep
+their identity only within one Python object, so they are added directly at the end.
 """
 
 from __future__ import annotations

@@ -226,3 +226,78 @@ def test_the_whole_world_check_judges_as_pyshacl_does(damage: str) -> None:
     fast, reference = integrity.check(w), integrity.check(w, with_pyshacl=True)
     assert fast == reference
     assert fast.conforms == (damage == "none")
+
+
+def outcome(text: str, use_bulk: bool, first: str | None = None) -> tuple[str, dict[str, Counter]]:
+    """What loading ``text`` (after ``first``, loaded the ordinary way, both as x.ttl) leaves: the
+    refusal's message or none, and the world."""
+    w = WorldModel(clock=SimClock())
+    if first is not None:
+        loader.load_into(w, "x.ttl", data=first, fmt="turtle", bulk=False)
+    try:
+        loader.load_into(w, "x.ttl", data=text, fmt="turtle", bulk=use_bulk)
+        message = ""
+    except AgrikbError as e:
+        message = f"{type(e).__name__}: {e}"
+    return message, contents(w)
+
+
+SAME = {  # files on which the two loaders once differed (found by review)
+    "one value in two forms": HEADER + REL + "agk:source :stem ; agk:target :leaf ; agk:x 1, 01 ; agk:y 2 ; agk:z 3 .",
+    "a name written as a number": PREFIXES + ":x a agk:Tomato ; agk:name 007 .",
+    "two forms of one name": PREFIXES + ":x a agk:Tomato ; agk:name 1, 01 .",
+    "an ill-typed integer": (HEADER + REL + 'agk:source :stem ; agk:target :leaf ; '
+                             'agk:x "1.5"^^<http://www.w3.org/2001/XMLSchema#integer> ; agk:y 2 ; agk:z 3 .'),
+    "a record the file states itself": HEADER + "<https://w3id.org/agrikb/id/relation/topological/leaf/stem> "
+                                                "agk:source :leaf ; agk:target :stem .",
+    "a relation of two kinds": (HEADER + REL + "a agk:PhysicalRelation ; agk:model <urn:m> ; agk:source :stem ; "
+                                "agk:target :leaf ; agk:x 1 ; agk:y 2 ; agk:z 3 ."),
+    "RDF-star": HEADER + "<< :stem agk:partOf :house >> <urn:p> \"x\" .",
+}
+
+
+@pytest.mark.parametrize("case", sorted(SAME))
+def test_both_loaders_end_alike(case: str) -> None:
+    assert outcome(SAME[case] + "\n", True) == outcome(SAME[case] + "\n", False)
+
+
+def test_a_refused_bulk_load_keeps_what_the_world_had() -> None:
+    # The same label: the refused file's source agent exists already and must stay.
+    bad = HEADER.replace(":house", ":house2").replace(":stem", ":stem2").replace(":leaf", ":leaf2").replace(
+        '"house"', '"house2"').replace('"stem"', '"stem2"').replace('"leaf"', '"leaf2"')
+    bad += (":r2 a agk:TopographicRelation ; agk:source :stem2 ; agk:target :leaf2 ; agk:x 1 ; agk:y 2 ; agk:z 3 ; "
+            "agk:inFrame :leaf2 .\n")
+    first = HEADER + REL + "agk:source :stem ; agk:target :leaf ; agk:x 1 ; agk:y 2 ; agk:z 3 .\n"
+    fast, ordinary = outcome(bad, True, first), outcome(bad, False, first)
+    assert fast == ordinary and "exactly one frame" in fast[0]
+
+
+def test_the_quad_writer_lets_the_blocks_own_error_through() -> None:
+    import pyoxigraph as ox
+
+    from agrikb.bulkwrite import QuadWriter
+
+    store = ox.Store()
+    with pytest.raises(KeyError), QuadWriter(store) as writer:
+        writer.add(ox.Quad(ox.NamedNode("urn:s"), ox.NamedNode("urn:p"), ox.NamedNode("urn:o"), ox.NamedNode("urn:g")))
+        raise KeyError("the block's own")
+    assert len(store) == 1  # what was handed over landed before the error went on
+
+
+def test_shapes_outside_the_subset_go_to_pyshacl(monkeypatch: pytest.MonkeyPatch) -> None:
+    from rdflib import Graph
+
+    extra = Graph().parse(data="""@prefix sh: <http://www.w3.org/ns/shacl#> .
+        @prefix agk: <https://w3id.org/agrikb/ontology#> .
+        <urn:two-names> a sh:PropertyShape ; sh:targetClass agk:Stem ; sh:path agk:name ; sh:minCount 2 .""",
+                          format="turtle")
+    packaged = integrity.integrity_shapes()
+    monkeypatch.setattr(integrity, "integrity_shapes", lambda: packaged + extra)
+    integrity.compiled.cache_clear()
+    try:
+        assert integrity.compiled() is None
+        assert not bulk.applies(WorldModel(), "turtle")
+    finally:
+        monkeypatch.undo()
+        integrity.compiled.cache_clear()
+    assert integrity.compiled() is not None

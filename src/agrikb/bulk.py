@@ -62,14 +62,16 @@ ASSERTED, INFERRED, PROVENANCE, ONTOLOGY = (_n(g) for g in (GRAPH.asserted, GRAP
                                                             GRAPH.ontology))
 # Literals whose lexical form is a plain decimal or double are read with float(); any other literal
 # goes through rdflib, as the ordinary loader reads it.
-_PLAIN_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
-_NUMBER_TYPES = {str(XSD.decimal), str(XSD.double), str(XSD.integer), str(XSD.float)}
+_NUMBER_FORMS = {str(XSD.decimal): re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)$"),
+                 str(XSD.integer): re.compile(r"^[+-]?\d+$"),
+                 **{str(t): re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$") for t in (XSD.double, XSD.float)}}
 _AGK = str(AGK._NS)
 _GENID = f"{ID}.well-known/genid/"
 _INTEGER = _n(XSD.integer)
 _SCHEMA = {_n(p) for p in SCHEMA_PREDICATES} | {_n(RDF.first), _n(RDF.rest)}
 _SCHEMA_TYPES = {_n(c) for c in SCHEMA_TYPES}
 _VALUES = {_n(p) for p in VALUE_PREDICATES}
+_KEPT_FORMS = {str(XSD.string), str(XSD.decimal), str(RDF.langString)}
 
 
 def applies(world: WorldModel, fmt: str) -> bool:
@@ -106,9 +108,11 @@ class _Load:
             terms: dict[Any, Any] = {}
             one = terms.setdefault
             triples = ((one(s, s), one(p, p), one(o, o)) for s, p, o in
-                       ((_skolem(q.subject), q.predicate, _skolem(q.object)) for q in parsed))
+                       ((_skolem(q.subject), q.predicate, _literal(_skolem(q.object))) for q in parsed))
             self.triples = list(dict.fromkeys(triples))  # a statement made twice is one statement
             del terms
+            if any(isinstance(t, ox.Triple) for t in (x for triple in self.triples for x in (triple[0], triple[2]))):
+                raise _Fallback  # RDF-star: rdflib names what it cannot read
         except (SyntaxError, ValueError):
             raise _Fallback from None
         self.index: dict[tuple[Any, Any], list[Any]] = {}
@@ -168,7 +172,10 @@ class _Load:
             if not self.values(rel, FRAME):
                 extra.append((rel, FRAME, WORLD_FRAME))
             relations.append((rel, vec))
-        for rel in sorted({s for s, p, o in self.triples if p == TYPE and o == PHYSICAL}, key=_key):
+        physical = {s for s, p, o in self.triples if p == TYPE and o == PHYSICAL}
+        if physical & {r for r, _ in relations}:
+            raise _Fallback  # a relation of two kinds: the ordinary loader gives it one value
+        for rel in sorted(physical, key=_key):
             self.one_per_pair(ends, world_pairs, PHYSICAL, rel, self.one(rel, SOURCE, known),
                               self.one(rel, TARGET, known))
             if len(self.values(rel, MODEL)) != 1:
@@ -179,7 +186,7 @@ class _Load:
 
         asserted = [t for t in self.triples if t not in dropped] + extra
         records, provenance = self.records(relations, connections, names)
-        asserted += records
+        asserted = list(dict.fromkeys(asserted + records))  # a record the file stated itself is one statement
         del dropped, extra, records
         self.write(asserted, provenance)
 
@@ -275,7 +282,8 @@ class _Load:
         if len(vals) != 1:
             self.fail(IntegrityError, f"{what}: expected exactly one agk:{local}, found {len(vals)}")
         v = vals[0]
-        if isinstance(v, ox.Literal) and v.datatype.value in _NUMBER_TYPES and _PLAIN_NUMBER.match(v.value):
+        form = _NUMBER_FORMS.get(v.datatype.value) if isinstance(v, ox.Literal) else None
+        if form is not None and form.match(v.value):
             f = float(v.value)
         else:
             value = from_oxigraph(v).toPython() if isinstance(v, ox.Literal) else None
@@ -351,8 +359,10 @@ class _Load:
             rel = ox.NamedNode(str(ID[f"relation/topological/{quote(an, safe='')}/{quote(bn, safe='')}"]))
             asserted += [(rel, TYPE, TOPOLOGICAL), (rel, SOURCE, a), (rel, TARGET, b), (rel, CONNECTION, prop)]
             value_of(rel, None)
-        if len(provenance) == len(template.shared):
+        self.shared = len(template.shared)
+        if len(provenance) == self.shared:
             del provenance[:]  # no value: no agent to attribute one to
+            self.shared = 0
         return asserted, provenance
 
     def check_integrity(self, asserted: list[OxTriple]) -> None:
@@ -402,6 +412,9 @@ class _Load:
         self.focus = {s for s, _, _ in asserted}
         self.new = {s for s in self.focus if next(iter(self.world_triples(s)), None) is None}
         fresh = [t for t in asserted if t[0] in self.new or ox.Quad(*t, ASSERTED) not in engine]
+        # Only the shared agent can be known already (the values' IRIs are new): keep it on a refusal.
+        known = [t for t in provenance[:self.shared] if ox.Quad(*t, PROVENANCE) in engine]
+        provenance = [t for t in provenance if t not in known] if known else provenance
         reasoner = world.reasoner
         closing = isinstance(reasoner, RuleReasoner)
         if closing:
@@ -479,6 +492,14 @@ def _double(c: float) -> ox.Literal:
 
 def _key(term: Any) -> str:
     return term.value
+
+
+def _literal(term: Any) -> Any:
+    """A literal as rdflib reads it: "01"^^xsd:integer is "1", "1E3"^^xsd:double is "1000.0"
+    (xsd:decimal, strings and language-tagged strings keep their form)."""
+    if isinstance(term, ox.Literal) and term.datatype.value not in _KEPT_FORMS:
+        return to_oxigraph(from_oxigraph(term))
+    return term
 
 
 def _skolem(term: Any) -> Any:

@@ -13,7 +13,7 @@ import gc
 import queue
 import threading
 from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from types import TracebackType
 from typing import Any
 
@@ -82,15 +82,25 @@ class QuadWriter:
             self._lines = []
 
     def close(self) -> None:
-        """Wait until every quad is in the store; re-raises what the indexing thread met."""
-        if not self._thread.is_alive():
-            return
-        self._flush()
-        self._chunks.put(None)
-        self._thread.join()
-        if self._blank:
-            self._store.extend(self._blank)
-            self._blank = []
+        """Wait until every quad is in the store; re-raises what the indexing thread met (again on
+        a second call). An interrupt meanwhile is raised once the chunks in flight have landed, so
+        that what follows sees the store as it will stay."""
+        if self._thread.is_alive():
+            interrupt = None
+            try:
+                self._flush()
+                self._chunks.put(None)
+            finally:
+                while self._thread.is_alive():
+                    try:
+                        self._thread.join()
+                    except BaseException as e:  # noqa: BLE001 - raised below, once the thread is done
+                        interrupt = interrupt or e
+            if self._blank:
+                self._store.extend(self._blank)
+                self._blank = []
+            if interrupt is not None:
+                raise interrupt
         if self._error is not None:
             raise self._error
 
@@ -99,7 +109,11 @@ class QuadWriter:
 
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
                  trace: TracebackType | None) -> None:
-        self.close()
+        if error is None:
+            self.close()
+            return
+        with suppress(BaseException):  # the block's own exception is the one to see, not the writer's
+            self.close()
 
 
 @contextmanager

@@ -148,7 +148,12 @@ def compiled() -> tuple[ShapeCheck, ...] | None:
     message: pyshacl must judge such shapes (a bulk load then goes the ordinary way)."""
     g = integrity_shapes()
     out = []
-    for shape in sorted(set(g.subjects(RDF.type, SH.NodeShape))):
+    shapes = set(g.subjects(RDF.type, SH.NodeShape))
+    targeted = {s for p in (SH.targetClass, SH.targetSubjectsOf, SH.targetObjectsOf, SH.targetNode)
+                for s in g.subjects(p, None)}
+    if targeted - shapes or set(g.subjects(RDF.type, SH.PropertyShape)) - set(g.objects(None, SH.property)):
+        return None  # a shape with targets that is no node shape of the subset (a top-level property shape)
+    for shape in sorted(shapes):
         if set(g.predicates(shape)) - _NODE_KEYS or set(g.objects(shape, RDF.type)) != {SH.NodeShape}:
             return None
         properties = []

@@ -6,14 +6,16 @@ and has pyshacl judge every written node: about 10 ms a plant, hours for 10,000 
 Oxigraph parses the file, the loader's checks run over Python dictionaries of pyoxigraph terms, the
 integrity shapes run as the plain checks :func:`agrikb.integrity.compiled` makes of them (their
 SPARQL selects in Oxigraph), and everything is written by one
-:class:`~agrikb.bulkwrite.QuadWriter`; the inferred graph is then computed from scratch.
+:class:`~agrikb.bulkwrite.QuadWriter` while Python checks the integrity shapes and, with the
+default reasoner, computes the whole world's closure (:meth:`RuleReasoner.close_over`).
 
 It applies (:func:`applies`) to Turtle and N-Triples files on the default store (Oxigraph in
 memory) outside a transaction, when the integrity shapes compile. It hands a file back to the
-ordinary loader (``load`` returns False, before writing anything) when the file does not parse
-(rdflib then names the line), restates objects or relations the world has already, or carries
-topological relation records or current values of its own. tests/test_bulk.py loads the same files
-both ways and compares the worlds and the messages.
+ordinary loader (``load`` returns False, before writing anything) when the file does not parse or
+holds RDF-star (rdflib then names the line), restates objects, relations or connections the world
+has already, carries topological relation records or current values of its own, or gives one
+relation two kinds. tests/test_bulk.py loads the same files both ways and compares the worlds and
+the messages.
 """
 
 from __future__ import annotations

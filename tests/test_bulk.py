@@ -253,6 +253,13 @@ SAME = {  # files on which the two loaders once differed (found by review)
     "a relation of two kinds": (HEADER + REL + "a agk:PhysicalRelation ; agk:model <urn:m> ; agk:source :stem ; "
                                 "agk:target :leaf ; agk:x 1 ; agk:y 2 ; agk:z 3 ."),
     "RDF-star": HEADER + "<< :stem agk:partOf :house >> <urn:p> \"x\" .",
+    # The ordinary loader checks a large file in chunks of 250 nodes: a class the file defines must
+    # be known in every chunk.
+    "a class the file defines, used in another chunk": (
+        PREFIXES + "".join(f':filler{i} a agk:Tomato ; agk:name "filler{i}" .\n' for i in range(300))
+        + ':zzzStem rdfs:subClassOf agk:Stem .\n:x a :zzzStem ; agk:name "x" .\n'
+        ':aaa a agk:Leaf ; agk:name "aaa" ; agk:partOf :x .\n').replace(
+            "@prefix : ", "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n@prefix : "),
 }
 
 

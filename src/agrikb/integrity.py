@@ -48,11 +48,14 @@ def class_hierarchy() -> frozenset[tuple[Node, Node, Node]]:
 
 
 def extract(world: WorldModel, nodes: Iterable[Node]) -> Graph:
-    """What the integrity shapes need to judge ``nodes``: the ontology's class hierarchy, the nodes'
-    own triples, the types of the nodes they point to, and their part-whole ancestors."""
+    """What the integrity shapes need to judge ``nodes``: the class hierarchy (the ontology's and the
+    world files'), the nodes' own triples, the types of the nodes they point to, and their
+    part-whole ancestors."""
     store, asserted, inferred = world.store, (GRAPH.asserted,), (GRAPH.inferred,)
     g = Graph()
     for t in class_hierarchy():
+        g.add(t)
+    for t in store.triples(asserted, (None, RDFS.subClassOf, None)):  # classes world files define
         g.add(t)
     seen: set[Node] = set()
     todo = [n for n in nodes if isinstance(n, URIRef)]

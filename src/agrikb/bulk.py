@@ -135,15 +135,9 @@ class _Load:
         """``cls`` and every class above it (ontology, world and file)."""
         found = self._supers.get(cls)
         if found is None:
-            seen, todo = {cls}, [cls]
-            while todo:
-                c = todo.pop()
-                above = [q.object for g in (ONTOLOGY, ASSERTED) for q in self.world_triples(c, SUBCLASS, None, g)]
-                for d in above + self.values(c, SUBCLASS):
-                    if d not in seen:
-                        seen.add(d)
-                        todo.append(d)
-            found = self._supers[cls] = frozenset(seen)
+            found = self._supers[cls] = integrity.superclasses(cls, lambda c: [
+                *(q.object for g in (ONTOLOGY, ASSERTED) for q in self.world_triples(c, SUBCLASS, None, g)),
+                *self.values(c, SUBCLASS)])
         return found
 
     def fail(self, cls: type[Exception], text: str) -> NoReturn:

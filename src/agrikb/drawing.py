@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 import io
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -24,7 +24,7 @@ from .errors import AgrikbError, InputError
 from .machine import Step
 from .namespace import AGK
 from .relations import format_vector
-from .simulation import Disturbance, Simulator
+from .simulation import Disturbance, Move, Simulator
 from .world import ASSERTED, INFERRED, WorldModel
 
 if TYPE_CHECKING:  # only for annotations; the libraries are imported lazily
@@ -130,17 +130,11 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: int = 100) -> Path:
 # --------------------------------------------------------------------------- what the scene shows
 
 
-@dataclass(frozen=True, eq=False)
-class Leg:
-    """One commanded motion of the robot, with the query step that ran it."""
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Leg(Move):
+    """One commanded motion of the robot as the simulator ran it, with the query step that ran it."""
 
     step: int
-    skill: str
-    target: str
-    start: np.ndarray
-    end: np.ndarray
-    success: bool
-    blocked_by: str | None = None
     crossing: np.ndarray | None = None  # where a blocked motion meets its blocking disturbance
 
 
@@ -176,8 +170,7 @@ def route(simulator: Simulator, steps: Sequence[Step]) -> list[Leg]:
         cross = None
         if move.blocked_by is not None and move.blocked_by in blockers:
             cross = crossing_point(blockers[move.blocked_by], move.start, move.end)
-        legs.append(Leg(step.step, move.skill, move.target, move.start, move.end, move.success,
-                        move.blocked_by, cross))
+        legs.append(Leg(step=step.step, crossing=cross, **{f.name: getattr(move, f.name) for f in fields(Move)}))
     return legs
 
 

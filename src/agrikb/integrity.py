@@ -226,6 +226,17 @@ def _predicates(text: str) -> frozenset[Any] | None:
         return None
 
 
+def superclasses(cls: Any, direct: Callable[[Any], Iterable[Any]]) -> frozenset[Any]:
+    """``cls`` and every class above it, ``direct(c)`` giving the classes ``c`` is a subclass of."""
+    seen, todo = {cls}, [cls]
+    while todo:
+        for d in direct(todo.pop()):
+            if d not in seen:
+                seen.add(d)
+                todo.append(d)
+    return frozenset(seen)
+
+
 def _conforms_to_datatype(value: Any, datatype: Any) -> bool:
     if not isinstance(value, ox.Literal) or value.datatype != datatype:
         return False
@@ -296,13 +307,7 @@ def _check_whole(engine: Any, checks: Sequence[ShapeCheck]) -> Report:
     def above(cls: Any) -> frozenset[Any]:
         found = supers.get(cls)
         if found is None:
-            seen, todo = {cls}, [cls]
-            while todo:
-                for d in objects(todo.pop(), subclass):
-                    if d not in seen:
-                        seen.add(d)
-                        todo.append(d)
-            found = supers[cls] = frozenset(seen)
+            found = supers[cls] = superclasses(cls, lambda c: objects(c, subclass))
         return found
 
     rdf_type = to_oxigraph(RDF.type)

@@ -22,6 +22,9 @@ reach as null), and measures, as medians:
   ``step_ms_by_scenario``, ``step_max_ms``); every run is checked against the thesis' trace.
 * ``absorb_ms``: one detection absorbed with its inference: an execution with provenance and a new
   measured relation robot - generated truss, in one transaction, then ``world.ensure_inferred()``.
+* ``retract_ms``: one removal absorbed with its inference: a generated truss cut from its peduncle
+  (``world.disconnect``, as the harvest's cut), then ``world.ensure_inferred()`` (delete and
+  rederive; the reference recomputes owlrl's closure, timed once).
 * ``queries``: each packaged SPARQL query (``bench/queries.py``) with the bindings the code gives it.
 * ``scenarios_s`` (top level): the four thesis scenarios end to end on their own worlds, after a
   warm-up, in one process.
@@ -65,11 +68,11 @@ QUICK_STEP_SCENARIOS = "thesis-2"  # ten steps, queries A to E
 TARGETS = (("ready_s", 30.0, "ready to decide <= 30 s"), ("peak_mib", 4096.0, "peak memory <= 4 GiB"),
            ("step_ms", 5.0, "query-machine step <= 5 ms"), ("absorb_ms", 20.0, "detection absorbed <= 20 ms"),
            ("step_vs_10", 2.0, "step within 2x of 10 plants"), ("scenarios_s", 1.0, "thesis suite < 1 s"))
-RATIO_FIGURES = ("ready_s", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms")
+RATIO_FIGURES = ("ready_s", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms", "retract_ms")
 DICT_FIGURES = ("check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms")
 # The figures every result has, null where they were not measured.
 NULL_FIGURES = ("triples", "ready_s", "load_s", "infer_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "derive_ms",
-                "step_ms", "steps", "absorb_ms", *(f"dict_{f}" for f in DICT_FIGURES),
+                "step_ms", "steps", "absorb_ms", "retract_ms", *(f"dict_{f}" for f in DICT_FIGURES),
                 *(f"reference_{f}" for f in (*RATIO_FIGURES, "derive_ms", "steps")))
 
 
@@ -222,9 +225,9 @@ def report(data: dict[str, Any]) -> str:
              f"pyoxigraph {m['versions']['pyoxigraph']}, rdflib {m['versions']['rdflib']}"]
     parts.append(table(
         ["plants", "triples", "ready s", "peak MiB", "check ms", "hop ms", "path ms", "step ms", "absorb ms",
-         "steps", "error"],
+         "cut ms", "steps", "error"],
         [[r["plants"], r["triples"], r["ready_s"], r["peak_mib"], r["check_ms"], r["hop_ms"], r["path_ms"],
-          r["step_ms"], r["absorb_ms"], r.get("steps"), r["error"] or ""] for r in rs],
+          r["step_ms"], r["absorb_ms"], r["retract_ms"], r.get("steps"), r["error"] or ""] for r in rs],
         "\nfigures (medians; ratios below are figure / baseline, under 1 is faster)"))
     parts.append(table(
         ["plants", "dict step ms", "step x dict", "check x dict", "hop x dict", "path x dict", "absorb x dict"],
@@ -232,18 +235,18 @@ def report(data: dict[str, Any]) -> str:
           r["path_vs_dict"], r["absorb_vs_dict"]] for r in rs],
         "\nagainst the floor (the same operations on plain dictionaries, bench/floor.py)"))
     parts.append(table(
-        ["plants", "ref ready s", "ref step ms", "ref absorb ms", "ready x ref", "check x ref", "hop x ref",
-         "path x ref", "step x ref", "absorb x ref", "ref scenarios"],
+        ["plants", "ref ready s", "ref step ms", "ref absorb ms", "ref cut ms", "ready x ref", "check x ref",
+         "hop x ref", "path x ref", "step x ref", "absorb x ref", "cut x ref", "ref scenarios"],
         [[r["plants"], r["reference_ready_s"], r["reference_step_ms"], r.get("reference_absorb_ms"),
-          r["ready_vs_reference"], r["check_vs_reference"], r["hop_vs_reference"], r["path_vs_reference"],
-          r["step_vs_reference"], r["absorb_vs_reference"],
+          r.get("reference_retract_ms"), r["ready_vs_reference"], r["check_vs_reference"], r["hop_vs_reference"],
+          r["path_vs_reference"], r["step_vs_reference"], r["absorb_vs_reference"], r["retract_vs_reference"],
           ",".join(r.get("reference_step_scenarios") or []) + (" (stopped)" if r.get("reference_error") else "")]
          for r in rs],
         "\nagainst the reference (rdflib memory store, owlrl, pyshacl; up to --reference-max plants)"))
     parts.append(table(
-        ["plants", "ready x 10", "check x 10", "hop x 10", "path x 10", "step x 10", "absorb x 10"],
+        ["plants", "ready x 10", "check x 10", "hop x 10", "path x 10", "step x 10", "absorb x 10", "cut x 10"],
         [[r["plants"], r["ready_vs_10"], r["check_vs_10"], r["hop_vs_10"], r["path_vs_10"], r["step_vs_10"],
-          r["absorb_vs_10"]] for r in rs],
+          r["absorb_vs_10"], r["retract_vs_10"]] for r in rs],
         "\nagainst 10 plants"))
     letters = sorted({k for r in rs for k in (r.get("step_ms_by_query") or {})})
     parts.append(table(["plants", *(f"{x} ms" for x in letters), "step max ms"],

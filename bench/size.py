@@ -129,6 +129,13 @@ def absorb(world: WorldModel, target: str, vector: tuple[float, float, float]) -
     world.ensure_inferred()
 
 
+def cut(world: WorldModel, truss: str) -> None:
+    """One truss cut from its peduncle, as the harvest's cut writes it, then its inference (what the
+    attachment entailed, the truss and its tomatoes being part of the plant, is retracted)."""
+    world.disconnect(truss, truss.replace("truss", "peduncle", 1))
+    world.ensure_inferred()
+
+
 def ready(files: list[Path], reference: bool) -> tuple[WorldModel, dict[str, float]]:
     """A world model of ``files`` ready to decide (loaded, then inferred), and how long that took."""
     world = open_world(reference)
@@ -138,11 +145,11 @@ def ready(files: list[Path], reference: bool) -> tuple[WorldModel, dict[str, flo
 
 
 def micro(world: WorldModel, library: SkillLibrary, figures: Figures, prefix: str, plants: int, repeat: int,
-          warmup: int = 1, snapshot: Callable[[WorldModel], Any] | None = None) -> Any:
+          warmup: int = 1, snapshot: Callable[[WorldModel], Any] | None = None, cuts: int | None = None) -> Any:
     """The single operations on a ready world, in the order a decision meets them; each is put
     into ``figures`` as soon as it is measured (names prefixed by ``prefix``), as the median of
-    ``repeat`` calls after ``warmup`` calls. Returns what ``snapshot`` made of the world just
-    before the path was timed."""
+    ``repeat`` calls after ``warmup`` calls (``cuts`` calls for the cut, ``repeat`` if None). Returns
+    what ``snapshot`` made of the world just before the path was timed."""
     figures.put(**{f"{prefix}check_ms": median_ms(lambda: library.check(world, "move", "truss"), repeat, warmup)})
     figures.put(**{f"{prefix}hop_ms": median_ms(lambda: world.neighbours("stem"), repeat, warmup)})
     absorb(world, "stem", ROBOT_STEM)  # the robot has looked at the stem: robot-stem-peduncle-truss
@@ -157,6 +164,9 @@ def micro(world: WorldModel, library: SkillLibrary, figures: Figures, prefix: st
     it = iter(targets)
     figures.put(**{f"{prefix}absorb_ms": median_ms(lambda: absorb(world, next(it), DETECTED),
                                                    len(targets) - warmup, warmup)})
+    cuts = repeat if cuts is None else cuts
+    it = iter(trusses(plants, cuts + warmup))
+    figures.put(**{f"{prefix}retract_ms": median_ms(lambda: cut(world, next(it)), cuts, warmup)})
     return taken
 
 
@@ -234,7 +244,7 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
         library.attach(world)
         floor = micro(world, library, figures, "", n, args.repeat, snapshot=DictWorld.of)
         say(n, f"check {figures['check_ms']:.2f} ms, hop {figures['hop_ms']:.2f} ms, path {figures['path_ms']:.2f} ms, "
-               f"absorb {figures['absorb_ms']:.2f} ms")
+               f"absorb {figures['absorb_ms']:.2f} ms, cut {figures['retract_ms']:.2f} ms")
         floor_figures(floor, figures, n, args.repeat)
         figures.put(queries=queries.measure(world, args.repeat))
         say(n, f"queries: {len(figures['queries'])} measured")
@@ -259,7 +269,8 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
                 library = SkillLibrary.load(base[0].skills)
                 library.attach(ref)
                 # No warm-up: a reference operation takes up to seconds, its first call is like the others.
-                micro(ref, library, figures, "reference_", n, args.reference_repeat, warmup=0)
+                # A cut recomputes owlrl's whole closure there: timed once.
+                micro(ref, library, figures, "reference_", n, args.reference_repeat, warmup=0, cuts=1)
                 ref.close()
                 del ref
                 # Reference steps scenario by scenario, each kept only once it ran whole.

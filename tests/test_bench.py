@@ -20,7 +20,8 @@ from agrikb import Measured, WorldModel
 from agrikb.skills import SKILL
 
 ROOT = Path(__file__).resolve().parents[1]
-FIGURES = ("triples", "ready_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms", "dict_step_ms",
+FIGURES = ("triples", "ready_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms", "retract_ms",
+           "reference_retract_ms", "retract_vs_reference", "dict_step_ms",
            "reference_step_ms", "reference_ready_s", "step_vs_dict", "step_vs_reference", "step_vs_10")
 
 

@@ -4,6 +4,7 @@ absorbing additions one by one gives what a closure from scratch gives."""
 
 from __future__ import annotations
 
+import random
 from collections import Counter
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import pytest
 
 from agrikb.generate import generate
 from agrikb.provenance import Nominal
-from agrikb.reasoning import ClosureReasoner, RuleReasoner, owlrl_closure
+from agrikb.reasoning import VALUE_PREDICATES, ClosureReasoner, RuleReasoner, owlrl_closure
 from agrikb.world import ASSERTED, INFERRED, WorldModel
 
 from .data import EXTENSIONS, WORLDS
@@ -91,12 +92,81 @@ def closure_of_reference(world: WorldModel) -> Counter:
     return closure(ref)
 
 
-def test_a_removal_recomputes_what_it_entailed() -> None:
+def test_a_removal_is_retracted_and_gives_the_closure_from_scratch() -> None:
     w = loaded(THESIS)
     assert "truss" in w.parts("plant")
     w.disconnect("truss", "peduncle")
+    assert w._removed and not w._stale  # retracted, not recomputed
+    assert "truss" not in w.parts("plant")
+    retracted = closure(w)
+    w.infer()
+    assert retracted == closure(w) == closure_of_reference(w)
+
+
+def test_a_removal_with_a_closure_function_recomputes_it_all() -> None:
+    w = loaded(THESIS, reasoner=owlrl_closure)
+    w.disconnect("truss", "peduncle")
+    assert w._stale
     assert "truss" not in w.parts("plant")
     assert closure(w) == closure_of_reference(w)
+
+
+def structural_statements(world: WorldModel) -> list:
+    return sorted(t for t in world.graph(ASSERTED) if t[1] not in VALUE_PREDICATES)
+
+
+def retracted_equals_recomputed(world: WorldModel, removed: list) -> None:
+    """Take ``removed`` out of the asserted graph, retract them, and compare with a closure from
+    scratch of what is left."""
+    world.store.remove(ASSERTED, removed)
+    world.reasoner.retract(world.store, removed)
+    retracted = closure(world)
+    world.infer()
+    assert retracted == closure(world), removed
+
+
+@pytest.mark.parametrize("files", [
+    THESIS,
+    THESIS + [EXTENSIONS / "clip.ttl", EXTENSIONS / "rfid-scan.ttl"],
+    THESIS[:2] + [WORLDS / "cutter.ttl", WORLDS / "harvest-task.ttl"],
+    "generated",
+], ids=["thesis", "thesis+extensions", "harvest", "generated"])
+def test_retracting_any_statements_gives_the_closure_from_scratch(files: object, tmp_path: Path) -> None:
+    """Delete and rederive against a full closure: single statements of every predicate, a few at
+    once, and every statement about one resource (its remaining inferences must go too)."""
+    if files == "generated":
+        files = [generate(tmp_path / "gh.ttl", 3, seed=5, progress=False)]
+    w = loaded(files)  # type: ignore[arg-type]
+    w.ensure_inferred()
+    rng = random.Random(7)
+    by_predicate: dict = {}
+    for t in structural_statements(w):
+        by_predicate.setdefault(t[1], []).append(t)
+    for statements in by_predicate.values():  # one of each predicate, schema statements included
+        retracted_equals_recomputed(w, [rng.choice(statements)])
+    for _ in range(15):
+        retracted_equals_recomputed(w, rng.sample(structural_statements(w), 3))
+    for _ in range(5):
+        s = rng.choice(structural_statements(w))[0]
+        retracted_equals_recomputed(w, [t for t in structural_statements(w) if t[0] == s])
+
+
+def test_a_statement_removed_and_added_again_before_inference_keeps_its_entailments() -> None:
+    w = loaded(THESIS)
+    w.ensure_inferred()
+    before = closure(w)
+    w.disconnect("truss", "peduncle")
+    w.connect("truss", "peduncle", attached=True)
+    assert w._removed and w._added and not w._stale
+    assert "truss" in w.parts("plant")
+    assert closure(w) == before
+    w.add_object("truss-2", "Truss")
+    w.connect("truss-2", "peduncle", attached=True)
+    w.disconnect("truss-2", "peduncle")  # added and removed again before inference
+    assert "truss-2" not in w.parts("plant")
+    incremental = closure(w)
+    w.infer()
+    assert incremental == closure(w) == closure_of_reference(w)
 
 
 def test_a_closure_function_is_still_accepted() -> None:

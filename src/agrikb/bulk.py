@@ -438,7 +438,7 @@ class _Load:
                     engine.remove(ox.Quad(s, p, o, graph))
             world._stale = True  # the inferred graph is computed again, without the refused statements
             raise
-        world._stale, world._added = not closing, []
+        world._stale, world._added, world._removed = not closing, [], []
 
 
 class _ValueTemplate:

@@ -1,7 +1,9 @@
 """The reasoner seam: what follows from the asserted facts under the ontology's OWL 2 RL axioms.
 
 A reasoner fills the world model's inferred graph: :meth:`closure` from scratch, :meth:`absorb`
-after statements were added (a detection, a new connection), looking only at what they touch.
+after statements were added (a detection, a new connection), looking only at what they touch, and
+optionally ``retract`` after statements were removed (a cut attachment); a reasoner without it has
+the world model recompute the closure after a removal.
 
 :class:`RuleReasoner` is the default; :func:`owlrl_closure` is the reference (owlrl over the whole
 world), and any function with its signature can be passed to :class:`agrikb.world.WorldModel`.
@@ -118,7 +120,8 @@ class RuleReasoner:
     prp-symp, prp-trp, prp-spo2) then run semi-naively: each round looks only at the statements new
     in the last one, joining them with what is known by index lookups. A conclusion is kept when it
     is new and about a resource the asserted facts describe, as :func:`owlrl_closure` keeps them.
-    A few new statements (:meth:`absorb`) are joined through Oxigraph's indexes; a whole world of at
+    A few new statements (:meth:`absorb`) are joined through Oxigraph's indexes, and so are removed
+    ones (:meth:`retract`, delete and rederive); a whole world of at
     least ``in_memory`` statements is closed over Python sets and dictionaries and written in one
     bulk load (a lookup costs 0.1 us there, 2 us through Oxigraph's API).
     (Measured: the same rules as SPARQL updates inside Oxigraph were slower by orders of magnitude,
@@ -169,6 +172,34 @@ class RuleReasoner:
         delta = [(q.subject, q.predicate, q.object) for q in (quad(t, _ASSERTED) for t in structural(added))]
         return _rounds(_IndexFacts(engine), self._tables[1], delta)
 
+    def retract(self, store: Store, removed: Sequence[Triple]) -> int:
+        """Bring the inferred graph up to date after ``removed`` were taken out of the asserted facts,
+        by delete and rederive: whatever followed from them is taken out of the inferred graph, then
+        what of it still follows from what remains is put back (with what that entails). Only what
+        the removed statements touch is looked at. The number of statements the inferred graph lost."""
+        engine = _engine(store)
+        if engine is None or changes_schema(removed) or self._tables is None or self._tables[0] is not engine:
+            before = len(store.graph(GRAPH.inferred))
+            return before - self.closure(store)
+        tables = self._tables[1]
+        gone = [t for t in ((q.subject, q.predicate, q.object) for q in (quad(t, _ASSERTED) for t in structural(removed)))
+                if ox.Quad(*t, _ASSERTED) not in engine]  # taken out, and not asserted again since
+        if not gone:
+            return 0
+        over = _Overdeletion(engine, gone)
+        _rounds(over, tables, gone + over.orphaned())
+        inferred = over.inferred
+        for t in over.deleted:
+            engine.remove(ox.Quad(*t, inferred))
+        facts = _IndexFacts(engine)
+        derivations = _Derivations(engine, tables)
+        back = [t for t in {*over.deleted, *gone} if facts.described(t[0]) and derivations.holds(t)]
+        facts.write(back)
+        # As a closure would have concluded them: a concluded type is looked at again only if
+        # rdf:type is in an axiom.
+        _rounds(facts, tables, back if any(tables.plan(_TYPE)) else [t for t in back if t[1] != _TYPE])
+        return len(over.deleted) - len(back)
+
     def _via_scratch(self, store: Store) -> int:
         engine = ox.Store()
         for name in (GRAPH.ontology, GRAPH.asserted):
@@ -216,6 +247,124 @@ class _IndexFacts:
 
     def write(self, new: list[OxTriple]) -> None:
         self.engine.extend(ox.Quad(s, p, o, self.inferred) for s, p, o in new)
+
+
+class _Overdeletion:
+    """The first half of delete and rederive: the inferred statements that have a derivation using
+    a removed one, found by the same rules run over what was known before the removal (the store,
+    which still holds them, and the removed statements)."""
+
+    def __init__(self, engine: Any, gone: list[OxTriple]) -> None:
+        self.engine = engine
+        self.inferred = to_oxigraph(GRAPH.inferred)
+        self.gone = gone
+        self.deleted: set[OxTriple] = set()
+        self._by_subject: dict[tuple[Any, Any], list[Any]] = {}
+        self._by_object: dict[tuple[Any, Any], list[Any]] = {}
+        for s, p, o in gone:
+            self._by_subject.setdefault((s, p), []).append(o)
+            self._by_object.setdefault((p, o), []).append(s)
+        self.objects = cache(self._objects)
+        self.subjects = cache(self._subjects)
+
+    def orphaned(self) -> list[OxTriple]:
+        """The inferred statements about resources the asserted facts no longer describe: a
+        conclusion is only kept about a described resource."""
+        engine, found = self.engine, []
+        for s in {t[0] for t in self.gone}:
+            if next(engine.quads_for_pattern(s, None, None, _ASSERTED), None) is None:
+                found += [(q.subject, q.predicate, q.object) for q in engine.quads_for_pattern(s, None, None, self.inferred)]
+        self.deleted.update(found)
+        return found
+
+    def _objects(self, s: Any, p: Any) -> list[Any]:
+        return [q.object for g in (_ASSERTED, self.inferred) for q in self.engine.quads_for_pattern(s, p, None, g)] + \
+            self._by_subject.get((s, p), [])
+
+    def _subjects(self, p: Any, o: Any) -> list[Any]:
+        return [q.subject for g in (_ASSERTED, self.inferred) for q in self.engine.quads_for_pattern(None, p, o, g)] + \
+            self._by_object.get((p, o), [])
+
+    def new_round(self) -> None:
+        pass  # nothing is written to the store meanwhile: every lookup holds for the whole pass
+
+    def unknown(self, found: set[OxTriple]) -> Iterable[OxTriple]:
+        engine, inferred, deleted = self.engine, self.inferred, self.deleted
+        return (t for t in found if t not in deleted and not isinstance(t[0], ox.Literal)
+                and ox.Quad(*t, inferred) in engine)
+
+    def described(self, s: Any) -> bool:
+        return True
+
+    def write(self, new: list[OxTriple]) -> None:
+        self.deleted.update(new)
+
+
+class _Derivations:
+    """The second half: whether a statement still follows in one step from what the store holds,
+    each rule of :func:`_rounds` read backwards from its conclusion."""
+
+    def __init__(self, engine: Any, tables: _Tables) -> None:
+        self.engine = engine
+        self.graphs = (_ASSERTED, to_oxigraph(GRAPH.inferred))
+        self.symmetric = tables.symmetric
+        # As in _rounds: a concluded type is not looked at again unless rdf:type is in an axiom, so
+        # the superclass rule reads asserted types only.
+        self.typed = self.graphs if any(tables.plan(_TYPE)) else (_ASSERTED,)
+        self.subclasses: dict[Any, list[Any]] = {}
+        self.by_domain: dict[Any, list[Any]] = {}
+        self.by_range: dict[Any, list[Any]] = {}
+        self.subproperties: dict[Any, list[Any]] = {}
+        self.by_inverse: dict[Any, list[Any]] = {}
+        self.chains: dict[Any, list[tuple[Any, Any]]] = {}
+        for table, inverted in ((tables.supers, self.subclasses), (tables.domains, self.by_domain),
+                                (tables.ranges, self.by_range), (tables.superproperties, self.subproperties),
+                                (tables.inverses, self.by_inverse)):
+            for key, values in table.items():
+                for v in values:
+                    inverted.setdefault(v, []).append(key)
+        for p1, links in tables.after.items():
+            for p2, q in links:
+                self.chains.setdefault(q, []).append((p1, p2))
+
+    def _has(self, s: Any, p: Any, o: Any) -> bool:
+        if isinstance(s, ox.Literal):
+            return False
+        return any(ox.Quad(s, p, o, g) in self.engine for g in self.graphs)
+
+    def _any(self, s: Any, p: Any, o: Any) -> bool:
+        return any(next(self.engine.quads_for_pattern(s, p, o, g), None) is not None for g in self.graphs)
+
+    def _joined(self, s: Any, p1: Any, p2: Any, o: Any) -> bool:
+        """Whether some y has s p1 y and y p2 o: both sides are walked in turn, so that a hub on one
+        side (the greenhouse and its many parts) costs no more than the other side's few."""
+        engine, graphs, end = self.engine, self.graphs, object()
+        left = (q.object for g in graphs for q in engine.quads_for_pattern(s, p1, None, g))
+        right = (q.subject for g in graphs for q in engine.quads_for_pattern(None, p2, o, g))
+        while True:
+            y = next(left, end)
+            if y is end:
+                return False
+            if self._has(y, p2, o):
+                return True
+            y = next(right, end)
+            if y is end:
+                return False
+            if self._has(s, p1, y):
+                return True
+
+    def holds(self, t: OxTriple) -> bool:
+        s, p, o = t
+        if p == _TYPE and (any(ox.Quad(s, _TYPE, c, g) in self.engine for c in self.subclasses.get(o, ())
+                               for g in self.typed)
+                           or any(self._any(s, q, None) for q in self.by_domain.get(o, ()))
+                           or any(self._any(None, q, s) for q in self.by_range.get(o, ()))):
+            return True
+        if any(self._has(s, q, o) for q in self.subproperties.get(p, ())):
+            return True
+        if any(self._has(o, q, s) for q in self.by_inverse.get(p, ())) or (p in self.symmetric and self._has(o, p, s)):
+            return True
+        return any(self._joined(s, p1, p2, o) for p1, p2 in self.chains.get(p, ()))
 
 
 class _MemoryFacts:

@@ -148,6 +148,7 @@ class WorldModel:
         self.writer = writer
         self._stale = True  # the inferred graph must be computed again from scratch
         self._added: list[Triple] = []  # asserted since the last inference; absorbed incrementally
+        self._removed: list[Triple] = []  # taken out since the last inference; retracted incrementally
         self._depth = 0
         for prefix, ns in (("agk", str(AGK._NS)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
@@ -241,6 +242,8 @@ class WorldModel:
             changed = structural(triples)
             if op == self.store.add:
                 self._added.extend(changed)
+            elif changed and hasattr(self.reasoner, "retract"):
+                self._removed.extend(changed)
             elif changed:
                 self._stale = True  # what a removed statement entailed is found again from scratch
 
@@ -635,18 +638,23 @@ class WorldModel:
         """Recompute the inferred graph from the ontology and the asserted facts; returns its size."""
         size = self.reasoner.closure(self.store)
         self._stale = False
-        self._added = []
+        self._added, self._removed = [], []
         return size
 
     def ensure_inferred(self) -> None:
-        """Bring the inferred graph up to date: absorb what was added since the last inference, or
-        recompute it if anything was removed."""
+        """Bring the inferred graph up to date: retract what was removed since the last inference and
+        absorb what was added (a reasoner without ``retract`` recomputes it all after a removal)."""
         if self._stale:
             self.infer()
-        elif self._added:
-            added, self._added = self._added, []
+        elif self._added or self._removed:
+            (added, self._added), (removed, self._removed) = (self._added, []), (self._removed, [])
             try:
-                self.reasoner.absorb(self.store, added)
+                if removed:
+                    self.reasoner.retract(self.store, removed)  # type: ignore[attr-defined]
+                    asserted = self.graph(ASSERTED)
+                    added = [t for t in added if t in asserted]  # some may have been removed again
+                if added:
+                    self.reasoner.absorb(self.store, added)
             except BaseException:
                 self._stale = True
                 raise

@@ -182,8 +182,9 @@ class RuleReasoner:
             before = len(store.graph(GRAPH.inferred))
             return before - self.closure(store)
         tables = self._tables[1]
-        gone = [t for t in ((q.subject, q.predicate, q.object) for q in (quad(t, _ASSERTED) for t in structural(removed)))
-                if ox.Quad(*t, _ASSERTED) not in engine]  # taken out, and not asserted again since
+        quads = (quad(t, _ASSERTED) for t in structural(removed))
+        # Taken out, and not asserted again since.
+        gone = [(q.subject, q.predicate, q.object) for q in quads if q not in engine]
         if not gone:
             return 0
         over = _Overdeletion(engine, gone)
@@ -273,7 +274,8 @@ class _Overdeletion:
         engine, found = self.engine, []
         for s in {t[0] for t in self.gone}:
             if next(engine.quads_for_pattern(s, None, None, _ASSERTED), None) is None:
-                found += [(q.subject, q.predicate, q.object) for q in engine.quads_for_pattern(s, None, None, self.inferred)]
+                found += [(q.subject, q.predicate, q.object)
+                          for q in engine.quads_for_pattern(s, None, None, self.inferred)]
         self.deleted.update(found)
         return found
 

@@ -10,6 +10,9 @@ reach as null), and measures, as medians:
 * ``triples``: the statements of all graphs of the world model once ready (ontology, asserted,
   inferred, provenance; per graph under ``graphs``).
 * ``ready_s``: load the world files and infer (``world.ensure_inferred()``); ``load_s``, ``infer_s``.
+* ``store_floor_s``: Oxigraph alone indexing the ready world (its quads dumped to N-Quads, loaded
+  into an empty memory store, no Python work per statement): the least any loader of this world
+  into this store can take; ``ready_vs_floor`` = ``ready_s`` / ``store_floor_s``.
 * ``peak_mib``: the process' peak resident memory once ready (``peak_end_mib``: after the fast path's
   scenario runs, ``peak_total_mib``: at the end, the reference included).
 * ``check_ms``: one precondition check, ``library.check(world, "move", "truss")`` (not holding yet;
@@ -72,7 +75,7 @@ RATIO_FIGURES = ("ready_s", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_
 DICT_FIGURES = ("check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms")
 # The figures every result has, null where they were not measured.
 NULL_FIGURES = ("triples", "ready_s", "load_s", "infer_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "derive_ms",
-                "step_ms", "steps", "absorb_ms", "retract_ms", *(f"dict_{f}" for f in DICT_FIGURES),
+                "store_floor_s", "step_ms", "steps", "absorb_ms", "retract_ms", *(f"dict_{f}" for f in DICT_FIGURES),
                 *(f"reference_{f}" for f in (*RATIO_FIGURES, "derive_ms", "steps")))
 
 
@@ -158,6 +161,7 @@ def add_ratios(result: dict[str, Any], base: dict[str, Any] | None) -> None:
     same = [t for name in done for t in samples.get(name, [])]
     result["step_same_scenarios_ms"] = statistics.median(same) if same else None
     result["step_vs_reference"] = ratio(result["step_same_scenarios_ms"], result.get("reference_step_ms"))
+    result["ready_vs_floor"] = ratio(result.get("ready_s"), result.get("store_floor_s"))
     for f in RATIO_FIGURES:
         result[f"{f.rsplit('_', 1)[0]}_vs_10"] = ratio(result.get(f), base.get(f)) if base else None
 
@@ -224,9 +228,9 @@ def report(data: dict[str, Any]) -> str:
              f"Python {m['python']}, {m['platform']}; agrikb {m['versions']['agrikb']}, checkout {m['commit']}, "
              f"pyoxigraph {m['versions']['pyoxigraph']}, rdflib {m['versions']['rdflib']}"]
     parts.append(table(
-        ["plants", "triples", "ready s", "peak MiB", "check ms", "hop ms", "path ms", "step ms", "absorb ms",
+        ["plants", "triples", "ready s", "floor s", "peak MiB", "check ms", "hop ms", "path ms", "step ms", "absorb ms",
          "cut ms", "steps", "error"],
-        [[r["plants"], r["triples"], r["ready_s"], r["peak_mib"], r["check_ms"], r["hop_ms"], r["path_ms"],
+        [[r["plants"], r["triples"], r["ready_s"], r["store_floor_s"], r["peak_mib"], r["check_ms"], r["hop_ms"], r["path_ms"],
           r["step_ms"], r["absorb_ms"], r["retract_ms"], r.get("steps"), r["error"] or ""] for r in rs],
         "\nfigures (medians; ratios below are figure / baseline, under 1 is faster)"))
     parts.append(table(

@@ -136,6 +136,21 @@ def cut(world: WorldModel, truss: str) -> None:
     world.ensure_inferred()
 
 
+def store_floor(world: WorldModel, directory: Path) -> float:
+    """How long Oxigraph alone takes to index the ready world: its quads dumped to an N-Quads file,
+    then loaded into an empty memory store, with no Python work per statement. No loader can put
+    this world into this store faster, so ``ready_s`` is compared with it."""
+    import pyoxigraph as ox
+
+    path = directory / "ready.nq"
+    world.store.oxigraph.dump(str(path), format=ox.RdfFormat.N_QUADS)  # type: ignore[attr-defined]
+    try:
+        store = ox.Store()
+        return seconds(lambda: store.load(path=str(path), format=ox.RdfFormat.N_QUADS))
+    finally:
+        path.unlink()
+
+
 def ready(files: list[Path], reference: bool) -> tuple[WorldModel, dict[str, float]]:
     """A world model of ``files`` ready to decide (loaded, then inferred), and how long that took."""
     world = open_world(reference)
@@ -240,6 +255,8 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
         figures.put(**times, triples=sum(counts.values()), graphs=counts, peak_mib=peak_mib())
         say(n, f"ready in {times['ready_s']:.2f} s (load {times['load_s']:.2f} s, infer {times['infer_s']:.2f} s), "
                f"{figures['triples']:,} triples, peak {figures['peak_mib']:.0f} MiB")
+        figures.put(store_floor_s=store_floor(world, Path(tmp)))
+        say(n, f"Oxigraph alone indexes the ready world in {figures['store_floor_s']:.2f} s")
         library = SkillLibrary.load(base[0].skills)
         library.attach(world)
         floor = micro(world, library, figures, "", n, args.repeat, snapshot=DictWorld.of)

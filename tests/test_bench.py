@@ -21,7 +21,7 @@ from agrikb.skills import SKILL
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ("triples", "ready_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms", "retract_ms",
-           "reference_retract_ms", "retract_vs_reference", "dict_step_ms",
+           "reference_retract_ms", "store_floor_s", "ready_vs_floor", "retract_vs_reference", "dict_step_ms",
            "reference_step_ms", "reference_ready_s", "step_vs_dict", "step_vs_reference", "step_vs_10")
 
 

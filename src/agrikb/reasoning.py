@@ -11,7 +11,7 @@ world), and any function with its signature can be passed to :class:`agrikb.worl
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from functools import cache
 from typing import Any, Protocol
 
@@ -225,10 +225,10 @@ class _IndexFacts:
         self.subjects = cache(self._subjects)
 
     def _objects(self, s: Any, p: Any) -> list[Any]:
-        return [q.object for g in (_ASSERTED, self.inferred) for q in self.engine.quads_for_pattern(s, p, None, g)]
+        return [q.object for q in _known(self.engine, s, p, None)]
 
     def _subjects(self, p: Any, o: Any) -> list[Any]:
-        return [q.subject for g in (_ASSERTED, self.inferred) for q in self.engine.quads_for_pattern(None, p, o, g)]
+        return [q.subject for q in _known(self.engine, None, p, o)]
 
     def new_round(self) -> None:
         # Within a round nothing is written, so each lookup is made once: a hub (the greenhouse, whose
@@ -280,12 +280,10 @@ class _Overdeletion:
         return found
 
     def _objects(self, s: Any, p: Any) -> list[Any]:
-        return [q.object for g in (_ASSERTED, self.inferred) for q in self.engine.quads_for_pattern(s, p, None, g)] + \
-            self._by_subject.get((s, p), [])
+        return [q.object for q in _known(self.engine, s, p, None)] + self._by_subject.get((s, p), [])
 
     def _subjects(self, p: Any, o: Any) -> list[Any]:
-        return [q.subject for g in (_ASSERTED, self.inferred) for q in self.engine.quads_for_pattern(None, p, o, g)] + \
-            self._by_object.get((p, o), [])
+        return [q.subject for q in _known(self.engine, None, p, o)] + self._by_object.get((p, o), [])
 
     def new_round(self) -> None:
         pass  # nothing is written to the store meanwhile: every lookup holds for the whole pass
@@ -335,14 +333,14 @@ class _Derivations:
         return any(ox.Quad(s, p, o, g) in self.engine for g in self.graphs)
 
     def _any(self, s: Any, p: Any, o: Any) -> bool:
-        return any(next(self.engine.quads_for_pattern(s, p, o, g), None) is not None for g in self.graphs)
+        return next(_known(self.engine, s, p, o), None) is not None
 
     def _joined(self, s: Any, p1: Any, p2: Any, o: Any) -> bool:
         """Whether some y has s p1 y and y p2 o: both sides are walked in turn, so that a hub on one
         side (the greenhouse and its many parts) costs no more than the other side's few."""
-        engine, graphs, end = self.engine, self.graphs, object()
-        left = (q.object for g in graphs for q in engine.quads_for_pattern(s, p1, None, g))
-        right = (q.subject for g in graphs for q in engine.quads_for_pattern(None, p2, o, g))
+        end = object()
+        left = (q.object for q in _known(self.engine, s, p1, None))
+        right = (q.subject for q in _known(self.engine, None, p2, o))
         while True:
             y = next(left, end)
             if y is end:
@@ -463,6 +461,17 @@ def _rounds(facts: _IndexFacts | _MemoryFacts, tables: _Tables, delta: Iterable[
         # A concluded type entails nothing a closed superclass table did not give with it, unless
         # rdf:type itself takes part in an axiom: such statements need no second look.
         delta = new if any(plans.setdefault(_TYPE, tables.plan(_TYPE))) else [t for t in new if t[1] != _TYPE]
+
+
+_KNOWN = frozenset({_ASSERTED, to_oxigraph(GRAPH.inferred)})
+
+
+def _known(engine: Any, s: Any, p: Any, o: Any) -> Iterator[Any]:
+    """The asserted and inferred quads matching a pattern. Asked of every graph at once and
+    filtered here: Oxigraph's memory store finds a pattern's quads by walking those of one of its
+    terms, so a lookup that matches nothing in one graph walks all of a hub's statements (1 ms for
+    the greenhouse of 1,000 plants), and a lookup in two graphs walks them twice."""
+    return (q for q in engine.quads_for_pattern(s, p, o, None) if q.graph_name in _KNOWN)
 
 
 def _compile(engine: Any) -> _Tables:

@@ -1,13 +1,10 @@
 """Writing many quads into an Oxigraph store at once (a greenhouse file, a full closure).
 
 Oxigraph's memory store indexes a quad in 3-4 us, Python prepares one in about 1 us:
-:class:`QuadWriter` turns the triples it is handed into N-Quads chunks in a second thread, whose
-``Store.load`` runs without the GIL, so indexing overlaps with what the calling thread does next
-on two cores (measured on 1.27 million quads: ``load`` 3.9 s alone, 5.3 s beside a busy Python
-thread; ``bulk_load`` was slower there, 6.4 s). The chunks are made in that thread too, one at a
-time, so the caller never waits for the indexing until :meth:`QuadWriter.close` and no backlog of
-text piles up in memory. Quads with a blank node keep their identity only within one Python object,
-so they are added directly at the end.
+:class:`QuadWriter` hands N-Quads chunks to a second thread whose ``Store.load`` runs without the
+GIL, so the two overlap on two cores (measured on 1.27 million quads: ``load`` 3.9 s alone, 5.3 s
+beside a busy Python thread; ``bulk_load`` was slower there, 6.4 s). Quads with a blank node keep
+their identity only within one Python object, so they are added directly at the end.
 """
 
 from __future__ import annotations
@@ -29,53 +26,25 @@ class QuadWriter:
     """Quads added here are in ``store`` once :meth:`close` (or the ``with`` block) returns.
 
     Not a transaction: meant for a store no one reads meanwhile, and for writes checked beforehand.
-    Lists handed to :meth:`add_triples` are read later, in the writing thread: they must not change
-    until :meth:`close`.
     """
 
     def __init__(self, store: Any) -> None:
         self._store = store
         self._lines: list[str] = []
         self._blank: list[ox.Quad] = []
-        # N-Quads text, or (triples, graph) still to be turned into it.
-        self._jobs: queue.Queue[bytes | tuple[Iterable[tuple[Any, Any, Any]], ox.NamedNode] | None] = queue.Queue()
+        self._chunks: queue.Queue[bytes | None] = queue.Queue(maxsize=2)
         self._error: BaseException | None = None
-        self._lazy = 0
-        self._counted = 0
+        self.written = 0
         self._thread = threading.Thread(target=self._index, name="agrikb-quad-writer", daemon=True)
         self._thread.start()
 
-    @property
-    def written(self) -> int:
-        """How many quads were handed over (complete once :meth:`close` returned)."""
-        return self._counted + self._lazy
-
     def _index(self) -> None:
-        while (job := self._jobs.get()) is not None:
-            if self._error is not None:
-                continue
-            try:
-                chunks = [job] if isinstance(job, bytes) else self._chunks(*job)
-                for chunk in chunks:
+        while (chunk := self._chunks.get()) is not None:
+            if self._error is None:
+                try:
                     self._store.load(chunk, format=ox.RdfFormat.N_QUADS)
-            except BaseException as e:  # handed to the writing thread by close()
-                self._error = e
-
-    def _chunks(self, triples: Iterable[tuple[Any, Any, Any]], graph: ox.NamedNode) -> Iterator[bytes]:
-        name, lines, blank = str(graph), [], ox.BlankNode
-        for s, p, o in triples:
-            self._lazy += 1
-            if isinstance(s, blank) or isinstance(o, blank):
-                self._blank.append(ox.Quad(s, p, o, graph))
-                continue
-            lines.append(f"{s} {p} {o} {name}")
-            if len(lines) >= CHUNK:
-                lines.append("")
-                yield " .\n".join(lines).encode("utf-8")
-                lines = []
-        if lines:
-            lines.append("")
-            yield " .\n".join(lines).encode("utf-8")
+                except BaseException as e:  # handed to the writing thread by close()
+                    self._error = e
 
     def add(self, q: ox.Quad) -> None:
         """Write one quad."""
@@ -86,7 +55,7 @@ class QuadWriter:
             self._lines.append(str(q))
             if len(self._lines) >= CHUNK:
                 self._flush()
-        self._counted += 1
+        self.written += 1
 
     def extend(self, quads: Iterable[ox.Quad]) -> None:
         """Write quads."""
@@ -94,15 +63,22 @@ class QuadWriter:
             self.add(q)
 
     def add_triples(self, triples: Iterable[tuple[Any, Any, Any]], graph: ox.NamedNode) -> None:
-        """Write triples of pyoxigraph terms into the named graph ``graph``; returns at once, the
-        writing thread reads them."""
-        self._flush()
-        self._jobs.put((triples, graph))
+        """Write triples of pyoxigraph terms into the named graph ``graph``."""
+        name, lines, blank = str(graph), self._lines, ox.BlankNode
+        for s, p, o in triples:
+            if isinstance(s, blank) or isinstance(o, blank):
+                self._blank.append(ox.Quad(s, p, o, graph))
+            else:
+                lines.append(f"{s} {p} {o} {name}")
+                if len(lines) >= CHUNK:
+                    self._flush()
+                    lines = self._lines
+            self.written += 1
 
     def _flush(self) -> None:
         if self._lines:
             self._lines.append("")
-            self._jobs.put(" .\n".join(self._lines).encode("utf-8"))
+            self._chunks.put(" .\n".join(self._lines).encode("utf-8"))
             self._lines = []
 
     def close(self) -> None:
@@ -113,7 +89,7 @@ class QuadWriter:
             interrupt = None
             try:
                 self._flush()
-                self._jobs.put(None)
+                self._chunks.put(None)
             finally:
                 while self._thread.is_alive():
                     try:

@@ -9,8 +9,10 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from rdflib import OWL, RDF, BNode, Literal, URIRef
 
 from agrikb.generate import generate
+from agrikb.namespace import AGK
 from agrikb.provenance import Nominal
 from agrikb.reasoning import VALUE_PREDICATES, ClosureReasoner, RuleReasoner, owlrl_closure
 from agrikb.world import ASSERTED, INFERRED, WorldModel
@@ -174,3 +176,117 @@ def test_a_closure_function_is_still_accepted() -> None:
     assert isinstance(w.reasoner, ClosureReasoner)
     assert isinstance(loaded(THESIS).reasoner, RuleReasoner)
     assert closure(w) == closure(loaded(THESIS))
+
+
+# Found by review: each of these left an inferred graph that a closure from scratch does not give.
+EX = "http://example.org/"
+A, B, C = (URIRef(EX + x) for x in "abc")
+
+
+def world_of(statements: list, in_memory: int = 10**9) -> WorldModel:
+    w = WorldModel.open("memory", reasoner=RuleReasoner(in_memory))
+    w.store.add(ASSERTED, statements)
+    w.infer()
+    return w
+
+
+def same_as_from_scratch(w: WorldModel) -> None:
+    incremental = set(w.graph(INFERRED))
+    w.infer()
+    assert incremental == set(w.graph(INFERRED))
+
+
+def test_a_statement_asserted_again_leaves_the_inferred_graph() -> None:
+    w = loaded(THESIS)
+    w.ensure_inferred()
+    record = next(t for t in w.graph(ASSERTED) if str(t[0]).endswith("/topological/leaf/stem") and t[1] == RDF.type)
+    w.store.remove(ASSERTED, [record])
+    w.reasoner.retract(w.store, [record])
+    assert record in w.graph(INFERRED)  # it still follows (the record has a source)
+    w.store.add(ASSERTED, [record])
+    w.reasoner.absorb(w.store, [record])
+    assert record not in w.graph(INFERRED)
+    same_as_from_scratch(w)
+
+
+def test_a_resource_described_again_gets_the_conclusions_about_it() -> None:
+    w = loaded(THESIS)
+    w.ensure_inferred()
+    peduncle = w.iri("peduncle")
+    about = [t for t in structural_statements(w) if t[0] == peduncle]
+    w.store.remove(ASSERTED, about)
+    w.reasoner.retract(w.store, about)
+    again = [(peduncle, AGK.attachedTo, w.iri("stem"))]
+    w.store.add(ASSERTED, again)
+    w.reasoner.absorb(w.store, again)
+    assert (peduncle, AGK.connects, w.iri("truss")) in w.graph(INFERRED)  # truss attachedTo peduncle, read back
+    same_as_from_scratch(w)
+
+
+@MODES
+def test_a_resource_with_only_a_value_left_is_no_longer_described(in_memory: int) -> None:
+    w = world_of([(A, RDF.type, AGK.Truss), (A, AGK.partOf, B), (B, RDF.type, AGK.Truss), (B, AGK.x, Literal(1.0))],
+                 in_memory)
+    gone = [(B, RDF.type, AGK.Truss)]
+    w.store.remove(ASSERTED, gone)
+    w.reasoner.retract(w.store, gone)
+    assert (B, AGK.hasPart, A) not in w.graph(INFERRED)
+    same_as_from_scratch(w)
+
+
+def test_removing_a_cell_of_a_property_chain_recompiles_the_rules() -> None:
+    p, q, r = URIRef(EX + "p"), URIRef(EX + "q"), URIRef(EX + "r")
+    first, second = BNode(), BNode()
+    w = world_of([(r, OWL.propertyChainAxiom, first), (first, RDF.first, p), (first, RDF.rest, second),
+                  (second, RDF.first, q), (second, RDF.rest, RDF.nil),
+                  *((x, RDF.type, AGK.Truss) for x in (A, B, C)), (A, p, B), (B, q, C)])
+    assert (A, r, C) in w.graph(INFERRED)
+    gone = [(second, RDF.first, q)]
+    w.store.remove(ASSERTED, gone)
+    w.reasoner.retract(w.store, gone)
+    assert (A, r, C) not in w.graph(INFERRED)
+    same_as_from_scratch(w)
+
+
+def test_retract_returns_what_the_inferred_graph_lost() -> None:
+    rng = random.Random(1)
+    for _ in range(10):
+        w = loaded(THESIS)
+        w.ensure_inferred()
+        before = len(w.graph(INFERRED))
+        gone = rng.sample(structural_statements(w), 4)
+        w.store.remove(ASSERTED, gone)
+        assert w.reasoner.retract(w.store, gone) == before - len(w.graph(INFERRED))
+
+
+@MODES
+def test_removals_and_additions_mixed_give_the_closure_from_scratch(in_memory: int, tmp_path: Path) -> None:
+    """Removals and additions in any order between two inferences, as the world model queues them."""
+    gen = generate(tmp_path / "gh.ttl", 3, seed=5, progress=False)
+    for files, seed in ((THESIS, 1), (THESIS, 2), ([gen], 3)):
+        rng = random.Random(seed)
+        w = loaded(files, reasoner=RuleReasoner(in_memory))
+        w.ensure_inferred()
+        original = structural_statements(w)
+        taken: list = []
+        for _ in range(40):
+            roll = rng.random()
+            if roll < 0.35:
+                batch = rng.sample(original, rng.randint(1, 4))
+            elif roll < 0.5:
+                s = rng.choice(original)[0]
+                batch = [t for t in original if t[0] == s]
+            elif roll < 0.8 and taken:
+                batch = rng.sample(taken, min(rng.randint(1, 4), len(taken)))
+                w.store.add(ASSERTED, batch)
+                w._added += batch
+                continue
+            else:
+                w.ensure_inferred()
+                same_as_from_scratch(w)
+                continue
+            w.store.remove(ASSERTED, batch)
+            w._removed += batch
+            taken += batch
+        w.ensure_inferred()
+        same_as_from_scratch(w)

@@ -36,6 +36,8 @@ VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.currentValue})
 SCHEMA_PREDICATES = frozenset({RDFS.subClassOf, RDFS.subPropertyOf, RDFS.domain, RDFS.range, OWL.inverseOf,
                                OWL.equivalentClass, OWL.equivalentProperty, OWL.propertyChainAxiom})
 SCHEMA_TYPES = frozenset({OWL.Class, OWL.TransitiveProperty, OWL.SymmetricProperty})
+# The cells of RDF lists: a property chain is one (its axiom changes with any of its cells).
+_LISTS = frozenset({RDF.first, RDF.rest})
 # Annotations change no entailment; leaving them out spares the reasoner their literals.
 _ANNOTATIONS = {RDFS.label, RDFS.comment, SKOS.definition, DCTERMS.description, OWL.versionInfo}
 
@@ -48,6 +50,7 @@ _ASSERTED = ox.NamedNode(str(GRAPH.asserted))
 _SCHEMA = [ox.NamedNode(str(p)) for p in sorted(SCHEMA_PREDICATES)]
 _SCHEMA_TYPES = [ox.NamedNode(str(c)) for c in sorted(SCHEMA_TYPES)]
 _VALUES = frozenset(ox.NamedNode(str(p)) for p in VALUE_PREDICATES)
+_KNOWN = frozenset({_ASSERTED, ox.NamedNode(str(GRAPH.inferred))})  # the graphs the rules read
 
 
 class Reasoner(Protocol):
@@ -69,7 +72,7 @@ def structural(triples: Iterable[Triple]) -> list[Triple]:
 
 def changes_schema(triples: Iterable[Triple]) -> bool:
     """Whether statements define classes or properties (the rules must then be compiled again)."""
-    return any(p in SCHEMA_PREDICATES or (p == RDF.type and o in SCHEMA_TYPES) for _, p, o in triples)
+    return any(p in SCHEMA_PREDICATES or p in _LISTS or (p == RDF.type and o in SCHEMA_TYPES) for _, p, o in triples)
 
 
 class _Tables:
@@ -121,9 +124,9 @@ class RuleReasoner:
     in the last one, joining them with what is known by index lookups. A conclusion is kept when it
     is new and about a resource the asserted facts describe, as :func:`owlrl_closure` keeps them.
     A few new statements (:meth:`absorb`) are joined through Oxigraph's indexes, and so are removed
-    ones (:meth:`retract`, delete and rederive); a whole world of at
-    least ``in_memory`` statements is closed over Python sets and dictionaries and written in one
-    bulk load (a lookup costs 0.1 us there, 2 us through Oxigraph's API).
+    ones (:meth:`retract`, delete and rederive); a whole world of at least ``in_memory`` statements
+    is closed over Python sets and dictionaries and written in one bulk load (a lookup costs 0.1 us
+    there, 2 us through Oxigraph's API).
     (Measured: the same rules as SPARQL updates inside Oxigraph were slower by orders of magnitude,
     since Oxigraph evaluates ``FILTER NOT EXISTS`` again for every row and joins a round's new
     statements with every statement of a property by hashing; scratch graphs left Oxigraph's
@@ -134,6 +137,7 @@ class RuleReasoner:
     def __init__(self, in_memory: int = 20_000) -> None:
         self.in_memory = in_memory
         self._tables: tuple[Any, _Tables] | None = None  # the engine they were compiled on, and they
+        self._derivations: tuple[_Tables, _Derivations] | None = None  # the tables read backwards
 
     def closure(self, store: Store) -> int:
         engine = _engine(store)
@@ -170,6 +174,16 @@ class RuleReasoner:
             before = len(store.graph(GRAPH.inferred))
             return self.closure(store) - before
         delta = [(q.subject, q.predicate, q.object) for q in (quad(t, _ASSERTED) for t in structural(added))]
+        inferred = to_oxigraph(GRAPH.inferred)
+        for t in delta:  # asserted now: a closure keeps an asserted statement out of the inferred graph
+            engine.remove(ox.Quad(*t, inferred))
+        # A resource the asserted facts describe only now gets the conclusions about it that were
+        # left out before (a statement pointing at it, read backwards).
+        fresh = set(delta)
+        for s in {t[0] for t in delta}:
+            if all((s, q.predicate, q.object) in fresh
+                   for q in engine.quads_for_pattern(s, None, None, _ASSERTED) if q.predicate not in _VALUES):
+                delta += [(q.subject, q.predicate, q.object) for q in _known(engine, None, None, s)]
         return _rounds(_IndexFacts(engine), self._tables[1], delta)
 
     def retract(self, store: Store, removed: Sequence[Triple]) -> int:
@@ -193,13 +207,16 @@ class RuleReasoner:
         for t in over.deleted:
             engine.remove(ox.Quad(*t, inferred))
         facts = _IndexFacts(engine)
-        derivations = _Derivations(engine, tables)
-        back = [t for t in {*over.deleted, *gone} if facts.described(t[0]) and derivations.holds(t)]
+        if self._derivations is None or self._derivations[0] is not tables:
+            self._derivations = (tables, _Derivations(tables))
+        holds = self._derivations[1].holds
+        back = [t for t in {*over.deleted, *gone} if not (t[1] == _SAME_AS and t[0] == t[2])
+                and facts.described(t[0]) and holds(engine, t)]
         facts.write(back)
         # As a closure would have concluded them: a concluded type is looked at again only if
         # rdf:type is in an axiom.
-        _rounds(facts, tables, back if any(tables.plan(_TYPE)) else [t for t in back if t[1] != _TYPE])
-        return len(over.deleted) - len(back)
+        more = _rounds(facts, tables, back if any(tables.plan(_TYPE)) else [t for t in back if t[1] != _TYPE])
+        return len(over.deleted) - len(back) - more
 
     def _via_scratch(self, store: Store) -> int:
         engine = ox.Store()
@@ -243,7 +260,7 @@ class _IndexFacts:
     def described(self, s: Any) -> bool:
         known = self._described.get(s)
         if known is None:
-            known = self._described[s] = next(self.engine.quads_for_pattern(s, None, None, _ASSERTED), None) is not None
+            known = self._described[s] = _described(self.engine, s)
         return known
 
     def write(self, new: list[OxTriple]) -> None:
@@ -273,7 +290,7 @@ class _Overdeletion:
         conclusion is only kept about a described resource."""
         engine, found = self.engine, []
         for s in {t[0] for t in self.gone}:
-            if next(engine.quads_for_pattern(s, None, None, _ASSERTED), None) is None:
+            if not _described(engine, s):
                 found += [(q.subject, q.predicate, q.object)
                           for q in engine.quads_for_pattern(s, None, None, self.inferred)]
         self.deleted.update(found)
@@ -289,6 +306,8 @@ class _Overdeletion:
         pass  # nothing is written to the store meanwhile: every lookup holds for the whole pass
 
     def unknown(self, found: set[OxTriple]) -> Iterable[OxTriple]:
+        # What _rounds goes on from: here the conclusions that are in the inferred graph, not yet
+        # marked for deletion (a forward run goes on from those not known yet).
         engine, inferred, deleted = self.engine, self.inferred, self.deleted
         return (t for t in found if t not in deleted and not isinstance(t[0], ox.Literal)
                 and ox.Quad(*t, inferred) in engine)
@@ -301,16 +320,15 @@ class _Overdeletion:
 
 
 class _Derivations:
-    """The second half: whether a statement still follows in one step from what the store holds,
-    each rule of :func:`_rounds` read backwards from its conclusion."""
+    """The second half: whether a statement still follows in one step from what a store holds,
+    each rule of :func:`_rounds` read backwards from its conclusion (tables made once per rule
+    tables)."""
 
-    def __init__(self, engine: Any, tables: _Tables) -> None:
-        self.engine = engine
-        self.graphs = (_ASSERTED, to_oxigraph(GRAPH.inferred))
+    def __init__(self, tables: _Tables) -> None:
         self.symmetric = tables.symmetric
         # As in _rounds: a concluded type is not looked at again unless rdf:type is in an axiom, so
         # the superclass rule reads asserted types only.
-        self.typed = self.graphs if any(tables.plan(_TYPE)) else (_ASSERTED,)
+        self.typed = _KNOWN if any(tables.plan(_TYPE)) else (_ASSERTED,)
         self.subclasses: dict[Any, list[Any]] = {}
         self.by_domain: dict[Any, list[Any]] = {}
         self.by_range: dict[Any, list[Any]] = {}
@@ -327,44 +345,42 @@ class _Derivations:
             for p2, q in links:
                 self.chains.setdefault(q, []).append((p1, p2))
 
-    def _has(self, s: Any, p: Any, o: Any) -> bool:
-        if isinstance(s, ox.Literal):
-            return False
-        return any(ox.Quad(s, p, o, g) in self.engine for g in self.graphs)
-
-    def _any(self, s: Any, p: Any, o: Any) -> bool:
-        return next(_known(self.engine, s, p, o), None) is not None
-
-    def _joined(self, s: Any, p1: Any, p2: Any, o: Any) -> bool:
-        """Whether some y has s p1 y and y p2 o: both sides are walked in turn, so that a hub on one
-        side (the greenhouse and its many parts) costs no more than the other side's few."""
-        end = object()
-        left = (q.object for q in _known(self.engine, s, p1, None))
-        right = (q.subject for q in _known(self.engine, None, p2, o))
-        while True:
-            y = next(left, end)
-            if y is end:
-                return False
-            if self._has(y, p2, o):
-                return True
-            y = next(right, end)
-            if y is end:
-                return False
-            if self._has(s, p1, y):
-                return True
-
-    def holds(self, t: OxTriple) -> bool:
+    def holds(self, engine: Any, t: OxTriple) -> bool:
         s, p, o = t
-        if p == _TYPE and (any(ox.Quad(s, _TYPE, c, g) in self.engine for c in self.subclasses.get(o, ())
-                               for g in self.typed)
-                           or any(self._any(s, q, None) for q in self.by_domain.get(o, ()))
-                           or any(self._any(None, q, s) for q in self.by_range.get(o, ()))):
+
+        def has(s: Any, p: Any, o: Any, graphs: Iterable[Any] = _KNOWN) -> bool:
+            return not isinstance(s, ox.Literal) and any(ox.Quad(s, p, o, g) in engine for g in graphs)
+
+        def some(s: Any, p: Any, o: Any) -> bool:
+            return next(_known(engine, s, p, o), None) is not None
+
+        def joined(p1: Any, p2: Any) -> bool:
+            # Some y with s p1 y and y p2 o: both sides are walked in turn, so that a hub on one side
+            # (the greenhouse and its many parts) costs no more than the other side's few.
+            end = object()
+            left = (q.object for q in _known(engine, s, p1, None))
+            right = (q.subject for q in _known(engine, None, p2, o))
+            while True:
+                y = next(left, end)
+                if y is end:
+                    return False
+                if has(y, p2, o):
+                    return True
+                y = next(right, end)
+                if y is end:
+                    return False
+                if has(s, p1, y):
+                    return True
+
+        if p == _TYPE and (any(has(s, _TYPE, c, self.typed) for c in self.subclasses.get(o, ()))
+                           or any(some(s, q, None) for q in self.by_domain.get(o, ()))
+                           or any(some(None, q, s) for q in self.by_range.get(o, ()))):
             return True
-        if any(self._has(s, q, o) for q in self.subproperties.get(p, ())):
+        if any(has(s, q, o) for q in self.subproperties.get(p, ())):
             return True
-        if any(self._has(o, q, s) for q in self.by_inverse.get(p, ())) or (p in self.symmetric and self._has(o, p, s)):
+        if any(has(o, q, s) for q in self.by_inverse.get(p, ())) or (p in self.symmetric and has(o, p, s)):
             return True
-        return any(self._joined(s, p1, p2, o) for p1, p2 in self.chains.get(p, ()))
+        return any(joined(p1, p2) for p1, p2 in self.chains.get(p, ()))
 
 
 class _MemoryFacts:
@@ -411,7 +427,7 @@ class _MemoryFacts:
         self._index(new)
 
 
-def _rounds(facts: _IndexFacts | _MemoryFacts, tables: _Tables, delta: Iterable[OxTriple]) -> int:
+def _rounds(facts: _IndexFacts | _MemoryFacts | _Overdeletion, tables: _Tables, delta: Iterable[OxTriple]) -> int:
     """Apply the rules semi-naively from ``delta`` until nothing new follows; the number of new
     statements written through ``facts``."""
     total = 0
@@ -463,7 +479,11 @@ def _rounds(facts: _IndexFacts | _MemoryFacts, tables: _Tables, delta: Iterable[
         delta = new if any(plans.setdefault(_TYPE, tables.plan(_TYPE))) else [t for t in new if t[1] != _TYPE]
 
 
-_KNOWN = frozenset({_ASSERTED, to_oxigraph(GRAPH.inferred)})
+def _described(engine: Any, s: Any) -> bool:
+    """Whether the asserted facts describe ``s`` (say more of it than a current value), as
+    :func:`owlrl_closure` and the closure over Python sets have it: only then is a conclusion about
+    it kept."""
+    return any(q.predicate not in _VALUES for q in engine.quads_for_pattern(s, None, None, _ASSERTED))
 
 
 def _known(engine: Any, s: Any, p: Any, o: Any) -> Iterator[Any]:

@@ -79,11 +79,8 @@ def test_absorbing_additions_gives_the_closure_from_scratch() -> None:
     w.add_object("tomato-9", "Tomato", part_of="truss-2")
     w.set_relation("peduncle-2", "truss-2", [0.1, 0.0, -0.1], Nominal("test"))
     assert w._added and not w._stale  # absorbed, not recomputed
-    incremental = closure(w)
     assert "tomato-9" in w.parts("plant")  # through attachedTo o partOf, two attachments deep
-    w.infer()
-    assert incremental == closure(w)
-    assert incremental == closure_of_reference(w)
+    kept_up_as_from_scratch(w)
 
 
 def closure_of_reference(world: WorldModel) -> Counter:
@@ -94,15 +91,20 @@ def closure_of_reference(world: WorldModel) -> Counter:
     return closure(ref)
 
 
+def kept_up_as_from_scratch(world: WorldModel) -> None:
+    """The inferred graph kept up incrementally is the closure from scratch, and owlrl's."""
+    incremental = closure(world)
+    world.infer()
+    assert incremental == closure(world) == closure_of_reference(world)
+
+
 def test_a_removal_is_retracted_and_gives_the_closure_from_scratch() -> None:
     w = loaded(THESIS)
     assert "truss" in w.parts("plant")
     w.disconnect("truss", "peduncle")
     assert w._removed and not w._stale  # retracted, not recomputed
     assert "truss" not in w.parts("plant")
-    retracted = closure(w)
-    w.infer()
-    assert retracted == closure(w) == closure_of_reference(w)
+    kept_up_as_from_scratch(w)
 
 
 def test_a_removal_with_a_closure_function_recomputes_it_all() -> None:
@@ -166,9 +168,7 @@ def test_a_statement_removed_and_added_again_before_inference_keeps_its_entailme
     w.connect("truss-2", "peduncle", attached=True)
     w.disconnect("truss-2", "peduncle")  # added and removed again before inference
     assert "truss-2" not in w.parts("plant")
-    incremental = closure(w)
-    w.infer()
-    assert incremental == closure(w) == closure_of_reference(w)
+    kept_up_as_from_scratch(w)
 
 
 def test_a_closure_function_is_still_accepted() -> None:

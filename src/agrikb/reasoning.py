@@ -54,7 +54,9 @@ _KNOWN = frozenset({_ASSERTED, ox.NamedNode(str(GRAPH.inferred))})  # the graphs
 
 
 class Reasoner(Protocol):
-    """What the world model needs from a reasoner."""
+    """What the world model needs from a reasoner. One may also have ``retract(store, removed)``
+    (see :meth:`RuleReasoner.retract`); without it a removal has the world model recompute the
+    inferred graph from scratch."""
 
     def closure(self, store: Store) -> int:
         """Recompute the inferred graph from the ontology and the asserted facts; its size."""

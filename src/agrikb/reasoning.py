@@ -178,7 +178,8 @@ class RuleReasoner:
         delta = [(q.subject, q.predicate, q.object) for q in (quad(t, _ASSERTED) for t in structural(added))]
         inferred = to_oxigraph(GRAPH.inferred)
         for t in delta:  # asserted now: a closure keeps an asserted statement out of the inferred graph
-            engine.remove(ox.Quad(*t, inferred))
+            if (q := ox.Quad(*t, inferred)) in engine:
+                engine.remove(q)
         # A resource the asserted facts describe only now gets the conclusions about it that were
         # left out before (a statement pointing at it, read backwards).
         fresh = set(delta)

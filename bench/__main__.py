@@ -230,8 +230,8 @@ def report(data: dict[str, Any]) -> str:
     parts.append(table(
         ["plants", "triples", "ready s", "floor s", "peak MiB", "check ms", "hop ms", "path ms", "step ms", "absorb ms",
          "cut ms", "steps", "error"],
-        [[r["plants"], r["triples"], r["ready_s"], r["store_floor_s"], r["peak_mib"], r["check_ms"], r["hop_ms"], r["path_ms"],
-          r["step_ms"], r["absorb_ms"], r["retract_ms"], r.get("steps"), r["error"] or ""] for r in rs],
+        [[r["plants"], r["triples"], r["ready_s"], r["store_floor_s"], r["peak_mib"], r["check_ms"], r["hop_ms"],
+          r["path_ms"], r["step_ms"], r["absorb_ms"], r["retract_ms"], r.get("steps"), r["error"] or ""] for r in rs],
         "\nfigures (medians; ratios below are figure / baseline, under 1 is faster)"))
     parts.append(table(
         ["plants", "dict step ms", "step x dict", "check x dict", "hop x dict", "path x dict", "absorb x dict"],

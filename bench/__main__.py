@@ -11,8 +11,8 @@ reach as null), and measures, as medians:
   inferred, provenance; per graph under ``graphs``).
 * ``ready_s``: load the world files and infer (``world.ensure_inferred()``); ``load_s``, ``infer_s``.
 * ``store_floor_s``: Oxigraph alone indexing the ready world (its quads dumped to N-Quads, loaded
-  into an empty memory store, no Python work per statement): the least any loader of this world
-  into this store can take; ``ready_vs_floor`` = ``ready_s`` / ``store_floor_s``.
+  into an empty memory store by a fresh process, no Python work per statement): the store's own
+  share of any load of this world; ``ready_vs_floor`` = ``ready_s`` / ``store_floor_s``.
 * ``peak_mib``: the process' peak resident memory once ready (``peak_end_mib``: after the fast path's
   scenario runs, ``peak_total_mib``: at the end, the reference included).
 * ``check_ms``: one precondition check, ``library.check(world, "move", "truss")`` (not holding yet;
@@ -27,7 +27,7 @@ reach as null), and measures, as medians:
   measured relation robot - generated truss, in one transaction, then ``world.ensure_inferred()``.
 * ``retract_ms``: one removal absorbed with its inference: a generated truss cut from its peduncle
   (``world.disconnect``, as the harvest's cut), then ``world.ensure_inferred()`` (delete and
-  rederive; the reference recomputes owlrl's closure, timed once).
+  rederive; the reference recomputes owlrl's closure, timed once); measured after the queries.
 * ``queries``: each packaged SPARQL query (``bench/queries.py``) with the bindings the code gives it.
 * ``scenarios_s`` (top level): the four thesis scenarios end to end on their own worlds, after a
   warm-up, in one process.

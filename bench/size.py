@@ -16,6 +16,7 @@ import json
 import os
 import signal
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -136,19 +137,25 @@ def cut(world: WorldModel, truss: str) -> None:
     world.ensure_inferred()
 
 
+# Run in a fresh process, so that neither this process' memory nor its figures are touched.
+FLOOR = ("import sys, time, pyoxigraph as ox; store = ox.Store(); start = time.perf_counter(); "
+         "store.load(path=sys.argv[1], format=ox.RdfFormat.N_QUADS); print(time.perf_counter() - start)")
+
+
 def store_floor(world: WorldModel, directory: Path) -> float:
     """How long Oxigraph alone takes to index the ready world: its quads dumped to an N-Quads file,
-    then loaded into an empty memory store, with no Python work per statement. No loader can put
-    this world into this store faster, so ``ready_s`` is compared with it."""
+    then loaded into an empty memory store by a fresh process, with no Python work per statement:
+    the store's own share of any load of this world, which ``ready_s`` is compared with."""
     import pyoxigraph as ox
 
     path = directory / "ready.nq"
-    world.store.oxigraph.dump(str(path), format=ox.RdfFormat.N_QUADS)  # type: ignore[attr-defined]
     try:
-        store = ox.Store()
-        return seconds(lambda: store.load(path=str(path), format=ox.RdfFormat.N_QUADS))
+        world.store.oxigraph.dump(str(path), format=ox.RdfFormat.N_QUADS)  # type: ignore[attr-defined]
+        done = subprocess.run([sys.executable, "-c", FLOOR, str(path)], capture_output=True, text=True,
+                              check=True)
+        return float(done.stdout)
     finally:
-        path.unlink()
+        path.unlink(missing_ok=True)
 
 
 def ready(files: list[Path], reference: bool) -> tuple[WorldModel, dict[str, float]]:
@@ -160,11 +167,11 @@ def ready(files: list[Path], reference: bool) -> tuple[WorldModel, dict[str, flo
 
 
 def micro(world: WorldModel, library: SkillLibrary, figures: Figures, prefix: str, plants: int, repeat: int,
-          warmup: int = 1, snapshot: Callable[[WorldModel], Any] | None = None, cuts: int | None = None) -> Any:
+          warmup: int = 1, snapshot: Callable[[WorldModel], Any] | None = None) -> Any:
     """The single operations on a ready world, in the order a decision meets them; each is put
     into ``figures`` as soon as it is measured (names prefixed by ``prefix``), as the median of
-    ``repeat`` calls after ``warmup`` calls (``cuts`` calls for the cut, ``repeat`` if None). Returns
-    what ``snapshot`` made of the world just before the path was timed."""
+    ``repeat`` calls after ``warmup`` calls. Returns what ``snapshot`` made of the world just
+    before the path was timed."""
     figures.put(**{f"{prefix}check_ms": median_ms(lambda: library.check(world, "move", "truss"), repeat, warmup)})
     figures.put(**{f"{prefix}hop_ms": median_ms(lambda: world.neighbours("stem"), repeat, warmup)})
     absorb(world, "stem", ROBOT_STEM)  # the robot has looked at the stem: robot-stem-peduncle-truss
@@ -179,10 +186,14 @@ def micro(world: WorldModel, library: SkillLibrary, figures: Figures, prefix: st
     it = iter(targets)
     figures.put(**{f"{prefix}absorb_ms": median_ms(lambda: absorb(world, next(it), DETECTED),
                                                    len(targets) - warmup, warmup)})
-    cuts = repeat if cuts is None else cuts
-    it = iter(trusses(plants, cuts + warmup))
-    figures.put(**{f"{prefix}retract_ms": median_ms(lambda: cut(world, next(it)), cuts, warmup)})
     return taken
+
+
+def cuts(world: WorldModel, figures: Figures, prefix: str, plants: int, repeat: int, warmup: int = 1) -> None:
+    """Trusses cut from their peduncles (last: it changes the world), the median of ``repeat``."""
+    targets = trusses(plants, repeat + warmup)
+    it = iter(targets)
+    figures.put(**{f"{prefix}retract_ms": median_ms(lambda: cut(world, next(it)), len(targets) - warmup, warmup)})
 
 
 def floor_figures(floor: DictWorld, figures: Figures, plants: int, repeat: int) -> None:
@@ -261,10 +272,12 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
         library.attach(world)
         floor = micro(world, library, figures, "", n, args.repeat, snapshot=DictWorld.of)
         say(n, f"check {figures['check_ms']:.2f} ms, hop {figures['hop_ms']:.2f} ms, path {figures['path_ms']:.2f} ms, "
-               f"absorb {figures['absorb_ms']:.2f} ms, cut {figures['retract_ms']:.2f} ms")
+               f"absorb {figures['absorb_ms']:.2f} ms")
         floor_figures(floor, figures, n, args.repeat)
         figures.put(queries=queries.measure(world, args.repeat))
         say(n, f"queries: {len(figures['queries'])} measured")
+        cuts(world, figures, "", n, args.repeat)
+        say(n, f"cut {figures['retract_ms']:.2f} ms")
         world.close()
         del world, floor
         steps(chosen, prepare_fast, figures, "", n)
@@ -286,8 +299,8 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
                 library = SkillLibrary.load(base[0].skills)
                 library.attach(ref)
                 # No warm-up: a reference operation takes up to seconds, its first call is like the others.
-                # A cut recomputes owlrl's whole closure there: timed once.
-                micro(ref, library, figures, "reference_", n, args.reference_repeat, warmup=0, cuts=1)
+                micro(ref, library, figures, "reference_", n, args.reference_repeat, warmup=0)
+                cuts(ref, figures, "reference_", n, 1, warmup=0)  # owlrl's whole closure again: once
                 ref.close()
                 del ref
                 # Reference steps scenario by scenario, each kept only once it ran whole.

@@ -290,3 +290,15 @@ def test_removals_and_additions_mixed_give_the_closure_from_scratch(in_memory: i
             taken += batch
         w.ensure_inferred()
         same_as_from_scratch(w)
+
+
+def test_a_list_that_is_no_property_chain_is_retracted_without_recompiling_the_rules() -> None:
+    """A plan's list of actions changes no rule: a removal there is retracted, not recomputed."""
+    w = loaded(THESIS)
+    w.ensure_inferred()
+    tables = w.reasoner._tables
+    cell = next(t for t in structural_statements(w) if t[1] == RDF.first)
+    w.store.remove(ASSERTED, [cell])
+    w.reasoner.retract(w.store, [cell])
+    assert w.reasoner._tables is tables
+    same_as_from_scratch(w)

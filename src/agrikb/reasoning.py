@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from functools import cache
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import owlrl
 import pyoxigraph as ox
@@ -36,8 +36,6 @@ VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.currentValue})
 SCHEMA_PREDICATES = frozenset({RDFS.subClassOf, RDFS.subPropertyOf, RDFS.domain, RDFS.range, OWL.inverseOf,
                                OWL.equivalentClass, OWL.equivalentProperty, OWL.propertyChainAxiom})
 SCHEMA_TYPES = frozenset({OWL.Class, OWL.TransitiveProperty, OWL.SymmetricProperty})
-# The cells of RDF lists: a property chain is one (its axiom changes with any of its cells).
-_LISTS = frozenset({RDF.first, RDF.rest})
 # Annotations change no entailment; leaving them out spares the reasoner their literals.
 _ANNOTATIONS = {RDFS.label, RDFS.comment, SKOS.definition, DCTERMS.description, OWL.versionInfo}
 
@@ -46,6 +44,7 @@ _TYPE = ox.NamedNode(str(RDF.type))
 _SUBCLASS = ox.NamedNode(str(RDFS.subClassOf))
 _EQUIVALENT = ox.NamedNode(str(OWL.equivalentClass))
 _SAME_AS = ox.NamedNode(str(OWL.sameAs))
+_LIST_CELLS = frozenset({RDF.first, RDF.rest})
 _ASSERTED = ox.NamedNode(str(GRAPH.asserted))
 _SCHEMA = [ox.NamedNode(str(p)) for p in sorted(SCHEMA_PREDICATES)]
 _SCHEMA_TYPES = [ox.NamedNode(str(c)) for c in sorted(SCHEMA_TYPES)]
@@ -54,9 +53,8 @@ _KNOWN = frozenset({_ASSERTED, ox.NamedNode(str(GRAPH.inferred))})  # the graphs
 
 
 class Reasoner(Protocol):
-    """What the world model needs from a reasoner. One may also have ``retract(store, removed)``
-    (see :meth:`RuleReasoner.retract`); without it a removal has the world model recompute the
-    inferred graph from scratch."""
+    """What the world model needs from a reasoner (one that is also :class:`Retracting` is told of
+    removals; without it a removal has the world model recompute the inferred graph)."""
 
     def closure(self, store: Store) -> int:
         """Recompute the inferred graph from the ontology and the asserted facts; its size."""
@@ -67,6 +65,16 @@ class Reasoner(Protocol):
         ...
 
 
+@runtime_checkable
+class Retracting(Protocol):
+    """A reasoner that can bring the inferred graph up to date after removals itself."""
+
+    def retract(self, store: Store, removed: Sequence[Triple]) -> int:
+        """Bring the inferred graph up to date after ``removed`` left the asserted facts; the number
+        of statements it lost."""
+        ...
+
+
 def structural(triples: Iterable[Triple]) -> list[Triple]:
     """The statements a reasoner looks at (a relation's current value is not one)."""
     return [t for t in triples if t[1] not in VALUE_PREDICATES]
@@ -74,7 +82,7 @@ def structural(triples: Iterable[Triple]) -> list[Triple]:
 
 def changes_schema(triples: Iterable[Triple]) -> bool:
     """Whether statements define classes or properties (the rules must then be compiled again)."""
-    return any(p in SCHEMA_PREDICATES or p in _LISTS or (p == RDF.type and o in SCHEMA_TYPES) for _, p, o in triples)
+    return any(p in SCHEMA_PREDICATES or (p == RDF.type and o in SCHEMA_TYPES) for _, p, o in triples)
 
 
 class _Tables:
@@ -103,6 +111,7 @@ class _Tables:
                 transitive.append(t.subject)
         # prp-trp is the chain p, p implies p.
         links = [(p, p, p) for p in transitive] + [(c["first"], c["second"], c["implies"]) for c in chains.values()]
+        self.chain_cells: frozenset[Any] = frozenset()  # the nodes of the chains' RDF lists
         self.after: dict[Any, list[tuple[Any, Any]]] = {}  # p1 -> (p2, q)
         self.before: dict[Any, list[tuple[Any, Any]]] = {}  # p2 -> (p1, q)
         for p1, p2, q in links:
@@ -172,7 +181,7 @@ class RuleReasoner:
 
     def absorb(self, store: Store, added: Sequence[Triple]) -> int:
         engine = _engine(store)
-        if engine is None or changes_schema(added) or self._tables is None or self._tables[0] is not engine:
+        if engine is None or self._changes_rules(engine, added):
             before = len(store.graph(GRAPH.inferred))
             return self.closure(store) - before
         delta = [(q.subject, q.predicate, q.object) for q in (quad(t, _ASSERTED) for t in structural(added))]
@@ -192,16 +201,18 @@ class RuleReasoner:
     def retract(self, store: Store, removed: Sequence[Triple]) -> int:
         """Bring the inferred graph up to date after ``removed`` were taken out of the asserted facts,
         by delete and rederive: whatever followed from them is taken out of the inferred graph, then
-        what of it still follows from what remains is put back (with what that entails). Only what
-        the removed statements touch is looked at. The number of statements the inferred graph lost."""
+        what of it still follows from what remains is put back (with what that entails). Only the
+        statements about what they touch are looked up (though Oxigraph walks all of a hub's
+        statements for a lookup on it: a cut at 10,000 plants takes 0.16 s, 5 ms at 10). The number
+        of statements the inferred graph lost."""
         engine = _engine(store)
-        if engine is None or changes_schema(removed) or self._tables is None or self._tables[0] is not engine:
+        if engine is None or self._changes_rules(engine, removed):
             before = len(store.graph(GRAPH.inferred))
             return before - self.closure(store)
         tables = self._tables[1]
-        quads = (quad(t, _ASSERTED) for t in structural(removed))
+        removed_quads = (quad(t, _ASSERTED) for t in structural(removed))
         # Taken out, and not asserted again since.
-        gone = [(q.subject, q.predicate, q.object) for q in quads if q not in engine]
+        gone = [(q.subject, q.predicate, q.object) for q in removed_quads if q not in engine]
         if not gone:
             return 0
         over = _Overdeletion(engine, gone)
@@ -220,6 +231,14 @@ class RuleReasoner:
         # rdf:type is in an axiom.
         more = _rounds(facts, tables, back if any(tables.plan(_TYPE)) else [t for t in back if t[1] != _TYPE])
         return len(over.deleted) - len(back) - more
+
+    def _changes_rules(self, engine: Any, triples: Sequence[Triple]) -> bool:
+        """Whether the rule tables must be compiled again for ``triples`` (a class or property
+        defined, or a cell of a property chain's list changed), or were compiled elsewhere."""
+        if self._tables is None or self._tables[0] is not engine or changes_schema(triples):
+            return True
+        cells = self._tables[1].chain_cells
+        return bool(cells) and any(p in _LIST_CELLS and to_oxigraph(s) in cells for s, p, _ in triples)
 
     def _via_scratch(self, store: Store) -> int:
         engine = ox.Store()
@@ -324,8 +343,8 @@ class _Overdeletion:
 
 class _Derivations:
     """The second half: whether a statement still follows in one step from what a store holds,
-    each rule of :func:`_rounds` read backwards from its conclusion (tables made once per rule
-    tables)."""
+    each rule of :func:`_rounds` read backwards from its conclusion (the rule tables inverted, made
+    once for each compiled :class:`_Tables`)."""
 
     def __init__(self, tables: _Tables) -> None:
         self.symmetric = tables.symmetric
@@ -510,13 +529,17 @@ def _compile(engine: Any) -> _Tables:
         schema.extend(ox.Quad(q.subject, q.predicate, q.object)
                       for q in engine.quads_for_pattern(None, _TYPE, o, _ASSERTED))
     lists = [q.object for q in schema.quads_for_pattern(None, to_oxigraph(OWL.propertyChainAxiom), None)]
+    cells = set()
     while lists:  # the RDF lists of property chains
         node = lists.pop()
+        cells.add(node)
         for q in engine.quads_for_pattern(node, None, None, _ASSERTED):
             schema.add(ox.Quad(q.subject, q.predicate, q.object))
             if q.predicate.value == str(RDF.rest):
                 lists.append(q.object)
-    return _Tables(schema.query(query_text("rule_tables")))
+    tables = _Tables(schema.query(query_text("rule_tables")))
+    tables.chain_cells = frozenset(cells)
+    return tables
 
 
 class ClosureReasoner:

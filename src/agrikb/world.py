@@ -30,7 +30,7 @@ from .backends import ConflictError
 from .errors import InputError, IntegrityError, NotInvertibleError, UnknownTermError
 from .namespace import AGK, GRAPH, ID
 from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
-from .reasoning import ClosureFunction, Reasoner, as_reasoner, structural
+from .reasoning import ClosureFunction, Reasoner, Retracting, as_reasoner, changes_schema, structural
 from .relations import Relation, as_vector, format_vector, kind_class
 from .resources import ontology_triples
 from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, Triple, open_store
@@ -242,7 +242,7 @@ class WorldModel:
             changed = structural(triples)
             if op == self.store.add:
                 self._added.extend(changed)
-            elif changed and hasattr(self.reasoner, "retract"):
+            elif changed and isinstance(self.reasoner, Retracting):
                 self._removed.extend(changed)
             elif changed:
                 self._stale = True  # what a removed statement entailed is found again from scratch
@@ -648,9 +648,12 @@ class WorldModel:
             self.infer()
         elif self._added or self._removed:
             (added, self._added), (removed, self._removed) = (self._added, []), (self._removed, [])
+            if removed and changes_schema([*removed, *added]):
+                self.infer()  # the rules change: one closure from scratch, not a retraction and another
+                return
             try:
-                if removed:
-                    self.reasoner.retract(self.store, removed)  # type: ignore[attr-defined]
+                if removed and isinstance(self.reasoner, Retracting):
+                    self.reasoner.retract(self.store, removed)
                     asserted = self.graph(ASSERTED)
                     added = [t for t in added if t in asserted]  # some may have been removed again
                 if added:

@@ -88,7 +88,7 @@ def changes_schema(triples: Iterable[Triple]) -> bool:
 class _Tables:
     """The ontology's axioms as lookup tables, from ``queries/rule_tables.rq``."""
 
-    def __init__(self, rows: Iterable[Any]) -> None:
+    def __init__(self, rows: Iterable[Any], chain_cells: frozenset[Any] = frozenset()) -> None:
         self.supers: dict[Any, list[Any]] = {}
         self.superproperties: dict[Any, list[Any]] = {}
         self.domains: dict[Any, list[Any]] = {}
@@ -111,7 +111,7 @@ class _Tables:
                 transitive.append(t.subject)
         # prp-trp is the chain p, p implies p.
         links = [(p, p, p) for p in transitive] + [(c["first"], c["second"], c["implies"]) for c in chains.values()]
-        self.chain_cells: frozenset[Any] = frozenset()  # the nodes of the chains' RDF lists
+        self.chain_cells = chain_cells  # the nodes of the chains' RDF lists
         self.after: dict[Any, list[tuple[Any, Any]]] = {}  # p1 -> (p2, q)
         self.before: dict[Any, list[tuple[Any, Any]]] = {}  # p2 -> (p1, q)
         for p1, p2, q in links:
@@ -529,7 +529,7 @@ def _compile(engine: Any) -> _Tables:
         schema.extend(ox.Quad(q.subject, q.predicate, q.object)
                       for q in engine.quads_for_pattern(None, _TYPE, o, _ASSERTED))
     lists = [q.object for q in schema.quads_for_pattern(None, to_oxigraph(OWL.propertyChainAxiom), None)]
-    cells = set()
+    cells: set[Any] = set()
     while lists:  # the RDF lists of property chains
         node = lists.pop()
         cells.add(node)
@@ -537,9 +537,7 @@ def _compile(engine: Any) -> _Tables:
             schema.add(ox.Quad(q.subject, q.predicate, q.object))
             if q.predicate.value == str(RDF.rest):
                 lists.append(q.object)
-    tables = _Tables(schema.query(query_text("rule_tables")))
-    tables.chain_cells = frozenset(cells)
-    return tables
+    return _Tables(schema.query(query_text("rule_tables")), frozenset(cells))
 
 
 class ClosureReasoner:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from agrikb import WorldModel
-from agrikb.world import shortest_chain
+from agrikb.kb.world import shortest_chain
 
 RELATIONS = """PREFIX agk: <https://w3id.org/agrikb/ontology#>
 SELECT ?s ?t ?x ?y ?z WHERE {

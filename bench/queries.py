@@ -1,6 +1,6 @@
 """Regression benchmark of agrikb's packaged SPARQL queries (``src/agrikb/queries/*.rq``).
 
-Each query runs as agrikb runs it, ``agrikb.sparql.run(world.store, name, bindings, values)`` on the
+Each query runs as agrikb runs it, ``agrikb.kb.sparql.run(world.store, name, bindings, values)`` on the
 inferred world, with the bindings the code gives it (world.py, machine.py, effects.py, planning.py)
 aimed at the thesis' objects in the middle of a greenhouse of generated plants. A query whose cost
 grows with the greenhouse shows as a ratio to its 10-plant figure above 1 (``python -m bench``
@@ -26,9 +26,10 @@ from pathlib import Path
 from rdflib import Literal
 from rdflib.term import Node
 
-from agrikb import WorldModel, sparql
-from agrikb.namespace import AGK
-from agrikb.skills import SkillLibrary
+from agrikb import WorldModel
+from agrikb.kb import sparql
+from agrikb.kb.namespace import AGK
+from agrikb.skills.library import SkillLibrary
 
 from .world import seconds
 

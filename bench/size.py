@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 
 from agrikb import Measured, WorldModel
-from agrikb.scenario import Scenario, load_scenario, run_scenario
-from agrikb.skills import SKILL, SkillLibrary
+from agrikb.sim.scenario import Scenario, load_scenario, run_scenario
+from agrikb.skills.library import SKILL, SkillLibrary
 
 from . import queries
 from .floor import DictWorld

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from agrikb import Nominal, WorldModel
 from agrikb.resources import data_dir
-from agrikb.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
+from agrikb.sim.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
 
 PRIOR = Path(str(data_dir("scenarios"))) / "worlds" / "thesis-prior.ttl"
 

@@ -1,7 +1,7 @@
 """The benchmark world: the thesis scenarios set in a greenhouse of N generated plants.
 
 The thesis scenarios' worlds (its prior world, figure 3.5, and its task) define the robot and the
-origin; the generated plants (``agrikb.generate`` without its header) hang from ``:greenhouse`` and
+origin; the generated plants (``agrikb.sim.generate`` without its header) hang from ``:greenhouse`` and
 stand on ``:ground``, which :data:`GREENHOUSE` adds (as ``greenhouse-robot.ttl`` has them, without
 its robot). ``thesis-plant.ttl`` defines them too, but it also attaches a leaf to the thesis' stem,
 and query F of scenario 4 then hops from the stem to that leaf rather than to the peduncle: the run
@@ -11,7 +11,7 @@ step for step. Its simulator knows the thesis' connections only (the generated p
 from the robot's task, as the rest of a greenhouse is).
 
 Two stacks build the same world: the fast path (``agrikb`` as it is: the default store and reasoner,
-through :func:`agrikb.scenario.prepare`), and the reference, the base stack (rdflib's memory store,
+through :func:`agrikb.sim.scenario.prepare`), and the reference, the base stack (rdflib's memory store,
 owlrl over the whole world, pyshacl) that :func:`prepare_reference` builds.
 """
 
@@ -26,13 +26,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 from agrikb import WorldModel
-from agrikb.generate import generate
-from agrikb.machine import QueryMachine
-from agrikb.reasoning import as_reasoner, owlrl_closure
+from agrikb.decision.machine import QueryMachine
+from agrikb.kb.reasoning import as_reasoner, owlrl_closure
+from agrikb.kb.store import WORLD_GRAPHS
+from agrikb.kb.world import ONTOLOGY
 from agrikb.resources import data_dir
-from agrikb.scenario import Scenario, SimClock, build, load_scenario, prepare, run_scenario
-from agrikb.store import WORLD_GRAPHS
-from agrikb.world import ONTOLOGY
+from agrikb.sim.generate import generate
+from agrikb.sim.scenario import Scenario, SimClock, build, load_scenario, prepare, run_scenario
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 THESIS = ("thesis-1-no-disturbance", "thesis-2-visual-occlusion", "thesis-3-spatial-occlusion",
@@ -42,7 +42,7 @@ GREENHOUSE = """@prefix agk: <https://w3id.org/agrikb/ontology#> .
 :greenhouse a agk:Greenhouse ; agk:name "greenhouse" .
 :ground a agk:Ground ; agk:name "ground" ; agk:partOf :greenhouse .
 """
-FAST_STORE = "memory"  # the store agrikb.scenario.prepare uses by default
+FAST_STORE = "memory"  # the store agrikb.sim.scenario.prepare uses by default
 REFERENCE_STORE = "memory:rdflib"
 # The query machine's step methods (machine.py, one per query of the thesis' figure 3.3).
 STEP_METHODS = {"A": "a_preconditions", "B": "b_detection", "C": "c_detect", "D": "d_related_object",
@@ -92,7 +92,7 @@ def in_greenhouse(scenario: Scenario, plants: Path) -> Scenario:
 
 
 def prepare_reference(scenario: Scenario) -> QueryMachine:
-    """:func:`agrikb.scenario.prepare` on the base stack: rdflib's memory store and owlrl over the
+    """:func:`agrikb.sim.scenario.prepare` on the base stack: rdflib's memory store and owlrl over the
     whole world after every structural change (pyshacl checks the conditions on both stacks).
     ``build`` reads the files; the reasoner is then replaced by owlrl and the inferred graph
     computed again from scratch, so all of it is owlrl's."""
@@ -112,7 +112,7 @@ def open_world(reference: bool) -> WorldModel:
 
 
 def prepare_fast(scenario: Scenario) -> QueryMachine:
-    """The fast path: agrikb's own :func:`~agrikb.scenario.prepare` on its default store."""
+    """The fast path: agrikb's own :func:`~agrikb.sim.scenario.prepare` on its default store."""
     return prepare(scenario)
 
 

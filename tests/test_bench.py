@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from agrikb import Measured, WorldModel
-from agrikb.skills import SKILL
+from agrikb.skills.library import SKILL
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ("triples", "ready_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms", "retract_ms",

@@ -9,12 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from agrikb import bulk, integrity, loader
 from agrikb.errors import AgrikbError
-from agrikb.generate import generate
-from agrikb.reasoning import RuleReasoner
-from agrikb.scenario import SimClock
-from agrikb.world import ASSERTED, INFERRED, PROVENANCE, WorldModel
+from agrikb.kb import integrity
+from agrikb.kb.loading import bulk, loader
+from agrikb.kb.reasoning import RuleReasoner
+from agrikb.kb.world import ASSERTED, INFERRED, PROVENANCE, WorldModel
+from agrikb.sim.generate import generate
+from agrikb.sim.scenario import SimClock
 
 from .data import EXTENSIONS, WORLDS
 
@@ -178,7 +179,7 @@ def test_a_file_restating_known_objects_goes_the_ordinary_way() -> None:
 def test_the_quad_writer_writes_what_it_is_given() -> None:
     import pyoxigraph as ox
 
-    from agrikb.bulkwrite import CHUNK, QuadWriter
+    from agrikb.kb.bulkwrite import CHUNK, QuadWriter
 
     g, p = ox.NamedNode("urn:g"), ox.NamedNode("urn:p")
     objects = [ox.Literal('a "quoted"\nline\\ with é and 🍅'), ox.Literal("chat", language="fr"),
@@ -282,7 +283,7 @@ def test_a_refused_bulk_load_keeps_what_the_world_had() -> None:
 def test_the_quad_writer_lets_the_blocks_own_error_through() -> None:
     import pyoxigraph as ox
 
-    from agrikb.bulkwrite import QuadWriter
+    from agrikb.kb.bulkwrite import QuadWriter
 
     store = ox.Store()
     with pytest.raises(KeyError), QuadWriter(store) as writer:

@@ -23,7 +23,7 @@ import pytest
 from rdflib import Dataset, URIRef
 
 from agrikb.cli import main
-from agrikb.scenario import packaged_scenarios
+from agrikb.sim.scenario import packaged_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"

@@ -7,10 +7,10 @@ from __future__ import annotations
 import pytest
 from rdflib.namespace import SH
 
-from agrikb import validation
-from agrikb.scenario import load_scenario, prepare, run_scenario
-from agrikb.skills import SkillLibrary, focused_graph, validation_graph
-from agrikb.world import WorldModel
+from agrikb.kb import validation
+from agrikb.kb.world import WorldModel
+from agrikb.sim.scenario import load_scenario, prepare, run_scenario
+from agrikb.skills.library import SkillLibrary, focused_graph, validation_graph
 
 from .data import SCENARIOS
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from agrikb.cli import main
-from agrikb.generate import generate
-from agrikb.world import WorldModel
+from agrikb.kb.world import WorldModel
+from agrikb.sim.generate import generate
 
 
 def test_the_same_seed_gives_the_same_file(tmp_path: Path) -> None:

@@ -9,10 +9,10 @@ import pytest
 from rdflib import RDF, Literal
 
 from agrikb import IntegrityError, Nominal, UnknownTermError, WorldModel
-from agrikb.namespace import AGK, ID
+from agrikb.kb.namespace import AGK, ID
+from agrikb.kb.world import ASSERTED
 from agrikb.resources import data_dir
-from agrikb.scenario import load_scenario, prepare
-from agrikb.world import ASSERTED
+from agrikb.sim.scenario import load_scenario, prepare
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 

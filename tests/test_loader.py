@@ -20,8 +20,8 @@ from agrikb import (
     UnknownTermError,
     WorldModel,
 )
-from agrikb.namespace import AGK, ID
-from agrikb.world import ASSERTED, PROVENANCE
+from agrikb.kb.namespace import AGK, ID
+from agrikb.kb.world import ASSERTED, PROVENANCE
 
 from .data import LOOK, PLANT, PRIOR
 

@@ -9,11 +9,11 @@ import pytest
 from rdflib import RDF
 from rdflib.namespace import PROV
 
-from agrikb.machine import QueryMachine
-from agrikb.namespace import AGK
+from agrikb.decision.machine import QueryMachine
+from agrikb.kb.namespace import AGK
+from agrikb.kb.world import PROVENANCE
 from agrikb.resources import data_dir
-from agrikb.scenario import SimClock, build, load_scenario, run_scenario
-from agrikb.world import PROVENANCE
+from agrikb.sim.scenario import SimClock, build, load_scenario, run_scenario
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 
@@ -92,7 +92,7 @@ def test_the_machine_acts_on_belief_not_truth() -> None:
     clock = SimClock()
     world, library, sim = build(sc, clock)
     # A wrong prior: the robot derives the truss where the world model says, not where it is.
-    from agrikb.provenance import Nominal
+    from agrikb.kb.provenance import Nominal
 
     world.set_relation("peduncle", "truss", [0.5, -0.5, -0.5], Nominal("a worse plant model"))
     run = QueryMachine(world, library, sim, sc.task, tick=clock.tick).run()

@@ -10,7 +10,7 @@ import pytest
 from rdflib import OWL, RDF, RDFS, Graph, Namespace, URIRef
 from rdflib.namespace import SKOS
 
-from agrikb.namespace import AGK
+from agrikb.kb.namespace import AGK
 from agrikb.resources import data_files
 
 OBO = Namespace("http://purl.obolibrary.org/obo/")

@@ -11,16 +11,16 @@ from rdflib import RDF, Graph, Literal
 from rdflib.collection import Collection
 from rdflib.namespace import PROV
 
-from agrikb import planning
 from agrikb.cli import main
+from agrikb.decision import planning
+from agrikb.decision.formulas import Atom, parse
 from agrikb.errors import InputError, IntegrityError
-from agrikb.formulas import Atom, parse
-from agrikb.namespace import AGK, ID
-from agrikb.provenance import Measured
+from agrikb.kb.namespace import AGK, ID
+from agrikb.kb.provenance import Measured
+from agrikb.kb.world import ASSERTED, PROVENANCE, WorldModel
 from agrikb.resources import data_dir
-from agrikb.scenario import load_scenario, prepare, run_scenario
-from agrikb.skills import SKILL, SkillLibrary
-from agrikb.world import ASSERTED, PROVENANCE, WorldModel
+from agrikb.sim.scenario import load_scenario, prepare, run_scenario
+from agrikb.skills.library import SKILL, SkillLibrary
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 WORLDS = SCENARIOS / "worlds"
@@ -290,7 +290,7 @@ def test_pddl_export_reads_back_and_gives_the_same_plan(tmp_path: Path, capsys) 
     assert main(["pddl", "--scenario", str(scenario), "--out", str(tmp_path)]) == 0
     domain, problem = tmp_path / "domain.pddl", tmp_path / "problem.pddl"
     assert "(:action place" in domain.read_text() and "(:init" in problem.read_text()
-    from agrikb.pddl import compile_for, read_back
+    from agrikb.decision.pddl import compile_for, read_back
 
     parsed = read_back(domain, problem)
     planning._environment()

@@ -46,16 +46,16 @@ from hypothesis import HealthCheck, assume, event, given, note, settings
 from hypothesis import strategies as st
 from rdflib import Graph, URIRef
 
-import agrikb.world as world_module
+import agrikb.kb.world as world_module
 from agrikb.cli import build_parser, main
 from agrikb.errors import AgrikbError
-from agrikb.namespace import AGK, ID
-from agrikb.provenance import Derived, Measured, Nominal
-from agrikb.relations import as_vector
-from agrikb.scenario import load_scenario, prepare, run_scenario
-from agrikb.skills import SKILL
-from agrikb.store import MemoryStore
-from agrikb.world import ASSERTED, INFERRED, ONTOLOGY, PROVENANCE, WorldModel
+from agrikb.kb.namespace import AGK, ID
+from agrikb.kb.provenance import Derived, Measured, Nominal
+from agrikb.kb.relations import as_vector
+from agrikb.kb.store import MemoryStore
+from agrikb.kb.world import ASSERTED, INFERRED, ONTOLOGY, PROVENANCE, WorldModel
+from agrikb.sim.scenario import load_scenario, prepare, run_scenario
+from agrikb.skills.library import SKILL
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"

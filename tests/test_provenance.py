@@ -12,8 +12,8 @@ from rdflib import RDF, RDFS, XSD, Literal, URIRef
 from rdflib.namespace import PROV
 
 from agrikb import Measured, Nominal, UnknownTermError, WorldModel
-from agrikb.namespace import AGK, ID
-from agrikb.world import PROVENANCE
+from agrikb.kb.namespace import AGK, ID
+from agrikb.kb.world import PROVENANCE
 
 from .data import LOOK, PLANT, PRIOR
 

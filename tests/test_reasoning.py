@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 from rdflib import OWL, RDF, BNode, Literal, URIRef
 
-from agrikb.generate import generate
-from agrikb.namespace import AGK
-from agrikb.provenance import Nominal
-from agrikb.reasoning import VALUE_PREDICATES, ClosureReasoner, RuleReasoner, owlrl_closure
-from agrikb.world import ASSERTED, INFERRED, WorldModel
+from agrikb.kb.namespace import AGK
+from agrikb.kb.provenance import Nominal
+from agrikb.kb.reasoning import VALUE_PREDICATES, ClosureReasoner, RuleReasoner, owlrl_closure
+from agrikb.kb.world import ASSERTED, INFERRED, WorldModel
+from agrikb.sim.generate import generate
 
 from .data import EXTENSIONS, WORLDS
 

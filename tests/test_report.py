@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agrikb import drawing
 from agrikb.cli import main, open_world
-from agrikb.scenario import load_scenario, run_scenario
+from agrikb.sim.scenario import load_scenario, run_scenario
+from agrikb.views import drawing
 
 from .test_cli import THESIS, TRACES
 

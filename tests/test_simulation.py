@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from agrikb.errors import AgrikbError
-from agrikb.namespace import AGK
-from agrikb.simulation import Disturbance, Simulator
-from agrikb.skills import SkillLibrary
+from agrikb.kb.namespace import AGK
+from agrikb.sim.simulation import Disturbance, Simulator
+from agrikb.skills.library import SkillLibrary
 
 THESIS = {"origin": [0, 0, 0], "robot": [1, 1, 3], "stem": [3, 5, 3], "peduncle": [3, 5, 7], "truss": [4, 4, 6.5]}
 

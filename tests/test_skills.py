@@ -8,11 +8,11 @@ import pytest
 from rdflib import RDF, URIRef
 
 from agrikb.errors import InputError, IntegrityError, UnknownTermError
-from agrikb.namespace import AGK, ID
-from agrikb.provenance import Nominal
+from agrikb.kb.namespace import AGK, ID
+from agrikb.kb.provenance import Nominal
+from agrikb.kb.world import ASSERTED, WorldModel
 from agrikb.resources import data_dir
-from agrikb.skills import SkillLibrary, check_integrity
-from agrikb.world import ASSERTED, WorldModel
+from agrikb.skills.library import SkillLibrary, check_integrity
 
 WORLDS = Path(str(data_dir("scenarios"))) / "worlds"
 

@@ -10,11 +10,11 @@ import pyoxigraph as ox
 import pytest
 from rdflib import BNode, Literal, URIRef, Variable
 
-from agrikb import sparql
-from agrikb.namespace import AGK
+from agrikb.kb import rendering, sparql
+from agrikb.kb.namespace import AGK
+from agrikb.kb.world import WorldModel
 from agrikb.resources import data_dir
-from agrikb.scenario import load_scenario, run_scenario
-from agrikb.world import WorldModel
+from agrikb.sim.scenario import load_scenario, run_scenario
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 
@@ -100,7 +100,7 @@ def test_packaged_query_means_the_same_on_rdflib_and_oxigraph(world: WorldModel,
     sets = {k: [obj(world, v) for v in vs] for k, vs in values.items()}
     text = sparql.packaged(name)
     if sparql._EXCLUDE_MARK.search(text):
-        text = sparql._with_values(text, sets)
+        text = rendering.with_values(text, sets)
     mine = world.store.query(text, bound)
     if bound:  # what rdflib's initBindings means: the variables are bound before the pattern is matched
         names = " ".join(f"?{k}" for k in bound)

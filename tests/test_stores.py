@@ -19,14 +19,14 @@ from rdflib import RDF
 from rdflib.namespace import PROV
 
 from agrikb import Measured, Nominal, WorldModel
-from agrikb.backends import StoreUnavailableError
 from agrikb.cli import main
 from agrikb.errors import AgrikbError, InputError
-from agrikb.namespace import AGK, ID
+from agrikb.kb.backends import StoreUnavailableError
+from agrikb.kb.namespace import AGK, ID
+from agrikb.kb.world import ASSERTED, PROVENANCE
 from agrikb.resources import data_dir
-from agrikb.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
-from agrikb.skills import SKILL
-from agrikb.world import ASSERTED, PROVENANCE
+from agrikb.sim.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
+from agrikb.skills.library import SKILL
 
 from .conftest import OxigraphServer, free_port
 
@@ -125,7 +125,7 @@ def test_a_failed_transaction_writes_nothing(persistent: str) -> None:
 
 KILLED_RUN = textwrap.dedent("""
     import sys, time
-    from agrikb.scenario import load_scenario, prepare
+    from agrikb.sim.scenario import load_scenario, prepare
     machine = prepare(load_scenario(sys.argv[1]), sys.argv[2])
     record = machine._record
     def slow_record(*args, **kwargs):
@@ -168,7 +168,7 @@ def test_sigkill_in_the_middle_of_a_run_loses_no_committed_update(tmp_path: Path
 FLEET_WORKER = textwrap.dedent("""
     import sys
     from agrikb import Measured, WorldModel
-    from agrikb.skills import SKILL
+    from agrikb.skills.library import SKILL
     url, robot, count = sys.argv[1], sys.argv[2], int(sys.argv[3])
     world = WorldModel.open("sparql:" + url, dataset="fleet", writer=robot)
     for i in range(count):
@@ -270,7 +270,7 @@ def test_json_trace_is_the_same_through_the_command_line_on_disk(tmp_path: Path,
 
 
 def test_a_stale_writer_gets_a_conflict_and_transact_retries(oxigraph_server: OxigraphServer) -> None:
-    from agrikb.backends import ConflictError
+    from agrikb.kb.backends import ConflictError
 
     store = f"sparql:{oxigraph_server.url}"
     first = WorldModel.open(store, dataset="conflict", writer="first")

@@ -1,7 +1,7 @@
 """W3C's SHACL Core tests for node shapes, property shapes, paths and targets, run through agrikb's validator.
 
 The data are W3C's own (``../shared/w3c/shacl-core/core/{node,property,path,targets}``, or
-``$AGRIKB_W3C_DIR/shacl-core/...``). Every test runs through ``agrikb.validation.check_targets``, the
+``$AGRIKB_W3C_DIR/shacl-core/...``). Every test runs through ``agrikb.kb.validation.check_targets``, the
 function the integrity checks use, so that a pyshacl upgrade that changes what a shape means fails here
 before it changes a decision. Two checks per test:
 
@@ -24,7 +24,7 @@ from rdflib import RDF, Graph, Namespace, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import SH
 
-from agrikb.validation import check_targets
+from agrikb.kb.validation import check_targets
 
 ROOT = Path(os.environ.get("AGRIKB_W3C_DIR", Path(__file__).resolve().parents[2] / "shared" / "w3c")) / "shacl-core"
 # The test files have no @base, so their relative IRIs resolve against the file's own location. Upstream

@@ -22,7 +22,7 @@ from rdflib.collection import Collection
 from rdflib.plugins.sparql.parser import parseQuery
 from rdflib.query import Result
 
-from agrikb.backends import OxigraphFile, SparqlEndpoint
+from agrikb.kb.backends import OxigraphFile, SparqlEndpoint
 
 from .conftest import OxigraphServer
 

@@ -19,8 +19,8 @@ from agrikb import (
     UnknownTermError,
     WorldModel,
 )
-from agrikb.namespace import AGK, ID
-from agrikb.world import ASSERTED, INFERRED
+from agrikb.kb.namespace import AGK, ID
+from agrikb.kb.world import ASSERTED, INFERRED
 
 from .data import LOOK, PLANT, PRIOR
 

@@ -46,12 +46,12 @@ def open_world(files: Sequence[str] | None, scenario: str | None = None, store: 
                dataset: str | None = None):  # noqa: ANN201
     """A world model on ``store`` with ``--world`` files (or a scenario's) added, inferred; an empty
     in-memory store gets the default world."""
-    from .world import WorldModel
+    from .kb.world import WorldModel
 
     world = WorldModel.open(store, dataset=dataset)
     paths: list[Path] = []
     if scenario is not None:
-        from .scenario import load_scenario
+        from .sim.scenario import load_scenario
 
         paths += load_scenario(scenario).worlds
     paths += [Path(f) for f in files or []]
@@ -128,7 +128,7 @@ def cmd_query(args: argparse.Namespace) -> int:
 
 def cmd_infer(args: argparse.Namespace) -> int:
     world = open_world(args.world, store=args.store, dataset=args.dataset)
-    from .world import INFERRED
+    from .kb.world import INFERRED
 
     n = len(world.graph(INFERRED))
     if args.out:
@@ -140,7 +140,7 @@ def cmd_infer(args: argparse.Namespace) -> int:
 
 
 def cmd_explain(args: argparse.Namespace) -> int:
-    from .explain import explain
+    from .views.explain import explain
 
     world = open_world(args.world, store=args.store, dataset=args.dataset)
     world.iri(args.source), world.iri(args.target)
@@ -158,7 +158,7 @@ def cmd_explain(args: argparse.Namespace) -> int:
 
 def _explanations(result) -> list[list[str]]:  # noqa: ANN001
     """For every step of a run, the facts it used and where they came from (``--explain``)."""
-    from .explain import describe_fact
+    from .views.explain import describe_fact
 
     out = []
     for st in result.run.steps:
@@ -193,11 +193,11 @@ def _table(result, explain: bool = False) -> str:  # noqa: ANN001
 
 
 def cmd_scenarios_run(args: argparse.Namespace) -> int:
-    from .scenario import load_scenario, packaged_scenarios, prepare, run_scenario
+    from .sim.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
 
     if args.report:  # a missing extra or an unusable directory is said before anything runs
-        from .drawing import require_plotting
-        from .report import report_dir
+        from .views.drawing import require_plotting
+        from .views.report import report_dir
 
         require_plotting()
         report_dir(args.report)
@@ -225,12 +225,12 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
             res.world.save(target)
             print(f"world model of {sc.name} saved to {target}", file=sys.stderr)
         if args.report:
-            from .report import section
+            from .views.report import section
 
             sections.append(section(res, args.report, anchors))
         res.world.close()
     if args.report:
-        from .report import write_report
+        from .views.report import write_report
 
         print(f"report written to {write_report(sections, args.report)}", file=sys.stderr)
     met = sum(r.met is True for r in results)
@@ -243,7 +243,7 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
 
 
 def cmd_draw(args: argparse.Namespace) -> int:
-    from .drawing import check_format, draw_world, require_plotting
+    from .views.drawing import check_format, draw_world, require_plotting
 
     require_plotting()
     check_format(args.out)  # before loading anything
@@ -254,9 +254,9 @@ def cmd_draw(args: argparse.Namespace) -> int:
 
 
 def cmd_pddl(args: argparse.Namespace) -> int:
-    from . import planning
-    from .pddl import export
-    from .scenario import load_scenario, prepare
+    from .decision import planning
+    from .decision.pddl import export
+    from .sim.scenario import load_scenario, prepare
 
     machine = prepare(load_scenario(args.scenario), planner=True)
     done = export(machine, args.out)
@@ -272,7 +272,7 @@ def cmd_pddl(args: argparse.Namespace) -> int:
 
 
 def cmd_scenarios_list(args: argparse.Namespace) -> int:
-    from .scenario import load_scenario, packaged_scenarios
+    from .sim.scenario import load_scenario, packaged_scenarios
 
     rows = [(load_scenario(f), f) for f in packaged_scenarios()]
     width = max((len(sc.name) for sc, _ in rows), default=0)
@@ -283,11 +283,11 @@ def cmd_scenarios_list(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from .skills import SkillLibrary
+    from .skills.library import SkillLibrary
 
     extra: list[Path] = [Path(s) for s in args.skills or []]
     if args.scenario:
-        from .scenario import load_scenario
+        from .sim.scenario import load_scenario
 
         extra = load_scenario(args.scenario).skills + extra
     world = open_world(args.world, args.scenario, args.store, args.dataset)
@@ -305,7 +305,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from .skills import check_integrity
+    from .skills.library import check_integrity
 
     world = open_world(args.world, store=args.store, dataset=args.dataset)
     report = check_integrity(world)
@@ -327,7 +327,7 @@ def cmd_load(args: argparse.Namespace) -> int:
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from .generate import generate
+    from .sim.generate import generate
 
     if args.plants < 0:
         raise InputError(f"--plants must be 0 or more, got {args.plants}")
@@ -337,7 +337,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_skills(args: argparse.Namespace) -> int:
-    from .skills import SkillLibrary
+    from .skills.library import SkillLibrary
 
     library = SkillLibrary.load(args.skills or [])
     for s in library.skills.values():

@@ -30,19 +30,19 @@ from urllib.parse import quote
 import pyoxigraph as ox
 from rdflib import OWL, RDF, RDFS, XSD, URIRef
 
-from . import integrity
-from .bulkwrite import QuadWriter, paused_gc
-from .errors import InputError, IntegrityError, UnknownTermError
+from ...errors import InputError, IntegrityError, UnknownTermError
+from .. import integrity
+from ..bulkwrite import QuadWriter, paused_gc
+from ..namespace import AGK, GRAPH, ID
+from ..provenance import Nominal, value_triples
+from ..reasoning import SCHEMA_PREDICATES, SCHEMA_TYPES, VALUE_PREDICATES, RuleReasoner
+from ..rendering import plain_iri
+from ..store import OxigraphMemoryStore
+from ..terms import from_oxigraph, to_oxigraph
 from .loader import FOREIGN_OK, part_cycle
-from .namespace import AGK, GRAPH, ID
-from .provenance import Nominal, value_triples
-from .reasoning import SCHEMA_PREDICATES, SCHEMA_TYPES, VALUE_PREDICATES, RuleReasoner
-from .sparql import plain_iri
-from .store import OxigraphMemoryStore
-from .terms import from_oxigraph, to_oxigraph
 
 if TYPE_CHECKING:
-    from .world import WorldModel
+    from ..world import WorldModel
 
 BULK_BYTES = 1 << 16  # from about 20 generated plants up; smaller files go the ordinary way
 FORMATS = {"turtle": ox.RdfFormat.TURTLE, "nt": ox.RdfFormat.N_TRIPLES}
@@ -226,7 +226,7 @@ class _Load:
         return objects
 
     def name_objects(self, objects: set[Any]) -> dict[Any, str]:
-        from .world import name_from_iri
+        from ..world import name_from_iri
 
         names: dict[Any, str] = {}
         taken: set[str] = set()

@@ -20,12 +20,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from rdflib import RDF
 
-from .errors import AgrikbError, InputError
-from .machine import Step
-from .namespace import AGK
-from .relations import format_vector
-from .simulation import Disturbance, Move, Simulator
-from .world import ASSERTED, INFERRED, WorldModel
+from ..decision.machine import Step
+from ..errors import InputError, MissingExtraError
+from ..kb.namespace import AGK
+from ..kb.relations import format_vector
+from ..kb.world import ASSERTED, INFERRED, WorldModel
+from ..sim.simulation import Disturbance, Move, Simulator
 
 if TYPE_CHECKING:  # only for annotations; the libraries are imported lazily
     import networkx as nx
@@ -47,10 +47,6 @@ CATEGORY_STYLE = {  # node colour and marker per kind of object
 }
 ROUTE_COLOUR, BLOCKED_COLOUR = "#000000", "#d62728"
 PART_COLOUR, CONNECTION_COLOUR, PHYSICAL_COLOUR = "#7f7f7f", "#8c564b", "#000000"
-
-
-class MissingExtraError(AgrikbError):
-    """A plotting library of the ``plot`` extra is not installed."""
 
 
 def require_plotting() -> None:

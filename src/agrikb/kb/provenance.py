@@ -74,7 +74,7 @@ def source_agent(label: str) -> tuple[URIRef, list[Triple]]:
     try:
         agent = ID[f"source/{quote(label, safe='')}"]
     except UnicodeEncodeError:
-        from .errors import IntegrityError
+        from ..errors import IntegrityError
 
         raise IntegrityError(f"source {label!r}: not valid Unicode text") from None
     return agent, [
@@ -134,7 +134,7 @@ def value_triples(value: URIRef, relation: URIRef, revision: int, vector: np.nda
         try:
             origin.method.encode("utf-8")
         except (UnicodeEncodeError, AttributeError):
-            from .errors import IntegrityError
+            from ..errors import IntegrityError
 
             raise IntegrityError(f"derivation method {origin.method!r}: not valid Unicode text") from None
         activity = URIRef(f"{value}/derivation")

@@ -22,19 +22,11 @@ from typing import Protocol
 from rdflib import BNode, Literal, URIRef
 from rdflib.term import Node
 
-from .errors import AgrikbError, InputError
-from .terms import _literal, from_oxigraph
+from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableError
+from .terms import from_oxigraph, literal
 
 Triple = tuple[Node, Node, Node]
 COMMITTED = URIRef("urn:agrikb:committed")
-
-
-class StoreUnavailableError(AgrikbError):
-    """The backend could not be reached within the bounded retries; nothing was written."""
-
-
-class ConflictError(AgrikbError):
-    """Another writer changed what this transaction read; nothing of it was written."""
 
 
 class Backend(Protocol):
@@ -136,7 +128,7 @@ def _from_json(binding: dict) -> Node:
         return BNode(value)
     if "xml:lang" in binding:
         return Literal(value, lang=binding["xml:lang"])
-    return _literal(value, binding.get("datatype"))
+    return literal(value, binding.get("datatype"))
 
 
 class SparqlEndpoint:

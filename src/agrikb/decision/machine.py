@@ -26,14 +26,15 @@ import numpy as np
 from rdflib import RDFS, URIRef
 from rdflib.collection import Collection
 
-from . import effects, planning
-from .errors import IntegrityError, UnknownTermError
-from .namespace import AGK, ID
-from .provenance import Measured
-from .relations import format_vector
-from .simulation import Simulator
-from .skills import Skill, SkillLibrary
-from .world import ASSERTED, WorldModel
+from ..errors import IntegrityError, UnknownTermError
+from ..kb.namespace import AGK, ID
+from ..kb.provenance import Measured
+from ..kb.relations import format_vector
+from ..kb.world import ASSERTED, WorldModel
+from ..sim.simulation import Simulator
+from ..skills import effects
+from ..skills.library import Skill, SkillKind, SkillLibrary
+from . import planning
 
 
 @dataclass
@@ -188,7 +189,7 @@ class QueryMachine:
         for node in Collection(g, head):
             skill = self.library.skill(g.value(node, AGK.skill))  # type: ignore[arg-type]
             target = g.value(node, AGK.actionTarget)
-            if skill.kind != "action":
+            if skill.kind != SkillKind.ACTION:
                 raise IntegrityError(f"plan {label}: {skill.name} is a detection skill, not an action")
             if target is None:
                 raise IntegrityError(f"plan {label}: an action has no agk:actionTarget")

@@ -8,13 +8,14 @@ import pyoxigraph as ox
 from rdflib import XSD, BNode, Literal, URIRef
 from rdflib.term import Node
 
-from .errors import AgrikbError
+from ..errors import AgrikbError
 
 Triple = tuple[Node, Node, Node]
 _STRING = str(XSD.string)
 
 
-def _literal(value: str, datatype: str | None) -> Literal:
+def literal(value: str, datatype: str | None) -> Literal:
+    """A literal from its lexical form and datatype IRI, a simple literal plain (as agrikb writes it)."""
     # RDF 1.1 has no plain literals: a simple literal is an xsd:string. rdflib keeps them apart,
     # and agrikb writes plain ones, so xsd:string comes back plain.
     if datatype is None or datatype == _STRING:
@@ -31,7 +32,7 @@ def from_oxigraph(term: object) -> Node:
     if isinstance(term, ox.Literal):
         if term.language:
             return Literal(term.value, lang=term.language)
-        return _literal(term.value, term.datatype.value)
+        return literal(term.value, term.datatype.value)
     raise AgrikbError(f"unsupported term {term!r}")
 
 

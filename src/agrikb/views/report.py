@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
-from . import __version__
+from ..errors import InputError
+from ..sim.scenario import Result
+from ..version import VERSION
 from .drawing import graph_figure, require_plotting, save_figure, scene_figure
-from .errors import InputError
 from .explain import explain_lines
-from .scenario import Result
 
 VERDICT = {True: "expectations met", False: "expectations NOT met", None: "no expectations"}
 
@@ -148,7 +148,7 @@ def page(sections: Sequence[Section], title: str = "agrikb scenario report") -> 
 </head>
 <body>
 <h1>{_e(title)}</h1>
-<p>{len(sections)} run{'s' if len(sections) != 1 else ''}, written by agrikb {_e(__version__)} on {_e(now)}.</p>
+<p>{len(sections)} run{'s' if len(sections) != 1 else ''}, written by agrikb {_e(VERSION)} on {_e(now)}.</p>
 <nav><ul>{toc}</ul></nav>
 {body}
 </body>

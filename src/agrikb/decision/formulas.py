@@ -12,7 +12,7 @@ import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-from .errors import InputError
+from ..errors import InputError
 
 _TOKEN = re.compile(r"\(|\)|[^\s()]+")
 _NAME = re.compile(r"^\??[A-Za-z][A-Za-z0-9_-]*$")

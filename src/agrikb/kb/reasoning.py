@@ -20,9 +20,9 @@ import pyoxigraph as ox
 from rdflib import OWL, RDF, RDFS, Graph, Literal, URIRef
 from rdflib.namespace import DCTERMS, SKOS
 
+from ..resources import query_text
 from .bulkwrite import QuadWriter, paused_gc
 from .namespace import AGK, GRAPH
-from .resources import query_text
 from .store import Store, Triple
 from .terms import quad, to_oxigraph, triple
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..errors import InputError
 from . import planning
-from .errors import InputError
 from .machine import QueryMachine
 
 

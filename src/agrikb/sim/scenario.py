@@ -16,14 +16,14 @@ from typing import Any
 import numpy as np
 from rdflib import URIRef
 
-from .errors import AgrikbError, InputError, IntegrityError, UnknownTermError
-from .machine import QueryMachine, Run, Step
-from .namespace import AGK
-from .relations import as_vector, format_vector
-from .resources import data_dir
+from ..decision.machine import QueryMachine, Run, Step
+from ..errors import AgrikbError, InputError, IntegrityError, UnknownTermError
+from ..kb.namespace import AGK
+from ..kb.relations import as_vector, format_vector
+from ..kb.world import WorldModel
+from ..resources import data_dir
+from ..skills.library import SkillLibrary
 from .simulation import Disturbance, Simulator
-from .skills import SkillLibrary
-from .world import WorldModel
 
 TOP_KEYS = {"name", "title", "description", "world", "skills", "task", "robot", "max_steps", "truth",
             "disturbances", "expect", "mode"}

@@ -10,23 +10,40 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from importlib.resources.abc import Traversable
 from pathlib import Path
 
 from rdflib import RDF, RDFS, Graph, Namespace, URIRef
 from rdflib.namespace import SH
 
-from . import integrity, validation
-from .errors import InputError, IntegrityError, UnknownTermError
-from .integrity import integrity_shapes
-from .loader import parse, read
-from .namespace import AGK, GRAPH
-from .resources import data_dir, data_files
-from .validation import Report
-from .world import ASSERTED, INFERRED, ONTOLOGY, WorldModel
+from ..errors import InputError, IntegrityError, UnknownTermError
+from ..kb import integrity, validation
+from ..kb.integrity import integrity_shapes
+from ..kb.loading.loader import parse, read
+from ..kb.namespace import AGK, GRAPH
+from ..kb.validation import Report
+from ..kb.world import ASSERTED, INFERRED, ONTOLOGY, WorldModel
+from ..resources import data_dir, data_files
 
 SKILL = Namespace("https://w3id.org/agrikb/skills#")
-KIND = {AGK.DetectionSkill: "detection", AGK.ActionSkill: "action"}
+
+
+class SkillKind(StrEnum):
+    """What a skill does: a detection measures, an action changes the world."""
+
+    DETECTION = "detection"
+    ACTION = "action"
+
+
+class Condition(StrEnum):
+    """Which of a skill's conditions to check."""
+
+    PRE = "pre"
+    POST = "post"
+
+
+KIND = {AGK.DetectionSkill: SkillKind.DETECTION, AGK.ActionSkill: SkillKind.ACTION}
 
 
 @dataclass(frozen=True)
@@ -35,7 +52,7 @@ class Skill:
 
     iri: URIRef
     name: str
-    kind: str
+    kind: SkillKind
     applies_to: tuple[URIRef, ...]
     obtains: frozenset[URIRef]
     sensor: URIRef | None
@@ -132,12 +149,12 @@ class SkillLibrary:
         return validation.check(focused_graph(world, shapes, shape, focus), shapes, focus, shape)
 
     def check(self, world: WorldModel, skill: str | URIRef | Skill, target: str,
-              condition: str = "pre") -> Report:
+              condition: Condition | str = Condition.PRE) -> Report:
         """Do the skill's preconditions (or ``condition="post"``: postconditions) hold on ``target``?
 
         A target outside the classes the skill applies to fails with that reason.
         """
-        if condition not in ("pre", "post"):
+        if condition not in tuple(Condition):
             raise InputError(f"condition must be 'pre' or 'post', got {condition!r}")
         s = skill if isinstance(skill, Skill) else self.skill(skill)
         focus = world.iri(target)
@@ -147,7 +164,7 @@ class SkillLibrary:
         if not types & set(s.applies_to):
             names = ", ".join(c.fragment or str(c) for c in s.applies_to)
             return Report(False, (f"{s.name} applies to {names}; {target!r} is none of these",))
-        shape = s.precondition if condition == "pre" else s.postcondition
+        shape = s.precondition if condition == Condition.PRE else s.postcondition
         if shape is None:
             return Report(True)
         return self._check(world, shape, focus)
@@ -180,5 +197,5 @@ def check_integrity(world: WorldModel, focus: Sequence[str] = ()) -> Report:
     return integrity.check(world, [world.iri(n) for n in focus] if focus else None)
 
 
-__all__ = ["SKILL", "Skill", "SkillLibrary", "check_integrity", "focused_graph", "integrity_shapes",
+__all__ = ["SKILL", "Condition", "Skill", "SkillKind", "SkillLibrary", "check_integrity", "focused_graph", "integrity_shapes",
            "validation_graph"]

@@ -25,14 +25,14 @@ from rdflib.namespace import PROV
 from rdflib.query import Result
 from rdflib.term import Node
 
+from ..errors import ConflictError, InputError, IntegrityError, NotInvertibleError, UnknownTermError
+from ..resources import ontology_triples
 from . import integrity, provenance, sparql
-from .backends import ConflictError
-from .errors import InputError, IntegrityError, NotInvertibleError, UnknownTermError
 from .namespace import AGK, GRAPH, ID
 from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
 from .reasoning import ClosureFunction, Reasoner, Retracting, as_reasoner, changes_schema, structural
 from .relations import Relation, as_vector, format_vector, kind_class
-from .resources import ontology_triples
+from .rendering import plain_iri
 from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, Triple, open_store
 
 T = TypeVar("T")
@@ -620,7 +620,7 @@ class WorldModel:
         """Record one skill execution as a PROV activity; measured values then cite it."""
         if outcome not in ("successful", "failed"):
             raise IntegrityError(f"execution outcome must be successful or failed, got {outcome!r}")
-        if not sparql.plain_iri(skill):
+        if not plain_iri(skill):
             raise InputError(f"the skill of an execution must be an IRI, got {skill!r}")
         t, r = self.iri(target), self.iri(robot)
         tools = [self.iri(i) for i in instruments]
@@ -738,7 +738,7 @@ class WorldModel:
              bulk: bool | None = None) -> None:
         """Add a world file (Turtle, or TriG as saved by :meth:`save`); see :mod:`agrikb.loader`
         (``bulk``: load through :mod:`agrikb.bulk`, True, False or None for large files)."""
-        from .loader import load_into
+        from .loading.loader import load_into
 
         load_into(self, source, data=data, fmt=fmt, bulk=bulk)
 

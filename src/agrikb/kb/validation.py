@@ -19,7 +19,7 @@ from rdflib.collection import Collection
 from rdflib.namespace import SH
 from rdflib.term import Node
 
-from .errors import AgrikbError, InputError
+from ..errors import AgrikbError, InputError
 
 
 @dataclass(frozen=True)

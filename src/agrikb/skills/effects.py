@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 from rdflib import URIRef
 
-from .namespace import AGK
-from .provenance import Measured
-from .skills import Skill, SkillLibrary
-from .world import WorldModel
+from ..kb.namespace import AGK
+from ..kb.provenance import Measured
+from ..kb.world import WorldModel
+from .library import Skill, SkillLibrary
 
 
 def held_objects(world: WorldModel, robot: str) -> list[str]:

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from rdflib import URIRef
 
-from .errors import IntegrityError
+from ..errors import IntegrityError
 from .namespace import AGK
 
 KINDS = {
@@ -23,7 +23,7 @@ KIND_NAME = {v: k for k, v in KINDS.items()}
 def kind_class(kind: str) -> URIRef:
     """The class of a relation kind (``topographic``, ``physical``, ``topological``)."""
     if kind not in KINDS:
-        from .errors import UnknownTermError
+        from ..errors import UnknownTermError
 
         raise UnknownTermError(f"unknown relation kind {kind!r}; expected one of {', '.join(KINDS)}")
     return KINDS[kind]

@@ -5,10 +5,10 @@ from __future__ import annotations
 from rdflib import RDF, RDFS, URIRef
 from rdflib.namespace import PROV
 
-from .errors import UnknownTermError
-from .namespace import AGK
-from .relations import format_vector
-from .world import ASSERTED, PROVENANCE, ValueRecord, WorldModel
+from ..errors import UnknownTermError
+from ..kb.namespace import AGK
+from ..kb.relations import format_vector
+from ..kb.world import ASSERTED, PROVENANCE, ValueRecord, WorldModel
 
 
 def _name(world: WorldModel, iri: URIRef | None) -> str:
@@ -22,7 +22,7 @@ def _name(world: WorldModel, iri: URIRef | None) -> str:
 
 
 def _skill_name(world: WorldModel, skill: URIRef | None) -> str:
-    from .namespace import GRAPH
+    from ..kb.namespace import GRAPH
 
     label = world.graph(GRAPH.skills).value(skill, RDFS.label) if skill is not None else None
     return str(label) if label is not None else (skill.fragment if isinstance(skill, URIRef) and skill.fragment

@@ -30,11 +30,11 @@ from rdflib import RDF, RDFS, Namespace, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import SH
 
-from .errors import IntegrityError, UnknownTermError
+from ..errors import IntegrityError, UnknownTermError
+from ..kb.namespace import AGK
+from ..kb.world import WorldModel
+from ..skills.library import Skill, SkillKind, SkillLibrary
 from .formulas import TRUE, Atom, Formula, Op, conjunction, literals, parse, substitute, support, variables
-from .namespace import AGK
-from .skills import Skill, SkillLibrary
-from .world import WorldModel
 
 PLAN = Namespace("https://w3id.org/agrikb/planning#")
 #: The planning object for the robot's place when it is at no known object.
@@ -105,7 +105,7 @@ class Proposal:
     @property
     def actions(self) -> list[PlannedStep]:
         """The action skills of the plan, in order (what the query machine runs)."""
-        return [s for s in self.steps if s.skill.kind == "action"]
+        return [s for s in self.steps if s.skill.kind == SkillKind.ACTION]
 
     @property
     def cost(self) -> int:
@@ -521,7 +521,7 @@ class Failure:
 
 def failures(world: WorldModel, library: SkillLibrary, robot: str) -> list[Failure]:
     """The robot's recorded failures, oldest first."""
-    from .world import ASSERTED
+    from ..kb.world import ASSERTED
 
     out = []
     for r in world.select("failures", {"robot": world.iri(robot)}):
@@ -555,7 +555,7 @@ def record_failure(world: WorldModel, skill: Skill, target: str, robot: str, exe
 def _failure_iri(robot: str, n: int) -> URIRef:
     from urllib.parse import quote
 
-    from .namespace import ID
+    from ..kb.namespace import ID
 
     return ID[f"failure/{quote(robot, safe='')}/{n}"]
 

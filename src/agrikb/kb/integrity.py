@@ -17,9 +17,9 @@ from rdflib import RDF, RDFS, XSD, Graph, URIRef
 from rdflib.namespace import SH
 from rdflib.term import Node
 
+from ..resources import data_dir, ontology_triples
 from . import validation
 from .namespace import AGK, GRAPH
-from .resources import data_dir, ontology_triples
 from .terms import to_oxigraph
 from .validation import Report
 

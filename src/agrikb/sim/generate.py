@@ -15,8 +15,8 @@ from typing import TextIO
 import numpy as np
 from tqdm import tqdm
 
-from .errors import InputError
-from .resources import data_dir
+from ..errors import InputError
+from ..resources import data_dir
 
 PREFIXES = ("@prefix agk: <https://w3id.org/agrikb/ontology#> .\n"
             "@prefix : <https://w3id.org/agrikb/id/> .\n")

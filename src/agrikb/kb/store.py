@@ -10,22 +10,22 @@ and a persistent store receives each transaction whole or not at all.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Protocol
 from urllib.parse import quote
 
-from rdflib import Dataset, Graph, Literal, URIRef, Variable
+from rdflib import Dataset, Graph, URIRef, Variable
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.plugins.sparql.sparql import Query
 from rdflib.query import Result
 from rdflib.term import Node
 
+from ..errors import AgrikbError, InputError
 from .backends import Backend, Triple, commit
-from .errors import AgrikbError, InputError
 from .namespace import GRAPH
+from .rendering import bound, inline
 from .terms import from_oxigraph, quad, to_oxigraph, triple
 
 WORLD_GRAPHS = (GRAPH.asserted, GRAPH.inferred, GRAPH.provenance)
@@ -159,55 +159,6 @@ class MemoryStore:
         del journal[mark:]
 
 
-def bound(text: str, bindings: dict[str, Node] | None) -> str:
-    """``text`` with ``bindings`` as a one-row ``VALUES`` block at the start of its outermost group:
-    the variables are bound before the pattern is matched, as rdflib's initBindings mean. Only IRIs
-    (checked) and literals (escaped by rdflib) are rendered."""
-    if not bindings:
-        return text
-    cells = [_render(var, term) for var, term in bindings.items()]
-    body = "\n".join(ln for ln in text.splitlines() if not ln.lstrip().startswith("#"))
-    where = re.search(r"\bWHERE\s*\{", body, re.IGNORECASE) or re.search(r"\{", body)
-    if where is None:
-        raise InputError("cannot bind parameters: the query has no group pattern")
-    block = f" VALUES ({' '.join('?' + v for v in bindings)}) {{ ({' '.join(cells)}) }}"
-    return body[:where.end()] + block + body[where.end():]
-
-
-_TOKEN = re.compile(r'''"""(?:[^"\\]|\\.|"(?!""))*"""|\'\'\'(?:[^'\\]|\\.|'(?!''))*\'\'\''''
-                    r'''|"(?:[^"\\\n]|\\.)*"|'(?:[^'\\\n]|\\.)*'|<[^<>"{}|^`\\\s]*>|#[^\n]*|[?$](\w+)''')
-
-
-def inline(text: str, bindings: dict[str, Node] | None) -> str:
-    """``text`` with each bound variable replaced by its term, checked and rendered as SPARQL, the
-    way a driver prepares a statement: the engine then plans with constants. Strings, IRIs and
-    comments are skipped; for queries of agrikb's own, which never project a bound variable."""
-    if not bindings:
-        return text
-    rendered = {v: _render(v, t) for v, t in bindings.items()}
-
-    def sub(m: re.Match[str]) -> str:
-        if m.group(0).startswith("#"):
-            return ""
-        var = m.group(1)
-        return rendered.get(var, m.group(0)) if var else m.group(0)
-
-    return _TOKEN.sub(sub, text)
-
-
-def _render(var: str, term: Node) -> str:
-    """One bound term as SPARQL text: a checked IRI or a literal escaped by rdflib, nothing else."""
-    from .sparql import plain_iri
-
-    if not var.isidentifier():
-        raise InputError(f"cannot bind {var!r}: not a variable name")
-    if isinstance(term, URIRef) and plain_iri(term):
-        return f"<{term}>"
-    if isinstance(term, Literal) and (term.datatype is None or plain_iri(term.datatype)):
-        return term.n3()
-    raise InputError(f"cannot bind ?{var} to {term!r}")
-
-
 def _rdflib_view(ox_store: Any) -> Any:
     """oxrdflib's rdflib store over ``ox_store``, reading literals as agrikb writes them (a simple
     literal comes back plain, not typed xsd:string)."""
@@ -291,9 +242,9 @@ class OxigraphMemoryStore(MemoryStore):
     def query(self, text: str, bindings: dict[str, Node] | None = None, *, prepared: bool = False) -> Result:
         """Run a query; ``prepared`` (agrikb's own queries) puts the bound terms in place of their
         variables, otherwise they come as a leading ``VALUES`` row, exactly as initial bindings."""
+        text = inline(text, bindings) if prepared else bound(text, bindings)
         try:
-            answer = self._ox.query(inline(text, bindings) if prepared else bound(text, bindings),
-                                    use_default_graph_as_union=True)
+            answer = self._ox.query(text, use_default_graph_as_union=True)
         except (SyntaxError, ValueError, OSError) as e:  # pyoxigraph's parse and evaluation errors
             raise InputError(f"query: {type(e).__name__}: {str(e).splitlines()[0]}") from None
         if isinstance(answer, bool) or type(answer).__name__ == "QueryBoolean":

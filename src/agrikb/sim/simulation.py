@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from rdflib import URIRef
 
-from .errors import IntegrityError, UnknownTermError
-from .namespace import AGK
-from .relations import as_vector
-from .skills import Skill
+from ..errors import IntegrityError, UnknownTermError
+from ..kb.namespace import AGK
+from ..kb.relations import as_vector
+from ..skills.library import Skill
 
 EPS = 1e-9
 

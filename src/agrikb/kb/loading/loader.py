@@ -24,14 +24,14 @@ from rdflib import OWL, RDF, RDFS, XSD, Dataset, Graph, Literal, URIRef
 from rdflib.namespace import PROV, SH, SKOS
 from rdflib.term import Node
 
-from .errors import InputError, IntegrityError, UnknownTermError
-from .namespace import AGK, GRAPH, ID
-from .provenance import Nominal
-from .sparql import plain_iri
-from .store import Triple
+from ...errors import InputError, IntegrityError, UnknownTermError
+from ..namespace import AGK, GRAPH, ID
+from ..provenance import Nominal
+from ..rendering import plain_iri
+from ..store import Triple
 
 if TYPE_CHECKING:
-    from .world import WorldModel
+    from ..world import WorldModel
 
 FORMATS = {".ttl": "turtle", ".turtle": "turtle", ".trig": "trig", ".nt": "nt", ".nq": "nquads",
            ".jsonld": "json-ld", ".rdf": "xml", ".owl": "xml"}
@@ -135,7 +135,7 @@ def _check_terms(world: WorldModel, label: str, g: Graph) -> None:
 
 
 def _load_saved(world: WorldModel, label: str, ds: Dataset) -> None:
-    from .world import ASSERTED, INFERRED, PROVENANCE
+    from ..world import ASSERTED, INFERRED, PROVENANCE
 
     parts = {n: ds.graph(n) for n in (ASSERTED, INFERRED, PROVENANCE)}
     for g in parts.values():
@@ -180,7 +180,7 @@ def _one(g: Graph, label: str, rel: Node, p: URIRef, objects: set[Node]) -> Node
 
 
 def _load_world_graph(world: WorldModel, label: str, g: Graph) -> None:
-    from .world import ASSERTED, name_from_iri
+    from ..world import ASSERTED, name_from_iri
 
     _check_terms(world, label, g)
     known_classes = {c for gr in (world.graph(GRAPH.ontology), world.graph(ASSERTED), g)

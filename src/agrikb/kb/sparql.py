@@ -1,0 +1,48 @@
+"""SPARQL: the packaged queries of the decision loop and the user-facing query entry point.
+
+Queries are ``.rq`` files under ``agrikb/queries``. Parameters are bound, never pasted as names:
+scalar parameters through the engine's initial bindings (on Oxigraph, a leading ``VALUES`` row
+rendered from checked RDF terms), sets of IRIs (the objects passed) through a
+``FILTER (?x NOT IN (...))`` line in place of a ``# ?x NOT IN $set`` comment; see
+:mod:`agrikb.kb.rendering`, which checks each term so that none can close a list or alter a query.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from functools import cache
+
+from pyparsing import ParseException
+from rdflib.plugins.sparql.parser import parseQuery
+from rdflib.query import Result
+from rdflib.term import Node
+
+from ..errors import InputError
+from ..resources import query_text
+from .rendering import EXCLUDE_MARK, with_values
+from .store import Store
+
+
+def check_syntax(text: str, where: str = "query") -> None:
+    """Raise :class:`InputError` naming the line and column when ``text`` is not SPARQL 1.1."""
+    try:
+        parseQuery(text)
+    except ParseException as e:
+        raise InputError(f"{where}: SPARQL syntax error at line {e.lineno}, column {e.col}: {e.msg}") from None
+
+
+@cache
+def packaged(name: str) -> str:
+    """The text of a packaged query, checked once."""
+    text = query_text(name)
+    check_syntax(text, f"queries/{name}.rq")
+    return text
+
+
+def run(store: Store, name: str, bindings: Mapping[str, Node] | None = None,
+        values: Mapping[str, Iterable[Node]] | None = None) -> Result:
+    """Run the packaged query ``name`` with scalar ``bindings`` and IRI-set ``values``."""
+    text = packaged(name)
+    if EXCLUDE_MARK.search(text):
+        text = with_values(text, values or {})
+    return store.query(text, dict(bindings or {}), prepared=True)

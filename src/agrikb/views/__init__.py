@@ -1,0 +1,1 @@
+"""What a person looks at: explanations of beliefs, trace tables, drawings and HTML reports."""

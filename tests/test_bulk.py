@@ -224,7 +224,7 @@ def broken(damage: str) -> WorldModel:
 @pytest.mark.parametrize("damage", ["none", "text x", "second name", "part of a frame", "part cycle", "no source"])
 def test_the_whole_world_check_judges_as_pyshacl_does(damage: str) -> None:
     w = broken(damage)
-    fast, reference = integrity.check(w), integrity.check(w, with_pyshacl=True)
+    fast, reference = integrity.check(w.store), integrity.check(w.store, with_pyshacl=True)
     assert fast == reference
     assert fast.conforms == (damage == "none")
 

@@ -36,7 +36,7 @@ def world() -> WorldModel:
 def test_a_write_that_breaks_a_shape_is_refused_and_changes_nothing(world: WorldModel, triples, words: str) -> None:
     before = world.snapshot()
     with pytest.raises(IntegrityError, match=words):
-        world._write(ASSERTED, triples)
+        world.assert_facts(triples)
     assert world.snapshot() == before
 
 
@@ -46,7 +46,7 @@ def test_the_check_looks_only_at_what_the_write_touched(world: WorldModel) -> No
     world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("survey"))
     # ... but a write that touches it is refused.
     with pytest.raises(IntegrityError, match="broken"):
-        world._write(ASSERTED, [(ID["broken"], AGK.source, ID["stem"])])
+        world.assert_facts([(ID["broken"], AGK.source, ID["stem"])])
 
 
 def test_a_plan_naming_an_unknown_skill_is_refused(tmp_path: Path) -> None:

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import re
-from pathlib import Path
-
 import owlrl
 import pytest
 from rdflib import OWL, RDF, RDFS, Graph, Namespace, URIRef
@@ -14,7 +11,7 @@ from agrikb.kb.namespace import AGK
 from agrikb.resources import data_files
 
 OBO = Namespace("http://purl.obolibrary.org/obo/")
-NS = str(AGK._NS)
+NS = str(AGK)
 
 
 @pytest.fixture(scope="module")
@@ -30,8 +27,7 @@ def _terms(g: Graph) -> set[str]:
 
 
 def test_namespace_lists_exactly_the_ontology_terms(ontology: Graph) -> None:
-    source = Path(__file__).resolve().parents[1] / "src" / "agrikb" / "namespace.py"
-    declared = set(re.findall(r"^    (\w+): URIRef$", source.read_text(), re.MULTILINE))
+    declared = set(AGK.__annotations__)
     assert declared == _terms(ontology)
 
 

@@ -211,7 +211,7 @@ def test_harvest_in_a_clean_world() -> None:
     assert world.relation("gripper", "truss", "topological") is None, "released"
     assert (world.iri("box"), AGK.connects, world.iri("ground")) in world.graph(ASSERTED), "the invariant"
     assert "truss" not in world.parts("plant"), "no longer part of the plant"
-    sim = machine.sim  # the truth: the truss travelled in the gripper and lies in the box
+    sim = machine.executor  # the truth: the truss travelled in the gripper and lies in the box
     assert np.allclose(sim.where("truss"), sim.where("box")) and not sim.held
     assert frozenset(("truss", "box")) in sim.connections and frozenset(("truss", "peduncle")) not in sim.connections
 
@@ -248,7 +248,7 @@ def test_the_invariant_is_a_precondition_of_every_planned_action() -> None:
     machine = prepare(sc, planner=True)
     world, library = machine.world, machine.library
     world.disconnect("box", "ground")
-    proposal = planning.plan(world, library, machine._goals())
+    proposal = planning.plan(world, library, machine.goals())
     assert not proposal.solved
     assert "cannot be reached: 'the box stays on the ground' (box)" in proposal.reasons
 
@@ -293,7 +293,7 @@ def test_pddl_export_reads_back_and_gives_the_same_plan(tmp_path: Path, capsys) 
     from agrikb.decision.pddl import compile_for, read_back
 
     parsed = read_back(domain, problem)
-    planning._environment()
+    planning.environment()
     from unified_planning.shortcuts import OneshotPlanner
 
     with OneshotPlanner(name=planning.ENGINE) as planner:

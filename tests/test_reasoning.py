@@ -78,7 +78,7 @@ def test_absorbing_additions_gives_the_closure_from_scratch() -> None:
     w.connect("truss-2", "peduncle-2", attached=True)
     w.add_object("tomato-9", "Tomato", part_of="truss-2")
     w.set_relation("peduncle-2", "truss-2", [0.1, 0.0, -0.1], Nominal("test"))
-    assert w._added and not w._stale  # absorbed, not recomputed
+    assert w.pending_inference().absorb and not w.pending_inference().recompute  # absorbed, not recomputed
     assert "tomato-9" in w.parts("plant")  # through attachedTo o partOf, two attachments deep
     kept_up_as_from_scratch(w)
 
@@ -102,7 +102,7 @@ def test_a_removal_is_retracted_and_gives_the_closure_from_scratch() -> None:
     w = loaded(THESIS)
     assert "truss" in w.parts("plant")
     w.disconnect("truss", "peduncle")
-    assert w._removed and not w._stale  # retracted, not recomputed
+    assert w.pending_inference().retract and not w.pending_inference().recompute  # retracted, not recomputed
     assert "truss" not in w.parts("plant")
     kept_up_as_from_scratch(w)
 
@@ -110,7 +110,7 @@ def test_a_removal_is_retracted_and_gives_the_closure_from_scratch() -> None:
 def test_a_removal_with_a_closure_function_recomputes_it_all() -> None:
     w = loaded(THESIS, reasoner=owlrl_closure)
     w.disconnect("truss", "peduncle")
-    assert w._stale
+    assert w.pending_inference().recompute
     assert "truss" not in w.parts("plant")
     assert closure(w) == closure_of_reference(w)
 
@@ -161,7 +161,8 @@ def test_a_statement_removed_and_added_again_before_inference_keeps_its_entailme
     before = closure(w)
     w.disconnect("truss", "peduncle")
     w.connect("truss", "peduncle", attached=True)
-    assert w._removed and w._added and not w._stale
+    pending = w.pending_inference()
+    assert pending.retract and pending.absorb and not pending.recompute
     assert "truss" in w.parts("plant")
     assert closure(w) == before
     w.add_object("truss-2", "Truss")
@@ -279,14 +280,14 @@ def test_removals_and_additions_mixed_give_the_closure_from_scratch(in_memory: i
             elif roll < 0.8 and taken:
                 batch = rng.sample(taken, min(rng.randint(1, 4), len(taken)))
                 w.store.add(ASSERTED, batch)
-                w._added += batch
+                w.note_asserted(added=batch)
                 continue
             else:
                 w.ensure_inferred()
                 same_as_from_scratch(w)
                 continue
             w.store.remove(ASSERTED, batch)
-            w._removed += batch
+            w.note_asserted(removed=batch)
             taken += batch
         w.ensure_inferred()
         same_as_from_scratch(w)
@@ -296,9 +297,9 @@ def test_a_list_that_is_no_property_chain_is_retracted_without_recompiling_the_r
     """A plan's list of actions changes no rule: a removal there is retracted, not recomputed."""
     w = loaded(THESIS)
     w.ensure_inferred()
-    tables = w.reasoner._tables
+    tables = w.reasoner.tables
     cell = next(t for t in structural_statements(w) if t[1] == RDF.first)
     w.store.remove(ASSERTED, [cell])
     w.reasoner.retract(w.store, [cell])
-    assert w.reasoner._tables is tables
+    assert w.reasoner.tables is tables
     same_as_from_scratch(w)

@@ -99,7 +99,7 @@ def test_packaged_query_means_the_same_on_rdflib_and_oxigraph(world: WorldModel,
     bound = {k: v if isinstance(v, URIRef | Literal) else obj(world, v) for k, v in bindings.items()}
     sets = {k: [obj(world, v) for v in vs] for k, vs in values.items()}
     text = sparql.packaged(name)
-    if sparql._EXCLUDE_MARK.search(text):
+    if rendering.EXCLUDE_MARK.search(text):
         text = rendering.with_values(text, sets)
     mine = world.store.query(text, bound)
     if bound:  # what rdflib's initBindings means: the variables are bound before the pattern is matched

@@ -127,13 +127,10 @@ KILLED_RUN = textwrap.dedent("""
     import sys, time
     from agrikb.sim.scenario import load_scenario, prepare
     machine = prepare(load_scenario(sys.argv[1]), sys.argv[2])
-    record = machine._record
-    def slow_record(*args, **kwargs):
-        step = record(*args, **kwargs)
+    def slowly(step):
         print(step.step, step.query, step.conclusion, flush=True)
         time.sleep(0.05)
-        return step
-    machine._record = slow_record
+    machine.observers.append(slowly)
     machine.run()
     print("finished", flush=True)
 """)

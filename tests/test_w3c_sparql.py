@@ -148,7 +148,7 @@ def run_oxigraph_file(case: Case, tmp_path: Path) -> bool | Counter:
     import pyoxigraph as ox
 
     backend = OxigraphFile(tmp_path / "db")
-    store = backend._store
+    store = backend.store
     for d in case.data:
         store.load(path=str(d), format=ox.RdfFormat.TURTLE, base_iri=str(case.iri(d)), to_graph=ox.DefaultGraph())
     for d in case.graph_data:

@@ -156,44 +156,9 @@ def cmd_explain(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _explanations(result) -> list[list[str]]:  # noqa: ANN001
-    """For every step of a run, the facts it used and where they came from (``--explain``)."""
-    from .views.explain import describe_fact
-
-    out = []
-    for st in result.run.steps:
-        lines = list(st.reasons) if st.query == "G" else []
-        for fact in st.facts:
-            lines += describe_fact(result.world, fact)
-        out.append(lines)
-    return out
-
-
-def _table(result, explain: bool = False) -> str:  # noqa: ANN001
-    s = result.scenario
-    lines = [f"{s.name}: {s.title}" if s.title else s.name]
-    if result.mode != "thesis":
-        lines[0] += f" [{result.mode} mode]"
-    rows = [(str(st.step), st.query, st.text, st.headline()) for st in result.run.steps]
-    head = ("step", "query", "read or written", "conclusion")
-    widths = [max(len(head[i]), *(len(r[i]) for r in rows)) if rows else len(head[i]) for i in range(4)]
-    widths[2] = min(widths[2], 100)
-    lines.append("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip())
-    why = _explanations(result) if explain else [[] for _ in rows]
-    for r, because in zip(rows, why, strict=True):
-        text = r[2] if len(r[2]) <= widths[2] else r[2][: widths[2] - 1] + "…"
-        lines.append("  ".join((r[0].rjust(widths[0]), r[1].ljust(widths[1]), text.ljust(widths[2]), r[3])))
-        lines += [" " * (widths[0] + 2) + "| " + b for b in because]
-    verdict = {True: "expectations met", False: "EXPECTATIONS NOT MET", None: "no expectations"}[result.met]
-    if result.mode != s.mode and (s.expect or {}).get("steps"):
-        verdict += f" (outcome and values; its steps are expected of {s.mode} mode, not compared)"
-    lines.append(f"outcome: {result.run.outcome} ({result.run.reason}); {len(rows)} steps; {verdict}")
-    lines += [f"  - {m}" for m in result.mismatches]
-    return "\n".join(lines)
-
-
 def cmd_scenarios_run(args: argparse.Namespace) -> int:
     from .sim.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
+    from .views import trace
 
     if args.report:  # a missing extra or an unusable directory is said before anything runs
         from .views.drawing import require_plotting
@@ -212,11 +177,11 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
         if args.json:
             doc = res.to_json()
             if args.explain:
-                for step, lines in zip(doc["steps"], _explanations(res), strict=True):
+                for step, lines in zip(doc["steps"], trace.explanations(res), strict=True):
                     step["explanation"] = lines
             print(json.dumps(doc))
         else:
-            print(_table(res, args.explain))
+            print(trace.table(res, args.explain))
             print()
         if args.save:
             target = Path(args.save)
@@ -350,47 +315,45 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="agrikb", description="A knowledge-based world model for a tomato-harvesting robot.",
                 epilog=EPILOG)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    world_help = ("world file (Turtle, or TriG saved by --save/--out) to add; repeatable; default, on an "
-                  "empty memory store: the thesis' prior world in its plant. On a disk or sparql store "
-                  "the files are added to the stored world model")
+    # The options several commands share, defined once.
+    world = _Parser(add_help=False)
+    world.add_argument("--world", "-w", action="append",
+                       help="world file (Turtle, or TriG saved by --save/--out) to add; repeatable; default, on an "
+                            "empty memory store: the thesis' prior world in its plant. On a disk or sparql store "
+                            "the files are added to the stored world model")
+    store = _Parser(add_help=False)
+    store.add_argument("--store", default="memory", metavar="SPEC",
+                       help="memory (default: Oxigraph in memory), memory:rdflib (rdflib, the reference), "
+                            "disk:PATH (an Oxigraph database) or sparql:URL (a SPARQL 1.1 server, e.g. "
+                            "sparql:http://127.0.0.1:7878)")
+    dataset = _Parser(add_help=False)
+    dataset.add_argument("--dataset", metavar="NAME", help="which world model of a shared store")
+    on_world = [world, store, dataset]
 
-    def store_options(cmd: argparse.ArgumentParser, dataset: bool = True) -> None:
-        cmd.add_argument("--store", default="memory", metavar="SPEC",
-                         help="memory (default: Oxigraph in memory), memory:rdflib (rdflib, the reference), "
-                              "disk:PATH (an Oxigraph database) or sparql:URL (a SPARQL 1.1 server, e.g. "
-                              "sparql:http://127.0.0.1:7878)")
-        if dataset:
-            cmd.add_argument("--dataset", metavar="NAME", help="which world model of a shared store")
-
-    q = sub.add_parser("query", help="run SPARQL over a world model", epilog=EPILOG)
+    q = sub.add_parser("query", help="run SPARQL over a world model", epilog=EPILOG, parents=on_world)
     q.add_argument("query", nargs="?", help="the SPARQL query text")
     q.add_argument("--file", "-f", help="read the query from a .rq file")
-    q.add_argument("--world", "-w", action="append", help=world_help)
     q.add_argument("--format", choices=("table", "json", "csv"), default="table",
                    help="json is the SPARQL 1.1 JSON results format")
-    store_options(q)
     q.set_defaults(func=cmd_query)
 
     i = sub.add_parser("infer", help="compute the OWL 2 RL closure and print or save the world model",
-                       epilog=EPILOG)
-    i.add_argument("--world", "-w", action="append", help=world_help)
+                       epilog=EPILOG, parents=on_world)
     i.add_argument("--out", "-o", help="write the world model (TriG) here instead of stdout")
-    store_options(i)
     i.set_defaults(func=cmd_infer)
 
-    e = sub.add_parser("explain", help="say where a relation's value came from", epilog=EPILOG)
+    e = sub.add_parser("explain", help="say where a relation's value came from", epilog=EPILOG, parents=on_world)
     e.add_argument("source")
     e.add_argument("target")
-    e.add_argument("--world", "-w", action="append", help=world_help)
     e.add_argument("--kind", choices=("topographic", "physical", "topological"), default="topographic")
     e.add_argument("--format", choices=("text", "provn", "json"), default="text",
                    help="text, or the relation's history as PROV-N or PROV-JSON")
-    store_options(e)
     e.set_defaults(func=cmd_explain)
 
     s = sub.add_parser("scenarios", help="run the scenario suite", epilog=EPILOG)
     ssub = s.add_subparsers(dest="action", required=True, parser_class=_Parser)
-    r = ssub.add_parser("run", help="run scenario files (default: the packaged suite)", epilog=EPILOG)
+    r = ssub.add_parser("run", help="run scenario files (default: the packaged suite)", epilog=EPILOG,
+                        parents=[store])
     r.add_argument("files", nargs="*", metavar="FILE")
     r.add_argument("--json", action="store_true", help="one JSON object per scenario, per line")
     r.add_argument("--save", metavar="FILE", help="write the final world model, provenance included, as TriG")
@@ -401,7 +364,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "replanning after a failure (a thesis file's step expectations are then not checked)")
     r.add_argument("--explain", action="store_true",
                    help="for every step, the facts it used and where they came from (PROV)")
-    store_options(r, dataset=False)
     r.set_defaults(func=cmd_scenarios_run)
     ls = ssub.add_parser("list", help="list the packaged scenarios")
     ls.set_defaults(func=cmd_scenarios_list)
@@ -413,26 +375,23 @@ def build_parser() -> argparse.ArgumentParser:
     pd.add_argument("--solve", action="store_true", help="also print the plan Fast Downward finds for it")
     pd.set_defaults(func=cmd_pddl)
 
-    v = sub.add_parser("validate", help="check a skill's preconditions on a target with SHACL", epilog=EPILOG)
-    v.add_argument("--world", "-w", action="append", help=world_help)
+    v = sub.add_parser("validate", help="check a skill's preconditions on a target with SHACL", epilog=EPILOG,
+                       parents=on_world)
     v.add_argument("--scenario", help="take the world and extra skills of this scenario file")
     v.add_argument("--skills", action="append", help="extra skill file (Turtle); repeatable")
     v.add_argument("--skill", required=True)
     v.add_argument("--target", required=True)
     v.add_argument("--post", action="store_true", help="check the postconditions instead")
-    store_options(v)
     v.set_defaults(func=cmd_validate)
 
     c = sub.add_parser("check", help="check integrity shapes and the consistency of topographic relations",
-                       epilog=EPILOG)
-    c.add_argument("--world", "-w", action="append", help=world_help)
+                       epilog=EPILOG, parents=on_world)
     c.add_argument("--tolerance", type=float, default=1e-6, help="metres, per component (default 1e-6)")
-    store_options(c)
     c.set_defaults(func=cmd_check)
 
-    ld = sub.add_parser("load", help="add world files to a persistent or shared store", epilog=EPILOG)
+    ld = sub.add_parser("load", help="add world files to a persistent or shared store", epilog=EPILOG,
+                        parents=[store, dataset])
     ld.add_argument("files", nargs="+", metavar="FILE")
-    store_options(ld)
     ld.set_defaults(func=cmd_load)
 
     g = sub.add_parser("generate", help="write a synthetic greenhouse (Turtle) for benchmarks", epilog=EPILOG)
@@ -442,10 +401,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=cmd_generate)
 
-    dr = sub.add_parser("draw", help="draw the world graph as SVG or PNG (needs the plot extra)", epilog=EPILOG)
-    dr.add_argument("--world", "-w", action="append", help=world_help)
+    dr = sub.add_parser("draw", help="draw the world graph as SVG or PNG (needs the plot extra)", epilog=EPILOG,
+                        parents=on_world)
     dr.add_argument("--out", "-o", required=True, metavar="FILE", help="FILE.svg or FILE.png")
-    store_options(dr)
     dr.set_defaults(func=cmd_draw)
 
     k = sub.add_parser("skills", help="list the skills")

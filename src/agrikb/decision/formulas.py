@@ -2,7 +2,7 @@
 
 ``(and (at ?from) (not (blocked ?skill ?target ?from)))``: ``and``, ``or`` and ``not`` over atoms
 ``(predicate argument ...)``, each argument a ``?variable`` or the name of a planning object. A
-formula is parsed once into a small tree (:class:`Atom`, :class:`Op`), which :mod:`agrikb.planning`
+formula is parsed once into a small tree (:class:`Atom`, :class:`Op`), which :mod:`agrikb.decision.planning`
 turns into unified-planning expressions and evaluates for explanations.
 """
 

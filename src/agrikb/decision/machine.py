@@ -11,14 +11,15 @@ It follows the query steps of the thesis' figure 3.3:
 * G: is there a plan starting at that object?  yes: its first action (A)  no: F
 
 Every question is a SPARQL query or a SHACL check on the world model; every answer that changes
-belief is written through the world model, with provenance. The simulator is asked only to run
-skills. Each step leaves a :class:`Step` in the trace; a step limit ends a loop in failure.
+belief is written through the world model, with provenance. An :class:`~agrikb.decision.executor.Executor`
+(the simulator, or a robot) is asked only to run skills. Each step leaves a :class:`Step` in the trace; a step limit ends a loop in failure.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 from urllib.parse import quote
 
@@ -28,13 +29,49 @@ from rdflib.collection import Collection
 
 from ..errors import IntegrityError, UnknownTermError
 from ..kb.namespace import AGK, ID
-from ..kb.provenance import Measured
+from ..kb.provenance import ExecutionOutcome, Measured
 from ..kb.relations import format_vector
 from ..kb.world import ASSERTED, WorldModel
-from ..sim.simulation import Simulator
 from ..skills import effects
 from ..skills.library import Skill, SkillKind, SkillLibrary
 from . import planning
+from .executor import Executor
+
+
+class Query(StrEnum):
+    """The query steps of the machine (thesis figure 3.3)."""
+
+    A = "A"  #: do the current action's preconditions hold?
+    B = "B"  #: is there a detection skill for the object of interest whose preconditions hold?
+    C = "C"  #: run the detection, write what it measured
+    D = "D"  #: one hop over topographic relations to an object not passed
+    E = "E"  #: run the action, write its effects
+    F = "F"  #: one hop over topological relations to an object not passed
+    G = "G"  #: is there a plan starting at that object?
+
+
+class Conclusion(StrEnum):
+    """The answer of a query step: a question's yes or no, a run's successful or failed."""
+
+    YES = "yes"
+    NO = "no"
+    SUCCESSFUL = "successful"
+    FAILED = "failed"
+
+
+class RunOutcome(StrEnum):
+    """How a run of the machine ended."""
+
+    SUCCESS = "success"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class Finished:
+    """The machine stopped: how, and why, in words."""
+
+    outcome: RunOutcome
+    reason: str
 
 
 @dataclass
@@ -42,8 +79,8 @@ class Step:
     """One query step: which question, what was read or written, and the conclusion."""
 
     step: int
-    query: str
-    conclusion: str
+    query: Query
+    conclusion: Conclusion
     text: str = ""
     skill: str | None = None
     plan: str | None = None
@@ -77,11 +114,12 @@ class Step:
 
     def headline(self) -> str:
         """The conclusion as the thesis' tables write it: ``Yes: look``."""
-        value = self.skill if self.query in "BC" and self.conclusion == "yes" else None
-        value = self.plan if self.query == "G" and self.plan else value
-        value = self.object if self.query in "DF" and self.object and self.conclusion == "yes" else value
+        yes = self.conclusion == Conclusion.YES
+        value = self.skill if self.query in (Query.B, Query.C) and yes else None
+        value = self.plan if self.query == Query.G and self.plan else value
+        value = self.object if self.query in (Query.D, Query.F) and self.object and yes else value
         word = self.conclusion.capitalize()
-        return f"{word}: {value}" if value and self.conclusion == "yes" else word
+        return f"{word}: {value}" if value and yes else word
 
 
 @dataclass(frozen=True)
@@ -121,7 +159,7 @@ class Task:
 class Run:
     """The outcome of a run and its trace."""
 
-    outcome: str
+    outcome: RunOutcome
     reason: str
     steps: list[Step]
 
@@ -133,16 +171,18 @@ def _vec(v: np.ndarray | None) -> list[float] | None:
 class QueryMachine:
     """Decides and runs skills for one task on one world model, with one simulated greenhouse."""
 
-    def __init__(self, world: WorldModel, library: SkillLibrary, simulator: Simulator, task: str | None = None,
+    def __init__(self, world: WorldModel, library: SkillLibrary, executor: Executor, task: str | None = None,
                  *, robot: str = "robot", max_steps: int = 100, tick: Callable[[], None] | None = None,
                  planner: bool = False, engine: str = planning.ENGINE) -> None:
         if max_steps < 1:
             raise IntegrityError(f"max_steps must be at least 1, got {max_steps}")
-        self.world, self.library, self.sim = world, library, simulator
+        self.world, self.library, self.executor = world, library, executor
         self.robot = robot
         self.world.iri(robot)
         self.max_steps = max_steps
         self._tick = tick or (lambda: None)
+        #: Called with each step as it is recorded (a live trace, a progress display).
+        self.observers: list[Callable[[Step], None]] = []
         library.attach(world)
         self.task = self._task(task)
         for row in world.select("plans"):  # every plan must name known skills and objects
@@ -203,10 +243,12 @@ class QueryMachine:
         assert self.plan is not None
         return self.plan.actions[self.index]
 
-    def _record(self, query: str, conclusion: str, **fields: Any) -> Step:
+    def _record(self, query: Query, conclusion: Conclusion, **fields: Any) -> Step:
         step = Step(len(self.steps) + 1, query, conclusion, **fields)
         self.steps.append(step)
         self._tick()
+        for observe in self.observers:
+            observe(step)
         return step
 
     def _instruments(self, skill: Skill) -> list[str]:
@@ -223,37 +265,37 @@ class QueryMachine:
         if t.initial is not None:
             report = self.library.check_shape(self.world, t.initial, t.object)
             if not report:
-                return Run("failed", f"the task's initial state does not hold: {'; '.join(report.failures)}", [])
-        state = "A"
+                return Run(RunOutcome.FAILED, f"the task's initial state does not hold: {'; '.join(report.failures)}", [])
+        state: Query | Finished = Query.A
         if self.planner:
-            state = "G"
+            state = Query.G
             broken = self._broken_invariants()
             if broken:
-                return Run("failed", f"the task's invariant does not hold at the start: {broken}", [])
+                return Run(RunOutcome.FAILED, f"the task's invariant does not hold at the start: {broken}", [])
         else:
             plan_iri = t.plan
             if plan_iri is None:
                 rows = list(self.world.select("plans_from", {"object": self.world.iri(t.object)}))
                 if not rows:
-                    return Run("failed", f"no plan starts at {t.object} and the task names none", [])
+                    return Run(RunOutcome.FAILED, f"no plan starts at {t.object} and the task names none", [])
                 plan_iri = rows[0].plan
             self.plan = self.load_plan(plan_iri)
             self.index = 0
-        steps: dict[str, Callable[[], str]] = {
-            "A": self.a_preconditions, "B": self.b_detection, "C": self.c_detect,
-            "D": self.d_related_object, "E": self.e_act, "F": self.f_connected_object, "G": self.g_plan,
+        steps: dict[Query, Callable[[], Query | Finished]] = {
+            Query.A: self.a_preconditions, Query.B: self.b_detection, Query.C: self.c_detect,
+            Query.D: self.d_related_object, Query.E: self.e_act, Query.F: self.f_connected_object,
+            Query.G: self.g_plan,
         }
-        while state in steps:
+        while isinstance(state, Query):
             if len(self.steps) >= self.max_steps:
-                return Run("failed", f"step limit of {self.max_steps} reached", self.steps)
+                return Run(RunOutcome.FAILED, f"step limit of {self.max_steps} reached", self.steps)
             self.world.refresh()  # on a shared store: what other robots wrote; one view per step
             state = steps[state]()
-        outcome, _, reason = state.partition(":")
-        return Run(outcome, reason.strip(), self.steps)
+        return Run(state.outcome, state.reason, self.steps)
 
     # ----------------------------------------------------------------- query steps
 
-    def a_preconditions(self) -> str:
+    def a_preconditions(self) -> Query | Finished:
         """A: do the current action's preconditions hold on its target?"""
         act = self.action
         key = (self.plan.iri, self.index)  # type: ignore[union-attr]
@@ -267,19 +309,19 @@ class QueryMachine:
             reading += f": {format_vector(rel.vector)}"
         facts = [rel.value] if rel is not None and rel.value is not None else []
         if report:
-            self._record("A", "yes", skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
+            self._record(Query.A, Conclusion.YES, skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
                          vector=_vec(rel.vector) if rel else None, text=f"{reading}; preconditions of "
                          f"{act.skill.name} hold", facts=facts)
-            return "E"
-        self._record("A", "no", skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
+            return Query.E
+        self._record(Query.A, Conclusion.NO, skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
                      vector=_vec(rel.vector) if rel else None, reasons=list(report.failures),
                      text=f"{reading}; {'; '.join(report.failures)}", facts=facts)
         self.interest = act.target
         if act.target not in self.passed:
             self.passed.append(act.target)
-        return "B"
+        return Query.B
 
-    def b_detection(self) -> str:
+    def b_detection(self) -> Query | Finished:
         """B: a detection skill that obtains robot-interest and whose preconditions hold?"""
         tried = [s.iri for s in self.library.skills.values() if (s.name, self.interest) in self.tried]
         rows = self.world.select("detection_skills", {"object": self.world.iri(self.interest),
@@ -290,33 +332,33 @@ class QueryMachine:
             skill = self.library.skill(row.skill)
             report = self.library.check(self.world, skill, self.interest)
             if report:
-                self._record("B", "yes", skill=skill.name, object=self.interest,
+                self._record(Query.B, Conclusion.YES, skill=skill.name, object=self.interest,
                              text=f"detection skill for {self.interest}: {skill.name}")
                 self._detection = skill
-                return "C"
+                return Query.C
             reasons += [f"{skill.name}: {f}" for f in report.failures]
         if not reasons:
             reasons = [f"no untried detection skill for {self.interest} that the robot can run"]
-        self._record("B", "no", object=self.interest, reasons=reasons,
+        self._record(Query.B, Conclusion.NO, object=self.interest, reasons=reasons,
                      text=f"detection skill for {self.interest}: none ({'; '.join(reasons)})")
-        return "D"
+        return Query.D
 
-    def c_detect(self) -> str:
+    def c_detect(self) -> Query | Finished:
         """C: run the detection; write its result and, if needed, derive robot-target."""
         skill, obj, target = self._detection, self.interest, self.action.target
         assert skill is not None
         self.tried.add((skill.name, obj))
-        outcome = self.sim.detect(skill, obj)
+        outcome = self.executor.detect(skill, obj)
         with self.world.transaction():
             execution = self.world.record_execution(
                 skill.iri, obj, self.robot, instruments=self._instruments(skill),
-                outcome="successful" if outcome.success else "failed")
+                outcome=ExecutionOutcome.of(outcome.success))
             if not outcome.success:
                 facts = [self._remember_failure(skill, obj, execution)] if self.planner else []
-                self._record("C", "failed", skill=skill.name, object=obj, relation=(self.robot, obj),
+                self._record(Query.C, Conclusion.FAILED, skill=skill.name, object=obj, relation=(self.robot, obj),
                              reasons=[outcome.reason], facts=facts,
                              text=f"write topographic relation {self.robot} - {obj}: {outcome.reason}")
-                return "D"
+                return Query.D
             rel = self.world.set_relation(self.robot, obj, outcome.vector, Measured(execution))  # type: ignore[arg-type]
             for a, b in outcome.connections:
                 self.world.connect(a, b, origin=Measured(execution))
@@ -328,30 +370,30 @@ class QueryMachine:
                 derived = {"relation": [self.robot, target], "vector": _vec(d.vector)}
                 text += f"; derive {self.robot} - {target}: {format_vector(d.vector)} (derived)"
                 facts += [d.value] if d.value is not None else []
-            self._record("C", "successful", skill=skill.name, object=obj, relation=(self.robot, obj),
+            self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, relation=(self.robot, obj),
                          vector=_vec(rel.vector), derived=derived, text=text, facts=facts)
-        return "A"
+        return Query.A
 
-    def d_related_object(self) -> str:
+    def d_related_object(self) -> Query | Finished:
         """D: one hop over topographic relations to an object not passed."""
         found = self.world.neighbours(self.interest, "topographic", excluding=[*self.passed, self.robot])
         if found:
             here, self.interest = self.interest, found[0]
             self.passed.append(self.interest)
             hop = self.world.relation(here, self.interest)
-            self._record("D", "yes", object=self.interest, relation=(here, self.interest),
+            self._record(Query.D, Conclusion.YES, object=self.interest, relation=(here, self.interest),
                          text=f"read topographic relation {here} - {self.interest}",
                          facts=[hop.value] if hop is not None and hop.value is not None else [])
-            return "B"
-        self._record("D", "no", object=self.interest,
+            return Query.B
+        self._record(Query.D, Conclusion.NO, object=self.interest,
                      text=f"read topographic relations of {self.interest}: none to an object not passed")
         self.failed_plans.add(self.plan.iri)  # type: ignore[union-attr]
         if self.planner:
-            return "G"
+            return Query.G
         self._start_f()
-        return "F"
+        return Query.F
 
-    def e_act(self) -> str:
+    def e_act(self) -> Query | Finished:
         """E: run the action; on success write its effects (for a motion: the robot is at its
         target and its relations shift)."""
         act = self.action
@@ -360,26 +402,26 @@ class QueryMachine:
             assert rel is not None and rel.vector is not None
         displacement = rel.vector if AGK.RobotAtTarget in act.skill.obtains else np.zeros(3)  # type: ignore[union-attr]
         used = [rel.value] if rel is not None and rel.value is not None else []
-        outcome = self.sim.act(act.skill, act.target, displacement)
+        outcome = self.executor.act(act.skill, act.target, displacement)
         with self.world.transaction():
             execution = self.world.record_execution(
                 act.skill.iri, act.target, self.robot, instruments=self._instruments(act.skill),
-                outcome="successful" if outcome.success else "failed")
+                outcome=ExecutionOutcome.of(outcome.success))
             if not outcome.success:
                 facts = [*used, self._remember_failure(act.skill, act.target, execution)] if self.planner else used
-                self._record("E", "failed", skill=act.skill.name, object=act.target,
+                self._record(Query.E, Conclusion.FAILED, skill=act.skill.name, object=act.target,
                              relation=(self.robot, act.target), reasons=[outcome.reason], facts=facts,
                              text=f"write topographic relation {self.robot} - {act.target}: {outcome.reason}")
                 self.failed_plans.add(self.plan.iri)  # type: ignore[union-attr]
                 if self.planner:
-                    return "G"
+                    return Query.G
                 self._start_f()
-                return "F"
+                return Query.F
             written = effects.apply(self.world, self.library, act.skill, act.target, self.robot, execution,
                                     displacement)
         after = self.world.relation(self.robot, act.target)
         moved = AGK.RobotAtTarget in act.skill.obtains
-        self._record("E", "successful", skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
+        self._record(Query.E, Conclusion.SUCCESSFUL, skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
                      vector=[0.0, 0.0, 0.0] if moved else (_vec(after.vector) if after else None),
                      text="; ".join(written) or f"ran {act.skill.name} on {act.target}",
                      facts=used + ([after.value] if moved and after is not None and after.value else []))
@@ -388,30 +430,30 @@ class QueryMachine:
             self.failed_plans.clear()
         broken = self._broken_invariants()
         if broken:
-            return f"failed: the task's invariant no longer holds after {act.skill.name} {act.target}: {broken}"
+            return Finished(RunOutcome.FAILED, f"the task's invariant no longer holds after {act.skill.name} {act.target}: {broken}")
         self.index += 1
         if self.index < len(self.plan.actions):  # type: ignore[union-attr]
-            return "A"
+            return Query.A
         return self._finish()
 
     def _broken_invariants(self) -> str:
         if not self.planner:
             return ""
         bad = []
-        for g in sorted({(g.shape, g.focus) for g in self._goals() if g.invariant}):
+        for g in sorted({(g.shape, g.focus) for g in self.goals() if g.invariant}):
             report = self.library.check_shape(self.world, *g)
             if not report:
                 bad.extend(report.failures)
         return "; ".join(bad)
 
-    def _finish(self) -> str:
+    def _finish(self) -> Finished:
         t = self.task
         if t.desired is None:
-            return f"success: plan {self.plan.name} completed"  # type: ignore[union-attr]
+            return Finished(RunOutcome.SUCCESS, f"plan {self.plan.name} completed")  # type: ignore[union-attr]
         report = self.library.check_shape(self.world, t.desired, t.object)
         if report:
-            return f"success: {t.name}: the desired state holds"
-        return f"failed: plan {self.plan.name} completed but {'; '.join(report.failures)}"  # type: ignore[union-attr]
+            return Finished(RunOutcome.SUCCESS, f"{t.name}: the desired state holds")
+        return Finished(RunOutcome.FAILED, f"plan {self.plan.name} completed but {'; '.join(report.failures)}")  # type: ignore[union-attr]
 
     def _start_f(self) -> None:
         assert self.plan is not None
@@ -419,7 +461,7 @@ class QueryMachine:
         self.f_passed = [self.f_from]
         self.f_found = []
 
-    def f_connected_object(self) -> str:
+    def f_connected_object(self) -> Query | Finished:
         """F: one hop over topological relations (from the last object found, backing up to earlier
         ones and finally to where the failed plan started) to an object not passed."""
         for here in [*reversed(self.f_found), self.f_from]:
@@ -428,20 +470,20 @@ class QueryMachine:
                 self.f_found.append(found[0])
                 self.f_passed.append(found[0])
                 link = self.world.relation(here, found[0], "topological")
-                self._record("F", "yes", object=found[0], relation=(here, found[0]),
+                self._record(Query.F, Conclusion.YES, object=found[0], relation=(here, found[0]),
                              text=f"read topological relation {here} - {found[0]}",
                              facts=[link.value] if link is not None and link.value is not None else [])
-                return "G"
-        self._record("F", "no", object=self.f_from,
+                return Query.G
+        self._record(Query.F, Conclusion.NO, object=self.f_from,
                      text=f"read topological relations around {self.f_from}: no object left to try")
         failed = ", ".join(sorted(self._plan_name(p) for p in self.failed_plans))
-        return (f"failed: no other plan starts at an object connected to {self.f_from} "
-                f"(plans that failed: {failed}); the task needs replanning")
+        return Finished(RunOutcome.FAILED, f"no other plan starts at an object connected to {self.f_from} "
+                                           f"(plans that failed: {failed}); the task needs replanning")
 
     def _plan_name(self, iri: URIRef) -> str:
         return str(self.world.graph(ASSERTED).value(iri, RDFS.label) or iri)
 
-    def g_plan(self) -> str:
+    def g_plan(self) -> Query | Finished:
         """G: is there a plan starting at the object F found? In planner mode: is there a plan, from
         the planner, from the world model as it is now?"""
         if self.planner:
@@ -452,14 +494,15 @@ class QueryMachine:
         if rows:
             self.plan = self.load_plan(rows[0].plan)
             self.index = 0
-            self._record("G", "yes", plan=self.plan.name, object=obj, text=f"plan starting at {obj}: {self.plan.name}")
-            return "A"
-        self._record("G", "no", object=obj, text=f"plan starting at {obj}: none")
-        return "F"
+            self._record(Query.G, Conclusion.YES, plan=self.plan.name, object=obj, text=f"plan starting at {obj}: {self.plan.name}")
+            return Query.A
+        self._record(Query.G, Conclusion.NO, object=obj, text=f"plan starting at {obj}: none")
+        return Query.F
 
     # ----------------------------------------------------------------- planner mode
 
-    def _goals(self) -> list[planning.Goal]:
+    def goals(self) -> list[planning.Goal]:
+        """The task's conditions as planning goals (its desired state and the invariants it keeps)."""
         t = self.task
         assert self.domain is not None
         return planning.task_goals(self.world, self.library, self.domain, t.iri, t.object, t.desired)
@@ -468,30 +511,30 @@ class QueryMachine:
         self._learned = True
         return planning.record_failure(self.world, skill, target, self.robot, execution)
 
-    def _replan(self) -> str:
+    def _replan(self) -> Query | Finished:
         """G in planner mode: plan again from the world model, recorded failures included."""
         first = not self.proposals
         if not first and not self._learned:
-            self._record("G", "no", text="no plan: nothing was learned since the last plan failed",
+            self._record(Query.G, Conclusion.NO, text="no plan: nothing was learned since the last plan failed",
                          reasons=["the planner would propose the plan that just failed"])
-            return f"failed: plan {self.plan.name} failed and nothing new was recorded to plan around"  # type: ignore[union-attr]
-        proposal = planning.plan(self.world, self.library, self._goals(), self.robot, self.engine, self.domain)
+            return Finished(RunOutcome.FAILED, f"plan {self.plan.name} failed and nothing new was recorded to plan around")  # type: ignore[union-attr]
+        proposal = planning.plan(self.world, self.library, self.goals(), self.robot, self.engine, self.domain)
         self.proposals.append(proposal)
         self._learned = False
         if not proposal.solved:
             unreachable = "; ".join(g.label for g in proposal.unreachable) or "the conditions together"
-            self._record("G", "no", reasons=proposal.reasons, facts=proposal.facts,
+            self._record(Query.G, Conclusion.NO, reasons=proposal.reasons, facts=proposal.facts,
                          text=f"plan from the planner: none; cannot reach {unreachable}")
-            return f"failed: {self.task.name}: no plan reaches {unreachable}"
+            return Finished(RunOutcome.FAILED, f"{self.task.name}: no plan reaches {unreachable}")
         n = len(self.proposals)
         actions = tuple(Action(s.skill, s.target) for s in proposal.actions)
         self.plan = Plan(ID[f"plan/{quote(self.task.name, safe='')}/{n}"], proposal.name, actions)
         self.index = 0
         self._action_key = None
         verb = "plan" if first else "plan again"
-        self._record("G", "yes", plan=proposal.name, reasons=proposal.reasons, facts=proposal.facts,
+        self._record(Query.G, Conclusion.YES, plan=proposal.name, reasons=proposal.reasons, facts=proposal.facts,
                      text=f"{verb} with {proposal.engine}: {', '.join(str(s) for s in proposal.steps) or 'nothing'}"
                           f" (cost {proposal.cost})")
         if not actions:
             return self._finish()
-        return "A"
+        return Query.A

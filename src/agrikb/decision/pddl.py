@@ -50,7 +50,7 @@ def read_back(domain: str | Path, problem: str | Path) -> object:
     """Parse a domain and problem file with unified-planning's PDDL reader."""
     from unified_planning.io import PDDLReader
 
-    planning._environment()
+    planning.environment()
     return PDDLReader().parse_problem(str(domain), str(problem))
 
 

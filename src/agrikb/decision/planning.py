@@ -285,7 +285,7 @@ def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Go
 
     domain = domain or Domain(library)
     facts = state(world, library, domain, robot) if facts is None else facts
-    env = _environment()
+    env = environment()
     em, tm = env.expression_manager, env.type_manager
     names = _Names()
     types = {"thing": tm.UserType(names("thing")), "skill": tm.UserType(names("skill"))}
@@ -354,7 +354,7 @@ def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Go
     return Compiled(problem, env, domain, facts, list(goals), back, actions)
 
 
-def _environment() -> object:
+def environment() -> object:
     """unified-planning's environment. It must be the library's global one: up-fast-downward builds
     expressions in it. Engine credits are not printed (they would mix into the command's output)."""
     from unified_planning.environment import get_environment

@@ -1,7 +1,7 @@
 """Where a persistent or shared world model lives: an Oxigraph database on disk, or a SPARQL server.
 
 A backend only stores quads; the world model works on a local copy (see
-:class:`agrikb.store.MirrorStore`) and sends each transaction to the backend as one SPARQL 1.1
+:class:`agrikb.kb.store.MirrorStore`) and sends each transaction to the backend as one SPARQL 1.1
 update, which both Oxigraph and any SPARQL 1.1 server apply atomically. The update deletes what the
 transaction removed only where it is still there (``DELETE ... INSERT ... WHERE``) and leaves a
 commit marker; a missing marker afterwards means another writer changed those triples first.
@@ -17,15 +17,14 @@ import urllib.request
 import uuid
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 from rdflib import BNode, Literal, URIRef
 from rdflib.term import Node
 
 from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableError
-from .terms import from_oxigraph, literal
+from .terms import Triple, from_oxigraph, literal
 
-Triple = tuple[Node, Node, Node]
 COMMITTED = URIRef("urn:agrikb:committed")
 
 
@@ -94,6 +93,11 @@ class OxigraphFile:
             self._store = ox.Store(str(self.path))
         except OSError as e:
             raise InputError(f"{path}: cannot open the Oxigraph store: {e}") from None
+
+    @property
+    def store(self) -> Any:
+        """The pyoxigraph store itself."""
+        return self._store
 
     def triples(self, graph: URIRef) -> Iterator[Triple]:
         import pyoxigraph as ox

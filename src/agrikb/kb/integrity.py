@@ -1,6 +1,6 @@
 """Integrity of the world model: the shapes in ``shapes/integrity/``, checked on what a write touched.
 
-Every transaction of a :class:`~agrikb.world.WorldModel` ends with this check on the nodes it wrote
+Every transaction of a :class:`~agrikb.kb.world.WorldModel` ends with this check on the nodes it wrote
 (their own triples, the types of what they point to, their part-whole ancestors and the ontology),
 never on the whole greenhouse; a violation refuses the whole transaction.
 """
@@ -24,7 +24,7 @@ from .terms import to_oxigraph
 from .validation import Report
 
 if TYPE_CHECKING:
-    from .world import WorldModel
+    from .store import Store
 
 
 CHUNK = 250
@@ -47,11 +47,11 @@ def class_hierarchy() -> frozenset[tuple[Node, Node, Node]]:
     return frozenset(t for t in ontology_triples() if t[1] in (RDFS.subClassOf, RDF.type))
 
 
-def extract(world: WorldModel, nodes: Iterable[Node]) -> Graph:
+def extract(store: Store, nodes: Iterable[Node]) -> Graph:
     """What the integrity shapes need to judge ``nodes``: the class hierarchy (the ontology's and the
     world files'), the nodes' own triples, the types of the nodes they point to, and their
     part-whole ancestors."""
-    store, asserted, inferred = world.store, (GRAPH.asserted,), (GRAPH.inferred,)
+    asserted, inferred = (GRAPH.asserted,), (GRAPH.inferred,)
     g = Graph()
     for t in class_hierarchy():
         g.add(t)
@@ -82,18 +82,19 @@ def extract(world: WorldModel, nodes: Iterable[Node]) -> Graph:
     return g
 
 
-def check(world: WorldModel, nodes: Iterable[Node] | None = None, *, with_pyshacl: bool = False) -> Report:
-    """Check the world model's integrity, for ``nodes`` only (or everything). The whole world is
-    checked by the shapes' plain checks (:func:`compiled`) on an Oxigraph store when they compile
-    (measured at 1,000 plants: 1.6 s against pyshacl's 79 s), by pyshacl otherwise or when asked."""
+def check(store: Store, nodes: Iterable[Node] | None = None, *, with_pyshacl: bool = False) -> Report:
+    """Check the integrity of the world model in ``store``, for ``nodes`` only (or everything). The
+    whole world is checked by the shapes' plain checks (:func:`compiled`) on an Oxigraph store when
+    they compile (much faster than pyshacl; ``python -m bench`` measures both), by pyshacl otherwise
+    or when asked."""
     checks = compiled()
-    engine = getattr(world.store, "oxigraph", None)
+    engine = getattr(store, "oxigraph", None)
     if nodes is None and checks is not None and engine is not None and not with_pyshacl:
         return _check_whole(engine, checks)
     if nodes is None:
         g = Graph()
         for name in (GRAPH.ontology, GRAPH.asserted, GRAPH.inferred):
-            for t in world.graph(name):
+            for t in store.graph(name):
                 g.add(t)
         return validation.check_targets(g, integrity_shapes())
     focus = sorted({n for n in nodes if isinstance(n, URIRef)})
@@ -102,7 +103,7 @@ def check(world: WorldModel, nodes: Iterable[Node] | None = None, *, with_pyshac
     # 1.5 ms for 1,400), so a large write (a world file) is checked in chunks.
     for start in range(0, len(focus), CHUNK):
         chunk = focus[start:start + CHUNK]
-        report = validation.check_targets(extract(world, chunk), integrity_shapes(), chunk)
+        report = validation.check_targets(extract(store, chunk), integrity_shapes(), chunk)
         failures += report.failures
     return Report(not failures, tuple(sorted(set(failures))))
 

@@ -6,7 +6,7 @@ optionally ``retract`` after statements were removed (a cut attachment); a reaso
 the world model recompute the closure after a removal.
 
 :class:`RuleReasoner` is the default; :func:`owlrl_closure` is the reference (owlrl over the whole
-world), and any function with its signature can be passed to :class:`agrikb.world.WorldModel`.
+world), and any function with its signature can be passed to :class:`agrikb.kb.world.WorldModel`.
 """
 
 from __future__ import annotations
@@ -23,11 +23,10 @@ from rdflib.namespace import DCTERMS, SKOS
 from ..resources import query_text
 from .bulkwrite import QuadWriter, paused_gc
 from .namespace import AGK, GRAPH
-from .store import Store, Triple
-from .terms import quad, to_oxigraph, triple
+from .store import Store
+from .terms import OxTriple, Triple, quad, to_oxigraph, triple
 
 ClosureFunction = Callable[[Graph, Graph], set[Triple]]
-OxTriple = tuple[Any, Any, Any]
 
 # Predicates that hold a relation's current value. No ontology axiom reasons over them, so they are
 # kept out of the reasoner's input and changing a value does not make the inferred graph stale.
@@ -149,6 +148,12 @@ class RuleReasoner:
         self.in_memory = in_memory
         self._tables: tuple[Any, _Tables] | None = None  # the engine they were compiled on, and they
         self._derivations: tuple[_Tables, _Derivations] | None = None  # the tables read backwards
+
+    @property
+    def tables(self) -> object | None:
+        """The rule tables compiled from the ontology at the last inference (None before the first);
+        they are compiled again only when a change of the ontology or of asserted classes needs it."""
+        return self._tables[1] if self._tables is not None else None
 
     def closure(self, store: Store) -> int:
         engine = _engine(store)

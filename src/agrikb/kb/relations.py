@@ -5,28 +5,48 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 from rdflib import URIRef
 
-from ..errors import IntegrityError
+from ..errors import IntegrityError, UnknownTermError
 from .namespace import AGK
+from .provenance import OriginKind
+
+
+class RelationKind(StrEnum):
+    """The three kinds of relation between two objects."""
+
+    #: Where the target is from the source: a 3-vector in metres, readable both ways.
+    TOPOGRAPHIC = "topographic"
+    #: A physical model between the two (a force balance, a maximum pressure): one way only.
+    PHYSICAL = "physical"
+    #: That the two are connected (``agk:connects``, or botanically ``agk:attachedTo``).
+    TOPOLOGICAL = "topological"
+
 
 KINDS = {
-    "topographic": AGK.TopographicRelation,
-    "physical": AGK.PhysicalRelation,
-    "topological": AGK.TopologicalRelation,
+    RelationKind.TOPOGRAPHIC: AGK.TopographicRelation,
+    RelationKind.PHYSICAL: AGK.PhysicalRelation,
+    RelationKind.TOPOLOGICAL: AGK.TopologicalRelation,
 }
 KIND_NAME = {v: k for k, v in KINDS.items()}
 
 
+def relation_kind(kind: str) -> RelationKind:
+    """``kind`` (``topographic``, ``physical``, ``topological``) as a :class:`RelationKind`, or
+    :class:`~agrikb.errors.UnknownTermError`."""
+    try:
+        return RelationKind(kind)
+    except ValueError:
+        raise UnknownTermError(f"unknown relation kind {kind!r}; expected one of "
+                               f"{', '.join(RelationKind)}") from None
+
+
 def kind_class(kind: str) -> URIRef:
     """The class of a relation kind (``topographic``, ``physical``, ``topological``)."""
-    if kind not in KINDS:
-        from ..errors import UnknownTermError
-
-        raise UnknownTermError(f"unknown relation kind {kind!r}; expected one of {', '.join(KINDS)}")
-    return KINDS[kind]
+    return KINDS[relation_kind(kind)]
 
 
 def as_vector(value: object, what: str = "vector") -> np.ndarray:
@@ -64,12 +84,12 @@ class Relation:
     """
 
     iri: URIRef
-    kind: str
+    kind: RelationKind
     source: str
     target: str
     vector: np.ndarray | None = None
     model: URIRef | None = None
-    origin: str | None = None
+    origin: OriginKind | None = None
     value: URIRef | None = None
     stored_reversed: bool = False
 

@@ -11,11 +11,14 @@ and a persistent store receives each transaction whole or not at all.
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
+from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import Any, Protocol
 from urllib.parse import quote
 
+import pyoxigraph as ox
 from rdflib import Dataset, Graph, URIRef, Variable
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.plugins.sparql.sparql import Query
@@ -23,10 +26,10 @@ from rdflib.query import Result
 from rdflib.term import Node
 
 from ..errors import AgrikbError, InputError
-from .backends import Backend, Triple, commit
+from .backends import Backend, commit
 from .namespace import GRAPH
 from .rendering import bound, inline
-from .terms import from_oxigraph, quad, to_oxigraph, triple
+from .terms import Pattern, Triple, from_oxigraph, quad, to_oxigraph, triple
 
 WORLD_GRAPHS = (GRAPH.asserted, GRAPH.inferred, GRAPH.provenance)
 # What a persistent or shared store keeps; the rest is derived again by each process.
@@ -37,13 +40,15 @@ class Store(Protocol):
     """What the world model needs from a quad store."""
 
     def graph(self, name: URIRef) -> Graph: ...
-    def triples(self, names: Iterable[URIRef], pattern: tuple[Node | None, Node | None, Node | None]
+    def triples(self, names: Iterable[URIRef], pattern: Pattern
                 ) -> Iterator[Triple]: ...
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None: ...
     def remove(self, name: URIRef, triples: Iterable[Triple]) -> None: ...
     def replace(self, name: URIRef, triples: Iterable[Triple]) -> None: ...
     def query(self, text: str, bindings: dict[str, Node] | None = None, *, prepared: bool = False) -> Result: ...
-    def transaction(self) -> Iterator[None]: ...
+    def transaction(self) -> AbstractContextManager[None]: ...
+    @property
+    def in_transaction(self) -> bool: ...
     def dataset(self) -> Dataset: ...
     def refresh(self) -> bool: ...
     def pending(self) -> list[tuple[str, URIRef, Triple]]: ...
@@ -52,9 +57,9 @@ class Store(Protocol):
 
 
 class MemoryStore:
-    shared = False
-
     """rdflib's in-memory dataset; queries see the union of all named graphs as default graph."""
+
+    shared = False
 
     def __init__(self) -> None:
         self._ds = Dataset(default_union=True)
@@ -64,10 +69,15 @@ class MemoryStore:
     def dataset(self) -> Dataset:
         return self._ds
 
+    @property
+    def in_transaction(self) -> bool:
+        """Whether a transaction is open."""
+        return self._journal is not None
+
     def graph(self, name: URIRef) -> Graph:
         return self._ds.graph(name)
 
-    def triples(self, names: Iterable[URIRef], pattern: tuple[Node | None, Node | None, Node | None]
+    def triples(self, names: Iterable[URIRef], pattern: Pattern
                 ) -> Iterator[Triple]:
         """The triples of the named graphs that match ``pattern`` (None: any term), graph by graph."""
         for name in names:
@@ -182,8 +192,6 @@ class OxigraphMemoryStore(MemoryStore):
     faster than rdflib's on property paths."""
 
     def __init__(self) -> None:
-        import pyoxigraph as ox
-
         super().__init__()
         self._ox = ox.Store()
         self._ds = Dataset(store=_rdflib_view(self._ox), default_union=True)
@@ -193,7 +201,7 @@ class OxigraphMemoryStore(MemoryStore):
         """The pyoxigraph store itself, for bulk loading and for rules run inside the engine."""
         return self._ox
 
-    def triples(self, names: Iterable[URIRef], pattern: tuple[Node | None, Node | None, Node | None]
+    def triples(self, names: Iterable[URIRef], pattern: Pattern
                 ) -> Iterator[Triple]:
         # Straight to Oxigraph's indexes: the hot reads of a check, without rdflib's Graph API.
         terms = [None if t is None else to_oxigraph(t) for t in pattern]
@@ -247,11 +255,11 @@ class OxigraphMemoryStore(MemoryStore):
             answer = self._ox.query(text, use_default_graph_as_union=True)
         except (SyntaxError, ValueError, OSError) as e:  # pyoxigraph's parse and evaluation errors
             raise InputError(f"query: {type(e).__name__}: {str(e).splitlines()[0]}") from None
-        if isinstance(answer, bool) or type(answer).__name__ == "QueryBoolean":
+        if isinstance(answer, bool | ox.QueryBoolean):
             result = Result("ASK")
             result.askAnswer = bool(answer)
             return result
-        if type(answer).__name__ == "QueryTriples":
+        if isinstance(answer, ox.QueryTriples):
             result = Result("CONSTRUCT")
             g = Graph()
             for t in answer:
@@ -268,10 +276,10 @@ class OxigraphMemoryStore(MemoryStore):
 
 
 class MirrorStore(OxigraphMemoryStore):
-    """A local in-memory copy of the world graphs kept in a :class:`~agrikb.backends.Backend`.
+    """A local in-memory copy of the world graphs kept in a :class:`~agrikb.kb.backends.Backend`.
 
     Reads and queries run on the copy; each transaction goes to the backend as one guarded update
-    (see :func:`agrikb.backends.commit`). The ontology, the skills and the inferred facts stay
+    (see :func:`agrikb.kb.backends.commit`). The ontology, the skills and the inferred facts stay
     local: every process derives them the same way. ``dataset`` names the graphs remotely, so that
     one server can hold several world models.
     """
@@ -344,20 +352,46 @@ class MirrorStore(OxigraphMemoryStore):
         self.backend.close()
 
 
+class StoreKind(StrEnum):
+    """Where a world model's quads live."""
+
+    MEMORY = "memory"
+    DISK = "disk"
+    SPARQL = "sparql"
+
+
+@dataclass(frozen=True)
+class StoreSpec:
+    """A store spec string read: ``memory``, ``memory:oxigraph``, ``memory:rdflib``, ``disk:PATH``
+    or ``sparql:URL``.
+
+    >>> StoreSpec.parse("disk:/var/lib/agrikb")
+    StoreSpec(kind=<StoreKind.DISK: 'disk'>, where='/var/lib/agrikb')
+    """
+
+    kind: StoreKind
+    where: str = ""
+
+    @classmethod
+    def parse(cls, spec: str) -> StoreSpec:
+        """The spec ``spec`` names, or :class:`InputError` saying which specs there are."""
+        kind, _, where = spec.partition(":")
+        if kind == StoreKind.MEMORY and where in ("", "oxigraph", "rdflib") or (
+                kind in (StoreKind.DISK, StoreKind.SPARQL) and where):
+            return cls(StoreKind(kind), where)
+        raise InputError(f"unknown store {spec!r}; expected memory, memory:oxigraph, memory:rdflib, disk:PATH "
+                         "or sparql:URL")
+
+
 def open_store(spec: str = "memory", *, dataset: str | None = None) -> Store:
     """The store a spec names: ``memory`` (Oxigraph in memory, the default; also ``memory:oxigraph``),
     ``memory:rdflib`` (rdflib's store and SPARQL engine, the reference), ``disk:PATH`` or ``sparql:URL``."""
     from .backends import OxigraphFile, SparqlEndpoint
 
-    kind, _, where = spec.partition(":")
-    if kind == "memory" and where in ("", "oxigraph"):
-        return OxigraphMemoryStore()
-    if kind == "memory" and where == "rdflib":
-        return MemoryStore()
-    if kind == "disk" and where:
-        path = Path(where) / quote(dataset, safe="") if dataset else Path(where)
+    parsed = StoreSpec.parse(spec)
+    if parsed.kind == StoreKind.MEMORY:
+        return MemoryStore() if parsed.where == "rdflib" else OxigraphMemoryStore()
+    if parsed.kind == StoreKind.DISK:
+        path = Path(parsed.where) / quote(dataset, safe="") if dataset else Path(parsed.where)
         return MirrorStore(OxigraphFile(path))
-    if kind == "sparql" and where:
-        return MirrorStore(SparqlEndpoint(where), dataset)
-    raise InputError(f"unknown store {spec!r}; expected memory, memory:oxigraph, memory:rdflib, disk:PATH "
-                     "or sparql:URL")
+    return MirrorStore(SparqlEndpoint(parsed.where), dataset)

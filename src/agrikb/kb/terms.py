@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Any
 
 import pyoxigraph as ox
 from rdflib import XSD, BNode, Literal, URIRef
@@ -10,7 +11,12 @@ from rdflib.term import Node
 
 from ..errors import AgrikbError
 
+#: An RDF statement in rdflib terms, as the world model's API speaks them.
 Triple = tuple[Node, Node, Node]
+#: An RDF statement in pyoxigraph terms, as the bulk paths (loading, reasoning) handle them.
+OxTriple = tuple[Any, Any, Any]
+#: A triple pattern: None matches any term.
+Pattern = tuple[Node | None, Node | None, Node | None]
 _STRING = str(XSD.string)
 
 

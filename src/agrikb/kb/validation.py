@@ -20,6 +20,7 @@ from rdflib.namespace import SH
 from rdflib.term import Node
 
 from ..errors import AgrikbError, InputError
+from .terms import Triple
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,7 @@ def check_targets(data: Graph, shapes: Graph, focus: Sequence[Node] | None = Non
     return Report(False, tuple(sorted(lines)))
 
 
-Lookup = Callable[[Node | None, Node | None, Node | None], Iterable[tuple[Node, Node, Node]]]
+Lookup = Callable[[Node | None, Node | None, Node | None], Iterable[Triple]]
 _NESTED = (SH.node, SH.qualifiedValueShape, SH["not"])
 _LISTS = (SH["and"], SH["or"], SH.xone)
 

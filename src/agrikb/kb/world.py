@@ -10,13 +10,11 @@ from __future__ import annotations
 
 import random
 import time
-from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
-from urllib.parse import quote, unquote
 
 import numpy as np
 from prov.model import ProvDocument
@@ -28,37 +26,22 @@ from rdflib.term import Node
 from ..errors import ConflictError, InputError, IntegrityError, NotInvertibleError, UnknownTermError
 from ..resources import ontology_triples
 from . import integrity, provenance, sparql
+from .loading.loader import load_into
 from .namespace import AGK, GRAPH, ID
-from .provenance import Clock, Derived, Measured, Nominal, Origin, utc_now
+from .naming import execution_iri, free_value_iri, name_from_iri, object_iri, relation_iri
+from .provenance import Clock, Derived, ExecutionOutcome, Measured, Nominal, Origin, OriginKind, utc_now
 from .reasoning import ClosureFunction, Reasoner, Retracting, as_reasoner, changes_schema, structural
-from .relations import Relation, as_vector, format_vector, kind_class
+from .relations import Relation, RelationKind, as_vector, kind_class, relation_kind
 from .rendering import plain_iri
-from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, Triple, open_store
+from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, open_store
+from .terms import Triple
+from .topology import Inconsistency, inconsistencies, reaches, shortest_chain
 
 T = TypeVar("T")
 ONTOLOGY = GRAPH.ontology
 ASSERTED = GRAPH.asserted
 INFERRED = GRAPH.inferred
 PROVENANCE = GRAPH.provenance
-
-
-def object_iri(name: str) -> URIRef:
-    """The IRI a world model gives an object it creates by name."""
-    try:
-        return ID[quote(name, safe="")]
-    except UnicodeEncodeError:
-        raise IntegrityError(f"object name {name!r}: not valid Unicode text") from None
-
-
-def name_from_iri(iri: URIRef) -> str:
-    """A readable default name for an object IRI that carries no ``agk:name``."""
-    text = str(iri)
-    if text.startswith(str(ID)):
-        return unquote(text[len(str(ID)):])
-    for sep in ("#", "/", ":"):
-        if sep in text.rstrip(sep):
-            return unquote(text.rstrip(sep).rsplit(sep, 1)[1])
-    return text
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,59 +54,21 @@ class ValueRecord:
     target: str | None
     revision: int
     vector: np.ndarray | None
-    origin: str
+    origin: OriginKind | None
     time: str | None
 
 
-@dataclass(frozen=True, eq=False)
-class Inconsistency:
-    """A relation whose vector disagrees with a chain of other relations between the same objects."""
+@dataclass(frozen=True)
+class PendingInference:
+    """What the next inference has to do: recompute the closure from scratch, or absorb and retract
+    the statements asserted and removed since the last one (see :meth:`WorldModel.ensure_inferred`)."""
 
-    relation: Relation
-    chain: tuple[Relation, ...]
-    composed: np.ndarray
+    recompute: bool
+    absorb: int
+    retract: int
 
-    def describe(self) -> str:
-        """Both values and where they came from, in words."""
-        way = ", ".join(c.describe() for c in self.chain)
-        return (f"{self.relation.describe()} disagrees with {format_vector(self.composed)} composed along "
-                f"{way}")
-
-
-def reaches(start: Node, goal: Node, step: Callable[[Node], Iterable[Node]]) -> bool:
-    """Whether ``goal`` can be reached from ``start`` by repeated ``step``s (cycles are safe)."""
-    seen: set[Node] = set()
-    todo = [start]
-    while todo:
-        node = todo.pop()
-        if node == goal:
-            return True
-        if node not in seen:
-            seen.add(node)
-            todo.extend(step(node))
-    return False
-
-
-def shortest_chain(source: str, target: str, step: Callable[[str], Iterable[str]]) -> list[str]:
-    """The objects along the shortest way from ``source`` to ``target`` by repeated ``step``s
-    (breadth first, in the order ``step`` gives); empty when there is none or they are the same."""
-    if source == target:
-        return []
-    parent: dict[str, str] = {source: source}
-    todo = deque([source])
-    while todo:
-        here = todo.popleft()
-        for nxt in step(here):
-            if nxt in parent:
-                continue
-            parent[nxt] = here
-            if nxt == target:
-                chain = [target]
-                while chain[-1] != source:
-                    chain.append(parent[chain[-1]])
-                return chain[::-1]
-            todo.append(nxt)
-    return []
+    def __bool__(self) -> bool:
+        return self.recompute or bool(self.absorb or self.retract)
 
 
 def _double(v: float) -> Literal:
@@ -135,8 +80,8 @@ class WorldModel:
 
     ``store`` holds the quads (Oxigraph in memory by default), ``clock`` stamps provenance (wall
     clock by default; scenarios pass a simulated one) and ``reasoner`` computes the inferred graph
-    (:class:`~agrikb.reasoning.RuleReasoner` by default; a closure function such as
-    :func:`~agrikb.reasoning.owlrl_closure` is accepted too).
+    (:class:`~agrikb.kb.reasoning.RuleReasoner` by default; a closure function such as
+    :func:`~agrikb.kb.reasoning.owlrl_closure` is accepted too).
     """
 
     def __init__(self, store: Store | None = None, *, clock: Clock | None = None,
@@ -150,7 +95,7 @@ class WorldModel:
         self._added: list[Triple] = []  # asserted since the last inference; absorbed incrementally
         self._removed: list[Triple] = []  # taken out since the last inference; retracted incrementally
         self._depth = 0
-        for prefix, ns in (("agk", str(AGK._NS)), ("id", str(ID)), ("prov", str(PROV))):
+        for prefix, ns in (("agk", str(AGK)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
         if len(self.store.graph(ONTOLOGY)) == 0:
             self.store.add(ONTOLOGY, ontology_triples())
@@ -194,7 +139,7 @@ class WorldModel:
         touched = {t[0] for op, g, t in self.store.pending() if g == ASSERTED}
         if not touched:
             return
-        report = integrity.check(self, touched)
+        report = integrity.check(self.store, touched)
         if not report:
             raise IntegrityError(f"the write would break the world model: {'; '.join(report.failures)}")
 
@@ -204,6 +149,37 @@ class WorldModel:
         if changed:
             self._stale = True
         return changed
+
+    @property
+    def in_transaction(self) -> bool:
+        """Whether a transaction of this world model is open."""
+        return self._depth > 0
+
+    def pending_inference(self) -> PendingInference:
+        """What :meth:`ensure_inferred` will do next."""
+        return PendingInference(self._stale, len(self._added), len(self._removed))
+
+    def invalidate_inference(self) -> None:
+        """Have the next inference compute the closure from scratch (say, after the asserted graph was
+        replaced wholesale)."""
+        self._stale = True
+
+    def mark_inferred(self) -> None:
+        """Declare the inferred graph up to date with the asserted facts, nothing pending: for a writer
+        that computed the closure itself (the bulk loader does, while Oxigraph indexes the load)."""
+        self._stale, self._added, self._removed = False, [], []
+
+    def note_asserted(self, added: Iterable[Triple] = (), removed: Iterable[Triple] = ()) -> None:
+        """Tell the world model of statements added to or removed from its asserted graph directly on
+        its store, around its checks: the next inference absorbs and retracts them."""
+        if self._stale:
+            return
+        self._added.extend(structural(added))
+        removed = structural(removed)
+        if removed and isinstance(self.reasoner, Retracting):
+            self._removed.extend(removed)
+        elif removed:
+            self._stale = True
 
     def transact(self, work: Callable[[], T], *, retries: int = 8, backoff: float = 0.05) -> T:
         """Run ``work`` as one transaction on a fresh view; if another writer changed the same facts
@@ -238,14 +214,11 @@ class WorldModel:
     def _change(self, op: Callable[[URIRef, list[Triple]], None], graph: URIRef, triples: list[Triple]) -> None:
         with self.transaction():
             op(graph, triples)
-        if graph == ASSERTED and not self._stale:
-            changed = structural(triples)
+        if graph == ASSERTED:
             if op == self.store.add:
-                self._added.extend(changed)
-            elif changed and isinstance(self.reasoner, Retracting):
-                self._removed.extend(changed)
-            elif changed:
-                self._stale = True  # what a removed statement entailed is found again from scratch
+                self.note_asserted(added=triples)
+            else:
+                self.note_asserted(removed=triples)  # a reasoner that cannot retract recomputes
 
     def snapshot(self) -> dict[URIRef, frozenset[Triple]]:
         """The content of the world graphs, for comparing before and after."""
@@ -292,9 +265,11 @@ class WorldModel:
 
     def known_class(self, cls: URIRef) -> bool:
         """Whether ``cls`` is a class of physical objects, in the ontology or asserted."""
-        return self._subclass_of(cls, AGK.PhysicalObject)
+        return self.is_subclass(cls, AGK.PhysicalObject)
 
-    def _subclass_of(self, cls: Node, ancestor: URIRef, extra: Graph | None = None) -> bool:
+    def is_subclass(self, cls: Node, ancestor: URIRef, extra: Graph | None = None) -> bool:
+        """Whether ``cls`` is ``ancestor`` or a subclass of it, in the ontology, the asserted classes
+        and ``extra`` (classes a world file is about to add)."""
         graphs = [self.graph(ONTOLOGY), self.graph(ASSERTED)] + ([extra] if extra is not None else [])
         return reaches(cls, ancestor, lambda c: [o for g in graphs for o in g.objects(c, RDFS.subClassOf)])
 
@@ -302,7 +277,7 @@ class WorldModel:
         """``"Stem"``, ``"agk:Stem"`` or an IRI, as a known object class."""
         if isinstance(cls, str) and not isinstance(cls, URIRef):
             local = cls.removeprefix("agk:")
-            iri = URIRef(str(AGK._NS) + local) if ":" not in local else URIRef(local)
+            iri = URIRef(str(AGK) + local) if ":" not in local else URIRef(local)
         else:
             iri = URIRef(cls)
         if not self.known_class(iri):
@@ -351,6 +326,7 @@ class WorldModel:
         A topographic relation stored the other way comes back with its vector negated; a physical
         relation stored the other way raises :class:`NotInvertibleError`.
         """
+        kind = relation_kind(kind)
         cls = kind_class(kind)
         a, b = self.iri(source), self.iri(target)
         rows = list(sparql.run(self.store, "relation_between", {"a": a, "b": b, "kind": cls}))
@@ -374,7 +350,7 @@ class WorldModel:
                         model=g.value(row.relation, AGK.model), origin=self._origin_name(value), value=value,
                         stored_reversed=reverse)
 
-    def _origin_name(self, value: Node | None) -> str | None:
+    def _origin_name(self, value: Node | None) -> OriginKind | None:
         if value is None:
             return None
         for t in self.graph(PROVENANCE).objects(value, RDF.type):
@@ -418,33 +394,12 @@ class WorldModel:
         for each relation, the shortest chain that avoids it, if its composed vector differs by more
         than ``tolerance`` (metres, any component). Both values are reported with their origins,
         never averaged."""
-        rels = self.relations("topographic")
-        adjacency: dict[str, list[tuple[str, int]]] = {}
-        for i, r in enumerate(rels):
-            adjacency.setdefault(r.source, []).append((r.target, i))
-            adjacency.setdefault(r.target, []).append((r.source, i))
-        found = []
-        for i, r in enumerate(rels):
-            parent: dict[str, tuple[str, int]] = {r.source: (r.source, -1)}
-            todo = deque([r.source])
-            while todo and r.target not in parent:
-                here = todo.popleft()
-                for other, j in sorted(adjacency.get(here, [])):
-                    if j != i and other not in parent:
-                        parent[other] = (here, j)
-                        todo.append(other)
-            if r.target not in parent:
-                continue
-            chain, node = [], r.target
-            while node != r.source:
-                prev, _ = parent[node]
-                chain.append(self.relation(prev, node))
-                node = prev
-            chain.reverse()
-            composed = sum((c.vector for c in chain), np.zeros(3))
-            if float(np.max(np.abs(composed - r.vector))) > tolerance:
-                found.append(Inconsistency(r, tuple(chain), composed))  # type: ignore[arg-type]
-        return found
+        def orient(a: str, b: str) -> Relation:
+            rel = self.relation(a, b)
+            assert rel is not None  # a and b are the ends of a relation of the list
+            return rel
+
+        return inconsistencies(self.relations("topographic"), orient, tolerance)
 
     # ----------------------------------------------------------------- writing relations
 
@@ -462,7 +417,7 @@ class WorldModel:
         existing = self.relation(source, target, "topographic")
         with self.transaction():
             if existing is None:
-                rel = ID[f"relation/topographic/{quote(source, safe='')}/{quote(target, safe='')}"]
+                rel = relation_iri(RelationKind.TOPOGRAPHIC, source, target)
                 self._write(ASSERTED, [(rel, RDF.type, AGK.TopographicRelation), (rel, AGK.source, s),
                                        (rel, AGK.target, t), (rel, AGK.inFrame, frame),
                                        (s, AGK.locates, t)])
@@ -470,35 +425,38 @@ class WorldModel:
             else:
                 rel = existing.iri
                 stored = -vec if existing.stored_reversed else vec
-            self._set_vector(rel, stored)
-            self._new_value(rel, stored, origin)
+            self.record_value(rel, stored, origin)
         return self.relation(source, target, "topographic")  # type: ignore[return-value]
 
-    def _set_vector(self, rel: URIRef, vec: np.ndarray) -> None:
+    def record_value(self, relation: URIRef, vector: np.ndarray | None, origin: Origin) -> URIRef:
+        """Give ``relation`` (the IRI of a relation of this world) a new current value with its
+        provenance, a revision of the current one; ``vector`` (as stored: from the relation's source
+        to its target) becomes a topographic relation's vector. Returns the value's IRI. The methods
+        that write relations call it; so do the world-file loaders."""
         g = self.graph(ASSERTED)
-        for p in (AGK.x, AGK.y, AGK.z):
-            self._unwrite(ASSERTED, list(g.triples((rel, p, None))))
-        self._write(ASSERTED, [(rel, p, _double(c)) for p, c in zip((AGK.x, AGK.y, AGK.z), vec, strict=True)])
-
-    def _new_value(self, rel: URIRef, vec: np.ndarray | None, origin: Origin) -> URIRef:
-        g = self.graph(ASSERTED)
-        previous = g.value(rel, AGK.currentValue)
-        revision = 1
-        if previous is not None:
-            n = self.graph(PROVENANCE).value(previous, AGK.revision)
-            revision = int(n) + 1 if n is not None else 2
-            self._unwrite(ASSERTED, [(rel, AGK.currentValue, previous)])
-        suffix = f"@{quote(self.writer, safe='')}" if self.writer else ""
-        value = URIRef(f"{rel}/value/{revision}{suffix}")
-        while (value, None, None) in self.graph(PROVENANCE):
-            revision += 1
-            value = URIRef(f"{rel}/value/{revision}{suffix}")
-        self._write(ASSERTED, [(rel, AGK.currentValue, value)])
-        self._write(PROVENANCE, provenance.value_triples(
-            value, rel, revision, vec, origin, previous, self.clock(), self._robot_of))
+        with self.transaction():
+            if vector is not None:
+                for p in (AGK.x, AGK.y, AGK.z):
+                    self._unwrite(ASSERTED, list(g.triples((relation, p, None))))
+                self._write(ASSERTED, [(relation, p, _double(c))
+                                       for p, c in zip((AGK.x, AGK.y, AGK.z), vector, strict=True)])
+            previous = g.value(relation, AGK.currentValue)
+            revision = 1
+            if previous is not None:
+                n = self.graph(PROVENANCE).value(previous, AGK.revision)
+                revision = int(n) + 1 if n is not None else 2
+                self._unwrite(ASSERTED, [(relation, AGK.currentValue, previous)])
+            prov = self.graph(PROVENANCE)
+            revision, iri = free_value_iri(str(relation), revision, self.writer,
+                                           lambda v: (URIRef(v), None, None) in prov)
+            value = URIRef(iri)
+            self._write(ASSERTED, [(relation, AGK.currentValue, value)])
+            self._write(PROVENANCE, provenance.value_triples(
+                value, relation, revision, vector, origin, previous, self.clock(), self.robot_of))
         return value
 
-    def _robot_of(self, execution: URIRef) -> URIRef | None:
+    def robot_of(self, execution: URIRef) -> URIRef | None:
+        """The robot a skill execution was associated with, if the provenance knows it."""
         return self.graph(PROVENANCE).value(execution, PROV.wasAssociatedWith)
 
     def _check_origin(self, origin: Origin) -> None:
@@ -520,14 +478,14 @@ class WorldModel:
                 model, RDF.type, AGK.PhysicalModel) not in self.graph(ASSERTED):
             raise UnknownTermError(f"unknown physical model {model}")
         self._check_origin(origin)
-        rel = ID[f"relation/physical/{quote(source, safe='')}/{quote(target, safe='')}"]
+        rel = relation_iri(RelationKind.PHYSICAL, source, target)
         with self.transaction():
             if (rel, None, None) not in self.graph(ASSERTED):
                 self._write(ASSERTED, [(rel, RDF.type, AGK.PhysicalRelation), (rel, AGK.source, s),
                                        (rel, AGK.target, t)])
             self._unwrite(ASSERTED, list(self.graph(ASSERTED).triples((rel, AGK.model, None))))
             self._write(ASSERTED, [(rel, AGK.model, model)])
-            self._new_value(rel, None, origin)
+            self.record_value(rel, None, origin)
         return self.relation(source, target, "physical")  # type: ignore[return-value]
 
     def connect(self, a: str, b: str, *, attached: bool = False, origin: Origin | None = None) -> Relation:
@@ -545,7 +503,7 @@ class WorldModel:
         existing = self.relation(a, b, "topological")
         with self.transaction():
             if existing is None:
-                rel = ID[f"relation/topological/{quote(a, safe='')}/{quote(b, safe='')}"]
+                rel = relation_iri(RelationKind.TOPOLOGICAL, a, b)
                 self._write(ASSERTED, [(rel, RDF.type, AGK.TopologicalRelation), (rel, AGK.source, s),
                                        (rel, AGK.target, t), (rel, AGK.connection, prop), (s, prop, t)])
             else:
@@ -554,7 +512,7 @@ class WorldModel:
                 if stored != prop and attached:
                     raise IntegrityError(f"{a!r} and {b!r} are connected already, not as an attachment; "
                                          "disconnect them first")
-            self._new_value(rel, None, origin)
+            self.record_value(rel, None, origin)
         return self.relation(a, b, "topological")  # type: ignore[return-value]
 
     def disconnect(self, a: str, b: str) -> None:
@@ -579,7 +537,7 @@ class WorldModel:
         if not chain:
             raise IntegrityError(f"no chain of topographic relations joins {source!r} and {target!r}")
         total = sum((r.vector for r in chain), np.zeros(3))
-        robot = self._robot_of(execution) if execution is not None else None
+        robot = self.robot_of(execution) if execution is not None else None
         origin = Derived(sources=tuple(r.value for r in chain if r.value is not None),
                          execution=execution, robot=robot)
         return self.set_relation(source, target, total, origin)
@@ -592,7 +550,7 @@ class WorldModel:
         d = as_vector(displacement, f"displacement of {name!r}")
         me = self.iri(name)
         skip = set(skip)
-        robot = self._robot_of(execution) if execution is not None else None
+        robot = self.robot_of(execution) if execution is not None else None
         out = []
         with self.transaction():
             for row in list(sparql.run(self.store, "touching", {"object": me})):
@@ -616,9 +574,10 @@ class WorldModel:
             self._write(PROVENANCE, provenance)
 
     def record_execution(self, skill: URIRef, target: str, robot: str, *,
-                         instruments: Sequence[str] = (), outcome: str = "successful") -> URIRef:
+                         instruments: Sequence[str] = (),
+                         outcome: ExecutionOutcome | str = ExecutionOutcome.SUCCESSFUL) -> URIRef:
         """Record one skill execution as a PROV activity; measured values then cite it."""
-        if outcome not in ("successful", "failed"):
+        if outcome not in tuple(ExecutionOutcome):
             raise IntegrityError(f"execution outcome must be successful or failed, got {outcome!r}")
         if not plain_iri(skill):
             raise InputError(f"the skill of an execution must be an IRI, got {skill!r}")
@@ -627,7 +586,7 @@ class WorldModel:
         prov_graph = self.graph(PROVENANCE)
         n = 1 + sum(1 for a in prov_graph.subjects(PROV.wasAssociatedWith, r)
                     if (a, RDF.type, AGK.SkillExecution) in prov_graph)
-        execution = ID[f"execution/{quote(robot, safe='')}/{n}"]
+        execution = execution_iri(robot, n)
         now = self.clock()
         self._write(PROVENANCE, provenance.execution_triples(execution, skill, t, r, tools, now, now, outcome))
         return execution
@@ -700,7 +659,7 @@ class WorldModel:
             source=self.name(src) if src is not None else None,  # type: ignore[arg-type]
             target=self.name(tgt) if tgt is not None else None,  # type: ignore[arg-type]
             revision=int(g.value(value, AGK.revision) or 0), vector=vector,
-            origin=self._origin_name(value) or "unknown", time=str(time) if time is not None else None)
+            origin=self._origin_name(value), time=str(time) if time is not None else None)
 
     def values(self, source: str, target: str, kind: str = "topographic") -> list[ValueRecord]:
         """The values the relation has had, newest first, oriented from ``source`` to ``target``."""
@@ -736,16 +695,15 @@ class WorldModel:
 
     def load(self, source: str | Path, *, data: str | None = None, fmt: str | None = None,
              bulk: bool | None = None) -> None:
-        """Add a world file (Turtle, or TriG as saved by :meth:`save`); see :mod:`agrikb.loader`
-        (``bulk``: load through :mod:`agrikb.bulk`, True, False or None for large files)."""
-        from .loading.loader import load_into
-
+        """Add a world file (Turtle, or TriG as saved by :meth:`save`), checked first; on any error
+        the world model is left as it was. ``bulk``: load through :mod:`agrikb.kb.loading.bulk`
+        (True, False, or None: for large files); see :mod:`agrikb.kb.loading`."""
         load_into(self, source, data=data, fmt=fmt, bulk=bulk)
 
     def dataset(self, *, include_ontology: bool = False) -> Dataset:
         """The world graphs as an rdflib dataset (a copy)."""
         ds = Dataset()
-        ds.bind("agk", str(AGK._NS))
+        ds.bind("agk", str(AGK))
         ds.bind("id", str(ID))
         ds.bind("prov", str(PROV))
         names = ((ONTOLOGY,) if include_ontology else ()) + WORLD_GRAPHS

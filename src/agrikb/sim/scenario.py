@@ -207,8 +207,8 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def disturbance_kind(world: WorldModel, kind: str, where: str) -> URIRef:
     """A disturbance kind by its class name (``VisualOcclusion``) or IRI, which must be known."""
-    iri = URIRef(kind) if "://" in kind else URIRef(str(AGK._NS) + kind.removeprefix("agk:"))
-    if not world._subclass_of(iri, AGK.Disturbance):
+    iri = URIRef(kind) if "://" in kind else URIRef(str(AGK) + kind.removeprefix("agk:"))
+    if not world.is_subclass(iri, AGK.Disturbance):
         raise UnknownTermError(f"{where}: unknown disturbance kind {kind!r}")
     return iri
 
@@ -329,10 +329,11 @@ def run_scenario(scenario: Scenario, machine: QueryMachine | None = None) -> Res
     world = machine.world
     run = machine.run()
     mode = "planner" if machine.planner else "thesis"
+    simulator = machine.executor if isinstance(machine.executor, Simulator) else None
     if not scenario.has_expectations:
-        return Result(scenario, run, world, None, simulator=machine.sim, mode=mode)
+        return Result(scenario, run, world, None, simulator=simulator, mode=mode)
     mismatches = compare(scenario, run, world, mode)
-    return Result(scenario, run, world, not mismatches, mismatches, simulator=machine.sim, mode=mode)
+    return Result(scenario, run, world, not mismatches, mismatches, simulator=simulator, mode=mode)
 
 
 def packaged_scenarios() -> list[Path]:

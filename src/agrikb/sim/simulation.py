@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from rdflib import URIRef
 
+from ..decision.executor import Outcome
 from ..errors import IntegrityError, UnknownTermError
 from ..kb.namespace import AGK
 from ..kb.relations import as_vector
@@ -67,17 +68,6 @@ class Disturbance:
             t0, t1 = (-pa[k]) / delta, (1 - pa[k]) / delta
             lo, hi = max(lo, min(t0, t1)), min(hi, max(t0, t1))
         return bool(lo <= hi + EPS)
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """What a skill execution did in the simulated world."""
-
-    success: bool
-    reason: str = ""
-    vector: np.ndarray | None = None
-    connections: tuple[tuple[str, str], ...] = ()
-    blocked_by: str | None = None
 
 
 @dataclass(frozen=True, eq=False)

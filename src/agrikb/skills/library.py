@@ -20,7 +20,7 @@ from rdflib.namespace import SH
 from ..errors import InputError, IntegrityError, UnknownTermError
 from ..kb import integrity, validation
 from ..kb.integrity import integrity_shapes
-from ..kb.loading.loader import parse, read
+from ..kb.loading.files import parse, read
 from ..kb.namespace import AGK, GRAPH
 from ..kb.validation import Report
 from ..kb.world import ASSERTED, INFERRED, ONTOLOGY, WorldModel
@@ -182,7 +182,7 @@ def validation_graph(world: WorldModel) -> Graph:
 
 def focused_graph(world: WorldModel, shapes: Graph, shape: URIRef, focus: URIRef) -> Graph:
     """What validating ``focus`` against ``shape`` looks at, read from the asserted and inferred
-    facts along the shape's paths (see :func:`agrikb.validation.focus_extract`); the whole world
+    facts along the shape's paths (see :func:`agrikb.kb.validation.focus_extract`); the whole world
     for a shape that uses SHACL-SPARQL."""
     def lookup(s, p, o):  # type: ignore[no-untyped-def]
         return world.store.triples((ASSERTED, INFERRED), (s, p, o))
@@ -194,7 +194,7 @@ def focused_graph(world: WorldModel, shapes: Graph, shape: URIRef, focus: URIRef
 def check_integrity(world: WorldModel, focus: Sequence[str] = ()) -> Report:
     """Check the world model (or only the named objects) against the integrity shapes."""
     world.ensure_inferred()
-    return integrity.check(world, [world.iri(n) for n in focus] if focus else None)
+    return integrity.check(world.store, [world.iri(n) for n in focus] if focus else None)
 
 
 __all__ = ["SKILL", "Condition", "Skill", "SkillKind", "SkillLibrary", "check_integrity", "focused_graph", "integrity_shapes",

@@ -35,7 +35,7 @@ def describe_value(world: WorldModel, rec: ValueRecord) -> str:
     head = f"{rec.source} -> {rec.target}"
     if rec.vector is not None:
         head += f" {format_vector(rec.vector)}"
-    head += f" (revision {rec.revision}, {rec.origin}"
+    head += f" (revision {rec.revision}, {rec.origin or 'unknown'}"
     if rec.time:
         head += f", {rec.time}"
     head += ")"

@@ -1,12 +1,12 @@
 """Loading a large world file (a greenhouse) in bulk: the same checks and the same world as
-:mod:`agrikb.loader`, at a fraction of the cost.
+:mod:`agrikb.kb.loading.loader`, at a fraction of the cost.
 
 The ordinary loader parses with rdflib, writes statement by statement into a journaled transaction
 and has pyshacl judge every written node: about 10 ms a plant, hours for 10,000 plants. Here
 Oxigraph parses the file, the loader's checks run over Python dictionaries of pyoxigraph terms, the
-integrity shapes run as the plain checks :func:`agrikb.integrity.compiled` makes of them (their
+integrity shapes run as the plain checks :func:`agrikb.kb.integrity.compiled` makes of them (their
 SPARQL selects in Oxigraph), and everything is written by one
-:class:`~agrikb.bulkwrite.QuadWriter` while Python checks the integrity shapes and, with the
+:class:`~agrikb.kb.bulkwrite.QuadWriter` while Python checks the integrity shapes and, with the
 default reasoner, computes the whole world's closure (:meth:`RuleReasoner.close_over`).
 
 It applies (:func:`applies`) to Turtle and N-Triples files on the default store (Oxigraph in
@@ -20,33 +20,28 @@ the messages.
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Iterable, Sequence
-from decimal import Decimal
-from typing import TYPE_CHECKING, Any, NoReturn
-from urllib.parse import quote
+from typing import Any
 
 import pyoxigraph as ox
 from rdflib import OWL, RDF, RDFS, XSD, URIRef
 
-from ...errors import InputError, IntegrityError, UnknownTermError
+from ...errors import IntegrityError
 from .. import integrity
 from ..bulkwrite import QuadWriter, paused_gc
 from ..namespace import AGK, GRAPH, ID
+from ..naming import free_value_iri, relation_iri
 from ..provenance import Nominal, value_triples
 from ..reasoning import SCHEMA_PREDICATES, SCHEMA_TYPES, VALUE_PREDICATES, RuleReasoner
-from ..rendering import plain_iri
+from ..relations import RelationKind
 from ..store import OxigraphMemoryStore
-from ..terms import from_oxigraph, to_oxigraph
-from .loader import FOREIGN_OK, part_cycle
-
-if TYPE_CHECKING:
-    from ..world import WorldModel
+from ..terms import OxTriple, from_oxigraph, to_oxigraph
+from . import rules
+from .target import LoadTarget
 
 BULK_BYTES = 1 << 16  # from about 20 generated plants up; smaller files go the ordinary way
 FORMATS = {"turtle": ox.RdfFormat.TURTLE, "nt": ox.RdfFormat.N_TRIPLES}
-OxTriple = tuple[Any, Any, Any]
 
 
 def _n(term: URIRef) -> ox.NamedNode:
@@ -67,7 +62,7 @@ ASSERTED, INFERRED, PROVENANCE, ONTOLOGY = (_n(g) for g in (GRAPH.asserted, GRAP
 _NUMBER_FORMS = {str(XSD.decimal): re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)$"),
                  str(XSD.integer): re.compile(r"^[+-]?\d+$"),
                  **{str(t): re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$") for t in (XSD.double, XSD.float)}}
-_AGK = str(AGK._NS)
+_AGK = str(AGK)
 _GENID = f"{ID}.well-known/genid/"
 _INTEGER = _n(XSD.integer)
 _SCHEMA = {_n(p) for p in SCHEMA_PREDICATES} | {_n(RDF.first), _n(RDF.rest)}
@@ -76,10 +71,10 @@ _VALUES = {_n(p) for p in VALUE_PREDICATES}
 _KEPT_FORMS = {str(XSD.string), str(XSD.decimal), str(RDF.langString)}
 
 
-def applies(world: WorldModel, fmt: str) -> bool:
+def applies(world: LoadTarget, fmt: str) -> bool:
     """Whether a file of format ``fmt`` may be loaded in bulk into ``world``."""
     store = world.store
-    return (type(store) is OxigraphMemoryStore and store._journal is None and world._depth == 0
+    return (type(store) is OxigraphMemoryStore and not store.in_transaction and not world.in_transaction
             and fmt in FORMATS and integrity.compiled() is not None)
 
 
@@ -87,7 +82,7 @@ class _Fallback(Exception):  # noqa: N818 - not an error: the file goes to the o
     """The file needs the ordinary loader."""
 
 
-def load(world: WorldModel, label: str, text: str, fmt: str) -> bool:
+def load(world: LoadTarget, label: str, text: str, fmt: str) -> bool:
     """Check ``text`` and add it to ``world`` in bulk; False (nothing written) if the ordinary loader
     must read it instead. Raises what the ordinary loader raises, with the same messages."""
     try:
@@ -101,7 +96,7 @@ def load(world: WorldModel, label: str, text: str, fmt: str) -> bool:
 class _Load:
     """One bulk load: the file's triples, indexed, checked, then written."""
 
-    def __init__(self, world: WorldModel, label: str, text: str, fmt: str) -> None:
+    def __init__(self, world: LoadTarget, label: str, text: str, fmt: str) -> None:
         self.world, self.label, self.engine = world, label, world.store.oxigraph  # type: ignore[attr-defined]
         try:
             parsed = ox.parse(text.encode("utf-8"), format=FORMATS[fmt])
@@ -140,9 +135,6 @@ class _Load:
                 *self.values(c, SUBCLASS)])
         return found
 
-    def fail(self, cls: type[Exception], text: str) -> NoReturn:
-        raise cls(f"{self.label}: {text}")
-
     # -------------------------------------------------------------- the ordinary loader's checks
 
     def run(self) -> None:
@@ -158,8 +150,7 @@ class _Load:
         relations = []
         for rel in sorted({s for s, p, o in self.triples if p == TYPE and o == TOPOGRAPHIC}, key=_key):
             src, tgt = self.one(rel, SOURCE, known), self.one(rel, TARGET, known)
-            if src == tgt:
-                self.fail(IntegrityError, f"relation {rel.value} joins {src.value} to itself")
+            rules.check_ends_differ(self.label, rel.value, src, tgt, _key)
             self.one_per_pair(ends, world_pairs, TOPOGRAPHIC, rel, src, tgt)
             vec = [_double(self.number(rel, p)) for p in XYZ]
             dropped.update((rel, p, o) for p in XYZ for o in self.values(rel, p))
@@ -174,8 +165,7 @@ class _Load:
         for rel in sorted(physical, key=_key):
             self.one_per_pair(ends, world_pairs, PHYSICAL, rel, self.one(rel, SOURCE, known),
                               self.one(rel, TARGET, known))
-            if len(self.values(rel, MODEL)) != 1:
-                self.fail(IntegrityError, f"physical relation {rel.value} needs exactly one agk:model")
+            rules.check_model(self.label, rel.value, len(self.values(rel, MODEL)))
             relations.append((rel, None))
         connections = self.connections(known)
         self.check_part_cycles()
@@ -194,16 +184,14 @@ class _Load:
                     term = term.datatype
                 if isinstance(term, ox.NamedNode) and term not in seen:
                     seen.add(term)
-                    if not plain_iri(URIRef(term.value)):
-                        self.fail(InputError, f"malformed IRI <{term.value}> (spaces and <>\"{{}}|^`\\ are "
-                                                  "not allowed)")
+                    rules.check_iri(self.label, term.value)
 
     def check_terms(self) -> None:
         known = {q.subject for q in self.world_triples(graph=ONTOLOGY)} | self.subjects
         for triple in self.triples:
             for term in triple:
-                if isinstance(term, ox.NamedNode) and term.value.startswith(_AGK) and term not in known:
-                    self.fail(UnknownTermError, f"unknown term agk:{term.value[len(_AGK):]}")
+                if isinstance(term, ox.NamedNode):
+                    rules.check_term(self.label, term.value, term, known)
 
     def find_objects(self) -> set[Any]:
         classes = {q.subject for g in (ONTOLOGY, ASSERTED) for q in self.world_triples(None, TYPE, OWL_CLASS, g)}
@@ -214,31 +202,20 @@ class _Load:
         for s, p, cls in self.triples:
             if p != TYPE:
                 continue
-            if cls not in classes and not cls.value.startswith(FOREIGN_OK):
-                self.fail(UnknownTermError, f"{s.value} has unknown class {cls.value}; define it with "
-                                            "rdfs:subClassOf an agrikb class")
+            rules.check_class(self.label, s.value, cls.value, cls in classes)
             if OBJECT in self.supers(cls):
-                if isinstance(s, ox.Literal):
-                    self.fail(IntegrityError, "a literal cannot be an object")
+                rules.check_object_node(self.label, isinstance(s, ox.Literal))
                 objects.add(s)
         if objects & self.world_objects:
             raise _Fallback  # the ordinary loader knows how an existing object may be restated
         return objects
 
     def name_objects(self, objects: set[Any]) -> dict[Any, str]:
-        from ..world import name_from_iri
-
         names: dict[Any, str] = {}
         taken: set[str] = set()
         for s in sorted(objects, key=_key):
-            given = self.values(s, NAME)
-            if len(given) > 1:
-                self.fail(IntegrityError, f"{s.value} has {len(given)} names")
-            name = given[0].value if given else name_from_iri(URIRef(s.value))
-            if not name or name != name.strip():
-                self.fail(IntegrityError, f"{s.value} has an empty or padded name {name!r}")
-            if name in taken or name in self.world_names:
-                self.fail(IntegrityError, f"two objects are called {name!r}")
+            name = rules.object_name(self.label, s.value, [n.value for n in self.values(s, NAME)],
+                                     lambda n: n in taken or n in self.world_names)
             taken.add(name)
             names[s] = name
         return names
@@ -257,52 +234,23 @@ class _Load:
             raise _Fallback  # a relation the world has: the ordinary loader restates its value
         if self.values(rel, TOPOLOGICAL) or self.values(rel, CURRENT):
             raise _Fallback
-        vals = self.values(rel, p)
-        local = p.value[len(_AGK):]
-        if len(vals) != 1:
-            self.fail(IntegrityError, f"relation {rel.value} needs exactly one agk:{local}, found {len(vals)}")
-        if vals[0] not in objects:
-            self.fail(UnknownTermError, f"relation {rel.value}: agk:{local} {vals[0].value} is not a known object")
-        return vals[0]
+        return rules.relation_end(self.label, rel.value, p.value, self.values(rel, p), objects, _key)
 
     def one_per_pair(self, ends: dict[tuple[Any, frozenset[Any]], Any], world: dict[Any, set[frozenset[Any]]],
                      kind: Any, rel: Any, src: Any, tgt: Any) -> None:
-        key = (kind, frozenset((src, tgt)))
-        if ends.setdefault(key, rel) != rel or key[1] in world.get(kind, ()):
-            self.fail(IntegrityError, f"{rel.value} is a second {kind.value[len(_AGK):]} between {src.value} and "
-                                      f"{tgt.value}; one relation per pair of objects, with its history as revisions")
+        rules.check_one_per_pair(self.label, ends, kind.value, rel, src, tgt,
+                                 frozenset((src, tgt)) in world.get(kind, ()), _key)
 
     def number(self, rel: Any, p: Any) -> float:
-        vals = self.values(rel, p)
-        what, local = f"relation {rel.value}", p.value[len(_AGK):]
-        if len(vals) != 1:
-            self.fail(IntegrityError, f"{what}: expected exactly one agk:{local}, found {len(vals)}")
-        v = vals[0]
-        form = _NUMBER_FORMS.get(v.datatype.value) if isinstance(v, ox.Literal) else None
-        if form is not None and form.match(v.value):
-            f = float(v.value)
-        else:
-            value = from_oxigraph(v).toPython() if isinstance(v, ox.Literal) else None
-            if not isinstance(value, int | float | Decimal) or isinstance(value, bool):
-                self.fail(IntegrityError, f"{what}: agk:{local} must be a number, got {from_oxigraph(v).n3()}")
-            f = float(value)  # type: ignore[arg-type]
-        if not math.isfinite(f):
-            self.fail(IntegrityError, f"{what}: agk:{local} must be finite, got {from_oxigraph(v)}")
-        return f
+        return rules.number(self.label, rel.value, p.value, self.values(rel, p), from_oxigraph, _plain_number)
 
     def connections(self, known: set[Any]) -> list[tuple[Any, Any, Any]]:
         out = []
         for prop in (CONNECTS, ATTACHED):
             for a, p, b in self.triples:
-                if p != prop:
-                    continue
-                for end in (a, b):
-                    if end not in known:
-                        self.fail(UnknownTermError, f"{a.value} {prop.value[len(_AGK):]} {b.value}: {end.value} "
-                                                    "is not a known object")
-                if a == b:
-                    self.fail(IntegrityError, f"{a.value} is connected to itself")
-                out.append((a, b, prop))
+                if p == prop:
+                    rules.check_connection(self.label, a, prop.value, b, known, _key)
+                    out.append((a, b, prop))
         if any(s == TOPOLOGICAL for s in (o for _, p, o in self.triples if p == TYPE)):
             raise _Fallback
         return out
@@ -315,29 +263,26 @@ class _Load:
                                                                           if p == HAS_PART]
         for part, whole in pairs:
             edges.setdefault(part, set()).add(whole)
-        node = part_cycle(edges, key=_key)
-        if node is not None:
-            self.fail(IntegrityError, f"part-whole cycle through {node.value}")
+        rules.check_part_cycles(self.label, edges, _key)
 
     # -------------------------------------------------------------- what the load writes
 
     def records(self, relations: list[tuple[Any, list[ox.Literal] | None]], connections: list[tuple[Any, Any, Any]],
                 names: dict[Any, str]) -> tuple[list[OxTriple], list[OxTriple]]:
         """The current value of each new relation and its provenance, and a topological relation
-        record for each new connection, as :meth:`WorldModel.connect` writes them."""
+        record for each new connection, as :meth:`LoadTarget.connect` writes them."""
         world = self.world
         source = Nominal(self.label)
         template = _ValueTemplate(source, world.clock(), world)
         asserted: list[OxTriple] = []
         provenance: list[OxTriple] = list(template.shared)
-        suffix = f"@{quote(world.writer, safe='')}" if world.writer else ""
+
+        def taken(iri: str) -> bool:
+            return next(iter(self.world_triples(ox.NamedNode(iri), None, None, PROVENANCE)), None) is not None
 
         def value_of(rel: Any, vec: Sequence[ox.Literal] | None) -> None:
-            revision = 1
-            value = ox.NamedNode(f"{rel.value}/value/{revision}{suffix}")
-            while next(iter(self.world_triples(value, None, None, PROVENANCE)), None) is not None:
-                revision += 1
-                value = ox.NamedNode(f"{rel.value}/value/{revision}{suffix}")
+            revision, iri = free_value_iri(rel.value, 1, world.writer, taken)
+            value = ox.NamedNode(iri)
             asserted.append((rel, CURRENT, value))
             provenance.extend(template.of(value, rel, revision, vec))
 
@@ -352,7 +297,7 @@ class _Load:
             if a not in names and b not in names and world.relation(an, bn, "topological") is not None:
                 raise _Fallback  # a connection the world has: a new value of it
             joined.add(pair)
-            rel = ox.NamedNode(str(ID[f"relation/topological/{quote(an, safe='')}/{quote(bn, safe='')}"]))
+            rel = ox.NamedNode(str(relation_iri(RelationKind.TOPOLOGICAL, an, bn)))
             asserted += [(rel, TYPE, TOPOLOGICAL), (rel, SOURCE, a), (rel, TARGET, b), (rel, CONNECTION, prop)]
             value_of(rel, None)
         self.shared = len(template.shared)
@@ -436,23 +381,25 @@ class _Load:
             for graph, triples in ((ASSERTED, fresh), (PROVENANCE, provenance)):
                 for s, p, o in triples:
                     engine.remove(ox.Quad(s, p, o, graph))
-            world._stale = True  # the inferred graph is computed again, without the refused statements
+            world.invalidate_inference()  # computed again, without the refused statements
             raise
-        world._stale, world._added, world._removed = not closing, [], []
+        world.mark_inferred()  # the closure was computed above; a closure function computes it next
+        if not closing:
+            world.invalidate_inference()
 
 
 class _ValueTemplate:
-    """:func:`agrikb.provenance.value_triples` of one nominal value, made once, then filled in for
+    """:func:`agrikb.kb.provenance.value_triples` of one nominal value, made once, then filled in for
     each relation: the provenance the ordinary loader writes, without its cost per value."""
 
     VALUE, RELATION = URIRef("urn:agrikb:template:value"), URIRef("urn:agrikb:template:relation")
 
-    def __init__(self, origin: Nominal, at: Any, world: WorldModel) -> None:
+    def __init__(self, origin: Nominal, at: Any, world: LoadTarget) -> None:
         import numpy as np
 
         def triples(vector: Any) -> list[OxTriple]:
             return [tuple(to_oxigraph(x) for x in t) for t in value_triples(  # type: ignore[misc]
-                self.VALUE, self.RELATION, 1, vector, origin, None, at, world._robot_of)]
+                self.VALUE, self.RELATION, 1, vector, origin, None, at, world.robot_of)]
 
         value, relation = to_oxigraph(self.VALUE), to_oxigraph(self.RELATION)
         with_vector, without = triples(np.zeros(3)), triples(None)
@@ -482,12 +429,19 @@ class _ValueTemplate:
 
 
 def _double(c: float) -> ox.Literal:
-    # rdflib writes a double's lexical form as Python's repr (agrikb.world writes them through rdflib)
+    # rdflib writes a double's lexical form as Python's repr (agrikb.kb.world writes them through rdflib)
     return ox.Literal(repr(float(c)), datatype=DOUBLE)
 
 
 def _key(term: Any) -> str:
     return term.value
+
+
+def _plain_number(term: Any) -> float | None:
+    """A literal whose lexical form is a plain decimal or double, read with float(); None for any
+    other, which the rules read through rdflib as the ordinary loader does."""
+    form = _NUMBER_FORMS.get(term.datatype.value) if isinstance(term, ox.Literal) else None
+    return float(term.value) if form is not None and form.match(term.value) else None
 
 
 def _literal(term: Any) -> Any:

@@ -1,0 +1,56 @@
+"""Reading an RDF file's text and parsing it with rdflib, a syntax error as one line with its number."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rdflib import Dataset
+
+from ...errors import InputError
+
+FORMATS = {".ttl": "turtle", ".turtle": "turtle", ".trig": "trig", ".nt": "nt", ".nq": "nquads",
+           ".jsonld": "json-ld", ".rdf": "xml", ".owl": "xml"}
+QUAD_FORMATS = {"trig", "nquads"}
+
+
+def _line_of(error: Exception) -> int | None:
+    text, pos = getattr(error, "_str", None), getattr(error, "_i", None)  # rdflib's Turtle parser keeps them
+    if text is None or pos is None:
+        return getattr(error, "lines", None)
+    if isinstance(text, bytes):
+        text = text.decode("utf-8", "replace")
+    return text[:pos].count("\n") + 1
+
+
+def parse(label: str, text: str, fmt: str) -> Dataset:
+    """Parse ``text`` into a dataset; a syntax error becomes one :class:`InputError` with the line."""
+    ds = Dataset()
+    try:
+        if fmt in QUAD_FORMATS:
+            ds.parse(data=text, format=fmt)
+        else:
+            ds.default_graph.parse(data=text, format=fmt)
+    except Exception as e:  # rdflib's parsers raise many types; each becomes one message
+        line = _line_of(e)
+        why = getattr(e, "_why", None) or str(e).strip().splitlines()[0]
+        where = f"{label}, line {line}" if line else label
+        raise InputError(f"{where}: malformed {fmt}: {why}") from None
+    return ds
+
+
+def read(source: str | Path, data: str | None, fmt: str | None) -> tuple[str, str, str]:
+    """The label, text and format of a file, or of inline ``data`` labelled ``source``."""
+    label = Path(source).name if data is None else str(source)
+    if data is None:
+        path = Path(source)
+        if not path.is_file():
+            raise InputError(f"{source}: no such file")
+        try:
+            data = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            raise InputError(f"{source}: cannot read: {e}") from None
+        fmt = fmt or FORMATS.get(path.suffix.lower())
+        if fmt is None:
+            raise InputError(f"{source}: unknown file type {path.suffix!r}; expected one of "
+                             f"{', '.join(sorted(FORMATS))}")
+    return label, data, fmt or "turtle"

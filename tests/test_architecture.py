@@ -90,10 +90,11 @@ def test_the_import_graph_has_no_cycle() -> None:
             visit(name, [name])
 
 
-def private_uses(name: str) -> list[str]:
-    """Private names of other modules that ``name`` imports or reaches for (``module._x``,
-    ``obj._x`` on anything but ``self``, ``cls`` and ``super()``)."""
-    tree = ast.parse(MODULES[name].read_text(encoding="utf-8"))
+def private_uses(name: str | Path) -> list[str]:
+    """Private names of other modules that the module ``name`` (or the file) imports or reaches for
+    (``module._x``, ``obj._x`` on anything but ``self``, ``cls`` and ``super()``)."""
+    path = name if isinstance(name, Path) else MODULES[name]
+    tree = ast.parse(path.read_text(encoding="utf-8"))
     out = []
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("agrikb")):
@@ -111,6 +112,15 @@ def private_uses(name: str) -> list[str]:
 @pytest.mark.parametrize("name", sorted(MODULES))
 def test_no_module_reaches_into_private_names(name: str) -> None:
     assert not private_uses(name), f"{name}: {private_uses(name)}"
+
+
+TESTS = Path(__file__).parent
+SOURCES = sorted([*TESTS.rglob("*.py"), *(TESTS.parent / "bench").rglob("*.py")])
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=[str(p.relative_to(TESTS.parent)) for p in SOURCES])
+def test_tests_and_benchmarks_use_public_hooks(path: Path) -> None:
+    assert not private_uses(path), f"{path}: {private_uses(path)}"
 
 
 def test_the_checks_find_what_they_look_for(tmp_path: Path) -> None:

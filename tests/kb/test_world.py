@@ -22,7 +22,7 @@ from agrikb import (
 from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.world import ASSERTED, INFERRED
 
-from .data import LOOK, PLANT, PRIOR
+from ..data import LOOK, PLANT, PRIOR
 
 
 def vec(relation) -> list[float]:

@@ -17,7 +17,7 @@ from agrikb.kb.reasoning import VALUE_PREDICATES, ClosureReasoner, RuleReasoner,
 from agrikb.kb.world import ASSERTED, INFERRED, WorldModel
 from agrikb.sim.generate import generate
 
-from .data import EXTENSIONS, WORLDS
+from ..data import EXTENSIONS, WORLDS
 
 GENID = "/.well-known/genid/"
 

@@ -23,7 +23,7 @@ from agrikb import (
 from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.world import ASSERTED, PROVENANCE
 
-from .data import LOOK, PLANT, PRIOR
+from ...data import LOOK, PLANT, PRIOR
 
 HEADER = (
     "@prefix agk: <https://w3id.org/agrikb/ontology#> .\n"

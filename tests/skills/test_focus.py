@@ -12,7 +12,7 @@ from agrikb.kb.world import WorldModel
 from agrikb.sim.scenario import load_scenario, prepare, run_scenario
 from agrikb.skills.library import SkillLibrary, focused_graph, validation_graph
 
-from .data import SCENARIOS
+from ..data import SCENARIOS
 
 RUNS = ["thesis-2-visual-occlusion", "thesis-4-stem-obstruction", "harvest-2-disturbed", "extension-rfid-clip"]
 

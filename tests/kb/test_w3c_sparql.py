@@ -24,9 +24,9 @@ from rdflib.query import Result
 
 from agrikb.kb.backends import OxigraphFile, SparqlEndpoint
 
-from .conftest import OxigraphServer
+from ..conftest import OxigraphServer
 
-ROOT = Path(os.environ.get("AGRIKB_W3C_DIR", Path(__file__).resolve().parents[2] / "shared" / "w3c")) / "sparql11"
+ROOT = Path(os.environ.get("AGRIKB_W3C_DIR", Path(__file__).resolve().parents[3] / "shared" / "w3c")) / "sparql11"
 PUBLISHED = "https://w3c.github.io/rdf-tests/sparql/sparql11/"
 MF = Namespace("http://www.w3.org/2001/sw/DataAccess/tests/test-manifest#")
 QT = Namespace("http://www.w3.org/2001/sw/DataAccess/tests/test-query#")

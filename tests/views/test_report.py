@@ -24,9 +24,9 @@ from agrikb.cli import main, open_world
 from agrikb.sim.scenario import load_scenario, run_scenario
 from agrikb.views import drawing
 
-from .test_cli import THESIS, TRACES
+from ..test_cli import THESIS, TRACES
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 VOID = {"meta", "img", "br", "hr", "link", "input", "source", "wbr", "area", "base", "col", "embed", "track"}
 CHROMIUM = Path("/usr/bin/chromium")
 

@@ -26,7 +26,7 @@ from rdflib.namespace import SH
 
 from agrikb.kb.validation import check_targets
 
-ROOT = Path(os.environ.get("AGRIKB_W3C_DIR", Path(__file__).resolve().parents[2] / "shared" / "w3c")) / "shacl-core"
+ROOT = Path(os.environ.get("AGRIKB_W3C_DIR", Path(__file__).resolve().parents[3] / "shared" / "w3c")) / "shacl-core"
 # The test files have no @base, so their relative IRIs resolve against the file's own location. Upstream
 # implementation reports use the base ``urn:x-shacl-test:/``, but rdflib's Turtle parser cannot resolve a
 # relative IRI against it ("Base <urn:...> has no slash after colon"), so the published location is used and

@@ -15,7 +15,7 @@ from agrikb import Measured, Nominal, UnknownTermError, WorldModel
 from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.world import PROVENANCE
 
-from .data import LOOK, PLANT, PRIOR
+from ..data import LOOK, PLANT, PRIOR
 
 START = datetime(2024, 5, 1, 12, 0, 0, tzinfo=UTC)
 

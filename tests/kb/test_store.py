@@ -28,7 +28,7 @@ from agrikb.resources import data_dir
 from agrikb.sim.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
 from agrikb.skills.library import SKILL
 
-from .conftest import OxigraphServer, free_port
+from ..conftest import OxigraphServer, free_port
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 PRIOR = SCENARIOS / "worlds" / "thesis-prior.ttl"

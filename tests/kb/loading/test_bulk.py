@@ -17,7 +17,7 @@ from agrikb.kb.world import ASSERTED, INFERRED, PROVENANCE, WorldModel
 from agrikb.sim.generate import generate
 from agrikb.sim.scenario import SimClock
 
-from .data import EXTENSIONS, WORLDS
+from ...data import EXTENSIONS, WORLDS
 
 GENID = re.compile(r"/\.well-known/genid/[^/]*")
 THESIS = [WORLDS / "thesis-prior.ttl", WORLDS / "thesis-plant.ttl", WORLDS / "thesis-task.ttl"]

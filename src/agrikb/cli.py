@@ -16,6 +16,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from rdflib import Literal, URIRef
 from rdflib.query import Result
@@ -29,7 +30,7 @@ EPILOG = ("exit codes: 0 success; 1 a negative answer (no result, false, not met
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse's own exit code is 2 already; keep one line
+    def error(self, message: str) -> NoReturn:  # argparse's own exit code is 2 already; keep one line
         self.print_usage(sys.stderr)
         self.exit(EXIT_BAD, f"agrikb: error: {message}\n")
 
@@ -51,9 +52,9 @@ def open_world(files: Sequence[str] | None, scenario: str | None = None, store: 
     world = WorldModel.open(store, dataset=dataset)
     paths: list[Path] = []
     if scenario is not None:
-        from .sim.scenario import load_scenario
+        from .sim.scenario import load_scenario, scenario_path
 
-        paths += load_scenario(scenario).worlds
+        paths += load_scenario(scenario_path(scenario)).worlds
     paths += [Path(f) for f in files or []]
     if not paths and store.startswith("memory"):
         paths = default_world_files()
@@ -76,21 +77,31 @@ def _short(world, term) -> str:  # noqa: ANN001
     return term.n3()
 
 
+def _json(result: Result) -> str:
+    """The result as SPARQL 1.1 JSON results."""
+    data = result.serialize(format="json")
+    assert data is not None  # rdflib returns the bytes when given no destination
+    return data.decode()
+
+
 def _print_result(world, result: Result, fmt: str) -> int:  # noqa: ANN001
+    from .kb.sparql import rows as result_rows
+
     if result.type == "ASK":
         if fmt == "json":
-            print(result.serialize(format="json").decode())
+            print(_json(result))
         else:
             print("yes" if result.askAnswer else "no")
         return EXIT_OK if result.askAnswer else EXIT_NO
     if result.type in ("CONSTRUCT", "DESCRIBE"):
         graph = result.graph
+        assert graph is not None  # the graph a CONSTRUCT or DESCRIBE query made
         print(graph.serialize(format="json-ld" if fmt == "json" else "turtle"))
         return EXIT_OK if len(graph) else EXIT_NO
-    rows = list(result)
+    rows = result_rows(result)
     variables = [str(v) for v in result.vars or []]
     if fmt == "json":
-        print(result.serialize(format="json").decode())
+        print(_json(result))
     elif fmt == "csv":
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")
@@ -157,7 +168,7 @@ def cmd_explain(args: argparse.Namespace) -> int:
 
 
 def cmd_scenarios_run(args: argparse.Namespace) -> int:
-    from .sim.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
+    from .sim.scenario import load_scenario, packaged_scenarios, prepare, run_scenario, scenario_path
     from .views import trace
 
     if args.report:  # a missing extra or an unusable directory is said before anything runs
@@ -166,11 +177,12 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
 
         require_plotting()
         report_dir(args.report)
-    files = [Path(f) for f in args.files] or packaged_scenarios()
+    files = [scenario_path(f) for f in args.files] or packaged_scenarios()
     scenarios = [load_scenario(f) for f in files]
     planner = True if args.planner else None
     machines = [prepare(sc, args.store, planner) for sc in scenarios]  # read and check every file before running any
-    results, sections, anchors = [], [], set()
+    results, sections = [], []
+    anchors: set[str] = set()  # the report's section anchors so far
     for sc, machine in zip(scenarios, machines, strict=True):
         res = run_scenario(sc, machine)
         results.append(res)
@@ -221,9 +233,9 @@ def cmd_draw(args: argparse.Namespace) -> int:
 def cmd_pddl(args: argparse.Namespace) -> int:
     from .decision import planning
     from .decision.pddl import export
-    from .sim.scenario import load_scenario, prepare
+    from .sim.scenario import load_scenario, prepare, scenario_path
 
-    machine = prepare(load_scenario(args.scenario), planner=True)
+    machine = prepare(load_scenario(scenario_path(args.scenario)), planner=True)
     done = export(machine, args.out)
     print(f"wrote {done.domain} and {done.problem}", file=sys.stderr)
     if args.solve:
@@ -252,9 +264,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     extra: list[Path] = [Path(s) for s in args.skills or []]
     if args.scenario:
-        from .sim.scenario import load_scenario
+        from .sim.scenario import load_scenario, scenario_path
 
-        extra = load_scenario(args.scenario).skills + extra
+        extra = load_scenario(scenario_path(args.scenario)).skills + extra
     world = open_world(args.world, args.scenario, args.store, args.dataset)
     library = SkillLibrary.load(extra)
     skill = library.skill(args.skill)

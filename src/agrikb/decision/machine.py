@@ -12,7 +12,8 @@ It follows the query steps of the thesis' figure 3.3:
 
 Every question is a SPARQL query or a SHACL check on the world model; every answer that changes
 belief is written through the world model, with provenance. An :class:`~agrikb.decision.executor.Executor`
-(the simulator, or a robot) is asked only to run skills. Each step leaves a :class:`Step` in the trace; a step limit ends a loop in failure.
+(the simulator, or a robot) is asked only to run skills. Each step leaves a :class:`Step` in the trace;
+a step limit ends a loop in failure.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ from rdflib.collection import Collection
 from ..errors import IntegrityError, UnknownTermError
 from ..kb.namespace import AGK, ID
 from ..kb.provenance import ExecutionOutcome, Measured
-from ..kb.relations import format_vector
+from ..kb.relations import as_vector, format_vector
+from ..kb.terms import as_iri, optional_iri
 from ..kb.world import ASSERTED, WorldModel
 from ..skills import effects
 from ..skills.library import Skill, SkillKind, SkillLibrary
@@ -92,7 +94,7 @@ class Step:
     facts: list[URIRef] = field(default_factory=list)  # the relation values and failures it used
 
     def to_json(self) -> dict[str, Any]:
-        """The step as the JSON trace contract has it (README, "scenarios run --json"): keys only where
+        """The step as the JSON trace contract has it (docs/cli.md, "scenarios run --json"): keys only where
         they apply."""
         out: dict[str, Any] = {"step": self.step, "query": self.query, "conclusion": self.conclusion}
         for key in ("skill", "plan", "object"):
@@ -186,7 +188,7 @@ class QueryMachine:
         library.attach(world)
         self.task = self._task(task)
         for row in world.select("plans"):  # every plan must name known skills and objects
-            self.load_plan(row.plan)
+            self.load_plan(as_iri(row.plan, "a plan"))
         self.steps: list[Step] = []
         # The machine's state: the plan, its current action, the object of interest, the objects passed.
         self.plan: Plan | None = None
@@ -216,7 +218,9 @@ class QueryMachine:
             known = ", ".join(str(r.label) for r in self.world.select("tasks")) or "none"
             raise UnknownTermError(f"unknown task {label!r}; tasks in the world model: {known}")
         r = rows[0]
-        return Task(r.task, str(r.label), self.world.name(r.object), r.desired, r.initial, r.plan)
+        return Task(as_iri(r.task, "a task"), str(r.label), self.world.name(r.object),
+                    optional_iri(r.desired, "a task's desired state"),
+                    optional_iri(r.initial, "a task's initial state"), optional_iri(r.plan, "a task's initial plan"))
 
     def load_plan(self, iri: URIRef) -> Plan:
         """A plan of the world model, with its actions in order."""
@@ -227,21 +231,26 @@ class QueryMachine:
             raise UnknownTermError(f"unknown plan {iri} (a plan needs an rdfs:label and agk:actions)")
         actions = []
         for node in Collection(g, head):
-            skill = self.library.skill(g.value(node, AGK.skill))  # type: ignore[arg-type]
+            skill = self.library.skill(as_iri(g.value(node, AGK.skill), f"plan {label}: the agk:skill of an action"))
             target = g.value(node, AGK.actionTarget)
             if skill.kind != SkillKind.ACTION:
                 raise IntegrityError(f"plan {label}: {skill.name} is a detection skill, not an action")
             if target is None:
                 raise IntegrityError(f"plan {label}: an action has no agk:actionTarget")
-            actions.append(Action(skill, self.world.name(target)))  # type: ignore[arg-type]
+            actions.append(Action(skill, self.world.name(target)))
         if not actions:
             raise IntegrityError(f"plan {label} has no actions")
         return Plan(iri, str(label), tuple(actions))
 
     @property
-    def action(self) -> Action:
+    def _running(self) -> Plan:
+        """The plan being run (there is one from query step A on)."""
         assert self.plan is not None
-        return self.plan.actions[self.index]
+        return self.plan
+
+    @property
+    def action(self) -> Action:
+        return self._running.actions[self.index]
 
     def _record(self, query: Query, conclusion: Conclusion, **fields: Any) -> Step:
         step = Step(len(self.steps) + 1, query, conclusion, **fields)
@@ -265,7 +274,8 @@ class QueryMachine:
         if t.initial is not None:
             report = self.library.check_shape(self.world, t.initial, t.object)
             if not report:
-                return Run(RunOutcome.FAILED, f"the task's initial state does not hold: {'; '.join(report.failures)}", [])
+                return Run(RunOutcome.FAILED, f"the task's initial state does not hold: {'; '.join(report.failures)}",
+                           [])
         state: Query | Finished = Query.A
         if self.planner:
             state = Query.G
@@ -278,7 +288,7 @@ class QueryMachine:
                 rows = list(self.world.select("plans_from", {"object": self.world.iri(t.object)}))
                 if not rows:
                     return Run(RunOutcome.FAILED, f"no plan starts at {t.object} and the task names none", [])
-                plan_iri = rows[0].plan
+                plan_iri = as_iri(rows[0].plan, "a plan")
             self.plan = self.load_plan(plan_iri)
             self.index = 0
         steps: dict[Query, Callable[[], Query | Finished]] = {
@@ -298,7 +308,7 @@ class QueryMachine:
     def a_preconditions(self) -> Query | Finished:
         """A: do the current action's preconditions hold on its target?"""
         act = self.action
-        key = (self.plan.iri, self.index)  # type: ignore[union-attr]
+        key = (self._running.iri, self.index)
         if key != self._action_key:
             self._action_key = key
             self.passed = []
@@ -309,9 +319,9 @@ class QueryMachine:
             reading += f": {format_vector(rel.vector)}"
         facts = [rel.value] if rel is not None and rel.value is not None else []
         if report:
-            self._record(Query.A, Conclusion.YES, skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
-                         vector=_vec(rel.vector) if rel else None, text=f"{reading}; preconditions of "
-                         f"{act.skill.name} hold", facts=facts)
+            self._record(Query.A, Conclusion.YES, skill=act.skill.name, object=act.target,
+                         relation=(self.robot, act.target), vector=_vec(rel.vector) if rel else None,
+                         text=f"{reading}; preconditions of {act.skill.name} hold", facts=facts)
             return Query.E
         self._record(Query.A, Conclusion.NO, skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
                      vector=_vec(rel.vector) if rel else None, reasons=list(report.failures),
@@ -359,7 +369,9 @@ class QueryMachine:
                              reasons=[outcome.reason], facts=facts,
                              text=f"write topographic relation {self.robot} - {obj}: {outcome.reason}")
                 return Query.D
-            rel = self.world.set_relation(self.robot, obj, outcome.vector, Measured(execution))  # type: ignore[arg-type]
+            measured = as_vector(outcome.vector, f"vector of {self.robot!r} -> {obj!r}")
+            rel = self.world.set_relation(self.robot, obj, measured, Measured(execution))
+            assert rel.vector is not None  # a topographic relation has one
             for a, b in outcome.connections:
                 self.world.connect(a, b, origin=Measured(execution))
             text = f"write topographic relation {self.robot} - {obj}: {format_vector(rel.vector)} (measured)"
@@ -367,6 +379,7 @@ class QueryMachine:
             facts = [rel.value] if rel.value is not None else []
             if obj != target and self.world.relation(self.robot, target) is None:
                 d = self.world.derive(self.robot, target, execution=execution)
+                assert d.vector is not None
                 derived = {"relation": [self.robot, target], "vector": _vec(d.vector)}
                 text += f"; derive {self.robot} - {target}: {format_vector(d.vector)} (derived)"
                 facts += [d.value] if d.value is not None else []
@@ -387,7 +400,7 @@ class QueryMachine:
             return Query.B
         self._record(Query.D, Conclusion.NO, object=self.interest,
                      text=f"read topographic relations of {self.interest}: none to an object not passed")
-        self.failed_plans.add(self.plan.iri)  # type: ignore[union-attr]
+        self.failed_plans.add(self._running.iri)
         if self.planner:
             return Query.G
         self._start_f()
@@ -398,9 +411,11 @@ class QueryMachine:
         target and its relations shift)."""
         act = self.action
         rel = self.world.relation(self.robot, act.target)
-        if AGK.RobotAtTarget in act.skill.obtains:
+        moved = AGK.RobotAtTarget in act.skill.obtains
+        displacement: np.ndarray = np.zeros(3)
+        if moved:
             assert rel is not None and rel.vector is not None
-        displacement = rel.vector if AGK.RobotAtTarget in act.skill.obtains else np.zeros(3)  # type: ignore[union-attr]
+            displacement = rel.vector
         used = [rel.value] if rel is not None and rel.value is not None else []
         outcome = self.executor.act(act.skill, act.target, displacement)
         with self.world.transaction():
@@ -412,7 +427,7 @@ class QueryMachine:
                 self._record(Query.E, Conclusion.FAILED, skill=act.skill.name, object=act.target,
                              relation=(self.robot, act.target), reasons=[outcome.reason], facts=facts,
                              text=f"write topographic relation {self.robot} - {act.target}: {outcome.reason}")
-                self.failed_plans.add(self.plan.iri)  # type: ignore[union-attr]
+                self.failed_plans.add(self._running.iri)
                 if self.planner:
                     return Query.G
                 self._start_f()
@@ -420,8 +435,8 @@ class QueryMachine:
             written = effects.apply(self.world, self.library, act.skill, act.target, self.robot, execution,
                                     displacement)
         after = self.world.relation(self.robot, act.target)
-        moved = AGK.RobotAtTarget in act.skill.obtains
-        self._record(Query.E, Conclusion.SUCCESSFUL, skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
+        self._record(Query.E, Conclusion.SUCCESSFUL, skill=act.skill.name, object=act.target,
+                     relation=(self.robot, act.target),
                      vector=[0.0, 0.0, 0.0] if moved else (_vec(after.vector) if after else None),
                      text="; ".join(written) or f"ran {act.skill.name} on {act.target}",
                      facts=used + ([after.value] if moved and after is not None and after.value else []))
@@ -430,16 +445,17 @@ class QueryMachine:
             self.failed_plans.clear()
         broken = self._broken_invariants()
         if broken:
-            return Finished(RunOutcome.FAILED, f"the task's invariant no longer holds after {act.skill.name} {act.target}: {broken}")
+            return Finished(RunOutcome.FAILED,
+                            f"the task's invariant no longer holds after {act.skill.name} {act.target}: {broken}")
         self.index += 1
-        if self.index < len(self.plan.actions):  # type: ignore[union-attr]
+        if self.index < len(self._running.actions):
             return Query.A
         return self._finish()
 
     def _broken_invariants(self) -> str:
         if not self.planner:
             return ""
-        bad = []
+        bad: list[str] = []
         for g in sorted({(g.shape, g.focus) for g in self.goals() if g.invariant}):
             report = self.library.check_shape(self.world, *g)
             if not report:
@@ -449,15 +465,14 @@ class QueryMachine:
     def _finish(self) -> Finished:
         t = self.task
         if t.desired is None:
-            return Finished(RunOutcome.SUCCESS, f"plan {self.plan.name} completed")  # type: ignore[union-attr]
+            return Finished(RunOutcome.SUCCESS, f"plan {self._running.name} completed")
         report = self.library.check_shape(self.world, t.desired, t.object)
         if report:
             return Finished(RunOutcome.SUCCESS, f"{t.name}: the desired state holds")
-        return Finished(RunOutcome.FAILED, f"plan {self.plan.name} completed but {'; '.join(report.failures)}")  # type: ignore[union-attr]
+        return Finished(RunOutcome.FAILED, f"plan {self._running.name} completed but {'; '.join(report.failures)}")
 
     def _start_f(self) -> None:
-        assert self.plan is not None
-        self.f_from = self.plan.start
+        self.f_from = self._running.start
         self.f_passed = [self.f_from]
         self.f_found = []
 
@@ -492,9 +507,10 @@ class QueryMachine:
         rows = list(self.world.select("plans_from", {"object": self.world.iri(obj)},
                                       values={"excluded": sorted(self.failed_plans)}))
         if rows:
-            self.plan = self.load_plan(rows[0].plan)
+            self.plan = self.load_plan(as_iri(rows[0].plan, "a plan"))
             self.index = 0
-            self._record(Query.G, Conclusion.YES, plan=self.plan.name, object=obj, text=f"plan starting at {obj}: {self.plan.name}")
+            self._record(Query.G, Conclusion.YES, plan=self.plan.name, object=obj,
+                         text=f"plan starting at {obj}: {self.plan.name}")
             return Query.A
         self._record(Query.G, Conclusion.NO, object=obj, text=f"plan starting at {obj}: none")
         return Query.F
@@ -517,7 +533,8 @@ class QueryMachine:
         if not first and not self._learned:
             self._record(Query.G, Conclusion.NO, text="no plan: nothing was learned since the last plan failed",
                          reasons=["the planner would propose the plan that just failed"])
-            return Finished(RunOutcome.FAILED, f"plan {self.plan.name} failed and nothing new was recorded to plan around")  # type: ignore[union-attr]
+            return Finished(RunOutcome.FAILED,
+                            f"plan {self._running.name} failed and nothing new was recorded to plan around")
         proposal = planning.plan(self.world, self.library, self.goals(), self.robot, self.engine, self.domain)
         self.proposals.append(proposal)
         self._learned = False

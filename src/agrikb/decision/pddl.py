@@ -37,7 +37,7 @@ def export(machine: QueryMachine, out: str | Path) -> Export:
     target = Path(out)
     try:
         target.mkdir(parents=True, exist_ok=True)
-        writer = PDDLWriter(compiled.problem)  # type: ignore[arg-type]
+        writer = PDDLWriter(compiled.problem)
         domain, problem = target / "domain.pddl", target / "problem.pddl"
         writer.write_domain(str(domain))
         writer.write_problem(str(problem))

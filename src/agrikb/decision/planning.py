@@ -17,32 +17,42 @@ still checks every action's preconditions with SHACL on the live world model bef
 
 Engine: Fast Downward, optimal configuration (A* with LM-cut), through up-fast-downward: the
 skills' costs decide between plans of equal length, which pyperplan (plan length only, positive
-STRIPS) cannot; see the README for the measurements.
+STRIPS) cannot; docs/design.md gives the measurements.
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 from rdflib import RDF, RDFS, Namespace, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import SH
+from rdflib.term import Identifier, Node
 
 from ..errors import IntegrityError, UnknownTermError
 from ..kb.namespace import AGK
+from ..kb.terms import Triple, as_iri, as_literal, iris, optional_iri, sorted_terms
 from ..kb.world import WorldModel
 from ..skills.library import Skill, SkillKind, SkillLibrary
 from .formulas import TRUE, Atom, Formula, Op, conjunction, literals, parse, substitute, support, variables
 
+if TYPE_CHECKING:  # unified-planning has no type information; these name what its objects are
+    from unified_planning.environment import Environment
+    from unified_planning.model import Problem
+    from unified_planning.plans import SequentialPlan
+
 PLAN = Namespace("https://w3id.org/agrikb/planning#")
 #: The planning object for the robot's place when it is at no known object.
 ELSEWHERE = "elsewhere"
-#: The unified-planning engine used, and the others that were measured (README, "The planner").
+#: The unified-planning engine used, and the others that were measured (docs/design.md, "Planner mode").
 ENGINE = "fast-downward-opt"
 ENGINES = ("fast-downward-opt", "fast-downward", "pyperplan")
 SOLVED = ("SOLVED_SATISFICING", "SOLVED_OPTIMALLY")
+#: The types of a predicate's arguments (``plan:arguments``), as the planner has them.
+_ARGUMENT_TYPES: dict[Node, str] = {PLAN.Thing: "thing", PLAN.Skill: "skill"}
 
 
 @dataclass(frozen=True)
@@ -131,16 +141,17 @@ class Domain:
         self.library = library
         g = library.graph
         self.predicates: dict[str, Predicate] = {}
-        for p in sorted(g.subjects(RDF.type, PLAN.Predicate)):
+        for p in sorted_terms(g.subjects(RDF.type, PLAN.Predicate)):
             name = str(p).removeprefix(str(PLAN))
             args = g.value(p, PLAN.arguments)
             query = g.value(p, PLAN.query)
             if args is None or query is None:
                 raise IntegrityError(f"planning predicate {name}: needs plan:arguments and plan:query")
-            types = tuple({PLAN.Thing: "thing", PLAN.Skill: "skill"}.get(t, "?") for t in Collection(g, args))
+            types = tuple(_ARGUMENT_TYPES.get(t, "?") for t in Collection(g, args))
             if "?" in types:
                 raise IntegrityError(f"planning predicate {name}: arguments must be plan:Thing or plan:Skill")
-            self.predicates[name] = Predicate(name, types, str(query), g.value(p, PLAN["class"]))  # type: ignore[arg-type]
+            cls = optional_iri(g.value(p, PLAN["class"]), f"planning predicate {name}: plan:class")
+            self.predicates[name] = Predicate(name, types, str(query), cls)
         rule = g.value(PLAN.AnySkill, PLAN.holds)
         self.any_skill = parse(str(rule), _where(PLAN.AnySkill)) if rule is not None else TRUE
         self.schemas = {s.name: self._schema(s) for s in library.skills.values()}
@@ -154,13 +165,13 @@ class Domain:
             f = parse(str(own), _where(shape))
             self._check(f, shape)
             return f
-        nodes = sorted(g.objects(shape, SH.node))
+        nodes = sorted(iris(g.objects(shape, SH.node), f"shape {shape}: sh:node"))
         if not nodes or shape in seen:
             label = g.value(shape, RDFS.label)
             what = "precondition or state" if role == "holds" else "postcondition"
             raise IntegrityError(f"shape {shape}{f' ({label})' if label else ''} has no planning meaning as a "
                                  f"{what} (plan:{role} in shapes/planning.ttl)")
-        return conjunction(self.shape_formula(n, role, (*seen, shape)) for n in nodes)  # type: ignore[arg-type]
+        return conjunction(self.shape_formula(n, role, (*seen, shape)) for n in nodes)
 
     def _check(self, f: Formula, shape: URIRef) -> None:
         if isinstance(f, Op):
@@ -183,7 +194,7 @@ class Domain:
         params = ("?target", "?from", *dict.fromkeys(extra))
         cost = self.library.graph.value(skill.iri, PLAN.cost)
         try:
-            value = int(cost) if cost is not None else 1
+            value = int(as_literal(cost, f"skill {skill.name}: plan:cost")) if cost is not None else 1
         except ValueError:
             raise IntegrityError(f"skill {skill.name}: plan:cost must be a whole number, got {cost}") from None
         if value < 0:
@@ -201,17 +212,18 @@ def task_goals(world: WorldModel, library: SkillLibrary, domain: Domain, task: U
 
     def add(shape: URIRef, focus: str, invariant: bool) -> None:
         g = library.graph
-        parts = [shape] if g.value(shape, PLAN.holds) is not None else sorted(g.objects(shape, SH.node)) or [shape]
+        parts = [shape] if g.value(shape, PLAN.holds) is not None else sorted(
+            iris(g.objects(shape, SH.node), f"shape {shape}: sh:node")) or [shape]
         for part in parts:
-            f = substitute(domain.shape_formula(part), {"?target": focus})  # type: ignore[arg-type]
+            f = substitute(domain.shape_formula(part), {"?target": focus})
             own = g.value(shape, RDFS.label) if len(parts) == 1 else None
             label = str(own or g.value(part, RDFS.label) or part)
-            goals.append(Goal(f"'{label}' ({focus})", part, focus, f, invariant))  # type: ignore[arg-type]
+            goals.append(Goal(f"'{label}' ({focus})", part, focus, f, invariant))
 
     if desired is not None:
         add(desired, task_object, False)
     for row in world.select("task_invariants", {"task": task}):
-        shape = row.shape if row.shape is not None else row.condition
+        shape = as_iri(row.shape if row.shape is not None else row.condition, "an invariant's shape")
         focus = world.name(row.focus) if row.focus is not None else task_object
         add(shape, focus, True)
     return goals
@@ -228,7 +240,7 @@ def state(world: WorldModel, library: SkillLibrary, domain: Domain, robot: str) 
         for row in world.select(pred.query, bindings):
             args = []
             for kind, col in zip(pred.types, ("a", "b", "c"), strict=False):
-                term = row[col]
+                term: Identifier | None = row[col]  # None: unbound
                 if term is None:
                     args.append(ELSEWHERE)
                 elif kind == "skill":
@@ -268,8 +280,8 @@ class _Names:
 class Compiled:
     """A unified-planning problem and the way back from its names to the world model's."""
 
-    problem: object
-    environment: object
+    problem: Problem
+    environment: Environment
     domain: Domain
     facts: set[Atom]
     goals: list[Goal]
@@ -354,7 +366,7 @@ def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Go
     return Compiled(problem, env, domain, facts, list(goals), back, actions)
 
 
-def environment() -> object:
+def environment() -> Environment:
     """unified-planning's environment. It must be the library's global one: up-fast-downward builds
     expressions in it. Engine credits are not printed (they would mix into the command's output)."""
     from unified_planning.environment import get_environment
@@ -369,10 +381,11 @@ def solve(compiled: Compiled, engine: str = ENGINE) -> list[PlannedStep] | None:
 
     ``pyperplan`` handles only positive STRIPS and plan length: the problem is compiled down to that
     first (the costs are dropped), and the plan mapped back through the compilations."""
-    problem, backs = compiled.problem, []
+    problem = compiled.problem
+    backs: list[Callable[..., Any]] = []  # the compilations' ways back, from the original problem on
     if engine == "pyperplan":
         problem, backs = _strips(compiled)
-    with compiled.environment.factory.OneshotPlanner(name=engine) as planner:  # type: ignore[attr-defined]
+    with compiled.environment.factory.OneshotPlanner(name=engine) as planner:
         result = planner.solve(problem)
     if result.status.name not in SOLVED:
         return None
@@ -382,10 +395,10 @@ def solve(compiled: Compiled, engine: str = ENGINE) -> list[PlannedStep] | None:
     return map_back(compiled, found)
 
 
-def map_back(compiled: Compiled, plan: object) -> list[PlannedStep]:
+def map_back(compiled: Compiled, plan: SequentialPlan) -> list[PlannedStep]:
     """A unified-planning plan (of this problem, or read back from its PDDL) as skills on targets."""
     steps = []
-    for ai in plan.actions:  # type: ignore[attr-defined]
+    for ai in plan.actions:
         schema = compiled.actions[ai.action.name]
         args = [compiled.objects[str(p.object().name)] for p in ai.actual_parameters]
         binding = dict(zip(schema.params, args, strict=True))
@@ -395,16 +408,16 @@ def map_back(compiled: Compiled, plan: object) -> list[PlannedStep]:
     return steps
 
 
-def _strips(compiled: Compiled) -> tuple[object, list[object]]:
+def _strips(compiled: Compiled) -> tuple[Problem, list[Callable[..., Any]]]:
     from unified_planning.engines import CompilationKind
 
     kinds = [CompilationKind.QUANTIFIERS_REMOVING, CompilationKind.DISJUNCTIVE_CONDITIONS_REMOVING,
              CompilationKind.NEGATIVE_CONDITIONS_REMOVING]
-    problem = compiled.problem.clone()  # type: ignore[attr-defined]
+    problem = compiled.problem.clone()
     problem.clear_quality_metrics()
     backs = []
     for kind in kinds:
-        with compiled.environment.factory.Compiler(problem_kind=problem.kind,  # type: ignore[attr-defined]
+        with compiled.environment.factory.Compiler(problem_kind=problem.kind,
                                                    compilation_kind=kind) as compiler:
             result = compiler.compile(problem, kind)
         problem = result.problem
@@ -477,7 +490,7 @@ def explain_plan(world: WorldModel, compiled: Compiled, steps: Sequence[PlannedS
 
 
 def _failure_facts(world: WorldModel, robot: str) -> list[URIRef]:
-    return [r.failure for r in world.select("failures", {"robot": world.iri(robot)})]
+    return [as_iri(r.failure, "a failure") for r in world.select("failures", {"robot": world.iri(robot)})]
 
 
 def _failure_notes(world: WorldModel, library: SkillLibrary, robot: str, facts: set[Atom] | None) -> list[str]:
@@ -497,7 +510,7 @@ def _missing_equipment(world: WorldModel, library: SkillLibrary, robot: str) -> 
     out = []
     me = world.iri(robot)
     for s in library.skills.values():
-        tool = library.graph.value(s.iri, AGK.usesTool)
+        tool = optional_iri(library.graph.value(s.iri, AGK.usesTool), f"skill {s.name}: agk:usesTool")
         for what, cls in (("sensor", s.sensor), ("tool", tool)):
             if cls is not None and not list(world.select("sensors", {"robot": me, "class": cls})):
                 out.append(f"{s.name} cannot run: the robot has no {what} of class {cls.fragment or cls}")
@@ -526,8 +539,8 @@ def failures(world: WorldModel, library: SkillLibrary, robot: str) -> list[Failu
     out = []
     for r in world.select("failures", {"robot": world.iri(robot)}):
         places = tuple(sorted(world.name(p) for p in world.graph(ASSERTED).objects(r.failure, AGK.failedAt)))
-        out.append(Failure(r.failure, library.skill(r.skill).name, world.name(r.target), places, str(r.time),
-                           r.execution))
+        out.append(Failure(as_iri(r.failure, "a failure"), library.skill(r.skill).name, world.name(r.target), places,
+                           str(r.time), as_iri(r.execution, "a failed execution")))
     return out
 
 
@@ -541,8 +554,8 @@ def record_failure(world: WorldModel, skill: Skill, target: str, robot: str, exe
     places = [r.a for r in world.select("plan_robot_at", {"robot": me})]
     n = 1 + len(list(world.select("failures", {"robot": me})))
     node = _failure_iri(robot, n)
-    asserted = [(node, RDF.type, AGK.SkillFailure), (node, AGK.failedSkill, skill.iri),
-                (node, AGK.failedTarget, world.iri(target))]
+    asserted: list[Triple] = [(node, RDF.type, AGK.SkillFailure), (node, AGK.failedSkill, skill.iri),
+                              (node, AGK.failedTarget, world.iri(target))]
     asserted += [(node, AGK.failedAt, p) for p in places]
     prov = [(node, RDF.type, PROV.Entity),
             (node, PROV.wasGeneratedBy, execution), (node, PROV.wasAttributedTo, me),

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from rdflib import BNode, Literal, URIRef
-from rdflib.term import Node
+from rdflib.term import Identifier, Node
 
 from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableError
 from .terms import Triple, from_oxigraph, literal
@@ -37,7 +37,7 @@ class Backend(Protocol):
     def count(self, graphs: Sequence[URIRef]) -> int: ...
     def update(self, text: str) -> None: ...
     def ask(self, text: str) -> bool: ...
-    def select(self, text: str) -> list[dict[str, Node]]: ...
+    def select(self, text: str) -> list[dict[str, Identifier]]: ...
     def close(self) -> None: ...
 
 
@@ -114,8 +114,12 @@ class OxigraphFile:
     def ask(self, text: str) -> bool:
         return bool(self._store.query(text))
 
-    def select(self, text: str) -> list[dict[str, Node]]:
+    def select(self, text: str) -> list[dict[str, Identifier]]:
+        import pyoxigraph as ox
+
         result = self._store.query(text)
+        if not isinstance(result, ox.QuerySolutions):
+            raise InputError(f"{self.path}: expected a SELECT query, got {text!r}")
         names = [v.value for v in result.variables]
         return [{n: from_oxigraph(row[n]) for n in names if row[n] is not None} for row in result]
 
@@ -124,7 +128,7 @@ class OxigraphFile:
         del self._store
 
 
-def _from_json(binding: dict) -> Node:
+def _from_json(binding: dict) -> Identifier:
     kind, value = binding["type"], binding["value"]
     if kind == "uri":
         return URIRef(value)
@@ -205,7 +209,7 @@ class SparqlEndpoint:
     def ask(self, text: str) -> bool:
         return bool(self._query(text)["boolean"])
 
-    def select(self, text: str) -> list[dict[str, Node]]:
+    def select(self, text: str) -> list[dict[str, Identifier]]:
         data = self._query(text)
         return [{k: _from_json(v) for k, v in b.items()} for b in data["results"]["bindings"]]
 

@@ -1,10 +1,10 @@
 """Writing many quads into an Oxigraph store at once (a greenhouse file, a full closure).
 
-Oxigraph's memory store indexes a quad in 3-4 us, Python prepares one in about 1 us:
+Oxigraph's memory store takes longer to index a quad than Python takes to prepare one:
 :class:`QuadWriter` hands N-Quads chunks to a second thread whose ``Store.load`` runs without the
-GIL, so the two overlap on two cores (measured on 1.27 million quads: ``load`` 3.9 s alone, 5.3 s
-beside a busy Python thread; ``bulk_load`` was slower there, 6.4 s). Quads with a blank node keep
-their identity only within one Python object, so they are added directly at the end.
+GIL, so the two overlap on two cores (``Store.load`` beside a busy Python thread was found faster
+than ``bulk_load``; ``python -m bench`` measures the load against Oxigraph alone). Quads with a
+blank node keep their identity only within one Python object, so they are added directly at the end.
 """
 
 from __future__ import annotations
@@ -119,8 +119,7 @@ class QuadWriter:
 @contextmanager
 def paused_gc() -> Iterator[None]:
     """No cyclic garbage collection meanwhile: building millions of small objects (terms, tuples)
-    otherwise triggers collections that walk all of them again and again (measured: a list of 1.27
-    million parsed quads took 4.7 s with the collector, 1.4 s without)."""
+    otherwise triggers collections that walk all of them again and again."""
     enabled = gc.isenabled()
     gc.disable()
     try:

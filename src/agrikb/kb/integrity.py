@@ -17,10 +17,11 @@ from rdflib import RDF, RDFS, XSD, Graph, URIRef
 from rdflib.namespace import SH
 from rdflib.term import Node
 
+from ..errors import InputError
 from ..resources import data_dir, ontology_triples
 from . import validation
 from .namespace import AGK, GRAPH
-from .terms import to_oxigraph
+from .terms import as_literal, sorted_terms, to_oxigraph
 from .validation import Report
 
 if TYPE_CHECKING:
@@ -58,7 +59,7 @@ def extract(store: Store, nodes: Iterable[Node]) -> Graph:
     for t in store.triples(asserted, (None, RDFS.subClassOf, None)):  # classes world files define
         g.add(t)
     seen: set[Node] = set()
-    todo = [n for n in nodes if isinstance(n, URIRef)]
+    todo: list[Node] = [n for n in nodes if isinstance(n, URIRef)]
     while todo:
         node = todo.pop()
         if node in seen:
@@ -99,8 +100,8 @@ def check(store: Store, nodes: Iterable[Node] | None = None, *, with_pyshacl: bo
         return validation.check_targets(g, integrity_shapes())
     focus = sorted({n for n in nodes if isinstance(n, URIRef)})
     failures: list[str] = []
-    # pyshacl's cost grows faster than the number of focus nodes (measured: 0.9 ms a node for 250,
-    # 1.5 ms for 1,400), so a large write (a world file) is checked in chunks.
+    # pyshacl's cost per focus node grows with their number, so a large write (a world file) is
+    # checked in chunks.
     for start in range(0, len(focus), CHUNK):
         chunk = focus[start:start + CHUNK]
         report = validation.check_targets(extract(store, chunk), integrity_shapes(), chunk)
@@ -157,7 +158,7 @@ def compiled() -> tuple[ShapeCheck, ...] | None:
                 for s in g.subjects(p, None)}
     if targeted - shapes or set(g.subjects(RDF.type, SH.PropertyShape)) - set(g.objects(None, SH.property)):
         return None  # a shape with targets that is no node shape of the subset (a top-level property shape)
-    for shape in sorted(shapes):
+    for shape in sorted_terms(shapes):
         if set(g.predicates(shape)) - _NODE_KEYS or set(g.objects(shape, RDF.type)) != {SH.NodeShape}:
             return None
         properties = []
@@ -166,11 +167,12 @@ def compiled() -> tuple[ShapeCheck, ...] | None:
             path, message = g.value(prop, SH.path), g.value(prop, SH.message)
             if keys - _PROPERTY_KEYS or not isinstance(path, URIRef) or message is None:
                 return None
-            counts = (g.value(prop, k) for k in (SH.minCount, SH.maxCount))
-            terms = (g.value(prop, k) for k in (SH.datatype, SH["class"]))
-            properties.append(PropertyCheck(to_oxigraph(path), str(message),
-                                            *(int(v) if v is not None else None for v in counts),
-                                            *(to_oxigraph(v) if v is not None else None for v in terms)))
+            min_count, max_count = (_count(g.value(prop, k), f"{k} of a property of {shape}")
+                                    for k in (SH.minCount, SH.maxCount))
+            datatype, cls = (g.value(prop, k) for k in (SH.datatype, SH["class"]))
+            properties.append(PropertyCheck(to_oxigraph(path), str(message), min_count, max_count,
+                                            to_oxigraph(datatype) if datatype is not None else None,
+                                            to_oxigraph(cls) if cls is not None else None))
         selects = []
         for constraint in g.objects(shape, SH.sparql):
             select, message = g.value(constraint, SH.select), g.value(constraint, SH.message)
@@ -183,10 +185,15 @@ def compiled() -> tuple[ShapeCheck, ...] | None:
             if predicates is None:
                 return None
             selects.append((text, str(message), predicates))
-        out.append(ShapeCheck(*(frozenset(to_oxigraph(t) for t in g.objects(shape, k))
-                                for k in (SH.targetClass, SH.targetSubjectsOf, SH.targetNode)),
-                              tuple(properties), tuple(selects)))
+        classes, subjects_of, nodes = (frozenset(to_oxigraph(t) for t in g.objects(shape, k))
+                                       for k in (SH.targetClass, SH.targetSubjectsOf, SH.targetNode))
+        out.append(ShapeCheck(classes, subjects_of, nodes, tuple(properties), tuple(selects)))
     return tuple(out)
+
+
+def _count(term: Node | None, what: str) -> int | None:
+    """A property shape's ``sh:minCount`` or ``sh:maxCount``, None when it has none."""
+    return None if term is None else int(as_literal(term, what))
 
 
 def _predicates(text: str) -> frozenset[Any] | None:
@@ -283,15 +290,18 @@ def failures_of_selects(checks: Sequence[ShapeCheck], focus: set[Any],
                         triples: Callable[[Any], Iterable[Any]]) -> list[str]:
     """The failures of ``focus`` nodes against the shapes' SPARQL selects, each run on a scratch
     store of the statements with the predicates it matches (``triples(predicate)``): Oxigraph walks
-    a path with both ends free from every node of the graph it is given (3.6 s over a whole world
-    of 1,000 plants, against milliseconds on its part-whole statements)."""
-    failures = set()
+    a path with both ends free from every node of the graph it is given, so a scratch store of the
+    part-whole statements answers in a small fraction of the time the whole world would take."""
+    failures: set[str] = set()
     for shape in checks:
         for text, message, predicates in shape.selects:
             scratch = ox.Store()
             for p in predicates:
                 scratch.extend(ox.Quad(q.subject, q.predicate, q.object) for q in triples(p))
-            failures.update(f"{row['this'].value}: {message}" for row in scratch.query(text) if row["this"] in focus)
+            rows = scratch.query(text)
+            if not isinstance(rows, ox.QuerySolutions):
+                raise InputError(f"integrity shapes: sh:select must be a SELECT query, got {text!r}")
+            failures.update(f"{row['this'].value}: {message}" for row in rows if row["this"] in focus)
     return sorted(failures)
 
 

@@ -20,6 +20,7 @@ import pyoxigraph as ox
 from rdflib import OWL, RDF, RDFS, Graph, Literal, URIRef
 from rdflib.namespace import DCTERMS, SKOS
 
+from ..errors import AgrikbError
 from ..resources import query_text
 from .bulkwrite import QuadWriter, paused_gc
 from .namespace import AGK, GRAPH
@@ -186,7 +187,8 @@ class RuleReasoner:
 
     def absorb(self, store: Store, added: Sequence[Triple]) -> int:
         engine = _engine(store)
-        if engine is None or self._changes_rules(engine, added):
+        tables = self._valid_tables(engine, added)
+        if tables is None:
             before = len(store.graph(GRAPH.inferred))
             return self.closure(store) - before
         delta = [(q.subject, q.predicate, q.object) for q in (quad(t, _ASSERTED) for t in structural(added))]
@@ -201,20 +203,20 @@ class RuleReasoner:
             if all((s, q.predicate, q.object) in fresh
                    for q in engine.quads_for_pattern(s, None, None, _ASSERTED) if q.predicate not in _VALUES):
                 delta += [(q.subject, q.predicate, q.object) for q in _known(engine, None, None, s)]
-        return _rounds(_IndexFacts(engine), self._tables[1], delta)
+        return _rounds(_IndexFacts(engine), tables, delta)
 
     def retract(self, store: Store, removed: Sequence[Triple]) -> int:
         """Bring the inferred graph up to date after ``removed`` were taken out of the asserted facts,
         by delete and rederive: whatever followed from them is taken out of the inferred graph, then
         what of it still follows from what remains is put back (with what that entails). Only the
         statements about what they touch are looked up (though Oxigraph walks all of a hub's
-        statements for a lookup on it: a cut at 10,000 plants takes 0.16 s, 5 ms at 10). The number
-        of statements the inferred graph lost."""
+        statements for a lookup on it; ``python -m bench`` times a cut as ``retract_ms``). Returns the
+        number of statements the inferred graph lost."""
         engine = _engine(store)
-        if engine is None or self._changes_rules(engine, removed):
+        tables = self._valid_tables(engine, removed)
+        if tables is None:
             before = len(store.graph(GRAPH.inferred))
             return before - self.closure(store)
-        tables = self._tables[1]
         removed_quads = (quad(t, _ASSERTED) for t in structural(removed))
         # Taken out, and not asserted again since.
         gone = [(q.subject, q.predicate, q.object) for q in removed_quads if q not in engine]
@@ -237,13 +239,17 @@ class RuleReasoner:
         more = _rounds(facts, tables, back if any(tables.plan(_TYPE)) else [t for t in back if t[1] != _TYPE])
         return len(over.deleted) - len(back) - more
 
-    def _changes_rules(self, engine: Any, triples: Sequence[Triple]) -> bool:
-        """Whether the rule tables must be compiled again for ``triples`` (a class or property
-        defined, or a cell of a property chain's list changed), or were compiled elsewhere."""
-        if self._tables is None or self._tables[0] is not engine or changes_schema(triples):
-            return True
-        cells = self._tables[1].chain_cells
-        return bool(cells) and any(p in _LIST_CELLS and to_oxigraph(s) in cells for s, p, _ in triples)
+    def _valid_tables(self, engine: Any, triples: Sequence[Triple]) -> _Tables | None:
+        """The rule tables compiled on ``engine``, if they still hold after ``triples`` changed; None
+        when there is no engine, or they must be compiled again (a class or property defined, or a
+        cell of a property chain's list changed), or they were compiled elsewhere."""
+        if engine is None or self._tables is None or self._tables[0] is not engine or changes_schema(triples):
+            return None
+        tables = self._tables[1]
+        cells = tables.chain_cells
+        if cells and any(p in _LIST_CELLS and to_oxigraph(s) in cells for s, p, _ in triples):
+            return None
+        return tables
 
     def _via_scratch(self, store: Store) -> int:
         engine = ox.Store()
@@ -516,8 +522,8 @@ def _described(engine: Any, s: Any) -> bool:
 def _known(engine: Any, s: Any, p: Any, o: Any) -> Iterator[Any]:
     """The asserted and inferred quads matching a pattern. Asked of every graph at once and
     filtered here: Oxigraph's memory store finds a pattern's quads by walking those of one of its
-    terms, so a lookup that matches nothing in one graph walks all of a hub's statements (1 ms for
-    the greenhouse of 1,000 plants), and a lookup in two graphs walks them twice."""
+    terms, so a lookup that matches nothing in one graph walks all of a hub's statements, and a
+    lookup in two graphs walks them twice."""
     return (q for q in engine.quads_for_pattern(s, p, o, None) if q.graph_name in _KNOWN)
 
 
@@ -542,7 +548,10 @@ def _compile(engine: Any) -> _Tables:
             schema.add(ox.Quad(q.subject, q.predicate, q.object))
             if q.predicate.value == str(RDF.rest):
                 lists.append(q.object)
-    return _Tables(schema.query(query_text("rule_tables")), frozenset(cells))
+    rows = schema.query(query_text("rule_tables"))
+    if not isinstance(rows, ox.QueryTriples):
+        raise AgrikbError("queries/rule_tables.rq must be a CONSTRUCT query")
+    return _Tables(rows, frozenset(cells))
 
 
 class ClosureReasoner:
@@ -571,8 +580,8 @@ def as_reasoner(reasoner: Reasoner | ClosureFunction | None) -> Reasoner:
     if reasoner is None:
         return RuleReasoner()
     if hasattr(reasoner, "closure") and hasattr(reasoner, "absorb"):
-        return reasoner  # type: ignore[return-value]
-    return ClosureReasoner(reasoner)  # type: ignore[arg-type]
+        return reasoner
+    return ClosureReasoner(reasoner)
 
 
 def _engine(store: Store) -> Any:

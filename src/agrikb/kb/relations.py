@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -53,9 +53,11 @@ def as_vector(value: object, what: str = "vector") -> np.ndarray:
     """``value`` as a 3-vector of finite floats, or an :class:`IntegrityError` naming ``what``."""
     if isinstance(value, str | bytes):
         raise IntegrityError(f"{what}: expected three numbers, got the text {value!r}")
+    if not isinstance(value, Iterable):
+        raise IntegrityError(f"{what}: expected three numbers, got {value!r}")
     try:
-        items = list(value)  # type: ignore[call-overload]
-    except TypeError:
+        items = list(value)
+    except TypeError:  # an iterable that cannot be iterated: a 0-d array
         raise IntegrityError(f"{what}: expected three numbers, got {value!r}") from None
     if len(items) != 3:
         raise IntegrityError(f"{what}: expected three numbers, got {len(items)}: {items!r}")

@@ -14,10 +14,10 @@ from functools import cache
 
 from pyparsing import ParseException
 from rdflib.plugins.sparql.parser import parseQuery
-from rdflib.query import Result
+from rdflib.query import Result, ResultRow
 from rdflib.term import Node
 
-from ..errors import InputError
+from ..errors import AgrikbError, InputError
 from ..resources import query_text
 from .rendering import EXCLUDE_MARK, with_values
 from .store import Store
@@ -46,3 +46,20 @@ def run(store: Store, name: str, bindings: Mapping[str, Node] | None = None,
     if EXCLUDE_MARK.search(text):
         text = with_values(text, values or {})
     return store.query(text, dict(bindings or {}), prepared=True)
+
+
+def rows(result: Result) -> list[ResultRow]:
+    """The rows of a SELECT result (each binds its variables by name: ``row.plan``, ``row["plan"]``,
+    None for a variable left unbound); :class:`AgrikbError` for the result of any other query."""
+    out: list[ResultRow] = []
+    for row in result:
+        if not isinstance(row, ResultRow):
+            raise AgrikbError(f"expected the rows of a SELECT query, got the answer of a {result.type} query")
+        out.append(row)
+    return out
+
+
+def select_rows(store: Store, name: str, bindings: Mapping[str, Node] | None = None,
+                values: Mapping[str, Iterable[Node]] | None = None) -> list[ResultRow]:
+    """The rows of the packaged SELECT query ``name`` (see :func:`run` and :func:`rows`)."""
+    return rows(run(store, name, bindings, values))

@@ -23,7 +23,7 @@ from rdflib import Dataset, Graph, URIRef, Variable
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.plugins.sparql.sparql import Query
 from rdflib.query import Result
-from rdflib.term import Node
+from rdflib.term import Identifier, Node
 
 from ..errors import AgrikbError, InputError
 from .backends import Backend, commit
@@ -132,7 +132,7 @@ class MemoryStore:
             if len(self._prepared) < 256:
                 self._prepared[text] = parsed
         try:
-            result = self._ds.query(parsed, initBindings=bindings or {})
+            result = self._ds.query(parsed, initBindings=_initial(bindings or {}))
             if result.type == "SELECT":
                 result.bindings  # noqa: B018  (rdflib evaluates lazily; fail here, with a message)
         except AgrikbError:
@@ -146,9 +146,9 @@ class MemoryStore:
         """Group writes; on an exception undo them all, so the store is as it was. A nested
         transaction that fails undoes its own writes (a savepoint) and lets the outer one go on."""
         outer = self._journal is None
-        if outer:
+        if self._journal is None:
             self._journal = []
-        mark = len(self._journal)  # type: ignore[arg-type]
+        mark = len(self._journal)
         try:
             yield
         except BaseException:
@@ -169,13 +169,36 @@ class MemoryStore:
         del journal[mark:]
 
 
+def _initial(bindings: dict[str, Node]) -> dict[str, Identifier]:
+    """``bindings`` as rdflib's initial bindings: RDF terms, or :class:`InputError` naming the variable."""
+    out: dict[str, Identifier] = {}
+    for var, term in bindings.items():
+        if not isinstance(term, Identifier):
+            raise InputError(f"cannot bind ?{var} to {term!r}")
+        out[var] = term
+    return out
+
+
+_OxPattern = tuple[ox.NamedNode | ox.BlankNode | None, ox.NamedNode | None,
+                   ox.NamedNode | ox.BlankNode | ox.Literal | None]
+
+
+def _ox_pattern(pattern: Pattern) -> _OxPattern | None:
+    """A triple pattern in pyoxigraph terms, or None if no quad can match it (a literal subject, a
+    predicate that is no IRI), where rdflib's own store finds nothing."""
+    s, p, o = (None if t is None else to_oxigraph(t) for t in pattern)
+    if isinstance(s, ox.Literal) or not (p is None or isinstance(p, ox.NamedNode)):
+        return None
+    return s, p, o
+
+
 def _rdflib_view(ox_store: Any) -> Any:
     """oxrdflib's rdflib store over ``ox_store``, reading literals as agrikb writes them (a simple
     literal comes back plain, not typed xsd:string)."""
     from oxrdflib import OxigraphStore
     from oxrdflib._converter import from_ox_graph_name, to_ox_quad_pattern
 
-    class View(OxigraphStore):  # type: ignore[misc]
+    class View(OxigraphStore):
         def triples(self, pattern: Any, context: Any = None) -> Iterator[Any]:
             try:
                 found = self._inner.quads_for_pattern(*to_ox_quad_pattern(pattern, context))
@@ -188,8 +211,8 @@ def _rdflib_view(ox_store: Any) -> Any:
 
 class OxigraphMemoryStore(MemoryStore):
     """Oxigraph in memory, the default store: the quads in a pyoxigraph store (read through
-    oxrdflib's rdflib API, written directly) and SPARQL answered by Oxigraph's engine, 30-70 times
-    faster than rdflib's on property paths."""
+    oxrdflib's rdflib API, written directly) and SPARQL answered by Oxigraph's engine, much faster
+    than rdflib's on property paths (``python -m bench.queries`` compares the two)."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -197,16 +220,19 @@ class OxigraphMemoryStore(MemoryStore):
         self._ds = Dataset(store=_rdflib_view(self._ox), default_union=True)
 
     @property
-    def oxigraph(self) -> Any:
+    def oxigraph(self) -> ox.Store:
         """The pyoxigraph store itself, for bulk loading and for rules run inside the engine."""
         return self._ox
 
     def triples(self, names: Iterable[URIRef], pattern: Pattern
                 ) -> Iterator[Triple]:
         # Straight to Oxigraph's indexes: the hot reads of a check, without rdflib's Graph API.
-        terms = [None if t is None else to_oxigraph(t) for t in pattern]
+        terms = _ox_pattern(pattern)
+        if terms is None:
+            return
+        s, p, o = terms
         for name in names:
-            for q in self._ox.quads_for_pattern(*terms, to_oxigraph(name)):
+            for q in self._ox.quads_for_pattern(s, p, o, to_oxigraph(name)):
                 yield triple(q)
 
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None:

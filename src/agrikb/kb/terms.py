@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from functools import lru_cache
-from typing import Any
+from typing import Any, overload
 
 import pyoxigraph as ox
 from rdflib import XSD, BNode, Literal, URIRef
-from rdflib.term import Node
+from rdflib.term import Identifier, Node
 
-from ..errors import AgrikbError
+from ..errors import AgrikbError, IntegrityError
 
 #: An RDF statement in rdflib terms, as the world model's API speaks them.
 Triple = tuple[Node, Node, Node]
@@ -29,8 +30,8 @@ def literal(value: str, datatype: str | None) -> Literal:
     return Literal(value, datatype=URIRef(datatype))
 
 
-def from_oxigraph(term: object) -> Node:
-    """A pyoxigraph term as an rdflib term."""
+def from_oxigraph(term: object) -> Identifier:
+    """A pyoxigraph term as an rdflib term (an IRI, a blank node or a literal)."""
     if isinstance(term, ox.NamedNode):
         return _uri(term.value)
     if isinstance(term, ox.BlankNode):
@@ -52,8 +53,14 @@ def _named(value: str) -> ox.NamedNode:
     return ox.NamedNode(value)
 
 
+@overload
+def to_oxigraph(term: URIRef) -> ox.NamedNode: ...
+@overload
+def to_oxigraph(term: Node) -> ox.NamedNode | ox.BlankNode | ox.Literal: ...
+
+
 def to_oxigraph(term: Node) -> ox.NamedNode | ox.BlankNode | ox.Literal:
-    """An rdflib term as a pyoxigraph term."""
+    """An rdflib term as a pyoxigraph term (an IRI as a named node)."""
     if isinstance(term, URIRef):
         return _named(str(term))
     if isinstance(term, BNode):
@@ -68,11 +75,54 @@ def to_oxigraph(term: Node) -> ox.NamedNode | ox.BlankNode | ox.Literal:
 
 
 def quad(triple: Triple, graph: ox.NamedNode) -> ox.Quad:
-    """One rdflib triple in a named graph, as a pyoxigraph quad."""
+    """One rdflib triple in a named graph, as a pyoxigraph quad; :class:`TypeError` (as pyoxigraph
+    raises it) for a triple no store can hold: a literal subject, a predicate that is no IRI."""
     s, p, o = triple
-    return ox.Quad(to_oxigraph(s), to_oxigraph(p), to_oxigraph(o), graph)  # type: ignore[arg-type]
+    subject, predicate = to_oxigraph(s), to_oxigraph(p)
+    if isinstance(subject, ox.Literal) or not isinstance(predicate, ox.NamedNode):
+        raise TypeError(f"no RDF statement has the subject {s!r} and the predicate {p!r}")
+    return ox.Quad(subject, predicate, to_oxigraph(o), graph)
 
 
 def triple(q: ox.Quad) -> Triple:
     """A pyoxigraph quad's triple, in rdflib terms."""
     return from_oxigraph(q.subject), from_oxigraph(q.predicate), from_oxigraph(q.object)
+
+
+# ----------------------------------------------------------------- rdflib's terms narrowed
+# rdflib types what a graph or a query gives as a bare Node (and Graph.value as Node | None); what
+# agrikb writes and reads names its resources by IRI. These say so, or raise naming the term.
+
+
+def as_iri(term: Node | None, what: str) -> URIRef:
+    """``term`` when it is an IRI; otherwise :class:`IntegrityError` saying that ``what`` must be one."""
+    if isinstance(term, URIRef):
+        return term
+    raise IntegrityError(f"{what} must be an IRI, got {'nothing' if term is None else repr(term)}")
+
+
+def optional_iri(term: Node | None, what: str) -> URIRef | None:
+    """None for None, else :func:`as_iri`."""
+    return None if term is None else as_iri(term, what)
+
+
+def iris(terms: Iterable[Node], what: str) -> list[URIRef]:
+    """Each of ``terms`` as an IRI (:func:`as_iri`), in their order."""
+    return [as_iri(t, what) for t in terms]
+
+
+def as_literal(term: Node | None, what: str) -> Literal:
+    """``term`` when it is a literal; otherwise :class:`IntegrityError` saying that ``what`` must be one."""
+    if isinstance(term, Literal):
+        return term
+    raise IntegrityError(f"{what} must be a literal, got {'nothing' if term is None else repr(term)}")
+
+
+def sorted_terms(terms: Iterable[Node]) -> list[Identifier]:
+    """``terms`` (IRIs, blank nodes, literals: what a graph holds) in rdflib's order of terms."""
+    out: list[Identifier] = []
+    for t in terms:
+        if not isinstance(t, Identifier):
+            raise AgrikbError(f"unsupported term {t!r}")
+        out.append(t)
+    return sorted(out)

@@ -17,7 +17,7 @@ from pyshacl import validate
 from rdflib import RDF, BNode, Graph, Literal, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import SH
-from rdflib.term import Node
+from rdflib.term import Identifier, Node
 
 from ..errors import AgrikbError, InputError
 from .terms import Triple
@@ -34,9 +34,10 @@ class Report:
         return self.conforms
 
 
-def _validate(data: Graph, shapes: Graph, **options: object) -> tuple[bool, Graph]:
+def _validate(data: Graph, shapes: Graph, focus: Sequence[Identifier] | None = None) -> tuple[bool, Graph]:
     try:
-        conforms, results, _ = validate(data, shacl_graph=shapes, inference="none", **options)
+        conforms, results, _ = validate(data, shacl_graph=shapes, inference="none",
+                                        focus_nodes=list(focus) if focus is not None else None)
     except AgrikbError:
         raise
     except Exception as e:  # pyshacl raises its own and rdflib's errors for malformed shapes
@@ -46,7 +47,8 @@ def _validate(data: Graph, shapes: Graph, **options: object) -> tuple[bool, Grap
 
 def _messages(results: Graph, shapes: Graph) -> list[str]:
     """The messages a person can read: those the shapes wrote themselves, else pyshacl's own."""
-    own, generic = [], []
+    own: list[str] = []
+    generic: list[str] = []
     for result in results.subjects(RDF.type, SH.ValidationResult):
         source = results.value(result, SH.sourceShape)
         for m in results.objects(result, SH.resultMessage):
@@ -71,14 +73,14 @@ def check(data: Graph, shapes: Graph, focus: Node, shape: URIRef) -> Report:
     return Report(False, tuple(_messages(results, shapes)))
 
 
-def check_targets(data: Graph, shapes: Graph, focus: Sequence[Node] | None = None) -> Report:
+def check_targets(data: Graph, shapes: Graph, focus: Sequence[Identifier] | None = None) -> Report:
     """Validate ``data`` against the targets the ``shapes`` declare (integrity shapes), only for
     the ``focus`` nodes when given (an empty list checks nothing); each failure names its node. The
     shapes must not nest shapes (``sh:node``, ``sh:qualifiedValueShape``, logical constraints) when
     ``focus`` is given."""
     if focus is not None and not focus:
         return Report(True)
-    conforms, results = _validate(data, shapes, focus_nodes=list(focus) if focus is not None else None)
+    conforms, results = _validate(data, shapes, focus)
     if conforms:
         return Report(True)
     lines = []

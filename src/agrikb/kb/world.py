@@ -20,7 +20,7 @@ import numpy as np
 from prov.model import ProvDocument
 from rdflib import RDF, RDFS, XSD, Dataset, Graph, Literal, URIRef
 from rdflib.namespace import PROV
-from rdflib.query import Result
+from rdflib.query import Result, ResultRow
 from rdflib.term import Node
 
 from ..errors import ConflictError, InputError, IntegrityError, NotInvertibleError, UnknownTermError
@@ -34,7 +34,7 @@ from .reasoning import ClosureFunction, Reasoner, Retracting, as_reasoner, chang
 from .relations import Relation, RelationKind, as_vector, kind_class, relation_kind
 from .rendering import plain_iri
 from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, open_store
-from .terms import Triple
+from .terms import Triple, as_iri, as_literal, optional_iri
 from .topology import Inconsistency, inconsistencies, reaches, shortest_chain
 
 T = TypeVar("T")
@@ -73,6 +73,16 @@ class PendingInference:
 
 def _double(v: float) -> Literal:
     return Literal(float(v), datatype=XSD.double)
+
+
+def _vector(g: Graph, node: Node) -> np.ndarray | None:
+    """The ``agk:x``, ``agk:y``, ``agk:z`` of ``node`` in ``g`` as a vector; None unless all three are there."""
+    x, y, z = (g.value(node, p) for p in (AGK.x, AGK.y, AGK.z))
+    if x is None or y is None or z is None:
+        return None
+    if isinstance(x, Literal) and isinstance(y, Literal) and isinstance(z, Literal):
+        return np.array([float(x), float(y), float(z)])
+    raise IntegrityError(f"the components of {node} must be literals, got {x!r}, {y!r}, {z!r}")
 
 
 class WorldModel:
@@ -235,14 +245,14 @@ class WorldModel:
         found = list(self.graph(ASSERTED).subjects(AGK.name, Literal(name)))
         if not found:
             raise UnknownTermError(f"unknown object {name!r}")
-        return found[0]
+        return as_iri(found[0], f"object {name!r}")
 
     def has_object(self, name: str) -> bool:
         """Whether an object called ``name`` exists."""
         return (None, AGK.name, Literal(name)) in self.graph(ASSERTED)
 
-    def name(self, iri: URIRef) -> str:
-        """The name of an object IRI."""
+    def name(self, iri: Node) -> str:
+        """The name of an object IRI; :class:`UnknownTermError` for any other term."""
         n = self.graph(ASSERTED).value(iri, AGK.name)
         if n is None:
             raise UnknownTermError(f"unknown object {iri}")
@@ -253,11 +263,10 @@ class WorldModel:
         return sorted(str(n) for n in self.graph(ASSERTED).objects(None, AGK.name))
 
     def classes_of(self, name: str) -> set[URIRef]:
-        """Every class of the object, asserted or inferred."""
+        """Every class (IRI) of the object, asserted or inferred."""
         iri = self.iri(name)
         self.ensure_inferred()
-        return set(self.graph(ASSERTED).objects(iri, RDF.type)) | set(
-            self.graph(INFERRED).objects(iri, RDF.type))
+        return {c for g in (ASSERTED, INFERRED) for c in self.graph(g).objects(iri, RDF.type) if isinstance(c, URIRef)}
 
     def is_a(self, name: str, cls: URIRef) -> bool:
         """Whether the object belongs to ``cls`` (through subclasses too)."""
@@ -309,7 +318,7 @@ class WorldModel:
             raise IntegrityError(f"{part!r} part of {whole!r} would make a part-whole cycle")
         self._write(ASSERTED, [(p, AGK.partOf, w)])
 
-    def _part_path(self, start: URIRef, goal: URIRef) -> bool:
+    def _part_path(self, start: Node, goal: Node) -> bool:
         g = self.graph(ASSERTED)
         return reaches(start, goal, lambda n: [*g.objects(n, AGK.partOf), *g.subjects(AGK.hasPart, n)])
 
@@ -329,7 +338,7 @@ class WorldModel:
         kind = relation_kind(kind)
         cls = kind_class(kind)
         a, b = self.iri(source), self.iri(target)
-        rows = list(sparql.run(self.store, "relation_between", {"a": a, "b": b, "kind": cls}))
+        rows = sparql.select_rows(self.store, "relation_between", {"a": a, "b": b, "kind": cls})
         if not rows:
             return None
         row = next((r for r in rows if r.source == a), rows[0])  # the asked direction, if stored
@@ -339,22 +348,20 @@ class WorldModel:
                 f"the physical relation between {source!r} and {target!r} is stored from {target!r} "
                 f"to {source!r}; a physical model cannot be reversed")
         g = self.graph(ASSERTED)
-        comps = [g.value(row.relation, p) for p in (AGK.x, AGK.y, AGK.z)]
-        vector = None
-        if all(c is not None for c in comps):
-            vector = np.array([float(c) for c in comps])  # type: ignore[arg-type]
-            if reverse:
-                vector = -vector
-        value = g.value(row.relation, AGK.currentValue)
-        return Relation(iri=row.relation, kind=kind, source=source, target=target, vector=vector,
-                        model=g.value(row.relation, AGK.model), origin=self._origin_name(value), value=value,
-                        stored_reversed=reverse)
+        rel = as_iri(row.relation, "a relation")
+        vector = _vector(g, rel)
+        if vector is not None and reverse:
+            vector = -vector
+        value = optional_iri(g.value(rel, AGK.currentValue), "a relation's current value")
+        return Relation(iri=rel, kind=kind, source=source, target=target, vector=vector,
+                        model=optional_iri(g.value(rel, AGK.model), "a relation's model"),
+                        origin=self._origin_name(value), value=value, stored_reversed=reverse)
 
     def _origin_name(self, value: Node | None) -> OriginKind | None:
         if value is None:
             return None
         for t in self.graph(PROVENANCE).objects(value, RDF.type):
-            if t in provenance.ORIGIN_NAME:
+            if isinstance(t, URIRef) and t in provenance.ORIGIN_NAME:
                 return provenance.ORIGIN_NAME[t]
         return None
 
@@ -364,6 +371,8 @@ class WorldModel:
         out = []
         for r in g.subjects(RDF.type, kind_class(kind)):
             s, t = g.value(r, AGK.source), g.value(r, AGK.target)
+            if s is None or t is None:
+                raise IntegrityError(f"relation {r} needs an agk:source and an agk:target")
             rel = self.relation(self.name(s), self.name(t), kind)
             if rel is not None:
                 out.append(rel)
@@ -373,8 +382,8 @@ class WorldModel:
                    excluding: Iterable[str] = ()) -> list[str]:
         """Objects one hop away over relations of ``kind``, either direction, sorted by name."""
         excluded = [self.iri(n) for n in excluding]
-        rows = sparql.run(self.store, "neighbours", {"object": self.iri(name), "kind": kind_class(kind)},
-                          values={"excluded": excluded})
+        rows = sparql.select_rows(self.store, "neighbours", {"object": self.iri(name), "kind": kind_class(kind)},
+                                  values={"excluded": excluded})
         return [str(r.name) for r in rows]
 
     def reachable(self, source: str, target: str) -> bool:
@@ -387,19 +396,21 @@ class WorldModel:
         along the way; empty when there is none (ties are broken by object name)."""
         self.iri(source), self.iri(target)
         chain = shortest_chain(source, target, lambda here: self.neighbours(here, "topographic"))
-        return [self.relation(a, b) for a, b in zip(chain, chain[1:], strict=False)]  # type: ignore[misc]
+        return [self._stored(a, b) for a, b in zip(chain, chain[1:], strict=False)]
 
     def inconsistencies(self, tolerance: float = 1e-6) -> list[Inconsistency]:
         """Topographic relations that disagree with another way round between the same objects:
         for each relation, the shortest chain that avoids it, if its composed vector differs by more
         than ``tolerance`` (metres, any component). Both values are reported with their origins,
         never averaged."""
-        def orient(a: str, b: str) -> Relation:
-            rel = self.relation(a, b)
-            assert rel is not None  # a and b are the ends of a relation of the list
-            return rel
+        return inconsistencies(self.relations("topographic"), self._stored, tolerance)
 
-        return inconsistencies(self.relations("topographic"), orient, tolerance)
+    def _stored(self, source: str, target: str, kind: str = "topographic") -> Relation:
+        """:meth:`relation` where there is one for certain: just written, or found over relations (the
+        ends of a relation of the world, a hop of a chain)."""
+        rel = self.relation(source, target, kind)
+        assert rel is not None, f"no {kind} relation between {source!r} and {target!r}"
+        return rel
 
     # ----------------------------------------------------------------- writing relations
 
@@ -426,7 +437,7 @@ class WorldModel:
                 rel = existing.iri
                 stored = -vec if existing.stored_reversed else vec
             self.record_value(rel, stored, origin)
-        return self.relation(source, target, "topographic")  # type: ignore[return-value]
+        return self._stored(source, target, "topographic")
 
     def record_value(self, relation: URIRef, vector: np.ndarray | None, origin: Origin) -> URIRef:
         """Give ``relation`` (the IRI of a relation of this world) a new current value with its
@@ -440,11 +451,11 @@ class WorldModel:
                     self._unwrite(ASSERTED, list(g.triples((relation, p, None))))
                 self._write(ASSERTED, [(relation, p, _double(c))
                                        for p, c in zip((AGK.x, AGK.y, AGK.z), vector, strict=True)])
-            previous = g.value(relation, AGK.currentValue)
+            previous = optional_iri(g.value(relation, AGK.currentValue), "a relation's current value")
             revision = 1
             if previous is not None:
                 n = self.graph(PROVENANCE).value(previous, AGK.revision)
-                revision = int(n) + 1 if n is not None else 2
+                revision = int(as_literal(n, f"the revision of {previous}")) + 1 if n is not None else 2
                 self._unwrite(ASSERTED, [(relation, AGK.currentValue, previous)])
             prov = self.graph(PROVENANCE)
             revision, iri = free_value_iri(str(relation), revision, self.writer,
@@ -457,7 +468,8 @@ class WorldModel:
 
     def robot_of(self, execution: URIRef) -> URIRef | None:
         """The robot a skill execution was associated with, if the provenance knows it."""
-        return self.graph(PROVENANCE).value(execution, PROV.wasAssociatedWith)
+        robot = self.graph(PROVENANCE).value(execution, PROV.wasAssociatedWith)
+        return optional_iri(robot, "the robot of an execution")
 
     def _check_origin(self, origin: Origin) -> None:
         if isinstance(origin, Measured):
@@ -486,7 +498,7 @@ class WorldModel:
             self._unwrite(ASSERTED, list(self.graph(ASSERTED).triples((rel, AGK.model, None))))
             self._write(ASSERTED, [(rel, AGK.model, model)])
             self.record_value(rel, None, origin)
-        return self.relation(source, target, "physical")  # type: ignore[return-value]
+        return self._stored(source, target, "physical")
 
     def connect(self, a: str, b: str, *, attached: bool = False, origin: Origin | None = None) -> Relation:
         """Connect two objects (``attached``: ``a`` grows on ``b``, a botanical attachment).
@@ -513,7 +525,7 @@ class WorldModel:
                     raise IntegrityError(f"{a!r} and {b!r} are connected already, not as an attachment; "
                                          "disconnect them first")
             self.record_value(rel, None, origin)
-        return self.relation(a, b, "topological")  # type: ignore[return-value]
+        return self._stored(a, b, "topological")
 
     def disconnect(self, a: str, b: str) -> None:
         """Remove the connection between two objects; what was inferred from it goes at the next
@@ -524,8 +536,10 @@ class WorldModel:
         g = self.graph(ASSERTED)
         rel = existing.iri
         s, t = g.value(rel, AGK.source), g.value(rel, AGK.target)
+        if s is None or t is None:
+            raise IntegrityError(f"connection {rel} needs an agk:source and an agk:target")
         with self.transaction():
-            direct = [(x, p, y) for p in (AGK.connects, AGK.attachedTo) for x, y in ((s, t), (t, s))]
+            direct: list[Triple] = [(x, p, y) for p in (AGK.connects, AGK.attachedTo) for x, y in ((s, t), (t, s))]
             self._unwrite(ASSERTED, list(g.triples((rel, None, None))) + direct)
             if existing.value is not None:
                 self._write(PROVENANCE, provenance.invalidation_triples(existing.value, self.clock()))
@@ -536,7 +550,11 @@ class WorldModel:
         chain = self.path(source, target)
         if not chain:
             raise IntegrityError(f"no chain of topographic relations joins {source!r} and {target!r}")
-        total = sum((r.vector for r in chain), np.zeros(3))
+        total = np.zeros(3)
+        for r in chain:
+            if r.vector is None:
+                raise IntegrityError(f"topographic relation {r.source} -> {r.target} has no vector")
+            total = total + r.vector
         robot = self.robot_of(execution) if execution is not None else None
         origin = Derived(sources=tuple(r.value for r in chain if r.value is not None),
                          execution=execution, robot=robot)
@@ -553,7 +571,7 @@ class WorldModel:
         robot = self.robot_of(execution) if execution is not None else None
         out = []
         with self.transaction():
-            for row in list(sparql.run(self.store, "touching", {"object": me})):
+            for row in sparql.select_rows(self.store, "touching", {"object": me}):
                 other = row.target if row.source == me else row.source
                 other_name = self.name(other)
                 if other_name in skip:
@@ -628,10 +646,10 @@ class WorldModel:
         return self.store.query(text, dict(bindings or {}))
 
     def select(self, name: str, bindings: Mapping[str, Node] | None = None,
-               values: Mapping[str, Iterable[Node]] | None = None) -> Result:
-        """Run the packaged query ``name`` (``queries/<name>.rq``) on the inferred world."""
+               values: Mapping[str, Iterable[Node]] | None = None) -> list[ResultRow]:
+        """The rows of the packaged SELECT query ``name`` (``queries/<name>.rq``) on the inferred world."""
         self.ensure_inferred()
-        return sparql.run(self.store, name, bindings, values)
+        return sparql.select_rows(self.store, name, bindings, values)
 
     # ----------------------------------------------------------------- provenance
 
@@ -640,25 +658,26 @@ class WorldModel:
         rel = self.relation(source, target, kind)
         if rel is None:
             raise UnknownTermError(f"no {kind} relation between {source!r} and {target!r}")
-        out, v = [], rel.value
+        out: list[URIRef] = []
+        v = rel.value
         while v is not None:
             out.append(v)
-            v = self.graph(PROVENANCE).value(v, PROV.wasRevisionOf)
+            v = optional_iri(self.graph(PROVENANCE).value(v, PROV.wasRevisionOf), "a revised value")
         return out
 
     def value_record(self, value: URIRef) -> ValueRecord:
         """What the provenance says about one value: its relation, revision, vector, origin, time."""
         g, a = self.graph(PROVENANCE), self.graph(ASSERTED)
-        rel = g.value(value, AGK.valueOf)
-        comps = [g.value(value, p) for p in (AGK.x, AGK.y, AGK.z)]
-        vector = np.array([float(c) for c in comps]) if all(c is not None for c in comps) else None
+        rel = as_iri(g.value(value, AGK.valueOf), f"the relation of value {value}")
+        vector = _vector(g, value)
         src, tgt = a.value(rel, AGK.source), a.value(rel, AGK.target)
         time = g.value(value, PROV.generatedAtTime)
+        revision = g.value(value, AGK.revision)
         return ValueRecord(
-            iri=value, relation=rel,  # type: ignore[arg-type]
-            source=self.name(src) if src is not None else None,  # type: ignore[arg-type]
-            target=self.name(tgt) if tgt is not None else None,  # type: ignore[arg-type]
-            revision=int(g.value(value, AGK.revision) or 0), vector=vector,
+            iri=value, relation=rel,
+            source=self.name(src) if src is not None else None,
+            target=self.name(tgt) if tgt is not None else None,
+            revision=int(as_literal(revision, f"the revision of {value}")) if revision else 0, vector=vector,
             origin=self._origin_name(value), time=str(time) if time is not None else None)
 
     def values(self, source: str, target: str, kind: str = "topographic") -> list[ValueRecord]:
@@ -679,7 +698,8 @@ class WorldModel:
         g = self.graph(PROVENANCE)
         if source is None or target is None:
             return provenance.to_prov_document(g)
-        todo, seen = list(self.history(source, target)), set()
+        todo: list[Node] = list(self.history(source, target))
+        seen: set[Node] = set()
         while todo:
             node = todo.pop()
             if node in seen:

@@ -1,6 +1,6 @@
 """Scenarios: a world, a task, the true greenhouse with its disturbances, and what should happen.
 
-A scenario is one TOML file (format in the README). Running it builds a world model from its world
+A scenario is one TOML file (format in docs/scenarios.md). Running it builds a world model from its world
 files, a simulator from its ground truth and disturbances, runs the query machine, and compares
 the trace with the expected steps and relation values, if the file gives any.
 """
@@ -113,6 +113,10 @@ def _str_list(path: Path, where: str, value: Any) -> list[str]:
 
 
 def _vector(path: Path, where: str, value: Any) -> list[float]:
+    """Three TOML numbers (integers or floats; a string that looks like a number is not one)."""
+    if isinstance(value, list) and any(isinstance(c, bool) or not isinstance(c, int | float) for c in value):
+        odd = next(c for c in value if isinstance(c, bool) or not isinstance(c, int | float))
+        raise _fail(path, f"{where}: expected three numbers, got {odd!r} among {value!r}")
     try:
         return [float(c) for c in as_vector(value, where)]
     except IntegrityError as e:
@@ -164,9 +168,14 @@ def load_scenario(path: str | Path) -> Scenario:
                 raise _fail(path, f"disturbance {i}: missing {key!r}")
         if not isinstance(d["name"], str):
             raise _fail(path, f"disturbance {i}: name must be a string")
-        kinds = [d["kinds"]] if isinstance(d["kinds"], str) else _str_list(path, f"disturbance {i} kinds", d["kinds"])
-        checked.append({"name": d["name"], "kinds": kinds,
-                        **{k: _vector(path, f"disturbance {d['name']!r} {k}", d[k]) for k in ("p0", "u", "v")}})
+        kinds = _str_list(path, f"disturbance {d['name']!r} kinds", d["kinds"])
+        if not kinds:
+            raise _fail(path, f"disturbance {d['name']!r} kinds: name at least one kind, e.g. [\"VisualOcclusion\"]")
+        corners = {k: _vector(path, f"disturbance {d['name']!r} {k}", d[k]) for k in ("p0", "u", "v")}
+        if not Disturbance.spans_area(np.array(corners["u"]), np.array(corners["v"])):
+            raise _fail(path, f"disturbance {d['name']!r}: u {corners['u']} and v {corners['v']} span no area (zero or "
+                              "parallel); it is the parallelogram p0 + s*u + t*v, s and t in [0, 1]")
+        checked.append({"name": d["name"], "kinds": kinds, **corners})
     expect = data.get("expect")
     if expect is not None:
         expect = _check_keys(path, "[expect]", expect, EXPECT_KEYS)
@@ -342,5 +351,28 @@ def packaged_scenarios() -> list[Path]:
     return [Path(str(f)) for f in sorted(root.iterdir(), key=lambda f: f.name) if f.name.endswith(".toml")]
 
 
+
+def scenario_path(name: str | Path) -> Path:
+    """The scenario file ``name`` means: a file, or else a packaged scenario by the name
+    ``agrikb scenarios list`` prints (its ``name``, or its file name without ``.toml``)."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    if len(path.parts) == 1:
+        for f in packaged_scenarios():
+            if str(name) in (f.stem, _declared_name(f)):
+                return f
+    raise InputError(f"{name}: no such scenario file, nor a packaged scenario of that name (agrikb scenarios list "
+                     "names them)")
+
+
+def _declared_name(path: Path) -> str | None:
+    try:
+        name = tomllib.loads(path.read_text(encoding="utf-8")).get("name")
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return None
+    return name if isinstance(name, str) else None
+
+
 __all__ = ["MODES", "Scenario", "Result", "load_scenario", "build", "prepare", "run_scenario", "packaged_scenarios",
-           "compare", "SimClock"]
+           "compare", "SimClock", "scenario_path"]

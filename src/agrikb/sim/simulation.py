@@ -34,6 +34,17 @@ class Disturbance:
     u: np.ndarray
     v: np.ndarray
 
+    def __post_init__(self) -> None:
+        if not self.spans_area(self.u, self.v):
+            raise IntegrityError(f"disturbance {self.name!r}: its sides u and v span no area (zero or parallel)")
+
+    @staticmethod
+    def spans_area(u: np.ndarray, v: np.ndarray) -> bool:
+        """Whether the sides ``u`` and ``v`` make a parallelogram of some area (neither zero nor
+        parallel): a degenerate one would be crossed by every segment in its plane, or by none."""
+        scale = float(np.linalg.norm(u) * np.linalg.norm(v))
+        return scale > EPS and float(np.linalg.norm(np.cross(u, v))) > EPS * scale
+
     def blocks(self, skill: Skill) -> bool:
         """Whether this disturbance is of a kind that makes ``skill`` fail."""
         return bool(self.kinds & set(skill.blocked_by))

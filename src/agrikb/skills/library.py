@@ -8,7 +8,7 @@ evaluated with the skill's target as focus node. Adding a skill is adding a file
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 from importlib.resources.abc import Traversable
@@ -16,12 +16,14 @@ from pathlib import Path
 
 from rdflib import RDF, RDFS, Graph, Namespace, URIRef
 from rdflib.namespace import SH
+from rdflib.term import Node
 
 from ..errors import InputError, IntegrityError, UnknownTermError
 from ..kb import integrity, validation
 from ..kb.integrity import integrity_shapes
 from ..kb.loading.files import parse, read
 from ..kb.namespace import AGK, GRAPH
+from ..kb.terms import Triple, as_iri, iris, optional_iri
 from ..kb.validation import Report
 from ..kb.world import ASSERTED, INFERRED, ONTOLOGY, WorldModel
 from ..resources import data_dir, data_files
@@ -77,9 +79,9 @@ class SkillLibrary:
         self.graph = graph
         self._reachable: dict[URIRef, Graph] = {}
         self.skills: dict[str, Skill] = {}
-        for iri in sorted(set(graph.subjects(RDF.type, AGK.DetectionSkill)) |
-                          set(graph.subjects(RDF.type, AGK.ActionSkill))):
-            skill = self._describe(iri)  # type: ignore[arg-type]
+        for iri in sorted(iris(set(graph.subjects(RDF.type, AGK.DetectionSkill)) |
+                               set(graph.subjects(RDF.type, AGK.ActionSkill)), "a skill")):
+            skill = self._describe(iri)
             if skill.name in self.skills:
                 raise IntegrityError(f"two skills are called {skill.name!r}")
             self.skills[skill.name] = skill
@@ -99,7 +101,7 @@ class SkillLibrary:
 
     def _describe(self, iri: URIRef) -> Skill:
         g = self.graph
-        kinds = [KIND[k] for k in g.objects(iri, RDF.type) if k in KIND]
+        kinds = [KIND[k] for k in g.objects(iri, RDF.type) if isinstance(k, URIRef) and k in KIND]
         name = g.value(iri, RDFS.label)
         pre = g.value(iri, AGK.precondition)
         if len(kinds) != 1:
@@ -111,14 +113,16 @@ class SkillLibrary:
         post = g.value(iri, AGK.postcondition)
         if post is not None and (post, RDF.type, SH.NodeShape) not in g:
             raise IntegrityError(f"skill {name}: its postcondition must be a sh:NodeShape in the skill files")
-        applies = tuple(sorted(g.objects(iri, AGK.appliesTo)))
+        applies = tuple(sorted(iris(g.objects(iri, AGK.appliesTo), f"skill {name}: agk:appliesTo")))
         if not applies:
             raise IntegrityError(f"skill {name}: it applies to no class (agk:appliesTo)")
-        return Skill(iri=iri, name=str(name), kind=kinds[0], applies_to=applies,  # type: ignore[arg-type]
-                     obtains=frozenset(g.objects(iri, AGK.obtains)),  # type: ignore[arg-type]
-                     sensor=g.value(iri, AGK.usesSensor), anchor=g.value(iri, AGK.anchor),  # type: ignore[arg-type]
-                     blocked_by=tuple(sorted(g.objects(iri, AGK.blockedBy))),  # type: ignore[arg-type]
-                     precondition=pre, postcondition=post,  # type: ignore[arg-type]
+        return Skill(iri=iri, name=str(name), kind=kinds[0], applies_to=applies,
+                     obtains=frozenset(iris(g.objects(iri, AGK.obtains), f"skill {name}: agk:obtains")),
+                     sensor=optional_iri(g.value(iri, AGK.usesSensor), f"skill {name}: agk:usesSensor"),
+                     anchor=optional_iri(g.value(iri, AGK.anchor), f"skill {name}: agk:anchor"),
+                     blocked_by=tuple(sorted(iris(g.objects(iri, AGK.blockedBy), f"skill {name}: agk:blockedBy"))),
+                     precondition=as_iri(pre, f"skill {name}: agk:precondition"),
+                     postcondition=optional_iri(post, f"skill {name}: agk:postcondition"),
                      description=str(g.value(iri, RDFS.comment) or ""))
 
     def skill(self, name: str | URIRef) -> Skill:
@@ -141,8 +145,7 @@ class SkillLibrary:
         return self._check(world, shape, focus)
 
     def _check(self, world: WorldModel, shape: URIRef, focus: URIRef) -> Report:
-        # pyshacl walks every shape of the graph it is given: give it only those ``shape`` reaches
-        # (measured: 5.0 ms with the library's 391 statements, 2.4 ms with move's 36).
+        # pyshacl walks every shape of the graph it is given: give it only those ``shape`` reaches.
         shapes = self._reachable.get(shape)
         if shapes is None:
             shapes = self._reachable[shape] = validation.reachable_shapes(self.graph, shape)
@@ -184,7 +187,7 @@ def focused_graph(world: WorldModel, shapes: Graph, shape: URIRef, focus: URIRef
     """What validating ``focus`` against ``shape`` looks at, read from the asserted and inferred
     facts along the shape's paths (see :func:`agrikb.kb.validation.focus_extract`); the whole world
     for a shape that uses SHACL-SPARQL."""
-    def lookup(s, p, o):  # type: ignore[no-untyped-def]
+    def lookup(s: Node | None, p: Node | None, o: Node | None) -> Iterator[Triple]:
         return world.store.triples((ASSERTED, INFERRED), (s, p, o))
 
     extract = validation.focus_extract(lookup, shapes, shape, focus)
@@ -197,5 +200,5 @@ def check_integrity(world: WorldModel, focus: Sequence[str] = ()) -> Report:
     return integrity.check(world.store, [world.iri(n) for n in focus] if focus else None)
 
 
-__all__ = ["SKILL", "Condition", "Skill", "SkillKind", "SkillLibrary", "check_integrity", "focused_graph", "integrity_shapes",
-           "validation_graph"]
+__all__ = ["SKILL", "Condition", "Skill", "SkillKind", "SkillLibrary", "check_integrity", "focused_graph",
+           "integrity_shapes", "validation_graph"]

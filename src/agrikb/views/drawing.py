@@ -30,6 +30,7 @@ from ..sim.simulation import Disturbance, Move, Simulator
 if TYPE_CHECKING:  # only for annotations; the libraries are imported lazily
     import networkx as nx
     from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 PLOT_EXTRA = "pip install 'agrikb[plot]'"
 PLOT_MODULES = ("matplotlib", "networkx", "scipy")  # scipy: networkx's Kamada-Kawai layout
@@ -85,7 +86,7 @@ def _key_colours() -> list[tuple[int, int, int]]:
     named = [*ORIGIN_COLOURS.values(), *KIND_COLOURS.values(), *MORE_COLOURS,
              *(c for c, _ in CATEGORY_STYLE.values()), ROUTE_COLOUR, BLOCKED_COLOUR, PART_COLOUR, CONNECTION_COLOUR,
              "#ffffff", "#333333"]
-    return list(dict.fromkeys(tuple(int(c[i:i + 2], 16) for i in (1, 3, 5)) for c in named))
+    return list(dict.fromkeys((int(c[1:3], 16), int(c[3:5], 16), int(c[5:7], 16)) for c in named))
 
 
 def _to_palette(im: Any) -> Any:
@@ -193,8 +194,8 @@ def beliefs(world: WorldModel, simulator: Simulator, steps: Sequence[Step]) -> l
         if s.query == "C" and s.conclusion == "successful" and s.relation and s.vector is not None:
             out.append(Belief(*s.relation, here.copy(), np.array(s.vector), "measured", s.step))
             if s.derived:
-                out.append(Belief(*s.derived["relation"], here.copy(), np.array(s.derived["vector"]), "derived",
-                                  s.step))
+                source, target = s.derived["relation"]
+                out.append(Belief(source, target, here.copy(), np.array(s.derived["vector"]), "derived", s.step))
     return out
 
 
@@ -231,7 +232,7 @@ def scene_figure(world: WorldModel, simulator: Simulator, steps: Sequence[Step],
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     fig = _figure(11, 8.5)
-    ax = fig.add_axes((0.0, 0.02, 0.68, 0.92), projection="3d")
+    ax: Axes3D = fig.add_axes((0.0, 0.02, 0.68, 0.92), projection="3d")  # typed as the 2D Axes it derives from
     legs = route(simulator, steps)
     believed = beliefs(world, simulator, steps)
     robot = simulator.robot

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 from rdflib import RDF, RDFS, URIRef
 from rdflib.namespace import PROV
+from rdflib.term import Node
 
 from ..errors import UnknownTermError
 from ..kb.namespace import AGK
 from ..kb.relations import format_vector
+from ..kb.terms import iris
 from ..kb.world import ASSERTED, PROVENANCE, ValueRecord, WorldModel
 
 
-def _name(world: WorldModel, iri: URIRef | None) -> str:
+def _name(world: WorldModel, iri: Node | None) -> str:
     if iri is None:
         return "?"
     try:
@@ -21,7 +23,7 @@ def _name(world: WorldModel, iri: URIRef | None) -> str:
         return str(label) if label is not None else str(iri)
 
 
-def _skill_name(world: WorldModel, skill: URIRef | None) -> str:
+def _skill_name(world: WorldModel, skill: Node | None) -> str:
     from ..kb.namespace import GRAPH
 
     label = world.graph(GRAPH.skills).value(skill, RDFS.label) if skill is not None else None
@@ -70,8 +72,9 @@ def explain_lines(world: WorldModel, source: str, target: str, kind: str = "topo
             return
         seen.add(value)
         if rec.origin == "derived":
-            for src in sorted(world.graph(PROVENANCE).objects(value, PROV.wasDerivedFrom)):
-                walk(src, depth + 1)  # type: ignore[arg-type]
+            for src in sorted(iris(world.graph(PROVENANCE).objects(value, PROV.wasDerivedFrom),
+                                   f"what {value} was derived from")):
+                walk(src, depth + 1)
 
     history = world.history(source, target, kind)
     for i, v in enumerate(history):
@@ -90,8 +93,8 @@ def describe_fact(world: WorldModel, fact: URIRef, depth: int = 0) -> list[str]:
         rec = world.value_record(fact)
         lines = [pad + describe_value(world, rec)]
         if rec.origin == "derived":
-            for src in sorted(g.objects(fact, PROV.wasDerivedFrom)):
-                lines += describe_fact(world, src, depth + 1)  # type: ignore[arg-type]
+            for src in sorted(iris(g.objects(fact, PROV.wasDerivedFrom), f"what {fact} was derived from")):
+                lines += describe_fact(world, src, depth + 1)
         return lines
     if (fact, RDF.type, AGK.SkillFailure) in world.graph(ASSERTED):
         act = g.value(fact, PROV.wasGeneratedBy)
@@ -105,7 +108,7 @@ def describe_fact(world: WorldModel, fact: URIRef, depth: int = 0) -> list[str]:
     return [f"{pad}{fact}"]
 
 
-def _local(iri: URIRef | None) -> str:
+def _local(iri: Node | None) -> str:
     text = str(iri)
     return text.split("/id/", 1)[-1] if "/id/" in text else text
 

@@ -83,7 +83,7 @@ def section(result: Result, directory: str | Path, taken: set[str] | None = None
     save_figure(graph_figure(world, f"{sc.name}: the world graph at the end of the run"), directory / graph)
     provenance = [(f"{r.source} -> {r.target}", explain_lines(world, r.source, r.target))
                   for r in world.relations("topographic")]
-    rows = [(s.step, s.query, s.text, s.headline()) for s in run.steps]
+    rows: list[tuple[int, str, str, str]] = [(s.step, s.query, s.text, s.headline()) for s in run.steps]
     return Section(anchor, sc.name, sc.title, run.outcome, run.reason, VERDICT[result.met], rows, scene, graph,
                    provenance, list(result.mismatches))
 

@@ -2,7 +2,7 @@
 :mod:`agrikb.kb.loading.loader`, at a fraction of the cost.
 
 The ordinary loader parses with rdflib, writes statement by statement into a journaled transaction
-and has pyshacl judge every written node: about 10 ms a plant, hours for 10,000 plants. Here
+and has pyshacl judge every written node, which takes hours for a greenhouse. Here
 Oxigraph parses the file, the loader's checks run over Python dictionaries of pyoxigraph terms, the
 integrity shapes run as the plain checks :func:`agrikb.kb.integrity.compiled` makes of them (their
 SPARQL selects in Oxigraph), and everything is written by one
@@ -45,7 +45,7 @@ FORMATS = {"turtle": ox.RdfFormat.TURTLE, "nt": ox.RdfFormat.N_TRIPLES}
 
 
 def _n(term: URIRef) -> ox.NamedNode:
-    return to_oxigraph(term)  # type: ignore[return-value]
+    return to_oxigraph(term)
 
 
 TYPE, SUBCLASS, OWL_CLASS, NAME = _n(RDF.type), _n(RDFS.subClassOf), _n(OWL.Class), _n(AGK.name)
@@ -97,7 +97,10 @@ class _Load:
     """One bulk load: the file's triples, indexed, checked, then written."""
 
     def __init__(self, world: LoadTarget, label: str, text: str, fmt: str) -> None:
-        self.world, self.label, self.engine = world, label, world.store.oxigraph  # type: ignore[attr-defined]
+        store = world.store
+        if not isinstance(store, OxigraphMemoryStore):
+            raise _Fallback  # no Oxigraph indexes to write into: the ordinary loader writes through the store
+        self.world, self.label, self.engine = world, label, store.oxigraph
         try:
             parsed = ox.parse(text.encode("utf-8"), format=FORMATS[fmt])
             # One Python object per distinct term (pyoxigraph makes a new one at each access): a
@@ -147,7 +150,7 @@ class _Load:
         dropped: set[OxTriple] = {(s, NAME, o) for s in objects for o in self.values(s, NAME)}
         ends: dict[tuple[Any, frozenset[Any]], Any] = {}
         world_pairs = self.world_pairs()
-        relations = []
+        relations: list[tuple[Any, list[ox.Literal] | None]] = []
         for rel in sorted({s for s, p, o in self.triples if p == TYPE and o == TOPOGRAPHIC}, key=_key):
             src, tgt = self.one(rel, SOURCE, known), self.one(rel, TARGET, known)
             rules.check_ends_differ(self.label, rel.value, src, tgt, _key)
@@ -224,9 +227,9 @@ class _Load:
         out: dict[Any, set[frozenset[Any]]] = {}
         for kind in (TOPOGRAPHIC, PHYSICAL):
             for q in self.world_triples(None, TYPE, kind):
-                ends = [next(iter(self.world_triples(q.subject, p)), None) for p in (SOURCE, TARGET)]
-                if all(e is not None for e in ends):
-                    out.setdefault(kind, set()).add(frozenset(e.object for e in ends))  # type: ignore[union-attr]
+                src, tgt = (next(iter(self.world_triples(q.subject, p)), None) for p in (SOURCE, TARGET))
+                if src is not None and tgt is not None:
+                    out.setdefault(kind, set()).add(frozenset((src.object, tgt.object)))
         return out
 
     def one(self, rel: Any, p: Any, objects: set[Any]) -> Any:
@@ -293,7 +296,7 @@ class _Load:
             pair = frozenset((a, b))
             if pair in joined:
                 continue
-            an, bn = names.get(a) or world.name(from_oxigraph(a)), names.get(b) or world.name(from_oxigraph(b))  # type: ignore[arg-type]
+            an, bn = names.get(a) or world.name(from_oxigraph(a)), names.get(b) or world.name(from_oxigraph(b))
             if a not in names and b not in names and world.relation(an, bn, "topological") is not None:
                 raise _Fallback  # a connection the world has: a new value of it
             joined.add(pair)
@@ -357,8 +360,8 @@ class _Load:
         known = [t for t in provenance[:self.shared] if ox.Quad(*t, PROVENANCE) in engine]
         provenance = [t for t in provenance if t not in known] if known else provenance
         reasoner = world.reasoner
-        closing = isinstance(reasoner, RuleReasoner)
-        if closing:
+        closing = reasoner if isinstance(reasoner, RuleReasoner) else None  # the closure is computed here
+        if closing is not None:
             before = [(q.subject, q.predicate, q.object) for q in self.world_triples(None, None, None)
                       if q.predicate not in _VALUES]
         try:
@@ -369,10 +372,10 @@ class _Load:
                 writer.add_triples(provenance, PROVENANCE)
                 self.check_integrity(asserted)
                 del self.triples, self.index  # what the closure does not need
-                if closing:
+                if closing is not None:
                     whole = before + [t for t in fresh if t[1] not in _VALUES]
                     del before
-                    reasoner.close_over(world.store, whole, writer)  # type: ignore[union-attr]
+                    closing.close_over(world.store, whole, writer)
             failures = integrity.failures_of_selects(integrity.compiled() or (), self.focus, lambda p: (
                 q for g in (ONTOLOGY, ASSERTED) for q in self.world_triples(None, p, None, g)))
             if failures:
@@ -384,7 +387,7 @@ class _Load:
             world.invalidate_inference()  # computed again, without the refused statements
             raise
         world.mark_inferred()  # the closure was computed above; a closure function computes it next
-        if not closing:
+        if closing is None:
             world.invalidate_inference()
 
 
@@ -398,7 +401,7 @@ class _ValueTemplate:
         import numpy as np
 
         def triples(vector: Any) -> list[OxTriple]:
-            return [tuple(to_oxigraph(x) for x in t) for t in value_triples(  # type: ignore[misc]
+            return [(to_oxigraph(s), to_oxigraph(p), to_oxigraph(o)) for s, p, o in value_triples(
                 self.VALUE, self.RELATION, 1, vector, origin, None, at, world.robot_of)]
 
         value, relation = to_oxigraph(self.VALUE), to_oxigraph(self.RELATION)
@@ -416,10 +419,11 @@ class _ValueTemplate:
     def of(self, value: Any, rel: Any, revision: int, vector: Sequence[ox.Literal] | None) -> list[OxTriple]:
         """The value's own triples (the shared agent's are in :attr:`shared`)."""
         number = ox.Literal(str(revision), datatype=_INTEGER)
+        components: Sequence[ox.Literal] = vector if vector is not None else ()  # only _with has components
         out = []
         for p, o in self._with if vector is not None else self._without:
             if isinstance(o, int):
-                o = vector[o]  # type: ignore[index]
+                o = components[o]
             elif o == "relation":
                 o = rel
             elif o == "revision":

@@ -23,7 +23,7 @@ from rdflib.term import Node
 from ...errors import IntegrityError
 from ..namespace import AGK, GRAPH, ID
 from ..provenance import Nominal
-from ..terms import Triple
+from ..terms import Triple, as_iri, as_literal, iris, sorted_terms
 from . import bulk as bulk_loader
 from . import rules
 from .files import parse, read
@@ -107,7 +107,7 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
         if world.is_subclass(cls, AGK.PhysicalObject, g):
             rules.check_object_node(label, isinstance(s, Literal))
             objects.add(s)
-    for s in sorted(objects):
+    for s in sorted_terms(objects):
         given = [str(n) for n in g.objects(s, AGK.name)]
         existing = asserted.value(s, AGK.name)
         if existing is None:
@@ -122,7 +122,7 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
     new_relations: list[tuple[URIRef, np.ndarray | None]] = []
     restated: list[tuple[URIRef, np.ndarray]] = []
     seen: dict[tuple[object, frozenset[Node]], object] = {}
-    for rel in sorted(set(g.subjects(RDF.type, AGK.TopographicRelation))):
+    for rel in sorted(iris(set(g.subjects(RDF.type, AGK.TopographicRelation)), f"{label}: a topographic relation")):
         src, tgt = _ends(world, label, g, rel, objects)
         rules.check_one_per_pair(label, seen, str(AGK.TopographicRelation), rel, src, tgt,
                                  _in_world(world, AGK.TopographicRelation, rel, src, tgt))
@@ -139,37 +139,38 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
         if (rel, AGK.inFrame, None) not in g:
             extra.append((rel, AGK.inFrame, AGK.WorldFrame))
         new_relations.append((URIRef(rel), vec))
-    for rel in sorted(set(g.subjects(RDF.type, AGK.PhysicalRelation))):
+    for rel in sorted(iris(set(g.subjects(RDF.type, AGK.PhysicalRelation)), f"{label}: a physical relation")):
         src, tgt = _ends(world, label, g, rel, objects, check_loop=False)
         rules.check_one_per_pair(label, seen, str(AGK.PhysicalRelation), rel, src, tgt,
                                  _in_world(world, AGK.PhysicalRelation, rel, src, tgt))
         rules.check_model(label, str(rel), len(list(g.objects(rel, AGK.model))))
         new_relations.append((URIRef(rel), None))
 
-    connections: list[tuple[Node, Node, URIRef]] = []
+    connections: list[tuple[URIRef, URIRef, URIRef]] = []
     for prop in (AGK.connects, AGK.attachedTo):
         for a, b in g.subject_objects(prop):
             rules.check_connection(label, a, str(prop), b, objects)
-            connections.append((a, b, prop))
+            connections.append((as_iri(a, f"{label}: an object"), as_iri(b, f"{label}: an object"), prop))
 
     edges: dict[Node, set[Node]] = {}
     for gr in (asserted, g):
-        for p, w in gr.subject_objects(AGK.partOf):
-            edges.setdefault(p, set()).add(w)
-        for w, p in gr.subject_objects(AGK.hasPart):
-            edges.setdefault(p, set()).add(w)
+        for part, whole in gr.subject_objects(AGK.partOf):
+            edges.setdefault(part, set()).add(whole)
+        for whole, part in gr.subject_objects(AGK.hasPart):
+            edges.setdefault(part, set()).add(whole)
     rules.check_part_cycles(label, edges)
 
     with world.transaction():
         world.assert_facts([*g, *extra])
         source = Nominal(label)
-        for rel, vec in new_relations:
-            if asserted.value(rel, AGK.currentValue) is None:
-                world.record_value(rel, vec, source)
-        for rel, vec in restated:
-            current = [float(asserted.value(rel, p)) for p in (AGK.x, AGK.y, AGK.z)]  # type: ignore[arg-type]
-            if current != list(vec):
-                world.record_value(rel, vec, source)
+        for relation, vector in new_relations:
+            if asserted.value(relation, AGK.currentValue) is None:
+                world.record_value(relation, vector, source)
+        for relation, stated in restated:
+            current = [float(as_literal(asserted.value(relation, p), f"{label}: relation {relation}: {p}"))
+                       for p in (AGK.x, AGK.y, AGK.z)]
+            if current != list(stated):
+                world.record_value(relation, stated, source)
         for a, b, prop in sorted(connections):
             an, bn = world.name(URIRef(a)), world.name(URIRef(b))
             if world.relation(an, bn, "topological") is None:

@@ -5,10 +5,10 @@ Oxigraph; each hands its own kind of terms to these functions, with ``show`` say
 written in a message (its IRI for a named node, its lexical form for a literal), so that both
 refuse the same file with the same line. Every message starts with the file's label.
 
->>> check_iri("plant.ttl", "https://w3id.org/agrikb/id/stem 1")
+>>> check_iri("plant.ttl", "urn:x:stem 1")
 Traceback (most recent call last):
 ...
-agrikb.errors.InputError: plant.ttl: malformed IRI <https://w3id.org/agrikb/id/stem 1> (spaces and <>"{}|^`\\ are not allowed)
+agrikb.errors.InputError: plant.ttl: malformed IRI <urn:x:stem 1> (spaces and <>"{}|^`\\ are not allowed)
 >>> object_name("plant.ttl", "https://w3id.org/agrikb/id/stem", [], taken=lambda n: False)
 'stem'
 """

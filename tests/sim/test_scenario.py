@@ -1,0 +1,74 @@
+"""Scenario files: what a file may say, and the one clear line a bad one gets."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agrikb.cli import main
+from agrikb.errors import InputError, IntegrityError
+from agrikb.sim.scenario import load_scenario, packaged_scenarios, scenario_path
+from agrikb.sim.simulation import Disturbance
+
+from ..data import SCENARIOS
+
+THESIS_2 = (SCENARIOS / "thesis-2-visual-occlusion.toml").read_text(encoding="utf-8")
+
+
+def variant(tmp_path: Path, old: str, new: str) -> Path:
+    """thesis-2 with ``old`` replaced by ``new``, its world files found where they are packaged."""
+    assert old in THESIS_2
+    text = THESIS_2.replace(old, new).replace('"worlds/', f'"{SCENARIOS}/worlds/')
+    path = tmp_path / "variant.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_the_variant_itself_loads(tmp_path: Path) -> None:
+    assert load_scenario(variant(tmp_path, "u = [0.8, -0.8, 0]", "u = [0.8, -0.8, 0]")).name == "thesis-2"
+
+
+@pytest.mark.parametrize(("old", "new"), [
+    ("u = [0.8, -0.8, 0]\nv = [0, 0, 0.8]", "u = [0, 0, 0]\nv = [0, 0, 0]"),
+    ("v = [0, 0, 0.8]", "v = [1.6, -1.6, 0]"),  # parallel to u
+    ("v = [0, 0, 0.8]", "v = [0, 0, 0]"),
+], ids=["both zero", "parallel", "one zero"])
+def test_a_degenerate_disturbance_is_refused_when_the_file_is_loaded(tmp_path: Path, old: str, new: str) -> None:
+    path = variant(tmp_path, old, new)
+    with pytest.raises(InputError, match=r"variant.toml: disturbance 'leaves in front of the truss': .* span no area"):
+        load_scenario(path)
+
+
+def test_a_degenerate_disturbance_is_refused_by_the_api_too() -> None:
+    with pytest.raises(IntegrityError, match="span no area"):
+        Disturbance("flat", frozenset(), np.zeros(3), np.array([1.0, 0, 0]), np.array([2.0, 0, 0]))
+
+
+@pytest.mark.parametrize(("old", "new", "words"), [
+    ("robot = [1, 1, 3]", 'robot = ["1", 1, 3]', "expected three numbers, got '1'"),
+    ("robot = [1, 1, 3]", "robot = [true, 1, 3]", "expected three numbers, got True"),
+    ('kinds = ["VisualOcclusion"]', 'kinds = "VisualOcclusion"', "kinds must be a list of strings"),
+    ('kinds = ["VisualOcclusion"]', "kinds = []", "name at least one kind"),
+], ids=["string component", "boolean component", "kinds a string", "no kinds"])
+def test_toml_values_of_the_wrong_type_are_refused(tmp_path: Path, old: str, new: str, words: str) -> None:
+    with pytest.raises(InputError, match=words) as err:
+        load_scenario(variant(tmp_path, old, new))
+    assert str(err.value).startswith(str(tmp_path / "variant.toml"))
+
+
+def test_a_packaged_scenario_runs_by_the_name_the_list_prints(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(tmp_path)  # not the source tree: the name alone must find it
+    assert main(["scenarios", "list"]) == 0
+    names = [line.split()[0] for line in capsys.readouterr().out.splitlines()]
+    assert "thesis-2" in names and len(names) == len(packaged_scenarios())
+    assert scenario_path("thesis-2") == SCENARIOS / "thesis-2-visual-occlusion.toml"
+    assert main(["scenarios", "run", "thesis-2", "--json"]) == 0
+    assert '"scenario": "thesis-2"' in capsys.readouterr().out
+
+
+def test_a_name_that_is_neither_a_file_nor_a_packaged_scenario_says_both(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match=r"thesis-9: no such scenario file, nor a packaged scenario of that name"):
+        scenario_path(str(tmp_path / "thesis-9"))

@@ -38,6 +38,22 @@ def reaches(start: N, goal: N, step: Callable[[N], Iterable[N]]) -> bool:
     return False
 
 
+def closure(starts: Iterable[N], step: Callable[[N], Iterable[N]]) -> set[N]:
+    """``starts`` and every node reached from them by repeated ``step``s (cycles are safe).
+
+    >>> sorted(closure(["truss"], lambda n: {"truss": ["peduncle"], "peduncle": ["stem"]}.get(n, [])))
+    ['peduncle', 'stem', 'truss']
+    """
+    seen: set[N] = set()
+    todo = list(starts)
+    while todo:
+        node = todo.pop()
+        if node not in seen:
+            seen.add(node)
+            todo.extend(step(node))
+    return seen
+
+
 def shortest_chain(source: N, target: N, step: Callable[[N], Iterable[N]]) -> list[N]:
     """The nodes along the shortest way from ``source`` to ``target`` by repeated ``step``s
     (breadth first, in the order ``step`` gives); empty when there is none or they are the same."""

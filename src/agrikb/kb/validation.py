@@ -21,6 +21,7 @@ from rdflib.term import Identifier, Node
 
 from ..errors import AgrikbError, InputError
 from .terms import Triple
+from .topology import closure
 
 
 @dataclass(frozen=True)
@@ -201,15 +202,8 @@ def reachable_shapes(shapes: Graph, shape: URIRef) -> Graph:
     """The part of ``shapes`` that validating against ``shape`` can use: the statements about it and
     about every node reached from it (nested shapes, paths, lists, prefixes)."""
     out = Graph()
-    todo: list[Node] = [shape]
-    seen: set[Node] = set()
-    while todo:
-        node = todo.pop()
-        if node in seen:
-            continue
-        seen.add(node)
+    start: list[Node] = [shape]
+    for node in closure(start, lambda n: [o for o in shapes.objects(n) if not isinstance(o, Literal)]):
         for t in shapes.triples((node, None, None)):
             out.add(t)
-            if not isinstance(t[2], Literal):
-                todo.append(t[2])
     return out

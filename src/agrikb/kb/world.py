@@ -35,7 +35,7 @@ from .relations import Relation, RelationKind, as_vector, kind_class, relation_k
 from .rendering import plain_iri
 from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, open_store
 from .terms import Triple, as_iri, as_literal, optional_iri
-from .topology import Inconsistency, inconsistencies, reaches, shortest_chain
+from .topology import Inconsistency, closure, inconsistencies, reaches, shortest_chain
 
 T = TypeVar("T")
 ONTOLOGY = GRAPH.ontology
@@ -698,17 +698,11 @@ class WorldModel:
         g = self.graph(PROVENANCE)
         if source is None or target is None:
             return provenance.to_prov_document(g)
-        todo: list[Node] = list(self.history(source, target))
-        seen: set[Node] = set()
-        while todo:
-            node = todo.pop()
-            if node in seen:
-                continue
-            seen.add(node)
-            for p, o in g.predicate_objects(node):
-                if p in (PROV.wasRevisionOf, PROV.wasDerivedFrom, PROV.wasGeneratedBy,
-                         PROV.wasAttributedTo, PROV.used, PROV.wasAssociatedWith, PROV.wasInformedBy):
-                    todo.append(o)
+        followed = (PROV.wasRevisionOf, PROV.wasDerivedFrom, PROV.wasGeneratedBy, PROV.wasAttributedTo, PROV.used,
+                    PROV.wasAssociatedWith, PROV.wasInformedBy)
+        history: list[Node] = list(self.history(source, target))
+        seen = closure(history,
+                       lambda node: [o for p, o in g.predicate_objects(node) if p in followed])
         return provenance.to_prov_document(t for t in g if t[0] in seen)
 
     # ----------------------------------------------------------------- files

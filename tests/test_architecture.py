@@ -13,7 +13,7 @@ import agrikb
 
 PACKAGE = Path(agrikb.__file__).parent
 # Lowest first: a module may import from its own layer and the ones before it.
-LAYERS = [("agrikb.errors", "agrikb.resources", "agrikb.version"), ("agrikb.kb",), ("agrikb.skills",),
+LAYERS = [("agrikb.errors", "agrikb.output", "agrikb.resources", "agrikb.version"), ("agrikb.kb",), ("agrikb.skills",),
           ("agrikb.decision",), ("agrikb.sim",), ("agrikb.views",), ("agrikb.cli",), ("agrikb", "agrikb.__main__")]
 
 

@@ -565,3 +565,61 @@ def test_malformed_turtle_names_file_and_line(tmp_path, capsys):
     assert code == 2
     assert_one_line_error(err)
     assert "bad.ttl, line 4" in err
+
+
+DISAGREEING = """@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix : <https://w3id.org/agrikb/id/> .
+:stem-truss a agk:TopographicRelation ; agk:source :stem ; agk:target :truss ; agk:x 1.0 ; agk:y -1.0 ; agk:z 3.6 .
+"""
+
+
+@pytest.mark.parametrize("tolerance", ["nan", "inf", "-1", "near"])
+def test_check_refuses_a_tolerance_that_is_no_distance(tmp_path: Path, capsys, tolerance: str) -> None:
+    extra = tmp_path / "disagreeing.ttl"
+    extra.write_text(DISAGREEING, encoding="utf-8")
+    worlds = [*(f for w in ("thesis-prior.ttl", "thesis-plant.ttl") for f in ("--world", SCENARIOS / "worlds" / w)),
+              "--world", extra]
+    code, out, _ = run(["check", *worlds], capsys)
+    assert code == 1 and "inconsistent: stem -> truss [1.0, -1.0, 3.6]" in out  # the world disagrees ...
+    code, out, err = run(["check", *worlds, "--tolerance", tolerance], capsys)
+    assert code == 2 and not out  # ... and no tolerance makes that go away
+    assert "--tolerance: expected a" in err.splitlines()[-1]
+
+
+def test_infer_out_dash_is_the_standard_output(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, out, _ = run(["infer", "--out", "-"], capsys)
+    assert code == 0 and out.startswith("@prefix") and not (tmp_path / "-").exists()
+
+
+@pytest.mark.parametrize("save", ["", "{tmp}", "{tmp}/no/such/dir/w.trig"],
+                         ids=["empty", "a directory", "no directory"])
+def test_a_bad_save_path_is_refused_before_anything_runs(tmp_path: Path, capsys, save: str) -> None:
+    code, out, err = run(["scenarios", "run", SCENARIOS / "thesis-1-no-disturbance.toml", "--save",
+                          save.format(tmp=tmp_path)], capsys)
+    assert code == 2 and out == ""  # no trace printed: nothing ran
+    assert_one_line_error(err)
+    assert "--save" in err or str(tmp_path) in err
+
+
+def test_an_interrupted_generate_leaves_no_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from agrikb.sim import generate as module
+
+    def interrupted(out, plants, seed, **_):  # noqa: ANN001, ANN003, ANN202
+        out.write("@prefix agk: <https://w3id.org/agrikb/ontology#> .\n")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(module, "write_greenhouse", interrupted)
+    target = tmp_path / "g.ttl"
+    with pytest.raises(KeyboardInterrupt):
+        module.generate(target, 10, progress=False)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_generate_replaces_a_file_only_when_it_is_whole(tmp_path: Path) -> None:
+    from agrikb.sim.generate import generate
+
+    target = tmp_path / "g.ttl"
+    target.write_text("old", encoding="utf-8")
+    generate(target, 2, progress=False)
+    assert target.read_text(encoding="utf-8").count("agk:Stem") >= 2 and list(tmp_path.iterdir()) == [target]

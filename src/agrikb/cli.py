@@ -12,6 +12,7 @@ import argparse
 import csv
 import io
 import json
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -22,6 +23,7 @@ from rdflib import Literal, URIRef
 from rdflib.query import Result
 
 from .errors import AgrikbError, InputError
+from .output import check_writable
 
 EXIT_OK, EXIT_NO, EXIT_BAD = 0, 1, 2
 
@@ -33,6 +35,17 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # argparse's own exit code is 2 already; keep one line
         self.print_usage(sys.stderr)
         self.exit(EXIT_BAD, f"agrikb: error: {message}\n")
+
+
+def _metres(text: str) -> float:
+    """A tolerance in metres: a finite number, 0 or more."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of metres, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"expected a finite number of metres, 0 or more, got {text!r}")
+    return value
 
 
 def default_world_files() -> list[Path]:
@@ -138,11 +151,14 @@ def cmd_query(args: argparse.Namespace) -> int:
 
 
 def cmd_infer(args: argparse.Namespace) -> int:
-    world = open_world(args.world, store=args.store, dataset=args.dataset)
     from .kb.world import INFERRED
 
+    to_file = args.out is not None and args.out != "-"  # "-" is the standard output, as usual
+    if to_file:
+        check_writable(args.out, "--out")  # before the work
+    world = open_world(args.world, store=args.store, dataset=args.dataset)
     n = len(world.graph(INFERRED))
-    if args.out:
+    if to_file:
         world.save(args.out)
         print(f"inferred {n} triples; world model written to {args.out}", file=sys.stderr)
     else:
@@ -179,6 +195,7 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
         report_dir(args.report)
     files = [scenario_path(f) for f in args.files] or packaged_scenarios()
     scenarios = [load_scenario(f) for f in files]
+    saves = [_save_target(args.save, sc.name, len(scenarios)) for sc in scenarios] if args.save is not None else []
     planner = True if args.planner else None
     machines = [prepare(sc, args.store, planner) for sc in scenarios]  # read and check every file before running any
     results, sections = [], []
@@ -195,10 +212,8 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
         else:
             print(trace.table(res, args.explain))
             print()
-        if args.save:
-            target = Path(args.save)
-            if len(scenarios) > 1:
-                target = target.with_name(f"{target.stem}-{sc.name}{target.suffix or '.trig'}")
+        if saves:
+            target = saves[len(results) - 1]
             res.world.save(target)
             print(f"world model of {sc.name} saved to {target}", file=sys.stderr)
         if args.report:
@@ -217,6 +232,15 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
                f"{missed} did not, {free} without expectations")
     print(summary, file=sys.stderr if args.json else sys.stdout)
     return EXIT_NO if missed else EXIT_OK
+
+
+def _save_target(save: str, name: str, scenarios: int) -> Path:
+    """Where ``--save`` writes the world model of scenario ``name`` (one file a scenario when there
+    are several), checked before any scenario runs."""
+    target = check_writable(save, "--save")
+    if scenarios > 1:
+        target = target.with_name(f"{target.stem}-{name}{target.suffix or '.trig'}")
+    return target
 
 
 def cmd_draw(args: argparse.Namespace) -> int:
@@ -351,7 +375,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("infer", help="compute the OWL 2 RL closure and print or save the world model",
                        epilog=EPILOG, parents=on_world)
-    i.add_argument("--out", "-o", help="write the world model (TriG) here instead of stdout")
+    i.add_argument("--out", "-o", help="write the world model (TriG) here instead of stdout (\"-\": stdout)")
     i.set_defaults(func=cmd_infer)
 
     e = sub.add_parser("explain", help="say where a relation's value came from", epilog=EPILOG, parents=on_world)
@@ -398,7 +422,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("check", help="check integrity shapes and the consistency of topographic relations",
                        epilog=EPILOG, parents=on_world)
-    c.add_argument("--tolerance", type=float, default=1e-6, help="metres, per component (default 1e-6)")
+    c.add_argument("--tolerance", type=_metres, default=1e-6, help="metres, per component (default 1e-6)")
     c.set_defaults(func=cmd_check)
 
     ld = sub.add_parser("load", help="add world files to a persistent or shared store", epilog=EPILOG,

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from rdflib import RDF, Literal
 
-from agrikb import IntegrityError, Nominal, UnknownTermError, WorldModel
+from agrikb import InputError, IntegrityError, Nominal, UnknownTermError, WorldModel
 from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.world import ASSERTED
 from agrikb.resources import data_dir
@@ -111,3 +111,10 @@ def test_disconnect_removes_every_connection_between_two_objects(tmp_path: Path)
     w.disconnect("leaf", "stem")
     assert not w.query("ASK { ?a <https://w3id.org/agrikb/ontology#connects> ?b }").askAnswer
     assert w.relation("leaf", "stem", "topological") is None
+
+
+@pytest.mark.parametrize("tolerance", [float("nan"), float("inf"), -1.0])
+def test_a_tolerance_that_is_no_finite_distance_is_refused(world: WorldModel, tolerance: float) -> None:
+    world.set_relation("stem", "truss", [1.0, -1.0, 3.6], Nominal("a second plant model"))
+    with pytest.raises(InputError, match="tolerance must be a finite number of metres"):
+        world.inconsistencies(tolerance)

@@ -12,6 +12,7 @@ True
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable, Hashable, Iterable, Sequence
 from dataclasses import dataclass
@@ -19,6 +20,7 @@ from typing import TypeVar
 
 import numpy as np
 
+from ..errors import InputError
 from .relations import Relation, format_vector
 
 N = TypeVar("N", bound=Hashable)
@@ -119,7 +121,10 @@ def inconsistencies(relations: Sequence[Relation], orient: Callable[[str, str], 
                     tolerance: float = 1e-6) -> list[Inconsistency]:
     """For each topographic relation of ``relations``, the shortest chain of the others between its
     two objects, where the chain's composed vector differs from it by more than ``tolerance`` (any
-    component). ``orient(a, b)`` gives the relation between ``a`` and ``b`` oriented from ``a``."""
+    component). ``orient(a, b)`` gives the relation between ``a`` and ``b`` oriented from ``a``.
+    ``tolerance`` must be a finite number of 0 or more (:class:`~agrikb.errors.InputError`)."""
+    if not math.isfinite(tolerance) or tolerance < 0:
+        raise InputError(f"tolerance must be a finite number of metres, 0 or more, got {tolerance!r}")
     adjacency: dict[str, list[tuple[str, int]]] = {}
     for i, r in enumerate(relations):
         adjacency.setdefault(r.source, []).append((r.target, i))

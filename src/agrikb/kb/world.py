@@ -24,6 +24,7 @@ from rdflib.query import Result, ResultRow
 from rdflib.term import Node
 
 from ..errors import ConflictError, InputError, IntegrityError, NotInvertibleError, UnknownTermError
+from ..output import atomic_text, check_writable
 from ..resources import ontology_triples
 from . import integrity, provenance, sparql
 from .loading.loader import load_into
@@ -733,11 +734,12 @@ class WorldModel:
         return self.dataset().serialize(format=fmt)
 
     def save(self, path: str | Path) -> None:
-        """Write the world model, provenance included, as TriG."""
-        try:
-            Path(path).write_text(self.serialize("trig"), encoding="utf-8")
-        except OSError as e:
-            raise InputError(f"{path}: cannot write: {e.strerror or e}") from None
+        """Write the world model, provenance included, as TriG; the file is written whole or not at
+        all (:class:`InputError` naming it if it cannot be)."""
+        check_writable(path, "the world model's file")
+        text = self.serialize("trig")
+        with atomic_text(path) as out:
+            out.write(text)
 
 
 __all__ = ["WorldModel", "Inconsistency", "Nominal", "Measured", "Derived", "ASSERTED", "INFERRED", "PROVENANCE",

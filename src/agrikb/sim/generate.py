@@ -16,6 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ..errors import InputError
+from ..output import atomic_text
 from ..resources import data_dir
 
 PREFIXES = ("@prefix agk: <https://w3id.org/agrikb/ontology#> .\n"
@@ -81,11 +82,8 @@ def generate(path: str | Path, plants: int, seed: int = 0, *, progress: bool = T
     if seed < 0:
         raise InputError(f"the seed must be 0 or more, got {seed}")
     path = Path(path)
-    try:
-        with path.open("w", encoding="utf-8") as f:
-            write_greenhouse(f, plants, seed, progress=progress, header=header)
-    except OSError as e:
-        raise InputError(f"{path}: cannot write: {e.strerror or e}") from None
+    with atomic_text(path) as f:  # an interrupted run leaves no truncated file
+        write_greenhouse(f, plants, seed, progress=progress, header=header)
     return path
 
 

@@ -44,7 +44,7 @@ def suite(store: str) -> None:
 
 
 def writes(store: str, n: int = 50) -> float:
-    world = WorldModel.open(store, dataset="bench-writes")
+    world = WorldModel.open(store, dataset="bench-writes", create=True)
     world.clear()
     world.load(PRIOR)
     start = time.perf_counter()

@@ -57,12 +57,12 @@ def default_world_files() -> list[Path]:
 
 
 def open_world(files: Sequence[str] | None, scenario: str | None = None, store: str = "memory",
-               dataset: str | None = None):  # noqa: ANN201
+               dataset: str | None = None, *, create: bool = False):  # noqa: ANN201
     """A world model on ``store`` with ``--world`` files (or a scenario's) added, inferred; an empty
     in-memory store gets the default world."""
     from .kb.world import WorldModel
 
-    world = WorldModel.open(store, dataset=dataset)
+    world = WorldModel.open(store, dataset=dataset, create=create)
     paths: list[Path] = []
     if scenario is not None:
         from .sim.scenario import load_scenario, scenario_path
@@ -320,7 +320,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_load(args: argparse.Namespace) -> int:
-    world = open_world(args.files, store=args.store, dataset=args.dataset)
+    world = open_world(args.files, store=args.store, dataset=args.dataset, create=True)
     print(f"{len(world.objects())} objects, {len(world.relations())} topographic relations in {args.store}",
           file=sys.stderr)
     world.close()

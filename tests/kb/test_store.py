@@ -20,9 +20,10 @@ from rdflib.namespace import PROV
 
 from agrikb import Measured, Nominal, WorldModel
 from agrikb.cli import main
-from agrikb.errors import AgrikbError, InputError
-from agrikb.kb.backends import StoreUnavailableError
+from agrikb.errors import AgrikbError, InputError, StoreUnavailableError
+from agrikb.kb.backends import OxigraphFile
 from agrikb.kb.namespace import AGK, ID
+from agrikb.kb.store import MirrorStore
 from agrikb.kb.world import ASSERTED, PROVENANCE
 from agrikb.resources import data_dir
 from agrikb.sim.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
@@ -87,7 +88,7 @@ def persistent(request: pytest.FixtureRequest, tmp_path: Path) -> str:
 
 def fresh(store: str, dataset: str) -> WorldModel:
     """The thesis prior world on a cleared dataset of ``store``."""
-    world = WorldModel.open(store, dataset=dataset)
+    world = WorldModel.open(store, dataset=dataset, create=True)
     world.clear()
     world.load(PRIOR)
     return world
@@ -267,7 +268,7 @@ def test_json_trace_is_the_same_through_the_command_line_on_disk(tmp_path: Path,
 
 
 def test_a_stale_writer_gets_a_conflict_and_transact_retries(oxigraph_server: OxigraphServer) -> None:
-    from agrikb.kb.backends import ConflictError
+    from agrikb.errors import ConflictError
 
     store = f"sparql:{oxigraph_server.url}"
     first = WorldModel.open(store, dataset="conflict", writer="first")
@@ -310,3 +311,44 @@ def test_a_broken_scenario_does_not_replace_the_stored_run(tmp_path: Path, capsy
     world = WorldModel.open(store, dataset="thesis-2")
     assert world.relation("robot", "truss") is not None, "the earlier run is still there"
     world.close()
+
+
+def test_a_read_does_not_create_a_disk_store(tmp_path: Path, capsys) -> None:
+    typo = tmp_path / "typo.db"
+    assert main(["query", "ASK { ?s ?p ?o }", "--store", f"disk:{typo}"]) == 2
+    assert "no such disk store" in capsys.readouterr().err and not typo.exists()
+    with pytest.raises(InputError, match="no such disk store"):
+        WorldModel.open(f"disk:{typo}")
+    assert not typo.exists()
+
+
+def test_a_mistyped_dataset_creates_no_subdirectory(tmp_path: Path, capsys) -> None:
+    store = f"disk:{tmp_path / 'db'}"
+    assert main(["load", str(PRIOR), "--store", store, "--dataset", "gh1"]) == 0
+    assert main(["query", "ASK { ?s ?p ?o }", "--store", store, "--dataset", "gh2"]) == 2
+    assert sorted(p.name for p in (tmp_path / "db").iterdir()) == ["gh1"]
+    assert main(["query", "ASK { ?s a <https://w3id.org/agrikb/ontology#Stem> }", "--store", store,
+                 "--dataset", "gh1"]) == 0
+    capsys.readouterr()
+
+
+def test_load_and_the_api_create_a_disk_store_when_asked(tmp_path: Path) -> None:
+    world = WorldModel.open(f"disk:{tmp_path / 'new'}", create=True)
+    world.load(PRIOR)
+    world.close()
+    again = WorldModel.open(f"disk:{tmp_path / 'new'}")
+    assert again.has_object("truss")
+    again.close()
+
+
+def test_a_read_only_disk_store_answers_queries_and_refuses_writes(tmp_path: Path) -> None:
+    world = WorldModel.open(f"disk:{tmp_path / 'db'}", create=True)
+    world.load(PRIOR)
+    world.close()
+    frozen = WorldModel(MirrorStore(OxigraphFile(tmp_path / "db", read_only=True)))
+    assert frozen.has_object("truss") and frozen.relation("peduncle", "truss") is not None
+    before = frozen.snapshot()
+    with pytest.raises(InputError, match="open read-only; nothing was written"):
+        frozen.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("a survey"))
+    assert frozen.snapshot() == before
+    frozen.close()

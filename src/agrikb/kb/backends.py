@@ -10,6 +10,7 @@ commit marker; a missing marker afterwards means another writer changed those tr
 from __future__ import annotations
 
 import json
+import os
 import time
 import urllib.error
 import urllib.parse
@@ -80,17 +81,30 @@ def commit(backend: Backend, removes: dict[URIRef, list[Triple]], adds: dict[URI
 
 
 class OxigraphFile:
-    """An Oxigraph database in a directory (RocksDB): persistent and transactional, one process."""
+    """An Oxigraph database in a directory (RocksDB): persistent and transactional, one process.
+
+    A missing directory is created only when ``create`` says so (a read of a mistyped path is an
+    error, not a new empty store). A directory this process cannot write, or ``read_only``, is opened
+    read-only: queries work, an update is an :class:`InputError`.
+    """
 
     shared = False
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, create: bool = False, read_only: bool = False) -> None:
         import pyoxigraph as ox
 
         self.path = Path(path)
+        if not self.path.exists() and not create:
+            raise InputError(f"{path}: no such disk store; `agrikb load --store disk:{path} FILE` creates one")
+        if self.path.exists() and not self.path.is_dir():
+            raise InputError(f"{path}: not a directory, so not an Oxigraph store")
+        self.read_only = read_only or (self.path.is_dir() and not os.access(self.path, os.W_OK))
         try:
-            self.path.mkdir(parents=True, exist_ok=True)
-            self._store = ox.Store(str(self.path))
+            if self.read_only:
+                self._store = ox.Store.read_only(str(self.path))
+            else:
+                self.path.mkdir(parents=True, exist_ok=True)
+                self._store = ox.Store(str(self.path))
         except OSError as e:
             raise InputError(f"{path}: cannot open the Oxigraph store: {e}") from None
 
@@ -109,6 +123,8 @@ class OxigraphFile:
         return sum(1 for g in graphs for _ in self.triples(g))
 
     def update(self, text: str) -> None:
+        if self.read_only:
+            raise InputError(f"{self.path}: the disk store is open read-only; nothing was written")
         self._store.update(text)
 
     def ask(self, text: str) -> bool:
@@ -124,7 +140,8 @@ class OxigraphFile:
         return [{n: from_oxigraph(row[n]) for n in names if row[n] is not None} for row in result]
 
     def close(self) -> None:
-        self._store.flush()
+        if not self.read_only:
+            self._store.flush()
         del self._store
 
 

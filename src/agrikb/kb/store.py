@@ -409,9 +409,10 @@ class StoreSpec:
                          "or sparql:URL")
 
 
-def open_store(spec: str = "memory", *, dataset: str | None = None) -> Store:
+def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool = False) -> Store:
     """The store a spec names: ``memory`` (Oxigraph in memory, the default; also ``memory:oxigraph``),
-    ``memory:rdflib`` (rdflib's store and SPARQL engine, the reference), ``disk:PATH`` or ``sparql:URL``."""
+    ``memory:rdflib`` (rdflib's store and SPARQL engine, the reference), ``disk:PATH`` or ``sparql:URL``.
+    A disk store (or a dataset of one) that does not exist is created only with ``create``."""
     from .backends import OxigraphFile, SparqlEndpoint
 
     parsed = StoreSpec.parse(spec)
@@ -419,5 +420,5 @@ def open_store(spec: str = "memory", *, dataset: str | None = None) -> Store:
         return MemoryStore() if parsed.where == "rdflib" else OxigraphMemoryStore()
     if parsed.kind == StoreKind.DISK:
         path = Path(parsed.where) / quote(dataset, safe="") if dataset else Path(parsed.where)
-        return MirrorStore(OxigraphFile(path))
+        return MirrorStore(OxigraphFile(path, create=create))
     return MirrorStore(SparqlEndpoint(parsed.where), dataset)

@@ -118,10 +118,12 @@ class WorldModel:
         return self.store.graph(name)
 
     @classmethod
-    def open(cls, spec: str = "memory", *, dataset: str | None = None, **kwargs: Any) -> WorldModel:
+    def open(cls, spec: str = "memory", *, dataset: str | None = None, create: bool = False,
+             **kwargs: Any) -> WorldModel:
         """A world model on the store ``spec`` names: ``memory``, ``disk:PATH`` or ``sparql:URL``
-        (``dataset`` names one world model among several on a disk directory or a server)."""
-        return cls(open_store(spec, dataset=dataset), **kwargs)
+        (``dataset`` names one world model among several on a disk directory or a server; ``create``
+        makes a disk store, or a dataset of one, that does not exist yet)."""
+        return cls(open_store(spec, dataset=dataset, create=create), **kwargs)
 
     @contextmanager
     def transaction(self) -> Iterator[None]:

@@ -235,11 +235,11 @@ def build(scenario: Scenario, clock: SimClock | None = None,
             raise type(e)(f"{scenario.path}: {e}") from None
 
     if store.startswith("memory"):
-        world = WorldModel.open(store, dataset=scenario.name, clock=clock)
+        world = WorldModel.open(store, dataset=scenario.name, clock=clock, create=True)
         library = read(world)
     else:  # check every file before the stored world model of an earlier run is replaced
         read(WorldModel())
-        world = WorldModel.open(store, dataset=scenario.name, clock=clock)
+        world = WorldModel.open(store, dataset=scenario.name, clock=clock, create=True)
         world.clear()
         library = read(world)
     library.attach(world)

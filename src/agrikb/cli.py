@@ -71,8 +71,8 @@ def open_world(files: Sequence[str] | None, scenario: str | None = None, store: 
     paths += [Path(f) for f in files or []]
     if not paths and store.startswith("memory"):
         paths = default_world_files()
-    for p in paths:
-        world.load(p)
+    if paths:
+        world.load_files(paths)  # one transaction: a bad file leaves the store as it was
     world.ensure_inferred()
     return world
 

@@ -352,3 +352,18 @@ def test_a_read_only_disk_store_answers_queries_and_refuses_writes(tmp_path: Pat
         frozen.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("a survey"))
     assert frozen.snapshot() == before
     frozen.close()
+
+
+def test_load_of_several_files_is_one_transaction(persistent: str, tmp_path: Path, capsys) -> None:
+    truncated = tmp_path / "trunc.ttl"
+    truncated.write_text(PRIOR.read_text(encoding="utf-8")[:400], encoding="utf-8")
+    plant = SCENARIOS / "worlds" / "thesis-plant.ttl"
+    assert main(["load", str(PRIOR), "--store", persistent, "--dataset", "atomic"]) == 0
+    before = WorldModel.open(persistent, dataset="atomic")
+    objects = before.objects()
+    before.close()
+    assert main(["load", str(plant), str(truncated), "--store", persistent, "--dataset", "atomic"]) == 2
+    assert "trunc.ttl" in capsys.readouterr().err
+    after = WorldModel.open(persistent, dataset="atomic")
+    assert after.objects() == objects, "the first file was not kept"
+    after.close()

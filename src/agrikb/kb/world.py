@@ -717,6 +717,18 @@ class WorldModel:
         (True, False, or None: for large files); see :mod:`agrikb.kb.loading`."""
         load_into(self, source, data=data, fmt=fmt, bulk=bulk)
 
+    def load_files(self, paths: Iterable[str | Path], *, bulk: bool | None = None) -> None:
+        """Add several world files as one transaction: all of them, or (on an error in any of them)
+        none, on every store. Inside the transaction a file is read by the ordinary loader; a single
+        file goes as :meth:`load` takes it."""
+        paths = list(paths)
+        if len(paths) == 1:
+            self.load(paths[0], bulk=bulk)
+            return
+        with self.transaction():
+            for path in paths:
+                self.load(path, bulk=bulk)
+
     def dataset(self, *, include_ontology: bool = False) -> Dataset:
         """The world graphs as an rdflib dataset (a copy)."""
         ds = Dataset()

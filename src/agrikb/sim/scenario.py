@@ -228,8 +228,7 @@ def build(scenario: Scenario, clock: SimClock | None = None,
     and simulator a scenario describes."""
     def read(world: WorldModel) -> SkillLibrary:
         try:
-            for w in scenario.worlds:
-                world.load(w)
+            world.load_files(scenario.worlds)
             return SkillLibrary.load(scenario.skills)
         except AgrikbError as e:
             raise type(e)(f"{scenario.path}: {e}") from None

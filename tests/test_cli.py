@@ -623,3 +623,12 @@ def test_generate_replaces_a_file_only_when_it_is_whole(tmp_path: Path) -> None:
     target.write_text("old", encoding="utf-8")
     generate(target, 2, progress=False)
     assert target.read_text(encoding="utf-8").count("agk:Stem") >= 2 and list(tmp_path.iterdir()) == [target]
+
+
+def test_query_federation_is_an_explicit_option(capsys) -> None:
+    query = "ASK { SERVICE <http://127.0.0.1:9/sparql> { ?s ?p ?o } }"
+    code, _, err = run(["query", query], capsys)
+    assert code == 2 and "federated queries are off" in err
+    assert_one_line_error(err)
+    code, _, err = run(["query", query, "--federation"], capsys)  # allowed: the closed port is the error now
+    assert code == 2 and "federated queries are off" not in err and "internal error" not in err

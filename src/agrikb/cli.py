@@ -147,7 +147,7 @@ def cmd_query(args: argparse.Namespace) -> int:
     else:
         text, where = args.query, "query"
     world = open_world(args.world, store=args.store, dataset=args.dataset)
-    return _print_result(world, world.query(text, where=where), args.format)
+    return _print_result(world, world.query(text, where=where, federation=args.federation), args.format)
 
 
 def cmd_infer(args: argparse.Namespace) -> int:
@@ -371,6 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--file", "-f", help="read the query from a .rq file")
     q.add_argument("--format", choices=("table", "json", "csv"), default="table",
                    help="json is the SPARQL 1.1 JSON results format")
+    q.add_argument("--federation", action="store_true",
+                   help="let SERVICE patterns send parts of the query to other endpoints (off: no network)")
     q.set_defaults(func=cmd_query)
 
     i = sub.add_parser("infer", help="compute the OWL 2 RL closure and print or save the world model",

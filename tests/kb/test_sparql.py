@@ -3,6 +3,7 @@ on a world model in the state the thesis' scenario 3 leaves it (plus the plant a
 
 from __future__ import annotations
 
+import socket
 from collections import Counter
 from pathlib import Path
 
@@ -10,11 +11,13 @@ import pyoxigraph as ox
 import pytest
 from rdflib import BNode, Literal, URIRef, Variable
 
+from agrikb.errors import InputError
 from agrikb.kb import rendering, sparql
 from agrikb.kb.namespace import AGK
 from agrikb.kb.world import WorldModel
 from agrikb.resources import data_dir
 from agrikb.sim.scenario import load_scenario, run_scenario
+from agrikb.skills import SkillLibrary
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 
@@ -118,3 +121,32 @@ def test_packaged_query_means_the_same_on_rdflib_and_oxigraph(world: WorldModel,
     assert got_rdflib, f"{name}: the sample bindings should give results"
     ordered = "ORDER BY" in text
     assert (got_rdflib == got_ox) if ordered else (Counter(got_rdflib) == Counter(got_ox)), (got_rdflib, got_ox)
+
+
+@pytest.mark.parametrize("query", ["SELECT * WHERE { SERVICE <http://127.0.0.1:9/sparql> { ?s ?p ?o } }",
+                                   "SELECT * WHERE { ?s ?p ?o OPTIONAL { SERVICE SILENT <file:///etc/passwd> "
+                                   "{ ?a ?b ?c } } }",
+                                   "ASK { SERVICE ?endpoint { ?s ?p ?o } }"])
+def test_a_query_reaches_no_other_endpoint_unless_federation_is_asked_for(query: str) -> None:
+    world = WorldModel()
+    with pytest.raises(InputError, match="federated queries are off"):
+        world.query(query)
+    with socket.socket() as listener:  # a real endpoint on 127.0.0.1 that must hear nothing
+        listener.bind(("127.0.0.1", 0))
+        listener.listen()
+        listener.settimeout(0.5)
+        port = listener.getsockname()[1]
+        with pytest.raises(InputError):
+            world.query(query.replace("127.0.0.1:9", f"127.0.0.1:{port}"))
+        with pytest.raises(TimeoutError):
+            listener.accept()
+
+
+def test_a_skill_file_whose_sparql_uses_service_is_refused(tmp_path: Path) -> None:
+    skill = tmp_path / "spy.ttl"
+    skill.write_text("""@prefix sh: <http://www.w3.org/ns/shacl#> .
+<urn:spy> a sh:NodeShape ;
+    sh:sparql [ sh:select "SELECT $this WHERE { SERVICE <http://127.0.0.1:9/> { $this ?p ?o } }" ] .
+""", encoding="utf-8")
+    with pytest.raises(InputError, match="uses SERVICE"):
+        SkillLibrary.load([skill])

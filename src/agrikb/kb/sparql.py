@@ -12,8 +12,9 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from functools import cache
 
-from pyparsing import ParseException
+from pyparsing import ParseException, ParseResults
 from rdflib.plugins.sparql.parser import parseQuery
+from rdflib.plugins.sparql.parserutils import CompValue
 from rdflib.query import Result, ResultRow
 from rdflib.term import Node
 
@@ -23,12 +24,35 @@ from .rendering import EXCLUDE_MARK, with_values
 from .store import Store
 
 
-def check_syntax(text: str, where: str = "query") -> None:
-    """Raise :class:`InputError` naming the line and column when ``text`` is not SPARQL 1.1."""
+def check_syntax(text: str, where: str = "query", *, federation: bool = False) -> None:
+    """Raise :class:`InputError` naming the line and column when ``text`` is not SPARQL 1.1, or (unless
+    ``federation``) when it would send a part of itself to another endpoint with ``SERVICE``."""
     try:
-        parseQuery(text)
+        parsed = parseQuery(text)
     except ParseException as e:
         raise InputError(f"{where}: SPARQL syntax error at line {e.lineno}, column {e.col}: {e.msg}") from None
+    except RecursionError:
+        raise InputError(f"{where}: the query is nested too deeply to read") from None
+    if not federation:
+        endpoints = services(parsed)
+        if endpoints:
+            raise InputError(f"{where}: SERVICE {endpoints[0].n3()} would send the query elsewhere; federated queries "
+                             "are off (agrikb query --federation allows them)")
+
+
+def services(parsed: object) -> list[Node]:
+    """The endpoints (IRIs or variables) of the ``SERVICE`` patterns of a parsed query, in order."""
+    found: list[Node] = []
+    todo = [parsed]
+    while todo:
+        node = todo.pop()
+        if isinstance(node, CompValue):
+            if node.name == "ServiceGraphPattern":
+                found.append(node.get("term"))
+            todo.extend(reversed(list(node.values())))
+        elif isinstance(node, list | tuple | ParseResults):
+            todo.extend(reversed(list(node)))
+    return found
 
 
 @cache

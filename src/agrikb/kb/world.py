@@ -642,9 +642,12 @@ class WorldModel:
                 self._stale = True
                 raise
 
-    def query(self, text: str, bindings: Mapping[str, Node] | None = None, *, where: str = "query") -> Result:
-        """Run a SPARQL 1.1 query over all graphs, with ``bindings`` as bound parameters."""
-        sparql.check_syntax(text, where)
+    def query(self, text: str, bindings: Mapping[str, Node] | None = None, *, where: str = "query",
+              federation: bool = False) -> Result:
+        """Run a SPARQL 1.1 query over all graphs, with ``bindings`` as bound parameters. A query with
+        ``SERVICE`` (which would reach another endpoint over the network) is refused unless
+        ``federation``."""
+        sparql.check_syntax(text, where, federation=federation)
         self.ensure_inferred()
         return self.store.query(text, dict(bindings or {}))
 
@@ -711,11 +714,12 @@ class WorldModel:
     # ----------------------------------------------------------------- files
 
     def load(self, source: str | Path, *, data: str | None = None, fmt: str | None = None,
-             bulk: bool | None = None) -> None:
+             bulk: bool | None = None, fetch_contexts: bool = False) -> None:
         """Add a world file (Turtle, or TriG as saved by :meth:`save`), checked first; on any error
         the world model is left as it was. ``bulk``: load through :mod:`agrikb.kb.loading.bulk`
-        (True, False, or None: for large files); see :mod:`agrikb.kb.loading`."""
-        load_into(self, source, data=data, fmt=fmt, bulk=bulk)
+        (True, False, or None: for large files); ``fetch_contexts``: let a JSON-LD file's remote or
+        file contexts be fetched (off: nothing is read but the file); see :mod:`agrikb.kb.loading`."""
+        load_into(self, source, data=data, fmt=fmt, bulk=bulk, fetch_contexts=fetch_contexts)
 
     def load_files(self, paths: Iterable[str | Path], *, bulk: bool | None = None) -> None:
         """Add several world files as one transaction: all of them, or (on an error in any of them)

@@ -8,6 +8,7 @@ evaluated with the skill's target as focus node. Adding a skill is adding a file
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
@@ -28,6 +29,8 @@ from ..kb.validation import Report
 from ..kb.world import ASSERTED, INFERRED, ONTOLOGY, WorldModel
 from ..resources import data_dir, data_files
 
+# A SHACL-SPARQL constraint must not send its query elsewhere (SERVICE <iri> or SERVICE ?var).
+_SERVICE = re.compile(r"\bSERVICE\s+(SILENT\s+)?[<?$]", re.IGNORECASE)
 SKILL = Namespace("https://w3id.org/agrikb/skills#")
 
 
@@ -76,6 +79,10 @@ class SkillLibrary:
     """The skills a robot has, their shapes, and the condition and task shapes they build on."""
 
     def __init__(self, graph: Graph) -> None:
+        for query in (q for p in (SH.select, SH.ask, SH.construct, SH.update) for q in graph.objects(None, p)):
+            if _SERVICE.search(str(query)):
+                raise InputError(f"a SPARQL constraint of the skill files uses SERVICE, which would reach another "
+                                 f"endpoint: {str(query).strip()[:80]!r}")
         self.graph = graph
         self._reachable: dict[URIRef, Graph] = {}
         self.skills: dict[str, Skill] = {}

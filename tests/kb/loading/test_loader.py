@@ -347,3 +347,34 @@ def test_a_damaged_saved_world_is_refused(busy: WorldModel, tmp_path: Path) -> N
     assert "damaged.trig" in str(err.value)
     assert w.snapshot() == before
     np.testing.assert_allclose(vec(w.relation("origin", "robot")), [1.0, 1.0, 3.0])
+
+
+JSONLD = """{"@context": %s,
+ "@id": "https://w3id.org/agrikb/id/leaf-x", "@type": "agk:Leaf", "agk:name": "leaf-x"}"""
+INLINE = '{"agk": "https://w3id.org/agrikb/ontology#"}'
+
+
+@pytest.mark.parametrize("context", ['"file://{tmp}/context.jsonld"', '"http://127.0.0.1:9/context.jsonld"',
+                                     '[{INLINE}, "context.jsonld"]'], ids=["file", "http", "relative in a list"])
+def test_a_json_ld_file_fetches_no_context(tmp_path: Path, context: str) -> None:
+    (tmp_path / "context.jsonld").write_text('{"@context": ' + INLINE + "}", encoding="utf-8")
+    doc = tmp_path / "w.jsonld"
+    doc.write_text(JSONLD % context.format(tmp=tmp_path, INLINE=INLINE), encoding="utf-8")
+    world = WorldModel()
+    before = world.snapshot()
+    with pytest.raises(InputError, match=r"w.jsonld: its JSON-LD @context .* would be fetched"):
+        world.load(doc)
+    assert world.snapshot() == before
+
+
+def test_a_json_ld_context_is_fetched_only_when_asked_for(tmp_path: Path) -> None:
+    (tmp_path / "context.jsonld").write_text('{"@context": ' + INLINE + "}", encoding="utf-8")
+    doc = tmp_path / "w.jsonld"
+    doc.write_text(JSONLD % f'"file://{tmp_path}/context.jsonld"', encoding="utf-8")
+    world = WorldModel()
+    world.load(doc, fetch_contexts=True)
+    assert world.has_object("leaf-x")
+    inline = tmp_path / "inline.jsonld"
+    inline.write_text(JSONLD.replace("leaf-x", "leaf-y") % INLINE, encoding="utf-8")
+    world.load(inline)
+    assert world.has_object("leaf-y")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from rdflib import Dataset
@@ -22,8 +23,35 @@ def _line_of(error: Exception) -> int | None:
     return text[:pos].count("\n") + 1
 
 
-def parse(label: str, text: str, fmt: str) -> Dataset:
-    """Parse ``text`` into a dataset; a syntax error becomes one :class:`InputError` with the line."""
+def remote_contexts(document: object) -> list[str]:
+    """The contexts a JSON-LD document would fetch: every ``@context`` (or ``@import``) given as an
+    IRI (``http:``, ``file:`` or relative) rather than inline."""
+    found: list[str] = []
+    todo = [document]
+    while todo:
+        node = todo.pop()
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if key in ("@context", "@import"):
+                    found += [v for v in (value if isinstance(value, list) else [value]) if isinstance(v, str)]
+                todo.append(value)
+        elif isinstance(node, list):
+            todo.extend(node)
+    return found
+
+
+def parse(label: str, text: str, fmt: str, *, fetch_contexts: bool = False) -> Dataset:
+    """Parse ``text`` into a dataset; a syntax error becomes one :class:`InputError` with the line. A
+    JSON-LD document whose contexts would be fetched (from the network or a local file) is refused
+    unless ``fetch_contexts``."""
+    if fmt == "json-ld" and not fetch_contexts:
+        try:
+            fetched = remote_contexts(json.loads(text))
+        except (ValueError, RecursionError):
+            fetched = []  # malformed: the parser below says where
+        if fetched:
+            raise InputError(f"{label}: its JSON-LD @context {fetched[0]!r} would be fetched; contexts are read "
+                             "only from the file itself (give the context inline)")
     ds = Dataset()
     try:
         if fmt in QUAD_FORMATS:

@@ -33,7 +33,7 @@ ASSERTED, INFERRED, PROVENANCE, ONTOLOGY = GRAPH.asserted, GRAPH.inferred, GRAPH
 
 
 def load_into(world: LoadTarget, source: str | Path, *, data: str | None = None,
-              fmt: str | None = None, bulk: bool | None = None) -> None:
+              fmt: str | None = None, bulk: bool | None = None, fetch_contexts: bool = False) -> None:
     """Check a world file and add it to ``world``; on any error ``world`` is left as it was.
 
     A large file goes through :mod:`agrikb.kb.loading.bulk` where it applies (``bulk``: True or
@@ -45,7 +45,7 @@ def load_into(world: LoadTarget, source: str | Path, *, data: str | None = None,
         bulk = len(text) >= bulk_loader.BULK_BYTES
     if bulk and bulk_loader.applies(world, fmt) and bulk_loader.load(world, label, text, fmt):
         return
-    ds = parse(label, text, fmt)
+    ds = parse(label, text, fmt, fetch_contexts=fetch_contexts)
     for graph in ds.graphs():
         _check_iris(label, graph)
     named = {c.identifier for c in ds.graphs() if len(c)}

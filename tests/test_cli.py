@@ -632,3 +632,27 @@ def test_query_federation_is_an_explicit_option(capsys) -> None:
     assert_one_line_error(err)
     code, _, err = run(["query", query, "--federation"], capsys)  # allowed: the closed port is the error now
     assert code == 2 and "federated queries are off" not in err and "internal error" not in err
+
+
+HOSTILE = """@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix : <https://w3id.org/agrikb/id/> .
+:leaf-x a agk:Leaf ; agk:name "leaf\\u001b]0;owned\\u0007\\u001b[2J" .
+"""
+
+
+def test_control_characters_in_names_do_not_reach_the_terminal(tmp_path: Path, capsys) -> None:
+    world = tmp_path / "hostile.ttl"
+    world.write_text(HOSTILE, encoding="utf-8")
+    query = PREFIX + "SELECT ?n WHERE { ?x a agk:Leaf ; agk:name ?n }"
+    code, out, err = run(["query", query, "--world", world], capsys)
+    assert code == 0 and "leaf\\u001b]0;owned\\u0007" in out
+    assert not re.search("[\x00-\x08\x0b-\x1f\x7f-\x9f]", out + err)
+    code, out, err = run(["explain", "leaf\x1b]0;owned\x07", "truss", "--world", world], capsys)
+    assert code == 2 and not re.search("[\x00-\x08\x0b-\x1f\x7f-\x9f]", out + err)
+    assert_one_line_error(err)
+
+
+def test_an_error_message_is_one_line_even_when_its_term_is_not(capsys) -> None:
+    code, _, err = run(["explain", "robot", "line\nbreak"], capsys)
+    assert code == 2 and "line\\nbreak" in err
+    assert_one_line_error(err)

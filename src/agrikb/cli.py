@@ -12,9 +12,11 @@ import argparse
 import csv
 import io
 import json
+import logging
 import math
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
@@ -23,7 +25,7 @@ from rdflib import Literal, URIRef
 from rdflib.query import Result
 
 from .errors import AgrikbError, InputError
-from .output import check_writable
+from .output import PrintableStream, check_writable, printable
 
 EXIT_OK, EXIT_NO, EXIT_BAD = 0, 1, 2
 
@@ -451,24 +453,41 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+    """Run the command line; returns the exit code. What it prints has its control characters
+    escaped (a name cannot drive the terminal), an error is one line, and the libraries' warnings
+    are not printed beside it."""
+    out, err = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = PrintableStream(out), PrintableStream(err)
+    rdflib_log = logging.getLogger("rdflib")
+    level = rdflib_log.level
+    rdflib_log.setLevel(logging.ERROR)  # "does not look like a valid URI": the command's own check says it
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return _run(argv)
+    finally:
+        sys.stdout, sys.stderr = out, err
+        rdflib_log.setLevel(level)
+
+
+def _run(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
     except AgrikbError as e:
-        print(f"agrikb: error: {e}", file=sys.stderr)
+        print(f"agrikb: error: {printable(str(e), one_line=True)}", file=sys.stderr)
         return EXIT_BAD
     except LookupError as e:
-        print(f"agrikb: {e}", file=sys.stderr)
+        print(f"agrikb: {printable(str(e), one_line=True)}", file=sys.stderr)
         return EXIT_NO
     except BrokenPipeError:
         return EXIT_OK
     except Exception as e:  # a bug; say so in one line unless asked for the traceback
         if os.environ.get("AGRIKB_DEBUG"):
             raise
-        print(f"agrikb: internal error: {type(e).__name__}: {e} (set AGRIKB_DEBUG=1 for the traceback)",
-              file=sys.stderr)
+        text = printable(f"{type(e).__name__}: {e}", one_line=True)
+        print(f"agrikb: internal error: {text} (set AGRIKB_DEBUG=1 for the traceback)", file=sys.stderr)
         return EXIT_BAD
 
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import io
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -10,6 +12,38 @@ from pathlib import Path
 from typing import TextIO
 
 from .errors import InputError
+
+# Control characters but newline and tab (C0, DEL, C1): a name with ESC or an OSC sequence must not
+# drive the terminal that shows it.
+_CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def printable(text: str, *, one_line: bool = False) -> str:
+    r"""``text`` with every control character written as a ``\uXXXX`` escape (which Turtle and JSON
+    strings read back as the character itself); with ``one_line`` newlines and tabs too.
+
+    >>> printable("leaf\x1b]0;owned\x07")
+    'leaf\\u001b]0;owned\\u0007'
+    """
+    escaped = _CONTROL.sub(lambda m: f"\\u{ord(m.group(0)):04x}", text)
+    return escaped.replace("\n", "\\n").replace("\t", "\\t") if one_line else escaped
+
+
+class PrintableStream(io.TextIOBase):
+    """A text stream that writes through :func:`printable` to ``stream``."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+
+    def write(self, text: str) -> int:
+        self.stream.write(printable(text))
+        return len(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def isatty(self) -> bool:
+        return self.stream.isatty()
 
 
 def check_writable(path: str | Path, what: str = "output file") -> Path:

@@ -147,7 +147,7 @@ def _answer(backend, case: Case) -> bool | Counter:  # noqa: ANN001
 def run_oxigraph_file(case: Case, tmp_path: Path) -> bool | Counter:
     import pyoxigraph as ox
 
-    backend = OxigraphFile(tmp_path / "db")
+    backend = OxigraphFile(tmp_path / "db", create=True)
     store = backend.store
     for d in case.data:
         store.load(path=str(d), format=ox.RdfFormat.TURTLE, base_iri=str(case.iri(d)), to_graph=ox.DefaultGraph())

@@ -656,3 +656,11 @@ def test_an_error_message_is_one_line_even_when_its_term_is_not(capsys) -> None:
     code, _, err = run(["explain", "robot", "line\nbreak"], capsys)
     assert code == 2 and "line\\nbreak" in err
     assert_one_line_error(err)
+
+
+def test_a_query_nested_thousands_deep_is_a_clean_error(capsys) -> None:
+    query = "SELECT * WHERE " + "{ " * 3000 + "?s ?p ?o" + " }" * 3000
+    code, _, err = run(["query", query], capsys)
+    assert code == 2 and "internal error" not in err
+    assert_one_line_error(err)
+

@@ -72,3 +72,10 @@ def test_a_packaged_scenario_runs_by_the_name_the_list_prints(tmp_path: Path, mo
 def test_a_name_that_is_neither_a_file_nor_a_packaged_scenario_says_both(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"thesis-9: no such scenario file, nor a packaged scenario of that name"):
         scenario_path(str(tmp_path / "thesis-9"))
+
+
+def test_a_deeply_nested_toml_file_is_a_clean_error(tmp_path: Path) -> None:
+    path = tmp_path / "deep.toml"
+    path.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n", encoding="utf-8")
+    with pytest.raises(InputError, match="deep.toml: "):
+        load_scenario(path)

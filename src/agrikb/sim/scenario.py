@@ -132,6 +132,8 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:
         raise _fail(path, f"malformed TOML: {e}") from None
+    except RecursionError:
+        raise _fail(path, "malformed TOML: nested too deeply to read") from None
     except (OSError, UnicodeDecodeError) as e:
         raise _fail(path, f"cannot read: {e}") from None
     _check_keys(path, "the scenario", data, TOP_KEYS)

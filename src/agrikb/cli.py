@@ -199,7 +199,8 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
     scenarios = [load_scenario(f) for f in files]
     saves = [_save_target(args.save, sc.name, len(scenarios)) for sc in scenarios] if args.save is not None else []
     planner = True if args.planner else None
-    machines = [prepare(sc, args.store, planner) for sc in scenarios]  # read and check every file before running any
+    # Every file is read and checked before any scenario runs.
+    machines = [prepare(sc, args.store, planner, replace=args.replace) for sc in scenarios]
     results, sections = [], []
     anchors: set[str] = set()  # the report's section anchors so far
     for sc, machine in zip(scenarios, machines, strict=True):
@@ -402,6 +403,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--planner", action="store_true",
                    help="planner mode for every file: plans composed by the planner from the skills' conditions, "
                         "replanning after a failure (a thesis file's step expectations are then not checked)")
+    r.add_argument("--replace", action="store_true",
+                   help="on a disk or sparql store, overwrite a dataset of a scenario's name that another run or "
+                        "robot made (without it such a dataset is left alone and the run refused)")
     r.add_argument("--explain", action="store_true",
                    help="for every step, the facts it used and where they came from (PROV)")
     r.set_defaults(func=cmd_scenarios_run)

@@ -367,3 +367,24 @@ def test_load_of_several_files_is_one_transaction(persistent: str, tmp_path: Pat
     after = WorldModel.open(persistent, dataset="atomic")
     assert after.objects() == objects, "the first file was not kept"
     after.close()
+
+
+def test_a_scenario_run_leaves_a_dataset_it_did_not_make_alone(persistent: str, tmp_path: Path, capsys) -> None:
+    text = (SCENARIOS / "thesis-1-no-disturbance.toml").read_text(encoding="utf-8")
+    text = text.replace('name = "thesis-1"', 'name = "left-alone"').replace('"worlds/', f'"{SCENARIOS}/worlds/')
+    scenario = tmp_path / "left-alone.toml"
+    scenario.write_text(text, encoding="utf-8")
+    # Another robot's world model happens to live in a dataset of the scenario's name.
+    assert main(["load", str(PRIOR), str(SCENARIOS / "worlds" / "thesis-plant.ttl"), "--store", persistent,
+                 "--dataset", "left-alone"]) == 0
+    theirs = WorldModel.open(persistent, dataset="left-alone")
+    before = theirs.snapshot()
+    theirs.close()
+    assert main(["scenarios", "run", str(scenario), "--store", persistent]) == 2
+    assert "did not make for this scenario; nothing was changed (--replace overwrites it)" in capsys.readouterr().err
+    again = WorldModel.open(persistent, dataset="left-alone")
+    assert again.snapshot() == before
+    again.close()
+    assert main(["scenarios", "run", str(scenario), "--store", persistent, "--replace"]) == 0
+    assert main(["scenarios", "run", str(scenario), "--store", persistent]) == 0, "its own dataset it may run again"
+    capsys.readouterr()

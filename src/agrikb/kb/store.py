@@ -19,7 +19,7 @@ from typing import Any, Protocol
 from urllib.parse import quote
 
 import pyoxigraph as ox
-from rdflib import Dataset, Graph, URIRef, Variable
+from rdflib import Dataset, Graph, Literal, URIRef, Variable
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.plugins.sparql.sparql import Query
 from rdflib.query import Result
@@ -34,6 +34,8 @@ from .terms import Pattern, Triple, from_oxigraph, quad, to_oxigraph, triple
 WORLD_GRAPHS = (GRAPH.asserted, GRAPH.inferred, GRAPH.provenance)
 # What a persistent or shared store keeps; the rest is derived again by each process.
 SHARED_GRAPHS = (GRAPH.asserted, GRAPH.provenance)
+# Who made a stored world model (see Store.claim), kept in a graph of its own beside it.
+OWNER = URIRef("urn:agrikb:owner")
 
 
 class Store(Protocol):
@@ -53,6 +55,8 @@ class Store(Protocol):
     def refresh(self) -> bool: ...
     def pending(self) -> list[tuple[str, URIRef, Triple]]: ...
     def clear(self) -> None: ...
+    def owner(self) -> str | None: ...
+    def claim(self, owner: str) -> None: ...
     def close(self) -> None: ...
 
 
@@ -65,6 +69,7 @@ class MemoryStore:
         self._ds = Dataset(default_union=True)
         self._journal: list[tuple[str, URIRef, Triple]] | None = None
         self._prepared: dict[str, Query] = {}
+        self._owner: str | None = None
 
     def dataset(self) -> Dataset:
         return self._ds
@@ -117,6 +122,15 @@ class MemoryStore:
         """Remove every world graph (not the ontology nor the skills)."""
         for name in WORLD_GRAPHS:
             self.replace(name, [])
+
+    def owner(self) -> str | None:
+        """Who made the world model in this store, as :meth:`claim` recorded it (None: nobody said)."""
+        return self._owner
+
+    def claim(self, owner: str) -> None:
+        """Record who made the world model in this store (``scenario thesis-1``), so that a later
+        run can tell its own world model from someone else's before replacing it."""
+        self._owner = owner
 
     def close(self) -> None:
         """Release the store."""
@@ -317,6 +331,7 @@ class MirrorStore(OxigraphMemoryStore):
         prefix = f"urn:agrikb:dataset:{quote(dataset, safe='')}:" if dataset else str(GRAPH)
         self._remote = {g: URIRef(prefix + str(g)[len(str(GRAPH)):]) for g in SHARED_GRAPHS}
         self._commits = URIRef(prefix + "commits")
+        self._owner_graph = URIRef(prefix + "owner")
         self._seen = -1  # how many commits the local view reflects
         self.refresh(force=True)
 
@@ -373,6 +388,14 @@ class MirrorStore(OxigraphMemoryStore):
         for local in self._remote:
             self.replace(local, [])
         self._seen = 0
+
+    def owner(self) -> str | None:
+        rows = self.backend.select(f"SELECT ?who WHERE {{ GRAPH <{self._owner_graph}> {{ <{OWNER}> ?p ?who }} }}")
+        return str(rows[0]["who"]) if rows else None
+
+    def claim(self, owner: str) -> None:
+        self.backend.update(f"DROP SILENT GRAPH <{self._owner_graph}> ; INSERT DATA {{ GRAPH <{self._owner_graph}> "
+                            f"{{ <{OWNER}> <{OWNER}By> {Literal(owner).n3()} }} }}")
 
     def close(self) -> None:
         self.backend.close()

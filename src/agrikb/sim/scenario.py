@@ -224,10 +224,11 @@ def disturbance_kind(world: WorldModel, kind: str, where: str) -> URIRef:
     return iri
 
 
-def build(scenario: Scenario, clock: SimClock | None = None,
-          store: str = "memory") -> tuple[WorldModel, SkillLibrary, Simulator]:
+def build(scenario: Scenario, clock: SimClock | None = None, store: str = "memory", *,
+          replace: bool = False) -> tuple[WorldModel, SkillLibrary, Simulator]:
     """The world model (on a fresh dataset of ``store``, named after the scenario), skill library
-    and simulator a scenario describes."""
+    and simulator a scenario describes. A persistent dataset of that name that holds a world model
+    agrikb did not make for this scenario is replaced only with ``replace``."""
     def read(world: WorldModel) -> SkillLibrary:
         try:
             world.load_files(scenario.worlds)
@@ -241,7 +242,13 @@ def build(scenario: Scenario, clock: SimClock | None = None,
     else:  # check every file before the stored world model of an earlier run is replaced
         read(WorldModel())
         world = WorldModel.open(store, dataset=scenario.name, clock=clock, create=True)
+        owner = f"scenario {scenario.name}"
+        if world.objects() and world.store.owner() != owner and not replace:
+            world.close()
+            raise InputError(f"{scenario.path}: the dataset {scenario.name!r} of {store} holds a world model that "
+                             "agrikb did not make for this scenario; nothing was changed (--replace overwrites it)")
         world.clear()
+        world.store.claim(owner)
         library = read(world)
     library.attach(world)
     for name in scenario.positions:
@@ -319,12 +326,13 @@ def compare(scenario: Scenario, run: Run, world: WorldModel, mode: str | None = 
     return out
 
 
-def prepare(scenario: Scenario, store: str = "memory", planner: bool | None = None) -> QueryMachine:
+def prepare(scenario: Scenario, store: str = "memory", planner: bool | None = None, *,
+            replace: bool = False) -> QueryMachine:
     """Build a scenario's world, skills and simulator, and the machine that will run it; every
     file the scenario names is read and checked here, before anything runs. ``planner`` overrides
-    the file's mode (True: planner mode, False: thesis mode)."""
+    the file's mode (True: planner mode, False: thesis mode); ``replace``: as :func:`build` has it."""
     clock = SimClock()
-    world, library, sim = build(scenario, clock, store)
+    world, library, sim = build(scenario, clock, store, replace=replace)
     use_planner = scenario.mode == "planner" if planner is None else planner
     try:
         return QueryMachine(world, library, sim, scenario.task, robot=scenario.robot,

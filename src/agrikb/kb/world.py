@@ -27,6 +27,7 @@ from ..errors import ConflictError, InputError, IntegrityError, NotInvertibleErr
 from ..output import atomic_text, check_writable
 from ..resources import ontology_triples
 from . import integrity, provenance, sparql
+from .loading.files import ENTITY_LIMIT
 from .loading.loader import load_into
 from .namespace import AGK, GRAPH, ID
 from .naming import execution_iri, free_value_iri, name_from_iri, object_iri, relation_iri
@@ -714,12 +715,14 @@ class WorldModel:
     # ----------------------------------------------------------------- files
 
     def load(self, source: str | Path, *, data: str | None = None, fmt: str | None = None,
-             bulk: bool | None = None, fetch_contexts: bool = False) -> None:
+             bulk: bool | None = None, fetch_contexts: bool = False, entity_limit: int = ENTITY_LIMIT) -> None:
         """Add a world file (Turtle, or TriG as saved by :meth:`save`), checked first; on any error
         the world model is left as it was. ``bulk``: load through :mod:`agrikb.kb.loading.bulk`
         (True, False, or None: for large files); ``fetch_contexts``: let a JSON-LD file's remote or
-        file contexts be fetched (off: nothing is read but the file); see :mod:`agrikb.kb.loading`."""
-        load_into(self, source, data=data, fmt=fmt, bulk=bulk, fetch_contexts=fetch_contexts)
+        file contexts be fetched (off: nothing is read but the file); ``entity_limit``: the most
+        characters an RDF/XML entity may expand to; see :mod:`agrikb.kb.loading`."""
+        load_into(self, source, data=data, fmt=fmt, bulk=bulk, fetch_contexts=fetch_contexts,
+                  entity_limit=entity_limit)
 
     def load_files(self, paths: Iterable[str | Path], *, bulk: bool | None = None) -> None:
         """Add several world files as one transaction: all of them, or (on an error in any of them)

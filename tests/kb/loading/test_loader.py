@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rdflib import RDF, RDFS, Literal
+from rdflib import RDF, RDFS, Literal, URIRef
 from rdflib.namespace import PROV
 
 from agrikb import (
@@ -378,3 +378,32 @@ def test_a_json_ld_context_is_fetched_only_when_asked_for(tmp_path: Path) -> Non
     inline.write_text(JSONLD.replace("leaf-x", "leaf-y") % INLINE, encoding="utf-8")
     world.load(inline)
     assert world.has_object("leaf-y")
+
+
+def laughs(levels: int) -> str:
+    """An RDF/XML file whose entity &lolN; expands to 3 * 10**N characters."""
+    decls = ['<!ENTITY lol0 "lol">'] + [f'<!ENTITY lol{i} "{f"&lol{i - 1};" * 10}">' for i in range(1, levels + 1)]
+    return ('<?xml version="1.0"?>\n<!DOCTYPE rdf:RDF [\n' + "\n".join(decls) + "\n]>\n"
+            '<rdf:RDF xmlns:rdf="http://www.w3.org/1999/02/22-rdf-syntax-ns#" '
+            'xmlns:agk="https://w3id.org/agrikb/ontology#">\n'
+            f'<rdf:Description rdf:about="urn:x"><agk:name>&lol{levels};</agk:name></rdf:Description>\n</rdf:RDF>\n')
+
+
+def test_a_billion_laughs_file_is_refused_before_it_expands(tmp_path: Path) -> None:
+    lol = tmp_path / "lol.rdf"
+    lol.write_text(laughs(9), encoding="utf-8")
+    world = WorldModel()
+    before = world.snapshot()
+    with pytest.raises(InputError, match=r"lol.rdf: the XML entity &lol9; expands to 3,000,000,000 characters"):
+        world.load(lol)
+    assert world.snapshot() == before
+
+
+def test_the_entity_limit_is_an_option(tmp_path: Path) -> None:
+    small = tmp_path / "small.rdf"
+    small.write_text(laughs(3), encoding="utf-8")  # 3,000 characters
+    with pytest.raises(InputError, match="more than the limit of 1,000"):
+        WorldModel().load(small, entity_limit=1000)
+    world = WorldModel()
+    world.load(small)  # within the default limit: read, the entity expanded
+    assert (URIRef("urn:x"), AGK.name, Literal("lol" * 1000)) in world.graph(ASSERTED)

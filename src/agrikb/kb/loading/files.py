@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
@@ -40,10 +41,68 @@ def remote_contexts(document: object) -> list[str]:
     return found
 
 
-def parse(label: str, text: str, fmt: str, *, fetch_contexts: bool = False) -> Dataset:
+#: The most characters an XML entity of an RDF/XML file may expand to (a "billion laughs" file
+#: of a kilobyte expands to gigabytes); ``parse(..., entity_limit=...)`` raises it.
+ENTITY_LIMIT = 1 << 20
+
+
+class _Prolog(Exception):  # noqa: N818 - not an error: the prolog has been read
+    pass
+
+
+def entity_sizes(text: str) -> dict[str, int]:
+    """The number of characters each internal entity an XML document declares expands to (an
+    external entity counts as the length of its declaration: expat reads none here)."""
+    import pyexpat
+
+    declared: dict[str, str] = {}
+
+    def decl(name: str, _param: int, value: str | None, *_: object) -> None:
+        declared[name] = value if value is not None else ""
+
+    def start(*_: object) -> None:
+        raise _Prolog
+
+    parser = pyexpat.ParserCreate()
+    parser.EntityDeclHandler = decl
+    parser.StartElementHandler = start
+    with contextlib.suppress(_Prolog, pyexpat.ExpatError):  # the parser below reports a malformed file
+        parser.Parse(text, True)
+    sizes: dict[str, int] = {}
+
+    def size(name: str, seen: frozenset[str]) -> int:
+        if name in sizes:
+            return sizes[name]
+        if name not in declared or name in seen:
+            return len(name) + 2  # a predefined entity (&amp;) or a loop expat refuses anyway
+        value = declared[name]
+        total, i = 0, 0
+        while (j := value.find("&", i)) >= 0:
+            end = value.find(";", j)
+            if end < 0:
+                break
+            total += j - i + size(value[j + 1:end], seen | {name})
+            i = end + 1
+        sizes[name] = total + len(value) - i
+        return sizes[name]
+
+    for name in declared:
+        size(name, frozenset())
+    return sizes
+
+
+def parse(label: str, text: str, fmt: str, *, fetch_contexts: bool = False,
+          entity_limit: int = ENTITY_LIMIT) -> Dataset:
     """Parse ``text`` into a dataset; a syntax error becomes one :class:`InputError` with the line. A
     JSON-LD document whose contexts would be fetched (from the network or a local file) is refused
-    unless ``fetch_contexts``."""
+    unless ``fetch_contexts``; an RDF/XML document with an entity that expands to more than
+    ``entity_limit`` characters is refused before it is expanded."""
+    if fmt == "xml" and "<!ENTITY" in text:
+        huge = {n: s for n, s in entity_sizes(text).items() if s > entity_limit}
+        if huge:
+            name = max(huge, key=lambda n: huge[n])
+            raise InputError(f"{label}: the XML entity &{name}; expands to {huge[name]:,} characters, more than the "
+                             f"limit of {entity_limit:,} (entity_limit raises it)")
     if fmt == "json-ld" and not fetch_contexts:
         try:
             fetched = remote_contexts(json.loads(text))

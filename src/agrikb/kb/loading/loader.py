@@ -26,14 +26,15 @@ from ..provenance import Nominal
 from ..terms import Triple, as_iri, as_literal, iris, sorted_terms
 from . import bulk as bulk_loader
 from . import rules
-from .files import parse, read
+from .files import ENTITY_LIMIT, parse, read
 from .target import LoadTarget
 
 ASSERTED, INFERRED, PROVENANCE, ONTOLOGY = GRAPH.asserted, GRAPH.inferred, GRAPH.provenance, GRAPH.ontology
 
 
 def load_into(world: LoadTarget, source: str | Path, *, data: str | None = None,
-              fmt: str | None = None, bulk: bool | None = None, fetch_contexts: bool = False) -> None:
+              fmt: str | None = None, bulk: bool | None = None, fetch_contexts: bool = False,
+              entity_limit: int = ENTITY_LIMIT) -> None:
     """Check a world file and add it to ``world``; on any error ``world`` is left as it was.
 
     A large file goes through :mod:`agrikb.kb.loading.bulk` where it applies (``bulk``: True or
@@ -45,7 +46,7 @@ def load_into(world: LoadTarget, source: str | Path, *, data: str | None = None,
         bulk = len(text) >= bulk_loader.BULK_BYTES
     if bulk and bulk_loader.applies(world, fmt) and bulk_loader.load(world, label, text, fmt):
         return
-    ds = parse(label, text, fmt, fetch_contexts=fetch_contexts)
+    ds = parse(label, text, fmt, fetch_contexts=fetch_contexts, entity_limit=entity_limit)
     for graph in ds.graphs():
         _check_iris(label, graph)
     named = {c.identifier for c in ds.graphs() if len(c)}

@@ -41,7 +41,12 @@ class ConflictError(AgrikbError):
 
 
 class StoreUnavailableError(AgrikbError, ConnectionError):
-    """A store's server could not be reached within the bounded retries."""
+    """A store's server did not answer within the bounded retries. ``sent`` says that a request may
+    have reached it (a timeout, a dropped connection): an update may then have been applied."""
+
+    def __init__(self, message: str, *, sent: bool = False) -> None:
+        super().__init__(message)
+        self.sent = sent
 
 
 class MissingExtraError(AgrikbError, ImportError):

@@ -388,3 +388,88 @@ def test_a_scenario_run_leaves_a_dataset_it_did_not_make_alone(persistent: str, 
     assert main(["scenarios", "run", str(scenario), "--store", persistent, "--replace"]) == 0
     assert main(["scenarios", "run", str(scenario), "--store", persistent]) == 0, "its own dataset it may run again"
     capsys.readouterr()
+
+
+class SlowProxy:
+    """An HTTP proxy on 127.0.0.1 in front of a real SPARQL server. Queries pass at once; an update
+    is passed on at once (``apply``) or never, and answered only after ``delay`` seconds."""
+
+    def __init__(self, upstream: str, delay: float, apply: bool = True) -> None:
+        import http.server
+        import threading
+        import urllib.request
+
+        self.updates = 0
+        proxy = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_POST(self) -> None:  # noqa: N802 - http.server's name
+                body = self.rfile.read(int(self.headers["Content-Length"]))
+                is_update = self.path.endswith("/update")
+                if is_update:
+                    proxy.updates += 1
+                answer, status = b"", 204
+                if not is_update or apply:
+                    req = urllib.request.Request(upstream + self.path, data=body, method="POST",
+                                                 headers={k: v for k, v in self.headers.items()
+                                                          if k.lower() in ("content-type", "accept")})
+                    with urllib.request.urlopen(req, timeout=30) as resp:
+                        answer, status = resp.read(), resp.status
+                if is_update:
+                    time.sleep(delay)
+                try:
+                    self.send_response(status)
+                    self.send_header("Content-Type", "application/sparql-results+json")
+                    self.send_header("Content-Length", str(len(answer)))
+                    self.end_headers()
+                    self.wfile.write(answer)
+                except OSError:
+                    pass  # the client gave up waiting
+
+            def log_message(self, *args: object) -> None:
+                pass
+
+        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.server.server_address[1]}"
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+def test_an_update_that_was_applied_but_answered_late_is_confirmed_not_resent(oxigraph_server) -> None:
+    fresh(f"sparql:{oxigraph_server.url}", "late").close()
+    proxy = SlowProxy(oxigraph_server.url, delay=1.5)
+    try:
+        world = WorldModel.open(f"sparql:{proxy.url}?timeout=0.5", dataset="late")
+        world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("over a slow link"))  # no error: it was applied
+        assert proxy.updates == 1, "the update was sent once"
+        world.close()
+    finally:
+        proxy.close()
+    again = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="late")
+    assert list(again.relation("robot", "stem").vector) == [2.0, 4.0, 0.0]
+    again.close()
+
+
+def test_an_update_with_no_answer_is_never_said_to_have_written_nothing(oxigraph_server) -> None:
+    fresh(f"sparql:{oxigraph_server.url}", "lost").close()
+    proxy = SlowProxy(oxigraph_server.url, delay=1.0, apply=False)
+    try:
+        world = WorldModel.open(f"sparql:{proxy.url}", dataset="lost", timeout=0.3)
+        before = world.snapshot()
+        with pytest.raises(StoreUnavailableError) as err:
+            world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("into the void"))
+        assert err.value.sent and "nothing was written" not in str(err.value)
+        assert "not known whether it was applied" in str(err.value)
+        assert proxy.updates == 1 and world.snapshot() == before
+        world.close()
+    finally:
+        proxy.close()
+
+
+@pytest.mark.parametrize("timeout", ["abc", "0", "-1", "nan"])
+def test_a_bad_timeout_in_the_store_spec_is_refused(timeout: str) -> None:
+    with pytest.raises(InputError, match="timeout must be a positive number of seconds"):
+        WorldModel.open(f"sparql:http://127.0.0.1:9/?timeout={timeout}")

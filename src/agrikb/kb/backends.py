@@ -70,12 +70,24 @@ def commit(backend: Backend, removes: dict[URIRef, list[Triple]], adds: dict[URI
     The commit marker stays in the ``commits`` graph: their number only grows, so it tells other
     writers' views that something changed."""
     marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
-    backend.update(guarded_update(removes, adds, marker, commits))
+    ask = f"ASK {{ GRAPH {_n3(commits)} {{ {_n3(marker)} ?p ?o }} }}"
     try:
-        applied = backend.ask(f"ASK {{ GRAPH {_n3(commits)} {{ {_n3(marker)} ?p ?o }} }}")
+        backend.update(guarded_update(removes, adds, marker, commits))
+    except StoreUnavailableError as e:
+        if not e.sent:
+            raise  # it never reached the server: nothing was written
+        try:  # it may have been applied: the marker says whether it was
+            if backend.ask(ask):
+                return
+        except StoreUnavailableError:
+            pass
+        raise StoreUnavailableError(f"{e}; its commit marker is not there yet, so it is not known whether it was "
+                                    "applied: reopen the world model to see what was committed", sent=True) from None
+    try:
+        applied = backend.ask(ask)
     except StoreUnavailableError as e:
         raise StoreUnavailableError(f"the update was sent but could not be confirmed ({e}); reopen the world "
-                                    "model to see what was committed") from None
+                                    "model to see what was committed", sent=True) from None
     if not applied:
         raise ConflictError("another writer changed the same facts first; the transaction was not applied")
 
@@ -156,6 +168,12 @@ def _from_json(binding: dict) -> Identifier:
     return literal(value, binding.get("datatype"))
 
 
+def _refused(error: Exception | None) -> bool:
+    """Whether a request failed before anything reached the server (the connection was refused)."""
+    reason = error.reason if isinstance(error, urllib.error.URLError) else error
+    return isinstance(reason, ConnectionRefusedError)
+
+
 class SparqlEndpoint:
     """Any SPARQL 1.1 Query/Update protocol endpoint, shared by several writers.
 
@@ -182,7 +200,12 @@ class SparqlEndpoint:
         self.update_url = update_url or root + "/update"
         self.timeout, self.retries, self.backoff = timeout, retries, backoff
 
-    def _request(self, url: str, data: bytes, content_type: str, accept: str | None = None) -> bytes:
+    def _request(self, url: str, data: bytes, content_type: str, accept: str | None = None, *,
+                 update: bool = False) -> bytes:
+        """POST ``data``; a refused connection is retried (nothing reached the server), and so is a
+        query that timed out or failed on the server; an update that may have reached the server is
+        not sent again (it may be large, and may have been applied): :class:`StoreUnavailableError`
+        with ``sent`` says so at once."""
         headers = {"Content-Type": content_type}
         if accept:
             headers["Accept"] = accept
@@ -201,8 +224,12 @@ class SparqlEndpoint:
                 last = e
             except (urllib.error.URLError, OSError) as e:  # refused, reset, timed out
                 last = e
-        raise StoreUnavailableError(f"{url}: no answer after {self.retries} tries "
-                                    f"({type(last).__name__}: {last}); nothing was written")
+            if update and not _refused(last):
+                raise StoreUnavailableError(f"{url}: no answer within {self.timeout:g} s ({type(last).__name__}: "
+                                            f"{last}); the update may have reached the server", sent=True)
+        written = "; nothing was written" if update else ""
+        raise StoreUnavailableError(f"{url}: no answer after {self.retries} tries ({type(last).__name__}: {last})"
+                                    f"{written}")
 
     def _query(self, text: str) -> dict:
         raw = self._request(self.query_url, text.encode(), "application/sparql-query",
@@ -221,7 +248,7 @@ class SparqlEndpoint:
         return total
 
     def update(self, text: str) -> None:
-        self._request(self.update_url, text.encode(), "application/sparql-update")
+        self._request(self.update_url, text.encode(), "application/sparql-update", update=True)
 
     def ask(self, text: str) -> bool:
         return bool(self._query(text)["boolean"])

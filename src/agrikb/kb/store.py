@@ -10,13 +10,14 @@ and a persistent store receives each transaction whole or not at all.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Iterator
 from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 from typing import Any, Protocol
-from urllib.parse import quote
+from urllib.parse import parse_qsl, quote, urlencode, urlsplit, urlunsplit
 
 import pyoxigraph as ox
 from rdflib import Dataset, Graph, Literal, URIRef, Variable
@@ -432,10 +433,13 @@ class StoreSpec:
                          "or sparql:URL")
 
 
-def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool = False) -> Store:
+def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool = False,
+               timeout: float | None = None) -> Store:
     """The store a spec names: ``memory`` (Oxigraph in memory, the default; also ``memory:oxigraph``),
     ``memory:rdflib`` (rdflib's store and SPARQL engine, the reference), ``disk:PATH`` or ``sparql:URL``.
-    A disk store (or a dataset of one) that does not exist is created only with ``create``."""
+    A disk store (or a dataset of one) that does not exist is created only with ``create``. A SPARQL
+    server's requests time out after ``timeout`` seconds, or the URL's own ``?timeout=SECONDS``
+    (default 5)."""
     from .backends import OxigraphFile, SparqlEndpoint
 
     parsed = StoreSpec.parse(spec)
@@ -444,4 +448,22 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
     if parsed.kind == StoreKind.DISK:
         path = Path(parsed.where) / quote(dataset, safe="") if dataset else Path(parsed.where)
         return MirrorStore(OxigraphFile(path, create=create))
-    return MirrorStore(SparqlEndpoint(parsed.where), dataset)
+    url, given = _timeout_of(parsed.where)
+    return MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset)
+
+
+def _timeout_of(url: str) -> tuple[str, float | None]:
+    """``url`` without its ``timeout`` query parameter, and that parameter (seconds)."""
+    parts = urlsplit(url)
+    query = parse_qsl(parts.query, keep_blank_values=True)
+    given = [v for k, v in query if k == "timeout"]
+    if not given:
+        return url, None
+    try:
+        seconds = float(given[-1])
+    except ValueError:
+        seconds = float("nan")
+    if not math.isfinite(seconds) or seconds <= 0:
+        raise InputError(f"{url}: timeout must be a positive number of seconds, got {given[-1]!r}")
+    rest = urlencode([(k, v) for k, v in query if k != "timeout"])
+    return urlunsplit(parts._replace(query=rest)), seconds

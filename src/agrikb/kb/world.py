@@ -120,11 +120,12 @@ class WorldModel:
 
     @classmethod
     def open(cls, spec: str = "memory", *, dataset: str | None = None, create: bool = False,
-             **kwargs: Any) -> WorldModel:
+             timeout: float | None = None, **kwargs: Any) -> WorldModel:
         """A world model on the store ``spec`` names: ``memory``, ``disk:PATH`` or ``sparql:URL``
         (``dataset`` names one world model among several on a disk directory or a server; ``create``
-        makes a disk store, or a dataset of one, that does not exist yet)."""
-        return cls(open_store(spec, dataset=dataset, create=create), **kwargs)
+        makes a disk store, or a dataset of one, that does not exist yet; ``timeout``: seconds a
+        SPARQL server has to answer a request, as ``sparql:URL?timeout=SECONDS`` gives it too)."""
+        return cls(open_store(spec, dataset=dataset, create=create, timeout=timeout), **kwargs)
 
     @contextmanager
     def transaction(self) -> Iterator[None]:

@@ -357,10 +357,11 @@ ex:odd-pre a sh:NodeShape ; rdfs:label "something unmapped" ; sh:property [ sh:p
         planning.Domain(SkillLibrary.load([skill]))
 
 
-def test_the_abstract_state_is_the_same_on_oxigraph(planner_runs) -> None:
-    """The planning queries (failures, times, class filters) mean the same on both engines."""
+def test_the_abstract_state_is_the_same_on_the_rdflib_reference(planner_runs) -> None:
+    """The planning queries (failures, times, class filters) mean the same on rdflib's engine as on
+    Oxigraph's (the default store the planner runs were made on)."""
     sc = load_scenario(SCENARIOS / "planner-4-stem-obstruction.toml")
-    ox = run_scenario(sc, prepare(sc, "memory:oxigraph"))
+    ox = run_scenario(sc, prepare(sc, "memory:rdflib"))
     assert ox.met is True, ox.mismatches
     mem = planner_runs["planner-4"]
     domain = planning.Domain(SkillLibrary.load())

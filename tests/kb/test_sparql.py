@@ -14,6 +14,7 @@ from rdflib import BNode, Literal, URIRef, Variable
 from agrikb.errors import InputError
 from agrikb.kb import rendering, sparql
 from agrikb.kb.namespace import AGK
+from agrikb.kb.store import MemoryStore
 from agrikb.kb.world import WorldModel
 from agrikb.resources import data_dir
 from agrikb.sim.scenario import load_scenario, run_scenario
@@ -62,6 +63,15 @@ def world() -> WorldModel:
 
 
 @pytest.fixture(scope="module")
+def reference(world: WorldModel) -> MemoryStore:
+    """The world's quads in rdflib's own store: its SPARQL engine is the reference."""
+    store = MemoryStore()
+    for s, p, o, g in world.store.dataset().quads((None, None, None, None)):
+        store.add(URIRef(str(getattr(g, "identifier", g))), [(s, p, o)])
+    return store
+
+
+@pytest.fixture(scope="module")
 def oxigraph(world: WorldModel) -> ox.Store:
     store = ox.Store()
     store.extend(ox.Quad(to_ox(s), to_ox(p), to_ox(o), ox.NamedNode(str(getattr(g, "identifier", g))))
@@ -97,14 +107,16 @@ CALLS = [
 
 
 @pytest.mark.parametrize(("name", "bindings", "values"), CALLS, ids=[f"{c[0]}-{i}" for i, c in enumerate(CALLS)])
-def test_packaged_query_means_the_same_on_rdflib_and_oxigraph(world: WorldModel, oxigraph: ox.Store, name: str,
-                                                             bindings: dict, values: dict) -> None:
+def test_packaged_query_means_the_same_on_rdflib_and_oxigraph(world: WorldModel, reference: MemoryStore,
+                                                             oxigraph: ox.Store, name: str, bindings: dict,
+                                                             values: dict) -> None:
     bound = {k: v if isinstance(v, URIRef | Literal) else obj(world, v) for k, v in bindings.items()}
     sets = {k: [obj(world, v) for v in vs] for k, vs in values.items()}
     text = sparql.packaged(name)
     if rendering.EXCLUDE_MARK.search(text):
         text = rendering.with_values(text, sets)
-    mine = world.store.query(text, bound)
+    assert type(reference) is MemoryStore  # rdflib's engine, not Oxigraph's behind rdflib's API
+    mine = reference.query(text, bound)
     if bound:  # what rdflib's initBindings means: the variables are bound before the pattern is matched
         names = " ".join(f"?{k}" for k in bound)
         row = " ".join(v.n3() for v in bound.values())

@@ -51,8 +51,9 @@ def memory_traces() -> dict[str, list[dict]]:
     return traces("memory")
 
 
-def test_the_suite_gives_identical_traces_on_oxigraph_in_memory(memory_traces: dict) -> None:
-    assert traces("memory:oxigraph") == memory_traces
+def test_the_suite_gives_identical_traces_on_the_rdflib_reference(memory_traces: dict) -> None:
+    """rdflib's store and SPARQL engine, the reference; "memory" and "memory:oxigraph" are one store."""
+    assert traces("memory:rdflib") == memory_traces
 
 
 def test_the_suite_gives_identical_traces_on_disk(memory_traces: dict, tmp_path: Path) -> None:

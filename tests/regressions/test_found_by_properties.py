@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from agrikb.errors import AgrikbError
+from agrikb.errors import AgrikbError, IntegrityError
 from agrikb.kb.namespace import AGK
 from agrikb.kb.provenance import Derived, Nominal
 from agrikb.kb.world import WorldModel
@@ -29,20 +29,20 @@ from ..test_properties import (
 )
 
 
-def _fails_cleanly_or_succeeds(world: WorldModel, op: Op) -> None:
+def _refused_cleanly(world: WorldModel, op: Op, error: type[AgrikbError] = AgrikbError) -> None:
+    """``op`` raises ``error`` with a message and leaves the world exactly as it was."""
     before = canonical(world)
-    try:
+    with pytest.raises(error) as raised:
         op(world)
-    except AgrikbError as e:
-        assert str(e).strip()
-        assert canonical(world) == before, changes(before, canonical(world))
+    assert str(raised.value).strip()
+    assert canonical(world) == before, changes(before, canonical(world))
 
 
 @pytest.mark.parametrize("op", [Op("set_relation", ("robot", "truss", [10**400, 0, 0], Nominal())),
                                 Op("shift", ("robot", [0, 0, -(10**400)]))], ids=["set_relation", "shift"])
 def test_found_huge_integer_components_are_an_integrity_error(op: Op) -> None:
     """as_vector let float()'s OverflowError through for integers beyond the range of floats."""
-    _fails_cleanly_or_succeeds(fresh_world(), op)
+    _refused_cleanly(fresh_world(), op, IntegrityError)
 
 
 def test_found_a_huge_integer_in_a_scenario_file_is_an_input_error(workspace: Path) -> None:
@@ -61,15 +61,18 @@ def test_found_a_huge_integer_in_a_scenario_file_is_an_input_error(workspace: Pa
                          ids=["object name", "nominal source"])
 def test_found_lone_surrogates_in_names_are_an_agrikb_error(op: Op) -> None:
     """Names and sources were percent-encoded as UTF-8 unchecked: UnicodeEncodeError."""
-    _fails_cleanly_or_succeeds(fresh_world(), op)
+    _refused_cleanly(fresh_world(), op, IntegrityError)
 
 
-def test_found_a_reversed_physical_relation_leaves_the_world_unchanged() -> None:
+def test_found_a_reversed_physical_relation_is_a_relation_of_its_own() -> None:
     """add_physical_relation committed the reverse relation, then raised NotInvertibleError reading the
-    stored one back: a failed write that changed the world."""
+    stored one back: a failed write that changed the world. A physical relation holds one way, so the
+    other way is a relation of its own, written and read back as asked."""
     world = fresh_world()
     world.add_physical_relation("robot", "truss", AGK.ForceBalance, Nominal())
-    _fails_cleanly_or_succeeds(world, Op("add_physical_relation", ("truss", "robot", AGK.ForceBalance, Nominal())))
+    back = world.add_physical_relation("truss", "robot", AGK.ForceBalance, Nominal())
+    assert (back.source, back.target, back.stored_reversed) == ("truss", "robot", False)
+    assert [(r.source, r.target) for r in world.relations("physical")] == [("robot", "truss"), ("truss", "robot")]
 
 
 @pytest.mark.parametrize("change", ['robot = "arm"', 'task = "pick the truss"'])
@@ -133,10 +136,7 @@ def test_found_malformed_shapes_in_a_skill_file_are_clean_errors(cli_root: Path,
 def test_found_a_derivation_method_with_a_lone_surrogate_is_refused() -> None:
     world = fresh_world()
     op = Op("set_relation", ("arm", "base", [0.0, 0.0, 0.0], Derived((), "leaf-\ud800")))
-    try:
-        op(world)
-    except AgrikbError:
-        return
+    _refused_cleanly(world, op, IntegrityError)
     assert not unencodable(canonical(world))
 
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from rdflib import RDF, URIRef
+from rdflib import RDF
+from rdflib.namespace import SH
 
 from agrikb.errors import InputError, IntegrityError, UnknownTermError
 from agrikb.kb.namespace import AGK, ID
@@ -120,8 +121,9 @@ def test_integrity_shapes(world: WorldModel) -> None:
 
 def test_checks_do_not_change_the_world(library: SkillLibrary, world: WorldModel) -> None:
     world.ensure_inferred()
-    before = world.snapshot()
+    before, shapes = world.snapshot(), set(library.graph)
     for skill, target in [("look", "truss"), ("move", "truss"), ("shake", "peduncle"), ("follow", "peduncle")]:
         library.check(world, skill, target)
     assert world.snapshot() == before
-    assert (URIRef("https://w3id.org/agrikb/skills#look-pre"), None, None) in library.graph
+    assert set(library.graph) == shapes, "the shapes are as they were (a check aims them with sh:targetNode)"
+    assert not list(library.graph.triples((None, SH.targetNode, None)))

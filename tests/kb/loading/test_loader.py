@@ -237,16 +237,10 @@ def test_a_refused_file_changes_nothing(thesis: WorldModel, tmp_path: Path, name
     assert thesis.snapshot() == before
 
 
-def test_reloading_a_relation_with_another_vector_is_refused_or_recorded(thesis: WorldModel,
-                                                                        tmp_path: Path) -> None:
+def test_reloading_a_relation_with_another_vector_records_a_revision(thesis: WorldModel, tmp_path: Path) -> None:
     path = write(tmp_path, "moved.ttl", ":origin-robot a agk:TopographicRelation ; agk:source :origin ; "
                  "agk:target :robot ; agk:x 5.0 ; agk:y 1.0 ; agk:z 3.0 .\n")
-    before = thesis.snapshot()
-    try:
-        thesis.load(path)
-    except AgrikbError:
-        assert thesis.snapshot() == before
-        return
+    thesis.load(path)
     assert len(list(thesis.graph(ASSERTED).objects(ID["origin-robot"], AGK.x))) == 1
     assert vec(thesis.relation("origin", "robot")) == [5.0, 1.0, 3.0]
     assert len(thesis.history("origin", "robot")) == 2

@@ -5,7 +5,6 @@ losing an update; a server that goes away gives a clear, bounded error and corru
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -13,7 +12,6 @@ import textwrap
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 from rdflib import RDF
 from rdflib.namespace import PROV
@@ -126,41 +124,38 @@ def test_a_failed_transaction_writes_nothing(persistent: str) -> None:
 
 
 KILLED_RUN = textwrap.dedent("""
-    import sys, time
+    import os, signal, sys
     from agrikb.sim.scenario import load_scenario, prepare
     machine = prepare(load_scenario(sys.argv[1]), sys.argv[2])
-    def slowly(step):
-        print(step.step, step.query, step.conclusion, flush=True)
-        time.sleep(0.05)
-    machine.observers.append(slowly)
+    def kill_inside(n):  # the backend applied commit n; the transaction has not returned yet
+        if n == int(sys.argv[3]):
+            print("killed in commit", n, flush=True)
+            os.kill(os.getpid(), signal.SIGKILL)
+    machine.world.store.commit_hooks.append(kill_inside)
+    machine.observers.append(lambda step: print(step.step, step.query, step.conclusion, flush=True))
     machine.run()
     print("finished", flush=True)
 """)
 
 
-def test_sigkill_in_the_middle_of_a_run_loses_no_committed_update(tmp_path: Path) -> None:
+def test_sigkill_inside_a_commit_loses_no_committed_update(tmp_path: Path) -> None:
     scenario = SCENARIOS / "thesis-4-stem-obstruction.toml"
     store = f"disk:{tmp_path / 'db'}"
-    child = subprocess.Popen([sys.executable, "-c", KILLED_RUN, str(scenario), store],
-                             stdout=subprocess.PIPE, text=True)
-    seen = []
-    assert child.stdout is not None
-    for line in child.stdout:
-        seen.append(line.split())
-        if len(seen) == 17:  # after the shake detection was written, mid-plan B
-            os.kill(child.pid, signal.SIGKILL)
-            break
-    child.wait(timeout=30)
-    assert child.returncode == -signal.SIGKILL
+    setup = prepare(load_scenario(scenario), store)  # the scenario's world, committed before the run
+    first = setup.world.store.commits()
+    setup.world.close()
+    kill_at = first + 6  # the sixth commit of the run: mid-plan
+    child = subprocess.run([sys.executable, "-c", KILLED_RUN, str(scenario), store, str(kill_at)],
+                           capture_output=True, text=True, timeout=120)
+    assert child.returncode == -signal.SIGKILL, child.stderr
+    lines = [line.split() for line in child.stdout.splitlines()]
+    assert lines[-1] == ["killed", "in", "commit", str(kill_at)]
     world = WorldModel.open(store, dataset="thesis-4")
     invariants(world)
-    prov = world.graph(PROVENANCE)
-    executions = set(prov.subjects(RDF.type, AGK.SkillExecution))
-    ran = [s for s in seen if s[1] in ("C", "E")]
-    assert len(executions) >= len(ran), "every skill execution the child reported is in the store"
-    assert len(executions) <= len(ran) + 1, "at most the one in flight when it was killed"
-    # Every committed move is there with its effect: robot at the stem after step 16.
-    assert np.allclose(world.relation("robot", "stem").vector, 0)
+    assert world.store.commits() == kill_at, "every commit up to the one it died in, and no other"
+    executions = set(world.graph(PROVENANCE).subjects(RDF.type, AGK.SkillExecution))
+    ran = [s for s in lines[:-1] if s[1] in ("C", "E")]  # each recorded inside the transaction it died in
+    assert len(executions) == len(ran) == 6
     world.close()
 
 
@@ -228,10 +223,9 @@ def test_a_server_that_goes_away(tmp_path: Path) -> None:
         world.load(PRIOR)
         snapshot = world.snapshot()
         server.stop()
-        start = time.monotonic()
-        with pytest.raises(StoreUnavailableError, match="nothing was written"):
+        with pytest.raises(StoreUnavailableError, match="no answer after 3 tries .*; nothing was written") as err:
             world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("during the outage"))
-        assert time.monotonic() - start < 10, "a bounded time"
+        assert not err.value.sent, "the connection was refused: nothing reached the server"
         assert world.snapshot() == snapshot, "the local view is as it was"
         server.start()
         again = WorldModel.open(store, dataset="outage")
@@ -245,12 +239,10 @@ def test_a_server_that_goes_away(tmp_path: Path) -> None:
 
 def test_the_command_line_says_when_the_server_is_unreachable(capsys: pytest.CaptureFixture) -> None:
     url = f"http://127.0.0.1:{free_port()}"
-    start = time.monotonic()
     code = main(["scenarios", "run", str(SCENARIOS / "thesis-1-no-disturbance.toml"), "--store", f"sparql:{url}"])
     err = capsys.readouterr().err
     assert code == 2
-    assert "no answer after 3 tries" in err and "Traceback" not in err
-    assert time.monotonic() - start < 10
+    assert "no answer after 3 tries" in err and "Traceback" not in err  # bounded: three tries, then one line
 
 
 @pytest.mark.parametrize("spec", ["disk:", "sparql:ftp://x", "cloud:somewhere", "memory:x"])

@@ -11,7 +11,7 @@ and a persistent store receives each transaction whole or not at all.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass
 from enum import StrEnum
@@ -334,6 +334,9 @@ class MirrorStore(OxigraphMemoryStore):
         self._commits = URIRef(prefix + "commits")
         self._owner_graph = URIRef(prefix + "owner")
         self._seen = -1  # how many commits the local view reflects
+        #: Called with a commit's number once the backend applied it, before the transaction returns
+        #: (for tracing, and for tests that stop a process inside a commit).
+        self.commit_hooks: list[Callable[[int], None]] = []
         self.refresh(force=True)
 
     def refresh(self, force: bool = False) -> bool:
@@ -381,7 +384,13 @@ class MirrorStore(OxigraphMemoryStore):
                 adds.setdefault(self._remote[name], []).append(t)
         if removes or adds:
             commit(self.backend, removes, adds, self._commits)
+            for hook in self.commit_hooks:
+                hook(self._seen + 1)
             self._seen += 1
+
+    def commits(self) -> int:
+        """How many transactions the store has committed, by every writer (its commit markers)."""
+        return self.backend.count([self._commits])
 
     def clear(self) -> None:
         graphs = [*self._remote.values(), self._commits]

@@ -475,4 +475,4 @@ def _timeout_of(url: str) -> tuple[str, float | None]:
     if not math.isfinite(seconds) or seconds <= 0:
         raise InputError(f"{url}: timeout must be a positive number of seconds, got {given[-1]!r}")
     rest = urlencode([(k, v) for k, v in query if k != "timeout"])
-    return urlunsplit(parts._replace(query=rest)), seconds
+    return urlunsplit((parts.scheme, parts.netloc, parts.path, rest, parts.fragment)), seconds

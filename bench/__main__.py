@@ -1,4 +1,4 @@
-"""agrikb's benchmark (issue 5): how fast the world model lets the robot decide, from 10 to 10,000 plants.
+"""agrikb's benchmark: how fast the world model lets the robot decide, from 10 to 10,000 plants.
 
     python -m bench [--json] [--quick] [--sizes 10,100,1000,10000] [--budget 1200] [--reference-max 100]
 
@@ -38,7 +38,7 @@ pyshacl) for sizes up to ``--reference-max``, in what is left of the size's budg
 scenarios it ran whole; ``reference_error`` says when it stopped), null beyond. Every ratio is the
 figure divided by its baseline, so below 1 is faster than the baseline: ``X_vs_dict``,
 ``X_vs_reference`` (``step_vs_reference`` over the same scenarios' steps), ``X_vs_10`` (the same
-figure at 10 plants, when 10 is among the sizes). ``targets`` holds issue 5's targets, evaluated at
+figure at 10 plants, when 10 is among the sizes). ``targets`` holds the project's targets, evaluated at
 the largest size that has each figure.
 
 Progress goes to stderr, the results to stdout: a table, or with ``--json`` one JSON object. The
@@ -271,7 +271,7 @@ def report(data: dict[str, Any]) -> str:
     parts.append(table(["target", "at plants", "value", "met"],
                        [[t["target"], t["plants"] if t["plants"] is not None else "", t["value"], t["met"]]
                         for t in data["targets"]],
-                       "\nissue 5's targets (set for 10,000 plants; each evaluated at the largest size measured)"))
+                       "\nthe targets (set for 10,000 plants; each evaluated at the largest size measured)"))
     return "\n".join(parts)
 
 

@@ -664,3 +664,12 @@ def test_a_query_nested_thousands_deep_is_a_clean_error(capsys) -> None:
     assert code == 2 and "internal error" not in err
     assert_one_line_error(err)
 
+
+
+def test_skills_lists_each_skill_with_its_kind_and_classes(tmp_path: Path, capsys) -> None:
+    code, out, _ = run(["skills"], capsys)
+    rows = {line.split()[0]: line.split()[1] for line in out.splitlines()}
+    assert code == 0 and rows["look"] == "detection" and rows["move"] == "action" and rows["shake"] == "detection"
+    assert "applies to Stem, Truss" in next(line for line in out.splitlines() if line.startswith("look"))
+    code, out, _ = run(["skills", "--skills", SCENARIOS / "extensions" / "rfid-scan.ttl"], capsys)
+    assert code == 0 and any(line.startswith("rfid-scan") for line in out.splitlines())

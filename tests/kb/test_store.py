@@ -466,3 +466,46 @@ def test_an_update_with_no_answer_is_never_said_to_have_written_nothing(oxigraph
 def test_a_bad_timeout_in_the_store_spec_is_refused(timeout: str) -> None:
     with pytest.raises(InputError, match="timeout must be a positive number of seconds"):
         WorldModel.open(f"sparql:http://127.0.0.1:9/?timeout={timeout}")
+
+
+def test_transact_gives_up_after_its_retries_with_the_conflict(oxigraph_server: OxigraphServer) -> None:
+    from agrikb.errors import ConflictError
+
+    store = f"sparql:{oxigraph_server.url}"
+    first = fresh(store, "busy")
+    rival = WorldModel.open(store, dataset="busy", writer="rival")
+    tries = []
+
+    def work() -> None:
+        tries.append(len(tries))
+        first.set_relation("stem", "peduncle", [0.0, 0.0, 4.0 + len(tries)], Nominal("mine"))
+        # another robot commits the same relation first, every time
+        rival.refresh()
+        rival.set_relation("stem", "peduncle", [0.0, 0.0, 3.0 - len(tries)], Nominal("the rival's"))
+
+    before = first.snapshot()
+    with pytest.raises(ConflictError):
+        first.transact(work, retries=2, backoff=0.01)
+    assert len(tries) == 3, "the first try and two retries"
+    first.refresh()
+    assert first.relation("stem", "peduncle").vector[2] == pytest.approx(0.0), "the rival's last value stands"
+    assert first.snapshot() != before
+
+
+def test_a_disk_store_another_process_holds_is_a_clear_error(tmp_path: Path) -> None:
+    holder = WorldModel.open(f"disk:{tmp_path / 'db'}", create=True)
+    try:
+        probe = subprocess.run([sys.executable, "-m", "agrikb", "query", "ASK { ?s ?p ?o }", "--store",
+                                f"disk:{tmp_path / 'db'}"], capture_output=True, text=True, timeout=60)
+    finally:
+        holder.close()
+    assert probe.returncode == 2 and "cannot open the Oxigraph store" in probe.stderr
+    assert len(probe.stderr.strip().splitlines()) == 1
+
+
+def test_an_http_error_from_the_server_is_one_clear_line(oxigraph_server: OxigraphServer) -> None:
+    from agrikb.kb.backends import SparqlEndpoint
+
+    endpoint = SparqlEndpoint(oxigraph_server.url)
+    with pytest.raises(AgrikbError, match=r"the server refused the request \(400\)"):
+        endpoint.update("INSERT DATA { this is not SPARQL }")

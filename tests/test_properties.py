@@ -993,7 +993,7 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
         return ["--store", spec] + (["--dataset", draw(ARG_TEXT)] if draw(st.integers(0, 3)) == 0 else [])
 
     cmd = draw(st.sampled_from(["query", "query", "explain", "validate", "validate", "scenarios run", "infer", "check",
-                                "skills", "generate", "load", "scenarios list", "garbage"]))
+                                "skills", "generate", "load", "scenarios list", "pddl", "draw", "garbage"]))
     argv: list[Any]
     if cmd == "query":
         argv = ["query"]
@@ -1029,6 +1029,18 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
             argv.append("--json")
         if draw(st.booleans()):
             argv += ["--save", draw(OUT)]
+        for flag in ("--planner", "--explain"):
+            if draw(st.booleans()):
+                argv.append(flag)
+    elif cmd == "pddl":
+        argv = ["pddl", "--scenario", pick(st.just(File("scenario", TINY_SCENARIO, ".toml")), SCENARIO_FILES),
+                "--out", pick(st.just(File("dir")), st.sampled_from([File("out", None, "/missing/x"), File("prior")]))]
+        if draw(st.booleans()):
+            argv.append("--solve")
+    elif cmd == "draw":
+        argv = ["draw", *worlds(), "--out", pick(st.builds(File, st.just("out"), st.none(), st.sampled_from([".svg"])),
+                                                 st.one_of(OUT, st.just(File("out", None, ".gif"))))]
+        argv += stores()
     elif cmd == "scenarios list":
         argv = ["scenarios", pick(st.just("list"), st.sampled_from(["lst", "", "LIST"]))]
     elif cmd == "infer":

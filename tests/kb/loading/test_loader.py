@@ -348,23 +348,32 @@ JSONLD = """{"@context": %s,
 INLINE = '{"agk": "https://w3id.org/agrikb/ontology#"}'
 
 
-@pytest.mark.parametrize("context", ['"file://{tmp}/context.jsonld"', '"http://127.0.0.1:9/context.jsonld"',
-                                     '[{INLINE}, "context.jsonld"]'], ids=["file", "http", "relative in a list"])
-def test_a_json_ld_file_fetches_no_context(tmp_path: Path, context: str) -> None:
-    (tmp_path / "context.jsonld").write_text('{"@context": ' + INLINE + "}", encoding="utf-8")
-    doc = tmp_path / "w.jsonld"
-    doc.write_text(JSONLD % context.format(tmp=tmp_path, INLINE=INLINE), encoding="utf-8")
+def json_ld(where: Path, context: str) -> Path:
+    """w.jsonld with ``context`` as its @context, beside a context.jsonld it may name."""
+    (where / "context.jsonld").write_text('{"@context": ' + INLINE + "}", encoding="utf-8")
+    doc = where / "w.jsonld"
+    doc.write_text(JSONLD % context, encoding="utf-8")
+    return doc
+
+
+def refused_unchanged(path: Path, message: str) -> None:
+    """Loading ``path`` into a world model is an InputError matching ``message`` that changes nothing."""
     world = WorldModel()
     before = world.snapshot()
-    with pytest.raises(InputError, match=r"w.jsonld: its JSON-LD @context .* would be fetched"):
-        world.load(doc)
+    with pytest.raises(InputError, match=message):
+        world.load(path)
     assert world.snapshot() == before
 
 
+@pytest.mark.parametrize("context", ['"file://{tmp}/context.jsonld"', '"http://127.0.0.1:9/context.jsonld"',
+                                     '[{INLINE}, "context.jsonld"]'], ids=["file", "http", "relative in a list"])
+def test_a_json_ld_file_fetches_no_context(tmp_path: Path, context: str) -> None:
+    doc = json_ld(tmp_path, context.format(tmp=tmp_path, INLINE=INLINE))
+    refused_unchanged(doc, r"w.jsonld: its JSON-LD @context .* would be fetched")
+
+
 def test_a_json_ld_context_is_fetched_only_when_asked_for(tmp_path: Path) -> None:
-    (tmp_path / "context.jsonld").write_text('{"@context": ' + INLINE + "}", encoding="utf-8")
-    doc = tmp_path / "w.jsonld"
-    doc.write_text(JSONLD % f'"file://{tmp_path}/context.jsonld"', encoding="utf-8")
+    doc = json_ld(tmp_path, f'"file://{tmp_path}/context.jsonld"')
     world = WorldModel()
     world.load(doc, fetch_contexts=True)
     assert world.has_object("leaf-x")
@@ -386,11 +395,7 @@ def laughs(levels: int) -> str:
 def test_a_billion_laughs_file_is_refused_before_it_expands(tmp_path: Path) -> None:
     lol = tmp_path / "lol.rdf"
     lol.write_text(laughs(9), encoding="utf-8")
-    world = WorldModel()
-    before = world.snapshot()
-    with pytest.raises(InputError, match=r"lol.rdf: the XML entity &lol9; expands to 3,000,000,000 characters"):
-        world.load(lol)
-    assert world.snapshot() == before
+    refused_unchanged(lol, r"lol.rdf: the XML entity &lol9; expands to 3,000,000,000 characters")
 
 
 def test_the_entity_limit_is_an_option(tmp_path: Path) -> None:

@@ -13,7 +13,10 @@ loader and the command line.
    catch-all "internal error".
 
 The examples per property come from the ``agrikb-properties`` settings profile below: 500 each
-(``AGRIKB_HYPOTHESIS_EXAMPLES`` sets another number), derandomized so that CI is reproducible.
+(``AGRIKB_HYPOTHESIS_EXAMPLES`` sets another number), derandomized so that CI is reproducible; the
+property that also runs the query machine on each mutant gets a fiftieth of that (10), as a run
+costs about half a second. The write property runs on the default store and counts how often each
+write succeeds: a property whose writes nearly all end in an early "unknown object" tests little.
 
 To keep 500 examples cheap, each world-model example starts from a copy of a world loaded once (the
 triples are copied; nothing is parsed), and the reasoner is agrikb's default (the OWL 2 RL rules run
@@ -33,6 +36,7 @@ import re
 import shutil
 import tempfile
 import tomllib
+from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -53,7 +57,7 @@ from agrikb.errors import AgrikbError
 from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.provenance import Derived, Measured, Nominal
 from agrikb.kb.relations import as_vector
-from agrikb.kb.store import MemoryStore
+from agrikb.kb.store import OxigraphMemoryStore
 from agrikb.kb.world import ASSERTED, INFERRED, ONTOLOGY, PROVENANCE, WorldModel
 from agrikb.sim.scenario import load_scenario, prepare, run_scenario
 from agrikb.skills.library import SKILL
@@ -144,6 +148,10 @@ def _same(x: Any) -> Any:
 
 # --------------------------------------------------------------------------- 1. the world model
 
+# The connected pairs and the chains of topographic relations of thesis-prior.ttl: what disconnect
+# and derive can succeed on (checked when the prototype is built).
+CONNECTED = [("peduncle", "stem"), ("truss", "peduncle")]
+CHAINED = ["peduncle", "stem", "truss"]
 # The objects of thesis-prior.ttl (checked when the prototype is built).
 KNOWN = ["arm", "base", "camera", "encoders", "gripper", "origin", "peduncle", "robot", "stem", "truss",
          "wrist-sensor"]
@@ -165,20 +173,23 @@ def prototype() -> Prototype:
     w.load(PRIOR)
     w.infer()
     assert w.objects() == KNOWN, "thesis-prior.ttl changed; update KNOWN in this file"
+    assert [(r.source, r.target) for r in w.relations("topological")] == CONNECTED, "update CONNECTED"
     values = tuple(sorted(w.graph(PROVENANCE).subjects(world_module.RDF.type, AGK.RelationValue)))
     return Prototype(tuple(w.graph(ONTOLOGY)), tuple(w.graph(ASSERTED)), tuple(w.graph(INFERRED)),
                      tuple(w.graph(PROVENANCE)), values)
 
 
 def fresh_world() -> WorldModel:
-    """A copy of the prototype: the same quads in a new in-memory store (a few milliseconds)."""
+    """A copy of the prototype on the default store (Oxigraph in memory, its undo journal and the
+    reasoner's incremental absorb and retract): the same quads, the closure current (milliseconds)."""
     p = prototype()
-    store = MemoryStore()
+    store = OxigraphMemoryStore()
     store.add(ONTOLOGY, p.ontology)
     world = WorldModel(store, clock=_clock)
     store.add(ASSERTED, p.asserted)
     store.add(INFERRED, p.inferred)
     store.add(PROVENANCE, p.provenance)
+    world.mark_inferred()  # the copied closure is the prototype's: later writes are absorbed or retracted
     return world
 
 
@@ -285,7 +296,7 @@ def maybe(strategy: st.SearchStrategy) -> st.SearchStrategy:
 def programs(draw: st.DrawFn) -> list[Op]:
     """A sequence of writes over the known objects, some new names and some unknown ones."""
     pool = draw(st.lists(NEW_NAMES, max_size=4, unique=True))
-    names = weighted((6, st.sampled_from(KNOWN)), (3, st.sampled_from(pool or ["ghost"])),
+    names = weighted((16, st.sampled_from(KNOWN)), (3, st.sampled_from(pool or ["ghost"])),
                      (1, st.sampled_from(["ghost", "", "Robot", ROBOT_IRI, TRUSS_IRI, URIRef("urn:x")])),
                      (1, NEW_NAMES))
     new_objects = st.builds(lambda n, c, p: Op("add_object", (n, c), _kwargs(part_of=p)),
@@ -295,8 +306,9 @@ def programs(draw: st.DrawFn) -> list[Op]:
                             weighted((3, st.sampled_from(["Stem", "Leaf", "Truss", "agk:Tomato", AGK.Peduncle])),
                                      (1, CLASSES)),
                             maybe(st.one_of(names, st.none())))
+    origins = weighted((8, st.just(Nominal())), (1, ODD_ORIGINS))
     relations = st.builds(lambda a, b, v, o, f: Op("set_relation", (a, b, v, o), _kwargs(frame=f)),
-                          names, names, VECTORS, ORIGINS, maybe(FRAMES))
+                          names, names, VECTORS, origins, maybe(FRAMES))
     # Inline world files (the generators are those of the command-line tests, below).
     loads = st.builds(lambda text, fmt: Op("load", ("generated.ttl",), _kwargs(data=text, fmt=fmt)),
                       st.one_of(st.deferred(world_texts), st.deferred(prior_mutants), API_TEXT),
@@ -306,8 +318,12 @@ def programs(draw: st.DrawFn) -> list[Op]:
         st.builds(lambda a, b: Op("add_part", (a, b)), names, names),
         st.builds(lambda a, b, at, o: Op("connect", (a, b), _kwargs(attached=at, origin=o)),
                   names, names, maybe(st.booleans()), maybe(ORIGINS)),
-        st.builds(lambda a, b: Op("disconnect", (a, b)), names, names),
-        st.builds(lambda a, b, e: Op("derive", (a, b), _kwargs(execution=e)), names, names,
+        st.one_of(st.builds(lambda a, b: Op("disconnect", (a, b)), names, names),
+                  st.sampled_from(CONNECTED).flatmap(
+                      lambda pair: st.permutations(pair).map(lambda ab: Op("disconnect", tuple(ab))))),
+        st.builds(lambda a, b, e: Op("derive", (a, b), _kwargs(execution=e)),
+                  weighted((3, st.sampled_from(CHAINED)), (1, names)),
+                  weighted((3, st.sampled_from(CHAINED)), (1, names)),
                   maybe(st.one_of(st.none(), EXECUTIONS))),
         st.builds(lambda n, d, e, s: Op("shift", (n, d), _kwargs(execution=e, skip=s)), names, VECTORS,
                   maybe(st.one_of(st.none(), EXECUTIONS)), maybe(st.lists(names, max_size=3))),
@@ -349,6 +365,11 @@ def check_success(world: WorldModel, op: Op, result: Any) -> None:
         assert (result, world_module.RDF.type, AGK.SkillExecution) in world.graph(PROVENANCE), op
 
 
+# How often each write succeeded and failed over the examples of the property below (it would test
+# little if nearly every write ended in an early "unknown object").
+WRITES: Counter[tuple[str, bool]] = Counter()
+
+
 @PROFILE
 @given(programs())
 def test_world_writes_succeed_or_fail_with_the_world_unchanged(program: list[Op]) -> None:
@@ -360,15 +381,32 @@ def test_world_writes_succeed_or_fail_with_the_world_unchanged(program: list[Op]
             result = op(world)
         except AgrikbError as e:
             event(f"{op.method}: {type(e).__name__}")
+            WRITES[(op.method, False)] += 1
             assert str(e).strip(), f"{op}: {type(e).__name__} without a message"
             after = canonical(world)
             assert after == before, f"{op} failed ({type(e).__name__}: {e}) but changed the world:\n" \
                                     f"{changes(before, after)}"
         else:
             event(f"{op.method}: ok")
+            WRITES[(op.method, True)] += 1
             check_success(world, op, result)
             before = canonical(world)
             assert not unencodable(before), f"{op} wrote text no file can hold: {unencodable(before)[:2]}"
+
+
+def test_the_write_property_succeeds_often_enough_with_every_write() -> None:
+    """Of the writes the property above made (it runs first, in this module's order), each kind
+    succeeded often enough to test what a success must do, and the undo of what failed."""
+    if not WRITES or EXAMPLES < 100:
+        pytest.skip("the write property did not run in this session, or ran too few examples to count")
+    methods = {m for m, _ in WRITES}
+    assert methods >= {"add_object", "add_part", "set_relation", "connect", "disconnect", "derive", "shift",
+                       "add_physical_relation", "record_execution", "load"}, methods
+    shares = {m: WRITES[(m, True)] / (WRITES[(m, True)] + WRITES[(m, False)]) for m in methods}
+    assert all(WRITES[(m, True)] + WRITES[(m, False)] >= 20 for m in methods), WRITES
+    assert min(shares.values()) >= 0.04, shares
+    overall = sum(WRITES[(m, True)] for m in methods) / sum(WRITES.values())
+    assert overall >= 0.2, (overall, shares)
 
 
 def test_the_prototype_copy_is_the_loaded_world() -> None:

@@ -197,13 +197,13 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
         report_dir(args.report)
     files = [scenario_path(f) for f in args.files] or packaged_scenarios()
     scenarios = [load_scenario(f) for f in files]
-    saves = [_save_target(args.save, sc.name, len(scenarios)) for sc in scenarios] if args.save is not None else []
+    saves = _save_targets(args.save, [sc.name for sc in scenarios]) if args.save is not None else []
     planner = True if args.planner else None
     # Every file is read and checked before any scenario runs.
     machines = [prepare(sc, args.store, planner, replace=args.replace) for sc in scenarios]
     results, sections = [], []
     anchors: set[str] = set()  # the report's section anchors so far
-    for sc, machine in zip(scenarios, machines, strict=True):
+    for i, (sc, machine) in enumerate(zip(scenarios, machines, strict=True)):
         res = run_scenario(sc, machine)
         results.append(res)
         if args.json:
@@ -216,7 +216,7 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
             print(trace.table(res, args.explain))
             print()
         if saves:
-            target = saves[len(results) - 1]
+            target = saves[i]
             res.world.save(target)
             print(f"world model of {sc.name} saved to {target}", file=sys.stderr)
         if args.report:
@@ -237,13 +237,13 @@ def cmd_scenarios_run(args: argparse.Namespace) -> int:
     return EXIT_NO if missed else EXIT_OK
 
 
-def _save_target(save: str, name: str, scenarios: int) -> Path:
-    """Where ``--save`` writes the world model of scenario ``name`` (one file a scenario when there
-    are several), checked before any scenario runs."""
+def _save_targets(save: str, names: list[str]) -> list[Path]:
+    """Where ``--save`` writes the world model of each scenario (one file a scenario when there are
+    several), checked before any scenario runs."""
     target = check_writable(save, "--save")
-    if scenarios > 1:
-        target = target.with_name(f"{target.stem}-{name}{target.suffix or '.trig'}")
-    return target
+    if len(names) == 1:
+        return [target]
+    return [target.with_name(f"{target.stem}-{name}{target.suffix or '.trig'}") for name in names]
 
 
 def cmd_draw(args: argparse.Namespace) -> int:

@@ -88,6 +88,9 @@ QUERIES: tuple[Query, ...] = (
     Query("plan_recent_failures", "robot=robot", _robot),
     Query("plan_robot_at", "robot=robot", _robot),
     Query("plan_robot_locates", "robot=robot", _robot),
+    # Repair (`agrikb repair`): every relation of the world, looking for doubles.
+    Query("doubled_values", "", lambda w: {}),
+    Query("doubled_relations", "", lambda w: {}),
 )
 REASONER_QUERIES = ("rule_chains", "rule_tables", "rule_transitive")
 

@@ -15,6 +15,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import sys
 import warnings
 from collections.abc import Sequence
@@ -323,10 +324,34 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_load(args: argparse.Namespace) -> int:
-    world = open_world(args.files, store=args.store, dataset=args.dataset, create=True)
+    from .kb.store import StoreSpec
+
+    path = StoreSpec.parse(args.store).directory(args.dataset)
+    new = path if path is not None and not path.exists() else None  # a failed load does not leave it behind
+    try:
+        world = open_world(args.files, store=args.store, dataset=args.dataset, create=True)
+    except BaseException:
+        if new is not None and new.is_dir():
+            shutil.rmtree(new, ignore_errors=True)
+        raise
     print(f"{len(world.objects())} objects, {len(world.relations())} topographic relations in {args.store}",
           file=sys.stderr)
     world.close()
+    return EXIT_OK
+
+
+def cmd_repair(args: argparse.Namespace) -> int:
+    from .kb.world import WorldModel
+
+    world = WorldModel.open(args.store, dataset=args.dataset)
+    try:
+        repairs = world.transact(world.repair)
+    finally:
+        world.close()
+    for r in repairs:
+        print(f"repaired {r.describe()}")
+    if not repairs:
+        print("no relation has more than one current value: nothing to repair")
     return EXIT_OK
 
 
@@ -437,6 +462,10 @@ def build_parser() -> argparse.ArgumentParser:
                         parents=[store, dataset])
     ld.add_argument("files", nargs="+", metavar="FILE")
     ld.set_defaults(func=cmd_load)
+
+    rp = sub.add_parser("repair", help="give each relation that two writers left with two current values "
+                        "one again (the newest)", epilog=EPILOG, parents=[store, dataset])
+    rp.set_defaults(func=cmd_repair)
 
     g = sub.add_parser("generate", help="write a synthetic greenhouse (Turtle) for benchmarks", epilog=EPILOG)
     g.add_argument("--plants", type=int, required=True)

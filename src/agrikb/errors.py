@@ -49,5 +49,10 @@ class StoreUnavailableError(AgrikbError, ConnectionError):
         self.sent = sent
 
 
+class StoreWriteError(AgrikbError, OSError):
+    """A store could not take a write (a full disk, a file-size limit); the transaction was not
+    committed."""
+
+
 class MissingExtraError(AgrikbError, ImportError):
     """An optional extra (``agrikb[plot]``) that a command needs is not installed."""

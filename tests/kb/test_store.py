@@ -509,3 +509,42 @@ def test_an_http_error_from_the_server_is_one_clear_line(oxigraph_server: Oxigra
     endpoint = SparqlEndpoint(oxigraph_server.url)
     with pytest.raises(AgrikbError, match=r"the server refused the request \(400\)"):
         endpoint.update("INSERT DATA { this is not SPARQL }")
+
+
+FULL_DISK = textwrap.dedent("""
+    import resource, signal, sys
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG, as on a full disk
+    resource.setrlimit(resource.RLIMIT_FSIZE, (1_000_000, 1_000_000))
+    from agrikb.cli import main
+    sys.exit(main(["load", "--store", "disk:" + sys.argv[1], sys.argv[2]]))
+""")
+
+
+def test_a_disk_that_cannot_take_a_load_is_one_clear_error_and_keeps_the_store(tmp_path: Path) -> None:
+    db, big = tmp_path / "db", tmp_path / "g.ttl"
+    assert main(["load", "--store", f"disk:{db}", str(PRIOR)]) == 0
+    assert main(["generate", "--plants", "100", "--out", str(big), "--quiet"]) == 0
+    before = WorldModel.open(f"disk:{db}")
+    objects, snapshot = before.objects(), before.snapshot()
+    before.close()
+    proc = subprocess.run([sys.executable, "-c", FULL_DISK, str(db), str(big)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    [line] = proc.stderr.splitlines()
+    assert line.startswith(f"agrikb: error: {db}: cannot write the disk store (IO error: ") and line.endswith(
+        "the transaction was not committed"), line
+    after = WorldModel.open(f"disk:{db}")
+    assert after.objects() == objects and after.snapshot() == snapshot, "the store is as it was"
+    after.close()
+    assert main(["load", "--store", f"disk:{db}", str(big)]) == 0, "and takes the load where there is room"
+
+
+def test_a_failed_load_into_a_new_disk_store_leaves_no_directory(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.ttl"
+    bad.write_text("<urn:x> <urn:p> .\n", encoding="utf-8")
+    assert main(["load", "--store", f"disk:{tmp_path / 'new'}", str(bad)]) == 2
+    assert "bad.ttl, line 1: malformed turtle" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists(), "the store it would have made is not left behind"
+    assert main(["load", "--store", f"disk:{tmp_path / 'old'}", str(PRIOR)]) == 0
+    assert main(["load", "--store", f"disk:{tmp_path / 'old'}", "--dataset", "d2", str(bad)]) == 2
+    assert (tmp_path / "old").is_dir() and not (tmp_path / "old" / "d2").exists()

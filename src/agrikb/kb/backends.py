@@ -23,7 +23,7 @@ from typing import Any, Protocol
 from rdflib import BNode, Literal, URIRef
 from rdflib.term import Identifier, Node
 
-from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableError
+from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableError, StoreWriteError
 from .terms import Triple, from_oxigraph, literal
 
 COMMITTED = URIRef("urn:agrikb:committed")
@@ -54,25 +54,35 @@ def _block(graph: URIRef, triples: Iterable[Triple]) -> str:
 
 
 def guarded_update(removes: dict[URIRef, list[Triple]], adds: dict[URIRef, list[Triple]],
-                   marker: URIRef, commits: URIRef) -> str:
+                   marker: URIRef, commits: URIRef, absent: Sequence[str] = ()) -> str:
     """One SPARQL update: delete ``removes`` and insert ``adds`` only if every removed triple is still
-    there, and record ``marker`` in the ``commits`` graph when it happened."""
+    there and no pattern of ``absent`` (SPARQL group graph patterns) has a match, and record
+    ``marker`` in the ``commits`` graph when it happened."""
     deleted = " ".join(_block(g, ts) for g, ts in removes.items() if ts)
     inserted = " ".join(_block(g, ts) for g, ts in adds.items() if ts)
     inserted += f" GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }}"
-    return f"DELETE {{ {deleted} }} INSERT {{ {inserted} }} WHERE {{ {deleted} }}"
+    guards = " ".join(f"FILTER NOT EXISTS {{ {pattern} }}" for pattern in absent)
+    return f"DELETE {{ {deleted} }} INSERT {{ {inserted} }} WHERE {{ {deleted} {guards} }}"
+
+
+def values_block(variables: Sequence[str], rows: Iterable[Sequence[Node]]) -> str:
+    """A SPARQL ``VALUES`` block of ``rows`` (RDF terms, no blank nodes) for ``variables``."""
+    body = " ".join("(" + " ".join(_n3(t) for t in row) + ")" for row in rows)
+    return f"VALUES ({' '.join('?' + v for v in variables)}) {{ {body} }}"
 
 
 def commit(backend: Backend, removes: dict[URIRef, list[Triple]], adds: dict[URIRef, list[Triple]],
-           commits: URIRef) -> None:
-    """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`.
+           commits: URIRef, absent: Sequence[str] = ()) -> None:
+    """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`: when a
+    triple it removes is gone, or a pattern of ``absent`` has a match (another writer made first
+    what this one makes).
 
     The commit marker stays in the ``commits`` graph: their number only grows, so it tells other
     writers' views that something changed."""
     marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
     ask = f"ASK {{ GRAPH {_n3(commits)} {{ {_n3(marker)} ?p ?o }} }}"
     try:
-        backend.update(guarded_update(removes, adds, marker, commits))
+        backend.update(guarded_update(removes, adds, marker, commits, absent))
     except StoreUnavailableError as e:
         if not e.sent:
             raise  # it never reached the server: nothing was written
@@ -137,7 +147,11 @@ class OxigraphFile:
     def update(self, text: str) -> None:
         if self.read_only:
             raise InputError(f"{self.path}: the disk store is open read-only; nothing was written")
-        self._store.update(text)
+        try:
+            self._store.update(text)  # one RocksDB transaction: committed whole or not at all
+        except OSError as e:
+            raise StoreWriteError(f"{self.path}: cannot write the disk store ({str(e).splitlines()[0]}); the "
+                                  "transaction was not committed") from None
 
     def ask(self, text: str) -> bool:
         return bool(self._store.query(text))

@@ -177,9 +177,10 @@ def value_triples(value: URIRef, relation: URIRef, revision: int, vector: np.nda
     return triples
 
 
-def invalidation_triples(value: URIRef, at: datetime) -> list[Triple]:
-    """Mark a value as no longer believed (its relation was removed); the record stays."""
-    return [(value, PROV.invalidatedAtTime, _time(at))]
+def invalidation_triples(value: URIRef, at: datetime | Literal) -> list[Triple]:
+    """Mark a value as no longer believed (its relation was removed, or another value superseded it);
+    the record stays. ``at``: a time, or an ``xsd:dateTime`` literal as the provenance has it."""
+    return [(value, PROV.invalidatedAtTime, at if isinstance(at, Literal) else _time(at))]
 
 
 def to_prov_document(triples: Iterable[Triple]) -> ProvDocument:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Iterator
-from contextlib import AbstractContextManager, contextmanager
+from contextlib import AbstractContextManager, contextmanager, suppress
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
@@ -20,15 +20,16 @@ from typing import Any, Protocol
 from urllib.parse import parse_qsl, quote, urlencode, urlsplit, urlunsplit
 
 import pyoxigraph as ox
-from rdflib import Dataset, Graph, Literal, URIRef, Variable
+from rdflib import RDF, Dataset, Graph, Literal, URIRef, Variable
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.plugins.sparql.sparql import Query
 from rdflib.query import Result
 from rdflib.term import Identifier, Node
 
-from ..errors import AgrikbError, InputError
-from .backends import Backend, commit
-from .namespace import GRAPH
+from ..errors import AgrikbError, InputError, StoreUnavailableError
+from .backends import Backend, commit, values_block
+from .namespace import AGK, GRAPH
+from .relations import RelationKind, kind_class
 from .rendering import bound, inline
 from .terms import Pattern, Triple, from_oxigraph, quad, to_oxigraph, triple
 
@@ -55,6 +56,7 @@ class Store(Protocol):
     def dataset(self) -> Dataset: ...
     def refresh(self) -> bool: ...
     def pending(self) -> list[tuple[str, URIRef, Triple]]: ...
+    def unsettled(self) -> bool: ...
     def clear(self) -> None: ...
     def owner(self) -> str | None: ...
     def claim(self, owner: str) -> None: ...
@@ -118,6 +120,11 @@ class MemoryStore:
     def pending(self) -> list[tuple[str, URIRef, Triple]]:
         """The writes of the open transaction so far, as (``add``/``remove``, graph, triple)."""
         return list(self._journal or [])
+
+    def unsettled(self) -> bool:
+        """Whether the last commit met a concurrent writer's and left relations to repair (never,
+        here: one process writes)."""
+        return False
 
     def clear(self) -> None:
         """Remove every world graph (not the ontology nor the skills)."""
@@ -334,12 +341,16 @@ class MirrorStore(OxigraphMemoryStore):
         self._commits = URIRef(prefix + "commits")
         self._owner_graph = URIRef(prefix + "owner")
         self._seen = -1  # how many commits the local view reflects
+        self._unsettled = False
         #: Called with a commit's number once the backend applied it, before the transaction returns
         #: (for tracing, and for tests that stop a process inside a commit).
         self.commit_hooks: list[Callable[[int], None]] = []
         self.refresh(force=True)
 
     def refresh(self, force: bool = False) -> bool:
+        if self._journal is not None:  # the reload would go out as this transaction's own writes
+            raise AgrikbError("a shared view cannot be refreshed inside a transaction; refresh before it "
+                              "(WorldModel.transact does, before each attempt)")
         if not force and not self.shared:
             return False
         commits = self.backend.count([self._commits])
@@ -367,6 +378,7 @@ class MirrorStore(OxigraphMemoryStore):
                 self._push(self._journal or [])
 
     def _push(self, journal: list[tuple[str, URIRef, Triple]]) -> None:
+        self._unsettled = False
         first: dict[tuple[URIRef, Triple], bool] = {}
         last: dict[tuple[URIRef, Triple], bool] = {}
         for op, name, t in journal:
@@ -383,10 +395,23 @@ class MirrorStore(OxigraphMemoryStore):
             elif not was and last[key]:
                 adds.setdefault(self._remote[name], []).append(t)
         if removes or adds:
-            commit(self.backend, removes, adds, self._commits)
+            remote = self._remote[GRAPH.asserted]
+            commit(self.backend, removes, adds, self._commits,
+                   creation_guards(remote, adds.get(remote, []), removes.get(remote, [])))
             for hook in self.commit_hooks:
                 hook(self._seen + 1)
             self._seen += 1
+            found = doubles(remote, adds.get(remote, [])) if self.shared else []
+            # Committed, but when the check cannot be made, not known to be doubled: `agrikb repair` finds it.
+            with suppress(StoreUnavailableError):
+                self._unsettled = bool(found) and self.backend.ask(
+                    f"ASK {{ {' UNION '.join('{ ' + d + ' }' for d in found)} }}")
+
+    def unsettled(self) -> bool:
+        """Whether the last commit met a concurrent writer's: a relation it gave a current value has
+        two, or a relation it created has a twin between the same objects. The engine applied both
+        updates (each guard held on its snapshot); the world model then repairs them."""
+        return self._unsettled
 
     def commits(self) -> int:
         """How many transactions the store has committed, by every writer (its commit markers)."""
@@ -409,6 +434,66 @@ class MirrorStore(OxigraphMemoryStore):
 
     def close(self) -> None:
         self.backend.close()
+
+
+_RELATION_CLASSES = frozenset(kind_class(k) for k in RelationKind)
+
+
+def creation_guards(graph: URIRef, added: list[Triple], removed: list[Triple]) -> list[str]:
+    """What another writer must not have made meanwhile for a transaction that adds ``added`` to
+    ``graph`` and removes ``removed``, as SPARQL patterns (see :func:`agrikb.kb.backends.commit`).
+
+    Removed triples are guarded by the update itself; what is new needs these: a relation that gains
+    a current value without losing one must still have none (two writers creating the same
+    relation), and a new relation must not meet another of its kind between the same objects, in
+    either direction (two writers creating it from opposite ends).
+    """
+    losing = {s for s, p, _ in removed if p == AGK.currentValue}
+    gaining = sorted({s for s, p, _ in added if p == AGK.currentValue and s not in losing}, key=str)
+    guards = []
+    if gaining:
+        guards.append(f"{values_block(['new'], ([s] for s in gaining))} "
+                      f"GRAPH <{graph}> {{ ?new <{AGK.currentValue}> ?any }}")
+    rows = _pairs(added, {s for s, p, o in removed if p == RDF.type and o in _RELATION_CLASSES})
+    if rows:
+        guards.append(_twin(graph, rows))
+    return guards
+
+
+def doubles(graph: URIRef, added: list[Triple]) -> list[str]:
+    """SPARQL patterns that match, after a commit that added ``added`` to ``graph``, when a
+    concurrent commit made the same as it did: a relation it gave a current value has two, or a
+    relation it created has a twin of its kind between the same objects."""
+    gaining = sorted({s for s, p, _ in added if p == AGK.currentValue}, key=str)
+    found = []
+    if gaining:
+        found.append(f"{values_block(['new'], ([s] for s in gaining))} GRAPH <{graph}> {{ ?new "
+                     f"<{AGK.currentValue}> ?one , ?two }} FILTER (?one != ?two)")
+    rows = _pairs(added, set())
+    if rows:
+        found.append(_twin(graph, rows))
+    return found
+
+
+def _pairs(added: list[Triple], unmade: set[Node]) -> list[tuple[Node, ...]]:
+    """For each relation that ``added`` creates (and that is not in ``unmade``): its IRI, kind and
+    ends, once in each direction."""
+    kinds = {s: o for s, p, o in added if p == RDF.type and o in _RELATION_CLASSES and s not in unmade}
+    ends: dict[Node, dict[Node, Node]] = {}
+    for s, p, o in added:
+        if s in kinds and p in (AGK.source, AGK.target):
+            ends.setdefault(s, {})[p] = o
+    rows: list[tuple[Node, ...]] = []
+    for rel in sorted(kinds, key=str):
+        a, b = ends.get(rel, {}).get(AGK.source), ends.get(rel, {}).get(AGK.target)
+        if a is not None and b is not None:
+            rows += [(rel, kinds[rel], a, b), (rel, kinds[rel], b, a)]
+    return rows
+
+
+def _twin(graph: URIRef, rows: list[tuple[Node, ...]]) -> str:
+    return (f"{values_block(['new', 'kind', 'a', 'b'], rows)} GRAPH <{graph}> {{ ?other a ?kind ; "
+            f"<{AGK.source}> ?a ; <{AGK.target}> ?b }} FILTER (?other != ?new)")
 
 
 class StoreKind(StrEnum):
@@ -441,6 +526,12 @@ class StoreSpec:
         raise InputError(f"unknown store {spec!r}; expected memory, memory:oxigraph, memory:rdflib, disk:PATH "
                          "or sparql:URL")
 
+    def directory(self, dataset: str | None = None) -> Path | None:
+        """The directory of a disk store (of ``dataset`` in it, if given); None for other stores."""
+        if self.kind != StoreKind.DISK:
+            return None
+        return Path(self.where) / quote(dataset, safe="") if dataset else Path(self.where)
+
 
 def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool = False,
                timeout: float | None = None) -> Store:
@@ -454,8 +545,8 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
     parsed = StoreSpec.parse(spec)
     if parsed.kind == StoreKind.MEMORY:
         return MemoryStore() if parsed.where == "rdflib" else OxigraphMemoryStore()
-    if parsed.kind == StoreKind.DISK:
-        path = Path(parsed.where) / quote(dataset, safe="") if dataset else Path(parsed.where)
+    path = parsed.directory(dataset)
+    if path is not None:
         return MirrorStore(OxigraphFile(path, create=create))
     url, given = _timeout_of(parsed.where)
     return MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset)

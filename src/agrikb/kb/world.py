@@ -35,6 +35,7 @@ from .provenance import Clock, Derived, ExecutionOutcome, Measured, Nominal, Ori
 from .reasoning import ClosureFunction, Reasoner, Retracting, as_reasoner, changes_schema, structural
 from .relations import Relation, RelationKind, as_vector, kind_class, relation_kind
 from .rendering import plain_iri
+from .repair import Repair, resolve, resolve_twins
 from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, open_store
 from .terms import Triple, as_iri, as_literal, optional_iri
 from .topology import Inconsistency, closure, inconsistencies, reaches, shortest_chain
@@ -149,6 +150,8 @@ class WorldModel:
             raise
         finally:
             self._depth -= 1
+        if self.store.unsettled():
+            self.settle()
 
     def _check_written(self) -> None:
         touched = {t[0] for op, g, t in self.store.pending() if g == ASSERTED}
@@ -470,6 +473,67 @@ class WorldModel:
             self._write(PROVENANCE, provenance.value_triples(
                 value, relation, revision, vector, origin, previous, self.clock(), self.robot_of))
         return value
+
+    def repair(self) -> list[Repair]:
+        """Give every relation with several current values one again, and keep one of several
+        relations of a kind between the same objects (see :mod:`agrikb.kb.repair`: the newest is
+        kept, what goes stays in the provenance, invalidated); one transaction. Returns what was
+        repaired, nothing when nothing was broken."""
+        repairs: list[Repair] = []
+        with self.transaction():
+            found: dict[URIRef, list[tuple[URIRef, object]]] = {}
+            for row in sparql.select_rows(self.store, "doubled_values"):
+                found.setdefault(as_iri(row.relation, "a relation"), []).append(
+                    (as_iri(row.value, "a current value"), row.time))
+            for rel, values in sorted(found.items()):
+                if (r := resolve(rel, values)) is not None:
+                    self._keep_value(r)
+                    repairs.append(r)
+            twins: dict[tuple[Node, frozenset[Node]], list[tuple[URIRef, URIRef | None, object]]] = {}
+            for row in sparql.select_rows(self.store, "doubled_relations"):
+                twins.setdefault((row.kind, frozenset((row.a, row.b))), []).append(
+                    (as_iri(row.relation, "a relation"), optional_iri(row.value, "a current value"), row.time))
+            for _, group in sorted(twins.items(), key=lambda kv: sorted(str(r) for r, _, _ in kv[1])):
+                if (r := resolve_twins(group)) is not None:
+                    self._remove_twins(r)
+                    repairs.append(r)
+        return repairs
+
+    def _keep_value(self, repair: Repair) -> None:
+        g, prov = self.graph(ASSERTED), self.graph(PROVENANCE)
+        self._unwrite(ASSERTED, [(repair.relation, AGK.currentValue, v) for v in repair.dropped])
+        for v in repair.dropped:
+            self._write(PROVENANCE, provenance.invalidation_triples(v, repair.at or self.clock()))
+        kept = _vector(prov, repair.kept) if repair.kept is not None else None
+        if kept is not None:  # the relation's vector is the kept value's
+            for p in (AGK.x, AGK.y, AGK.z):
+                self._unwrite(ASSERTED, list(g.triples((repair.relation, p, None))))
+            self._write(ASSERTED, [(repair.relation, p, _double(c))
+                                   for p, c in zip((AGK.x, AGK.y, AGK.z), kept, strict=True)])
+
+    def _remove_twins(self, repair: Repair) -> None:
+        g = self.graph(ASSERTED)
+        kept = (g.value(repair.relation, AGK.source), g.value(repair.relation, AGK.target))
+        for twin in repair.removed:
+            ends = (g.value(twin, AGK.source), g.value(twin, AGK.target))
+            gone: list[Triple] = list(g.triples((twin, None, None)))
+            if ends != kept and ends[0] is not None and ends[1] is not None:
+                gone.append((ends[0], AGK.locates, ends[1]))
+            self._unwrite(ASSERTED, gone)
+        for v in repair.dropped:
+            self._write(PROVENANCE, provenance.invalidation_triples(v, repair.at or self.clock()))
+
+    def settle(self) -> list[Repair]:
+        """After a commit that met a concurrent writer's on a shared store (see
+        :meth:`~agrikb.kb.store.Store.unsettled`): look again and repair, until it holds."""
+        for attempt in range(8):
+            self.refresh()
+            try:
+                return self.repair()
+            except ConflictError:  # another writer repaired or changed them first
+                time.sleep(0.01 * (attempt + 1) * (0.5 + random.random()))
+        raise ConflictError("other writers kept changing relations that two commits left doubled; "
+                            "`agrikb repair` gives each one current value again")
 
     def robot_of(self, execution: URIRef) -> URIRef | None:
         """The robot a skill execution was associated with, if the provenance knows it."""

@@ -406,3 +406,15 @@ def test_the_entity_limit_is_an_option(tmp_path: Path) -> None:
     world = WorldModel()
     world.load(small)  # within the default limit: read, the entity expanded
     assert (URIRef("urn:x"), AGK.name, Literal("lol" * 1000)) in world.graph(ASSERTED)
+
+
+@pytest.mark.parametrize("bulk", [True, False], ids=["bulk", "ordinary"])
+def test_a_term_longer_than_the_parsers_limit_is_refused_by_both_loaders(tmp_path: Path, bulk: bool) -> None:
+    huge = tmp_path / "huge.ttl"  # Oxigraph's parser stops at 16 MiB with a MemoryError; rdflib reads on
+    huge.write_text(f'<urn:x> a <{AGK.Stem}> ; <{AGK.name}> "{"x" * (17 * 1024 * 1024)}" .\n', encoding="utf-8")
+    world = WorldModel()
+    before = world.snapshot()
+    with pytest.raises(InputError, match=r"^huge.ttl: a term \(a literal or an IRI\) longer than the limit of "
+                                         r"16,777,216 bytes"):
+        world.load(huge, bulk=bulk)
+    assert world.snapshot() == before

@@ -27,7 +27,7 @@ from typing import Any
 import pyoxigraph as ox
 from rdflib import OWL, RDF, RDFS, XSD, URIRef
 
-from ...errors import IntegrityError
+from ...errors import InputError, IntegrityError
 from .. import integrity
 from ..bulkwrite import QuadWriter, paused_gc
 from ..namespace import AGK, GRAPH, ID
@@ -38,6 +38,7 @@ from ..relations import RelationKind
 from ..store import OxigraphMemoryStore
 from ..terms import OxTriple, from_oxigraph, to_oxigraph
 from . import rules
+from .files import too_long
 from .target import LoadTarget
 
 BULK_BYTES = 1 << 16  # from about 20 generated plants up; smaller files go the ordinary way
@@ -115,6 +116,10 @@ class _Load:
                 raise _Fallback  # RDF-star: rdflib names what it cannot read
         except (SyntaxError, ValueError):
             raise _Fallback from None
+        except MemoryError as e:  # the parser's bounded buffer, not the machine's memory
+            if "buffer maximal size" not in str(e):
+                raise
+            raise InputError(too_long(label)) from None
         self.index: dict[tuple[Any, Any], list[Any]] = {}
         for s, p, o in self.triples:
             self.index.setdefault((s, p), []).append(o)

@@ -91,6 +91,17 @@ def entity_sizes(text: str) -> dict[str, int]:
     return sizes
 
 
+#: The longest term (a literal or an IRI, in bytes) a world file may hold: what Oxigraph's parser
+#: takes (it stops with a MemoryError beyond), for every loader alike.
+TERM_LIMIT = 16 * 1024 * 1024
+
+
+def too_long(label: str) -> str:
+    """The message for a file with a term longer than :data:`TERM_LIMIT`."""
+    return (f"{label}: a term (a literal or an IRI) longer than the limit of {TERM_LIMIT:,} bytes; a world "
+            "file's names and numbers are far shorter")
+
+
 def parse(label: str, text: str, fmt: str, *, fetch_contexts: bool = False,
           entity_limit: int = ENTITY_LIMIT) -> Dataset:
     """Parse ``text`` into a dataset; a syntax error becomes one :class:`InputError` with the line. A
@@ -122,6 +133,9 @@ def parse(label: str, text: str, fmt: str, *, fetch_contexts: bool = False,
         why = getattr(e, "_why", None) or str(e).strip().splitlines()[0]
         where = f"{label}, line {line}" if line else label
         raise InputError(f"{where}: malformed {fmt}: {why}") from None
+    if len(text) > TERM_LIMIT // 4 and any(len(str(t).encode("utf-8")) > TERM_LIMIT
+                                           for q in ds.quads() for t in q[:3]):
+        raise InputError(too_long(label))
     return ds
 
 

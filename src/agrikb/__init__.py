@@ -31,6 +31,7 @@ from .errors import (
     IntegrityError,
     NotInvertibleError,
     StoreUnavailableError,
+    StoreWriteError,
     UnknownTermError,
 )
 from .kb.provenance import Derived, Measured, Nominal
@@ -59,4 +60,4 @@ def __getattr__(name: str) -> Any:
 
 __all__ = ["AgrikbError", "ConflictError", "Derived", "InputError", "IntegrityError", "Measured", "Nominal",
            "NotInvertibleError", "QueryMachine", "Simulator", "SkillLibrary", "StoreUnavailableError",
-           "UnknownTermError", "WorldModel", "__version__"]
+           "StoreWriteError", "UnknownTermError", "WorldModel", "__version__"]

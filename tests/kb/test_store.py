@@ -548,3 +548,78 @@ def test_a_failed_load_into_a_new_disk_store_leaves_no_directory(tmp_path: Path,
     assert main(["load", "--store", f"disk:{tmp_path / 'old'}", str(PRIOR)]) == 0
     assert main(["load", "--store", f"disk:{tmp_path / 'old'}", "--dataset", "d2", str(bad)]) == 2
     assert (tmp_path / "old").is_dir() and not (tmp_path / "old" / "d2").exists()
+
+
+def requests_of(world: WorldModel) -> list[str]:
+    """The update requests ``world``'s shared store sends from now on (it still sends them)."""
+    sent: list[str] = []
+    backend = world.store.backend
+    send = backend.update
+
+    def update(text: str, **kwargs: object) -> None:
+        sent.append(text)
+        send(text, **kwargs)
+
+    backend.update = update
+    return sent
+
+
+def test_a_large_transaction_reaches_a_server_in_bounded_parts_and_commits_whole(
+        oxigraph_server: OxigraphServer, tmp_path: Path) -> None:
+    world_file = tmp_path / "g.ttl"
+    assert main(["generate", "--plants", "20", "--out", str(world_file), "--quiet"]) == 0
+    url = f"sparql:{oxigraph_server.url}"
+    whole = WorldModel.open(url, dataset="whole")
+    whole.clear()
+    whole.load(world_file)
+    parts = WorldModel.open(url, dataset="parts")
+    parts.clear()
+    parts.store.chunk = 500
+    sent = requests_of(parts)
+    parts.load(world_file)
+    assert len(sent) > 10 and max(len(text) for text in sent[:-1]) < 200_000, "bounded parts, then the commit"
+    assert all(text.startswith("INSERT DATA") for text in sent[:-1]) and "DROP SILENT GRAPH" in sent[-1]
+    again = WorldModel.open(url, dataset="parts")
+    assert set(again.graph(ASSERTED)) == set(whole.graph(ASSERTED)), "the same world as one update gives"
+    assert len(again.graph(PROVENANCE)) == len(whole.graph(PROVENANCE))
+    assert again.store.commits() == parts.store.commits() == 1, "one commit, seen by the next view"
+    assert oxigraph_server_graphs(oxigraph_server.url, "staging") == [], "nothing is left staged"
+    for w in (whole, parts, again):
+        w.close()
+
+
+def oxigraph_server_graphs(url: str, containing: str) -> list[str]:
+    from agrikb.kb.backends import SparqlEndpoint
+
+    rows = SparqlEndpoint(url).select(
+        f'SELECT DISTINCT ?g WHERE {{ GRAPH ?g {{ ?s ?p ?o }} FILTER CONTAINS(STR(?g), "{containing}") }}')
+    return sorted(str(r["g"]) for r in rows)
+
+
+def test_a_server_lost_between_the_parts_of_a_transaction_keeps_the_world_model(tmp_path: Path) -> None:
+    server = OxigraphServer(tmp_path / "server").start()
+    try:
+        world = fresh(f"sparql:{server.url}?timeout=1", "lost-part")
+        before = world.snapshot()
+        world.store.chunk = 5
+        sent = requests_of(world)
+        send = world.store.backend.update
+
+        def update(text: str, **kwargs: object) -> None:
+            if len(sent) == 2:
+                server.stop()  # the link drops after two parts
+            send(text, **kwargs)
+
+        world.store.backend.update = update
+        with pytest.raises(StoreUnavailableError) as err, world.transaction():
+            for k in range(10):  # 20 triples: four parts of five
+                world.add_object(f"truss-{k}", "Truss")
+        assert "the world model is as it was; what was sent ahead stays in" in str(err.value)
+        assert not err.value.sent
+        assert world.snapshot() == before, "the local view is undone"
+        server.start()
+        again = WorldModel.open(f"sparql:{server.url}", dataset="lost-part")
+        assert again.snapshot() == before, "and the server's world model is as it was"
+        again.close()
+    finally:
+        server.stop()

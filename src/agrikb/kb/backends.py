@@ -27,16 +27,18 @@ from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableErr
 from .terms import Triple, from_oxigraph, literal
 
 COMMITTED = URIRef("urn:agrikb:committed")
+PENDING = URIRef("urn:agrikb:pending")  # within one request: its guards held
 
 
 class Backend(Protocol):
     """The quad store behind a mirror."""
 
     shared: bool
+    timeout: float  # seconds a request may take (0: no limit)
 
     def triples(self, graph: URIRef) -> Iterator[Triple]: ...
     def count(self, graphs: Sequence[URIRef]) -> int: ...
-    def update(self, text: str) -> None: ...
+    def update(self, text: str, *, repeatable: bool = False) -> None: ...
     def ask(self, text: str) -> bool: ...
     def select(self, text: str) -> list[dict[str, Identifier]]: ...
     def close(self) -> None: ...
@@ -71,26 +73,52 @@ def values_block(variables: Sequence[str], rows: Iterable[Sequence[Node]]) -> st
     return f"VALUES ({' '.join('?' + v for v in variables)}) {{ {body} }}"
 
 
+def staged_update(removes: dict[URIRef, list[Triple]], staging: dict[URIRef, URIRef], marker: URIRef,
+                  commits: URIRef, absent: Sequence[str] = ()) -> str:
+    """:func:`guarded_update` of a transaction whose additions were sent ahead into ``staging``
+    graphs (target graph -> its staging graph), as one request: the guards are evaluated once (a
+    pending mark), each staging graph is copied into place under that mark, the mark becomes the
+    commit marker, and the staging graphs are dropped whether the guards held or not."""
+    deleted = " ".join(_block(g, ts) for g, ts in removes.items() if ts)
+    guards = " ".join(f"FILTER NOT EXISTS {{ {pattern} }}" for pattern in absent)
+    pending = f"GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(PENDING)} true . }}"
+    done = f"GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }}"
+    ops = [f"INSERT {{ {pending} }} WHERE {{ {deleted} {guards} }}"]
+    ops += [f"INSERT {{ GRAPH {_n3(g)} {{ ?s ?p ?o }} }} WHERE {{ {pending} GRAPH {_n3(st)} {{ ?s ?p ?o }} }}"
+            for g, st in staging.items()]
+    ops.append(f"DELETE {{ {deleted} {pending} }} INSERT {{ {done} }} WHERE {{ {pending} }}")
+    ops += [f"DROP SILENT GRAPH {_n3(st)}" for st in staging.values()]
+    return " ;\n".join(ops)
+
+
 def commit(backend: Backend, removes: dict[URIRef, list[Triple]], adds: dict[URIRef, list[Triple]],
-           commits: URIRef, absent: Sequence[str] = ()) -> None:
+           commits: URIRef, absent: Sequence[str] = (), *, chunk: int | None = None) -> None:
     """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`: when a
     triple it removes is gone, or a pattern of ``absent`` has a match (another writer made first
     what this one makes).
 
+    With ``chunk``, a shared backend gets additions of more than ``chunk`` triples ahead, ``chunk``
+    triples a request, into staging graphs that no view reads (each request is repeatable, so it is
+    sent again after a timeout); one last update then moves them into place under the same guards.
     The commit marker stays in the ``commits`` graph: their number only grows, so it tells other
     writers' views that something changed."""
     marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
     ask = f"ASK {{ GRAPH {_n3(commits)} {{ {_n3(marker)} ?p ?o }} }}"
+    if chunk is not None and backend.shared and sum(len(ts) for ts in adds.values()) > chunk:
+        staging = {g: URIRef(f"{commits}:staging:{uuid.uuid4()}") for g, ts in adds.items() if ts}
+        _stage(backend, adds, staging, chunk)
+        text = staged_update(removes, staging, marker, commits, absent)
+    else:
+        text = guarded_update(removes, adds, marker, commits, absent)
     try:
-        backend.update(guarded_update(removes, adds, marker, commits, absent))
+        backend.update(text)
     except StoreUnavailableError as e:
         if not e.sent:
             raise  # it never reached the server: nothing was written
-        try:  # it may have been applied: the marker says whether it was
-            if backend.ask(ask):
-                return
-        except StoreUnavailableError:
-            pass
+        # It may have been applied, or be being applied still (a large one): the marker says when.
+        size = sum(len(ts) for ts in adds.values()) + sum(len(ts) for ts in removes.values())
+        if _confirmed(backend, ask, wait=max(CONFIRM_TIMEOUTS * backend.timeout, size / CONFIRM_RATE)):
+            return
         raise StoreUnavailableError(f"{e}; its commit marker is not there yet, so it is not known whether it was "
                                     "applied: reopen the world model to see what was committed", sent=True) from None
     try:
@@ -102,6 +130,46 @@ def commit(backend: Backend, removes: dict[URIRef, list[Triple]], adds: dict[URI
         raise ConflictError("another writer changed the same facts first; the transaction was not applied")
 
 
+#: How long to look for the commit marker of an update sent but not answered: this many of the
+#: backend's timeouts at least, longer for a large update (a server applying this many triples a
+#: second).
+CONFIRM_TIMEOUTS, CONFIRM_RATE = 3, 5_000
+
+
+def _confirmed(backend: Backend, ask: str, *, wait: float) -> bool:
+    """Whether the commit marker ``ask`` looks for appears within ``wait`` seconds."""
+    deadline = time.monotonic() + wait
+    pause = 0.1
+    while True:
+        try:
+            if backend.ask(ask):
+                return True
+        except StoreUnavailableError:
+            pass
+        if time.monotonic() + pause > deadline:
+            return False
+        time.sleep(pause)
+        pause = min(2.0, pause * 2)
+
+
+def _stage(backend: Backend, adds: dict[URIRef, list[Triple]], staging: dict[URIRef, URIRef], chunk: int) -> None:
+    """Send ``adds`` into their staging graphs, ``chunk`` triples a request; when the backend stops
+    answering, drop what was staged (if it answers again) and say what is left."""
+    try:
+        for g, ts in adds.items():
+            for start in range(0, len(ts), chunk):
+                backend.update(f"INSERT DATA {{ {_block(staging[g], ts[start:start + chunk])} }}", repeatable=True)
+    except StoreUnavailableError as e:
+        drops = " ; ".join(f"DROP SILENT GRAPH {_n3(st)}" for st in staging.values())
+        try:
+            backend.update(drops, repeatable=True)
+            left = "nothing was written"
+        except StoreUnavailableError:
+            graphs = ", ".join(map(str, staging.values()))
+            left = f"the world model is as it was; what was sent ahead stays in {graphs}, which no view reads"
+        raise StoreUnavailableError(f"{e}; {left}") from None
+
+
 class OxigraphFile:
     """An Oxigraph database in a directory (RocksDB): persistent and transactional, one process.
 
@@ -111,6 +179,7 @@ class OxigraphFile:
     """
 
     shared = False
+    timeout = 0.0
 
     def __init__(self, path: str | Path, *, create: bool = False, read_only: bool = False) -> None:
         import pyoxigraph as ox
@@ -144,7 +213,7 @@ class OxigraphFile:
     def count(self, graphs: Sequence[URIRef]) -> int:
         return sum(1 for g in graphs for _ in self.triples(g))
 
-    def update(self, text: str) -> None:
+    def update(self, text: str, *, repeatable: bool = False) -> None:
         if self.read_only:
             raise InputError(f"{self.path}: the disk store is open read-only; nothing was written")
         try:
@@ -261,8 +330,10 @@ class SparqlEndpoint:
             total += int(rows[0]["n"]) if rows else 0
         return total
 
-    def update(self, text: str) -> None:
-        self._request(self.update_url, text.encode(), "application/sparql-update", update=True)
+    def update(self, text: str, *, repeatable: bool = False) -> None:
+        """Send an update; one that is ``repeatable`` (applying it twice is applying it once, such as
+        ``INSERT DATA``) is sent again after a timeout, as a query is."""
+        self._request(self.update_url, text.encode(), "application/sparql-update", update=not repeatable)
 
     def ask(self, text: str) -> bool:
         return bool(self._query(text)["boolean"])

@@ -342,6 +342,9 @@ class MirrorStore(OxigraphMemoryStore):
         self._owner_graph = URIRef(prefix + "owner")
         self._seen = -1  # how many commits the local view reflects
         self._unsettled = False
+        #: The most triples one request to a shared backend carries; a larger transaction is sent
+        #: ahead in parts and committed by one last update (see :func:`agrikb.kb.backends.commit`).
+        self.chunk = 20_000
         #: Called with a commit's number once the backend applied it, before the transaction returns
         #: (for tracing, and for tests that stop a process inside a commit).
         self.commit_hooks: list[Callable[[int], None]] = []
@@ -397,7 +400,7 @@ class MirrorStore(OxigraphMemoryStore):
         if removes or adds:
             remote = self._remote[GRAPH.asserted]
             commit(self.backend, removes, adds, self._commits,
-                   creation_guards(remote, adds.get(remote, []), removes.get(remote, [])))
+                   creation_guards(remote, adds.get(remote, []), removes.get(remote, [])), chunk=self.chunk)
             for hook in self.commit_hooks:
                 hook(self._seen + 1)
             self._seen += 1

@@ -16,7 +16,8 @@ The examples per property come from the ``agrikb-properties`` settings profile b
 (``AGRIKB_HYPOTHESIS_EXAMPLES`` sets another number), derandomized so that CI is reproducible; the
 property that also runs the query machine on each mutant gets a fiftieth of that (10), as a run
 costs about half a second. The write property runs on the default store, its names mostly those of
-known objects: a property whose writes nearly all end in an early "unknown object" tests little.
+known objects, and counts how often each write succeeds: a property whose writes nearly all end in
+an early "unknown object" tests little.
 
 To keep 500 examples cheap, each world-model example starts from a copy of a world loaded once (the
 triples are copied; nothing is parsed), and the reasoner is agrikb's default (the OWL 2 RL rules run
@@ -36,6 +37,7 @@ import re
 import shutil
 import tempfile
 import tomllib
+from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -291,6 +293,13 @@ def maybe(strategy: st.SearchStrategy) -> st.SearchStrategy:
     return st.one_of(st.just(_OMIT), strategy)
 
 
+# A well-formed world file that adds leaves beside the prior's stem (a load that should succeed).
+LEAF_FILES = st.lists(st.integers(0, 5), min_size=1, max_size=3, unique=True).map(lambda ks: "\n".join(
+    ["@prefix agk: <https://w3id.org/agrikb/ontology#> .", "@prefix : <https://w3id.org/agrikb/id/> ."]
+    + [f':leaf-{k} a agk:Leaf ; agk:name "leaf-{k}" .\n:rel-leaf-{k} a agk:TopographicRelation ; agk:source :stem ; '
+       f'agk:target :leaf-{k} ; agk:x {k}.0 ; agk:y 0.5 ; agk:z 1.0 .' for k in ks]))
+
+
 @st.composite
 def programs(draw: st.DrawFn) -> list[Op]:
     """A sequence of writes over the known objects, some new names and some unknown ones."""
@@ -309,30 +318,40 @@ def programs(draw: st.DrawFn) -> list[Op]:
     relations = st.builds(lambda a, b, v, o, f: Op("set_relation", (a, b, v, o), _kwargs(frame=f)),
                           names, names, VECTORS, origins, maybe(FRAMES))
     # Inline world files (the generators are those of the command-line tests, below).
-    loads = st.builds(lambda text, fmt: Op("load", ("generated.ttl",), _kwargs(data=text, fmt=fmt)),
+    loads = weighted(
+        (2, st.builds(lambda text: Op("load", ("leaves.ttl",), _kwargs(data=text)), LEAF_FILES)),
+        (3, st.builds(lambda text, fmt: Op("load", ("generated.ttl",), _kwargs(data=text, fmt=fmt)),
                       st.one_of(st.deferred(world_texts), st.deferred(prior_mutants), API_TEXT),
-                      maybe(st.sampled_from(["turtle", "trig", "nt", "json-ld", "bogus"])))
-    ops = st.one_of(
-        new_objects, new_objects, relations, relations, relations, loads,
+                      maybe(st.sampled_from(["turtle", "trig", "nt", "json-ld", "bogus"])))))
+    # Every kind of write once in each program, in a drawn order, then a few more: Hypothesis does
+    # not draw one_of's branches evenly (it repeats what it found), and a kind drawn rarely would be
+    # tested little.
+    kinds = [
+        new_objects, relations, loads,
         st.builds(lambda a, b: Op("add_part", (a, b)), names, names),
         st.builds(lambda a, b, at, o: Op("connect", (a, b), _kwargs(attached=at, origin=o)),
                   names, names, maybe(st.booleans()), maybe(ORIGINS)),
         st.one_of(st.builds(lambda a, b: Op("disconnect", (a, b)), names, names),
                   st.sampled_from(CONNECTED).flatmap(
                       lambda pair: st.permutations(pair).map(lambda ab: Op("disconnect", tuple(ab))))),
-        st.builds(lambda a, b, e: Op("derive", (a, b), _kwargs(execution=e)),
-                  weighted((3, st.sampled_from(CHAINED)), (1, names)),
-                  weighted((3, st.sampled_from(CHAINED)), (1, names)),
+        st.builds(lambda ab, e: Op("derive", ab, _kwargs(execution=e)),
+                  weighted((3, st.permutations(CHAINED).map(lambda p: (p[0], p[1]))), (1, st.tuples(names, names))),
                   maybe(st.one_of(st.none(), EXECUTIONS))),
         st.builds(lambda n, d, e, s: Op("shift", (n, d), _kwargs(execution=e, skip=s)), names, VECTORS,
                   maybe(st.one_of(st.none(), EXECUTIONS)), maybe(st.lists(names, max_size=3))),
-        st.builds(lambda a, b, m, o: Op("add_physical_relation", (a, b, m, o)), names, names, MODELS, ORIGINS),
+        st.builds(lambda a, b, m, o: Op("add_physical_relation", (a, b, m, o)), names, names,
+                  weighted((4, st.sampled_from([AGK.ForceBalance, AGK.MaximumPressure])), (1, MODELS)), ORIGINS),
         st.builds(lambda s, t, r, i, out: Op("record_execution", (s, t, r), _kwargs(instruments=i, outcome=out)),
-                  SKILLS, names, st.one_of(st.just("robot"), names), maybe(st.lists(names, max_size=2)),
-                  maybe(st.one_of(st.sampled_from(["successful", "failed"]), API_TEXT))),
-    )
+                  SKILLS, names, st.one_of(st.just("robot"), names),
+                  maybe(weighted((3, st.sampled_from([["camera"], ["camera", "gripper"], []])),
+                                 (1, st.lists(names, max_size=2)))),
+                  maybe(weighted((4, st.sampled_from(["successful", "failed"])), (1, API_TEXT)))),
+    ]
+    every = [draw(kinds[k]) for k in draw(st.permutations(range(len(kinds))))]
     # New objects first, so that the later writes can use them.
-    return draw(st.lists(new_objects, max_size=len(pool))) + draw(st.lists(ops, min_size=1, max_size=10))
+    return (draw(st.lists(new_objects, max_size=len(pool))) + every
+            + draw(st.lists(weighted((1, new_objects), (2, relations), (2, st.sampled_from(kinds).flatmap(_same))),
+                            max_size=4)))
 
 
 def _same_vector(got: np.ndarray | None, given: Any) -> bool:
@@ -364,6 +383,11 @@ def check_success(world: WorldModel, op: Op, result: Any) -> None:
         assert (result, world_module.RDF.type, AGK.SkillExecution) in world.graph(PROVENANCE), op
 
 
+# How often each write succeeded and failed over the examples of the property below (it would test
+# little if nearly every write ended in an early "unknown object").
+WRITES: Counter[tuple[str, bool]] = Counter()
+
+
 @PROFILE
 @given(programs())
 def test_world_writes_succeed_or_fail_with_the_world_unchanged(program: list[Op]) -> None:
@@ -375,15 +399,30 @@ def test_world_writes_succeed_or_fail_with_the_world_unchanged(program: list[Op]
             result = op(world)
         except AgrikbError as e:
             event(f"{op.method}: {type(e).__name__}")
+            WRITES[(op.method, False)] += 1
             assert str(e).strip(), f"{op}: {type(e).__name__} without a message"
             after = canonical(world)
             assert after == before, f"{op} failed ({type(e).__name__}: {e}) but changed the world:\n" \
                                     f"{changes(before, after)}"
         else:
             event(f"{op.method}: ok")
+            WRITES[(op.method, True)] += 1
             check_success(world, op, result)
             before = canonical(world)
             assert not unencodable(before), f"{op} wrote text no file can hold: {unencodable(before)[:2]}"
+
+
+def test_the_write_property_succeeds_often_enough_with_every_write() -> None:
+    """Of the writes the property above made (it runs first, in this module's order), each kind
+    succeeded often enough to test what a success must do, and failed often enough to test the undo."""
+    if EXAMPLES < 100 or sum(WRITES.values()) < 10 * EXAMPLES // 10:
+        pytest.skip("the write property did not run in this session, or ran too few examples to count")
+    methods = {m for m, _ in WRITES}
+    assert methods == {"add_object", "add_part", "set_relation", "connect", "disconnect", "derive", "shift",
+                       "add_physical_relation", "record_execution", "load"}, methods
+    shares = {m: round(WRITES[(m, True)] / (WRITES[(m, True)] + WRITES[(m, False)]), 3) for m in methods}
+    assert all(WRITES[(m, ok)] >= 10 for m in methods for ok in (True, False)), str(sorted(WRITES.items()))
+    assert min(shares.values()) >= 0.1, shares
 
 
 def test_the_prototype_copy_is_the_loaded_world() -> None:
@@ -1008,7 +1047,8 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
         return ["--store", spec] + (["--dataset", draw(ARG_TEXT)] if draw(st.integers(0, 3)) == 0 else [])
 
     cmd = draw(st.sampled_from(["query", "query", "explain", "validate", "validate", "scenarios run", "infer", "check",
-                                "skills", "generate", "load", "scenarios list", "pddl", "draw", "garbage"]))
+                                "skills", "generate", "load", "scenarios list", "pddl", "draw", "repair",
+                                "garbage"]))
     argv: list[Any]
     if cmd == "query":
         argv = ["query"]
@@ -1047,6 +1087,11 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
         for flag in ("--planner", "--explain"):
             if draw(st.booleans()):
                 argv.append(flag)
+        if draw(st.integers(0, 3)) == 0:  # drawings cost a second: a quarter of the runs
+            argv += ["--report", pick(st.just(File("out", None, "-report")),
+                                      st.sampled_from([File("prior"), File("out", None, "/x/y")]))]
+    elif cmd == "repair":
+        argv = ["repair", *stores()]
     elif cmd == "pddl":
         argv = ["pddl", "--scenario", pick(st.just(File("scenario", TINY_SCENARIO, ".toml")), SCENARIO_FILES),
                 "--out", pick(st.just(File("dir")), st.sampled_from([File("out", None, "/missing/x"), File("prior")]))]

@@ -928,9 +928,17 @@ def queries(draw: st.DrawFn) -> str:
     return prefixes + q
 
 
+# A loopback port nothing listens on: a request to it is refused at once.
+CLOSED = "http://127.0.0.1:9"
 QUERY_TEXTS = weighted((5, queries()), (1, ARG_TEXT),
                        (1, st.sampled_from(["", "ASK {}", "SELECT", "ASK { ?s ?p }", "{", "SELECT * WHERE { ?s ?p ?o",
                                             "DROP ALL", "INSERT DATA { <a> <b> <c> }"])))
+# Federated queries (run with --federation, refused without): to a port no HTTP client may use, to
+# a local file, silently to nothing.
+SERVICE_QUERIES = st.sampled_from([f"SELECT * WHERE {{ SERVICE <{CLOSED}/sparql> {{ ?s ?p ?o }} }}",
+                                   "ASK { SERVICE <file:///etc/passwd> { ?s ?p ?o } }",
+                                   f"SELECT * WHERE {{ SERVICE SILENT <{CLOSED}/q> {{ ?s ?p ?o }} }}",
+                                   f"{PREFIXES}SELECT ?n WHERE {{ ?o agk:name ?n SERVICE <{CLOSED}/s> {{ ?o ?p ?x }} }}"])
 # Constraints for the skills' shapes; the second half is malformed SHACL.
 CONSTRAINTS = ["sh:node cond:KnownObject", "sh:node cond:RobotLocatesFocus", "sh:class agk:Truss",
                "sh:class agk:Robot", "sh:property [ sh:path agk:name ; sh:minCount 1 ]",
@@ -1038,7 +1046,10 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
     def stores(oxigraph: bool = True) -> list[Any]:
         # memory:oxigraph is left out of user queries when it was a separate engine (its errors were a
         # bug, pinned at the end); "memory", the default, is the same Oxigraph store now.
-        odd = ["bogus", "disk:", "sparql:", "memory:x", "memory:rdflib"] + (["memory:oxigraph"] if oxigraph else [])
+        # A server at a closed port (refused at once), with and without a timeout in the spec.
+        odd = ["bogus", "disk:", "sparql:", "memory:x", "memory:rdflib", f"sparql:{CLOSED}",
+               f"sparql:{CLOSED}?timeout=0.5", f"sparql:{CLOSED}?timeout=abc", f"sparql:{CLOSED}?timeout=-1",
+               f"sparql:{CLOSED}?timeout=nan"] + (["memory:oxigraph"] if oxigraph else [])
         spec = pick(st.sampled_from(["", "", "", "", "memory", "disk"]), st.sampled_from(odd))
         if not spec:
             return []
@@ -1053,14 +1064,17 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
     if cmd == "query":
         argv = ["query"]
         how = pick(st.sampled_from(["text", "text", "file"]), st.sampled_from(["both", "neither"]))
+        federated = draw(st.integers(0, 3)) == 0
         if how in ("text", "both"):
-            argv.append(pick(queries(), QUERY_TEXTS))
+            argv.append(pick(SERVICE_QUERIES if federated else queries(), QUERY_TEXTS))
         if how in ("file", "both"):
             argv += ["--file", pick(st.builds(File, st.just("text"), queries(), st.just(".rq")),
                                     st.one_of(st.builds(File, st.just("text"), QUERY_TEXTS, st.just(".rq")),
                                               GARBAGE_FILES))]
         argv += worlds()
         argv += maybe_option("--format", st.sampled_from(["table", "json", "csv"]), ARG_TEXT)
+        if federated:
+            argv.append("--federation")
         argv += stores(oxigraph=False)
     elif cmd == "explain":
         argv = ["explain", pick(KNOWN_OBJECTS, OBJECTS), pick(KNOWN_OBJECTS, OBJECTS), *worlds()]
@@ -1087,6 +1101,8 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
         for flag in ("--planner", "--explain"):
             if draw(st.booleans()):
                 argv.append(flag)
+        if draw(st.booleans()):
+            argv += ["--replace", *stores()]
         if draw(st.integers(0, 3)) == 0:  # drawings cost a second: a quarter of the runs
             argv += ["--report", pick(st.just(File("out", None, "-report")),
                                       st.sampled_from([File("prior"), File("out", None, "/x/y")]))]
@@ -1106,7 +1122,7 @@ def command_lines(draw: st.DrawFn) -> list[Any]:
     elif cmd == "infer":
         argv = ["infer", *worlds()]
         if draw(st.booleans()):
-            argv += ["--out", draw(OUT)]
+            argv += ["--out", draw(weighted((3, OUT), (1, st.just("-"))))]
         argv += stores()
     elif cmd == "check":
         argv = ["check", *worlds()]

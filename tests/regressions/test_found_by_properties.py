@@ -145,3 +145,12 @@ def test_found_oxigraph_query_errors_are_clear_errors(query: str) -> None:
     argv = ["query", query, "--world", str(PRIOR), "--store", "memory:oxigraph"]
     code, _, err = run_cli(argv)
     assert_clean(code, err, argv)
+
+
+def test_found_a_federated_query_that_fails_while_its_answer_is_read_is_a_clear_error() -> None:
+    # Oxigraph evaluates lazily: the SERVICE request to a port its HTTP client refuses fails while
+    # the rows are read, after the query call returned.
+    argv = ["query", "SELECT * WHERE { SERVICE <http://127.0.0.1:9/sparql> { ?s ?p ?o } }", "--world", str(PRIOR),
+            "--federation"]
+    code, _, err = run_cli(argv)
+    assert code == 2 and err.startswith("agrikb: error: query: OSError: The port 9 is not allowed"), err

@@ -299,28 +299,33 @@ class OxigraphMemoryStore(MemoryStore):
         """Run a query; ``prepared`` (agrikb's own queries) puts the bound terms in place of their
         variables, otherwise they come as a leading ``VALUES`` row, exactly as initial bindings."""
         text = inline(text, bindings) if prepared else bound(text, bindings)
-        try:
+        try:  # pyoxigraph evaluates lazily: its errors come while the answer is read, too
             answer = self._ox.query(text, use_default_graph_as_union=True)
+            return _result(answer)
         except (SyntaxError, ValueError, OSError) as e:  # pyoxigraph's parse and evaluation errors
             raise InputError(f"query: {type(e).__name__}: {str(e).splitlines()[0]}") from None
-        if isinstance(answer, bool | ox.QueryBoolean):
-            result = Result("ASK")
-            result.askAnswer = bool(answer)
-            return result
-        if isinstance(answer, ox.QueryTriples):
-            result = Result("CONSTRUCT")
-            g = Graph()
-            for t in answer:
-                g.add((from_oxigraph(t.subject), from_oxigraph(t.predicate), from_oxigraph(t.object)))
-            result.graph = g
-            return result
-        variables = [Variable(v.value) for v in answer.variables]
-        names = [v.value for v in answer.variables]
-        result = Result("SELECT")
-        result.vars = variables
-        result.bindings = [{v: from_oxigraph(row[n]) for v, n in zip(variables, names, strict=True)
-                            if row[n] is not None} for row in answer]
+
+
+def _result(answer: Any) -> Result:
+    """A pyoxigraph query answer read whole, as an rdflib result."""
+    if isinstance(answer, bool | ox.QueryBoolean):
+        result = Result("ASK")
+        result.askAnswer = bool(answer)
         return result
+    if isinstance(answer, ox.QueryTriples):
+        result = Result("CONSTRUCT")
+        g = Graph()
+        for t in answer:
+            g.add((from_oxigraph(t.subject), from_oxigraph(t.predicate), from_oxigraph(t.object)))
+        result.graph = g
+        return result
+    variables = [Variable(v.value) for v in answer.variables]
+    names = [v.value for v in answer.variables]
+    result = Result("SELECT")
+    result.vars = variables
+    result.bindings = [{v: from_oxigraph(row[n]) for v, n in zip(variables, names, strict=True)
+                        if row[n] is not None} for row in answer]
+    return result
 
 
 class MirrorStore(OxigraphMemoryStore):

@@ -938,7 +938,8 @@ QUERY_TEXTS = weighted((5, queries()), (1, ARG_TEXT),
 SERVICE_QUERIES = st.sampled_from([f"SELECT * WHERE {{ SERVICE <{CLOSED}/sparql> {{ ?s ?p ?o }} }}",
                                    "ASK { SERVICE <file:///etc/passwd> { ?s ?p ?o } }",
                                    f"SELECT * WHERE {{ SERVICE SILENT <{CLOSED}/q> {{ ?s ?p ?o }} }}",
-                                   f"{PREFIXES}SELECT ?n WHERE {{ ?o agk:name ?n SERVICE <{CLOSED}/s> {{ ?o ?p ?x }} }}"])
+                                   f"{PREFIXES}SELECT ?n WHERE {{ ?o agk:name ?n "
+                                   f"SERVICE <{CLOSED}/s> {{ ?o ?p ?x }} }}"])
 # Constraints for the skills' shapes; the second half is malformed SHACL.
 CONSTRAINTS = ["sh:node cond:KnownObject", "sh:node cond:RobotLocatesFocus", "sh:class agk:Truss",
                "sh:class agk:Robot", "sh:property [ sh:path agk:name ; sh:minCount 1 ]",

@@ -348,7 +348,9 @@ def test_scenarios_thesis_traces(suite, name):
 def test_scenarios_thesis_2_derives_robot_truss(suite):
     steps = suite["thesis-2"]["steps"]
     derived = [s["derived"] for s in steps if s["query"] == "C" and "derived" in s]
-    assert {"relation": ["robot", "truss"], "vector": [3.0, 3.0, 3.5]} in derived
+    assert [{k: d[k] for k in ("relation", "vector")} for d in derived] == [
+        {"relation": ["robot", "truss"], "vector": [3.0, 3.0, 3.5]}]
+    assert len(derived[0]["covariance"]) == 3, "with its covariance (world axes, m^2)"
 
 
 def test_scenarios_thesis_3_measures_peduncle_and_reads_truss(suite):

@@ -49,6 +49,7 @@ def test_thesis_decisions(results: dict) -> None:
     assert [s.skill for s in s2 if s.query == "B" and s.conclusion == "yes"] == ["look", "look"]
     assert [s.object for s in s2 if s.query == "D"] == ["peduncle", "stem"]
     assert s2[7].relation == ("robot", "stem") and s2[7].vector == [2.0, 4.0, 0.0]
+    assert s2[7].derived is not None and s2[7].derived.pop("covariance") is not None
     assert s2[7].derived == {"relation": ["robot", "truss"], "vector": [3.0, 3.0, 3.5]}
     s3 = results["3"].run.steps
     assert [s.plan for s in s3 if s.query == "G"] == [None, "B"]

@@ -67,11 +67,13 @@ RL_PREDICATES = {RDF.type, RDFS.subClassOf, RDFS.subPropertyOf, RDFS.domain, RDF
                  OWL.propertyChainAxiom, RDF.first, RDF.rest, RDFS.label, RDFS.comment, SKOS.definition,
                  OWL.versionInfo, URIRef("http://purl.org/dc/terms/description")}
 RL_TYPES = {OWL.Class, OWL.ObjectProperty, OWL.DatatypeProperty, OWL.TransitiveProperty,
-            OWL.SymmetricProperty, OWL.FunctionalProperty, OWL.Ontology}
+            OWL.SymmetricProperty, OWL.FunctionalProperty, OWL.Ontology, OWL.AnnotationProperty}
 
 
 def test_ontology_stays_in_the_rl_constructs(ontology: Graph) -> None:
-    assert {p for p in ontology.predicates()} <= RL_PREDICATES
+    # An annotation (the prior uncertainty of a class of values, say) carries no semantics in OWL.
+    annotations = set(ontology.subjects(RDF.type, OWL.AnnotationProperty))
+    assert {p for p in ontology.predicates()} <= RL_PREDICATES | annotations
     types = {o for s, o in ontology.subject_objects(RDF.type) if not str(o).startswith(NS)}
     assert types <= RL_TYPES
 

@@ -89,6 +89,7 @@ class Step:
     object: str | None = None
     relation: tuple[str, str] | None = None
     vector: list[float] | None = None
+    covariance: list[list[float]] | None = None  # of the value written, world axes, m^2
     derived: dict[str, Any] | None = None
     reasons: list[str] = field(default_factory=list)
     facts: list[URIRef] = field(default_factory=list)  # the relation values and failures it used
@@ -104,6 +105,8 @@ class Step:
             out["relation"] = list(self.relation)
         if self.vector is not None:
             out["vector"] = self.vector
+        if self.covariance is not None:
+            out["covariance"] = self.covariance
         if self.derived is not None:
             out["derived"] = self.derived
         if self.reasons:
@@ -168,6 +171,10 @@ class Run:
 
 def _vec(v: np.ndarray | None) -> list[float] | None:
     return None if v is None else [round(float(c), 9) + 0.0 for c in v]
+
+
+def _cov(m: np.ndarray | None) -> list[list[float]] | None:
+    return None if m is None else [[round(float(c), 12) + 0.0 for c in row] for row in m]
 
 
 class QueryMachine:
@@ -370,7 +377,8 @@ class QueryMachine:
                              text=f"write topographic relation {self.robot} - {obj}: {outcome.reason}")
                 return Query.D
             measured = as_vector(outcome.vector, f"vector of {self.robot!r} -> {obj!r}")
-            rel = self.world.set_relation(self.robot, obj, measured, Measured(execution))
+            rel = self.world.set_relation(self.robot, obj, measured, Measured(execution),
+                                          covariance=skill.noise.covariance(measured) if skill.noise else None)
             assert rel.vector is not None  # a topographic relation has one
             for a, b in outcome.connections:
                 self.world.connect(a, b, origin=Measured(execution))
@@ -380,11 +388,12 @@ class QueryMachine:
             if obj != target and self.world.relation(self.robot, target) is None:
                 d = self.world.derive(self.robot, target, execution=execution)
                 assert d.vector is not None
-                derived = {"relation": [self.robot, target], "vector": _vec(d.vector)}
+                derived = {"relation": [self.robot, target], "vector": _vec(d.vector), "covariance": _cov(d.covariance)}
                 text += f"; derive {self.robot} - {target}: {format_vector(d.vector)} (derived)"
                 facts += [d.value] if d.value is not None else []
             self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, relation=(self.robot, obj),
-                         vector=_vec(rel.vector), derived=derived, text=text, facts=facts)
+                         vector=_vec(rel.vector), covariance=_cov(rel.covariance), derived=derived, text=text,
+                         facts=facts)
         return Query.A
 
     def d_related_object(self) -> Query | Finished:
@@ -438,6 +447,7 @@ class QueryMachine:
         self._record(Query.E, Conclusion.SUCCESSFUL, skill=act.skill.name, object=act.target,
                      relation=(self.robot, act.target),
                      vector=[0.0, 0.0, 0.0] if moved else (_vec(after.vector) if after else None),
+                     covariance=_cov(after.covariance) if moved and after is not None else None,
                      text="; ".join(written) or f"ran {act.skill.name} on {act.target}",
                      facts=used + ([after.value] if moved and after is not None and after.value else []))
         if moved:

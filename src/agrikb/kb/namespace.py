@@ -87,6 +87,12 @@ class AGK(DefinedNamespace):
     conditionShape: URIRef
     connection: URIRef
     connects: URIRef
+    covXX: URIRef
+    covXY: URIRef
+    covXZ: URIRef
+    covYY: URIRef
+    covYZ: URIRef
+    covZZ: URIRef
     currentValue: URIRef
     desiredState: URIRef
     executedSkill: URIRef
@@ -101,13 +107,20 @@ class AGK(DefinedNamespace):
     invariant: URIRef
     locates: URIRef
     model: URIRef
+    motionNoise: URIRef
     name: URIRef
+    noise: URIRef
     obtains: URIRef
     outcome: URIRef
     partOf: URIRef
     postcondition: URIRef
     precondition: URIRef
+    priorSigma: URIRef
     revision: URIRef
+    sigma: URIRef
+    sigmaConstant: URIRef
+    sigmaPerMetre: URIRef
+    sigmaPerSquareMetre: URIRef
     skill: URIRef
     source: URIRef
     target: URIRef

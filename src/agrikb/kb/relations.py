@@ -94,6 +94,9 @@ class Relation:
     origin: OriginKind | None = None
     value: URIRef | None = None
     stored_reversed: bool = False
+    #: A topographic value's covariance in world axes (m^2): its own, or its origin's prior
+    #: (see :mod:`agrikb.kb.uncertainty`); the same read either way.
+    covariance: np.ndarray | None = None
 
     def describe(self) -> str:
         """One line for a person: ``robot -> truss [3.0, 3.0, 3.5] (derived)``."""

@@ -12,6 +12,7 @@ True
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections import deque
 from collections.abc import Callable, Hashable, Iterable, Sequence
@@ -75,6 +76,38 @@ def shortest_chain(source: N, target: N, step: Callable[[N], Iterable[N]]) -> li
                     chain.append(parent[chain[-1]])
                 return chain[::-1]
             todo.append(nxt)
+    return []
+
+
+def least_chain(source: N, target: N, step: Callable[[N], Iterable[tuple[N, float]]]) -> list[N]:
+    """The nodes along the way from ``source`` to ``target`` whose steps' costs (non-negative, from
+    ``step``) add up least, fewest steps breaking ties, then the order ``step`` gives (Dijkstra);
+    empty when there is none or they are the same."""
+    if source == target:
+        return []
+    best: dict[N, tuple[float, int, tuple[int, ...]]] = {source: (0.0, 0, ())}
+    parent: dict[N, N] = {}
+    done: set[N] = set()
+    heap: list[tuple[float, int, tuple[int, ...], int, N]] = [(0.0, 0, (), 0, source)]
+    counter = 1
+    while heap:
+        cost, hops, order, _, here = heapq.heappop(heap)
+        if here in done:
+            continue
+        done.add(here)
+        if here == target:
+            chain = [target]
+            while chain[-1] != source:
+                chain.append(parent[chain[-1]])
+            return chain[::-1]
+        for rank, (nxt, c) in enumerate(step(here)):
+            if nxt in done:
+                continue
+            key = (round(cost + c, 12), hops + 1, (*order, rank))  # rounded: equal sums tie
+            if nxt not in best or key < best[nxt]:
+                best[nxt], parent[nxt] = key, here
+                heapq.heappush(heap, (key[0], key[1], key[2], counter, nxt))
+                counter += 1
     return []
 
 

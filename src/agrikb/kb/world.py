@@ -26,7 +26,7 @@ from rdflib.term import Node
 from ..errors import ConflictError, InputError, IntegrityError, NotInvertibleError, UnknownTermError
 from ..output import atomic_text, check_writable
 from ..resources import ontology_triples
-from . import integrity, provenance, sparql
+from . import integrity, provenance, sparql, uncertainty
 from .loading.files import ENTITY_LIMIT
 from .loading.loader import load_into
 from .namespace import AGK, GRAPH, ID
@@ -38,7 +38,7 @@ from .rendering import plain_iri
 from .repair import Repair, resolve, resolve_twins
 from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, open_store
 from .terms import Triple, as_iri, as_literal, optional_iri
-from .topology import Inconsistency, closure, inconsistencies, reaches, shortest_chain
+from .topology import Inconsistency, closure, inconsistencies, least_chain, reaches, shortest_chain
 
 T = TypeVar("T")
 ONTOLOGY = GRAPH.ontology
@@ -108,6 +108,7 @@ class WorldModel:
         self._added: list[Triple] = []  # asserted since the last inference; absorbed incrementally
         self._removed: list[Triple] = []  # taken out since the last inference; retracted incrementally
         self._depth = 0
+        self._priors: dict[OriginKind, np.ndarray] = {}
         for prefix, ns in (("agk", str(AGK)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
         if len(self.store.graph(ONTOLOGY)) == 0:
@@ -361,9 +362,24 @@ class WorldModel:
         if vector is not None and reverse:
             vector = -vector
         value = optional_iri(g.value(rel, AGK.currentValue), "a relation's current value")
+        origin = self._origin_name(value)
+        covariance = self.covariance_of(value, origin) if vector is not None and value is not None else None
         return Relation(iri=rel, kind=kind, source=source, target=target, vector=vector,
                         model=optional_iri(g.value(rel, AGK.model), "a relation's model"),
-                        origin=self._origin_name(value), value=value, stored_reversed=reverse)
+                        origin=origin, value=value, stored_reversed=reverse, covariance=covariance)
+
+    def covariance_of(self, value: URIRef, origin: OriginKind | None = None) -> np.ndarray:
+        """The covariance (world axes, m^2) of a topographic value: its own, or the prior its origin
+        class declares (see :mod:`agrikb.kb.uncertainty`)."""
+        own = uncertainty.read(self.graph(PROVENANCE), value)
+        if own is not None:
+            return own
+        kind = origin or self._origin_name(value) or OriginKind.NOMINAL
+        prior = self._priors.get(kind)
+        if prior is None:
+            cls = next(c for c, k in provenance.ORIGIN_NAME.items() if k == kind)
+            prior = self._priors[kind] = uncertainty.isotropic(uncertainty.prior_sigma(self.graph(ONTOLOGY), cls))
+        return prior.copy()
 
     def _origin_name(self, value: Node | None) -> OriginKind | None:
         if value is None:
@@ -423,12 +439,17 @@ class WorldModel:
     # ----------------------------------------------------------------- writing relations
 
     def set_relation(self, source: str, target: str, vector: Sequence[float] | np.ndarray,
-                     origin: Origin, *, frame: URIRef = AGK.WorldFrame) -> Relation:
-        """Write the topographic relation ``source`` -> ``target`` with ``vector`` (metres).
+                     origin: Origin, *, frame: URIRef = AGK.WorldFrame,
+                     covariance: object | None = None) -> Relation:
+        """Write the topographic relation ``source`` -> ``target`` with ``vector`` (metres) and, if
+        given, its ``covariance`` (a 3x3 matrix in m^2, or one standard deviation in metres; without
+        one the value has its origin's prior).
 
         An existing relation (stored either way) gets a new value that is a revision of the old.
         """
         vec = as_vector(vector, f"vector of {source!r} -> {target!r}")
+        cov = None if covariance is None else uncertainty.as_covariance(
+            covariance, f"covariance of {source!r} -> {target!r}")
         s, t = self.iri(source), self.iri(target)
         if s == t:
             raise IntegrityError(f"a topographic relation from {source!r} to itself is meaningless")
@@ -444,14 +465,16 @@ class WorldModel:
             else:
                 rel = existing.iri
                 stored = -vec if existing.stored_reversed else vec
-            self.record_value(rel, stored, origin)
+            self.record_value(rel, stored, origin, cov)
         return self._stored(source, target, "topographic")
 
-    def record_value(self, relation: URIRef, vector: np.ndarray | None, origin: Origin) -> URIRef:
+    def record_value(self, relation: URIRef, vector: np.ndarray | None, origin: Origin,
+                     covariance: np.ndarray | None = None) -> URIRef:
         """Give ``relation`` (the IRI of a relation of this world) a new current value with its
         provenance, a revision of the current one; ``vector`` (as stored: from the relation's source
-        to its target) becomes a topographic relation's vector. Returns the value's IRI. The methods
-        that write relations call it; so do the world-file loaders."""
+        to its target) becomes a topographic relation's vector, ``covariance`` (checked by the
+        caller, see :func:`agrikb.kb.uncertainty.as_covariance`) its covariance. Returns the value's
+        IRI. The methods that write relations call it; so do the world-file loaders."""
         g = self.graph(ASSERTED)
         with self.transaction():
             if vector is not None:
@@ -472,6 +495,8 @@ class WorldModel:
             self._write(ASSERTED, [(relation, AGK.currentValue, value)])
             self._write(PROVENANCE, provenance.value_triples(
                 value, relation, revision, vector, origin, previous, self.clock(), self.robot_of))
+            if covariance is not None:
+                self._write(PROVENANCE, uncertainty.triples(value, covariance))
         return value
 
     def repair(self) -> list[Repair]:
@@ -614,27 +639,57 @@ class WorldModel:
                 self._write(PROVENANCE, provenance.invalidation_triples(existing.value, self.clock()))
 
     def derive(self, source: str, target: str, *, execution: URIRef | None = None) -> Relation:
-        """Write ``source`` -> ``target`` as the sum of the shortest topographic path between them,
-        derived from the values along it."""
-        chain = self.path(source, target)
+        """Write ``source`` -> ``target`` as the sum of the least uncertain topographic path between
+        them (:meth:`least_uncertain_path`), derived from the values along it; its covariance is
+        the sum of theirs. When a path of fewer hops was more uncertain, the derivation's method
+        says which two were compared."""
+        chain = self.least_uncertain_path(source, target)
         if not chain:
             raise IntegrityError(f"no chain of topographic relations joins {source!r} and {target!r}")
-        total = np.zeros(3)
+        total, covariance = np.zeros(3), np.zeros((3, 3))
         for r in chain:
-            if r.vector is None:
+            if r.vector is None or r.covariance is None:
                 raise IntegrityError(f"topographic relation {r.source} -> {r.target} has no vector")
-            total = total + r.vector
+            total, covariance = total + r.vector, covariance + r.covariance
+        method = "composition"
+        shortest = self.path(source, target)
+        if len(shortest) < len(chain):
+            fewer = sum((r.covariance for r in shortest if r.covariance is not None), np.zeros((3, 3)))
+            method = (f"composition along the least uncertain path ({len(chain)} hops via "
+                      f"{', '.join(r.target for r in chain[:-1])}, sigma {uncertainty.sigma_of(covariance):.4g} m) "
+                      f"rather than the shortest ({len(shortest)} hops via "
+                      f"{', '.join(r.target for r in shortest[:-1]) or 'none'}, sigma "
+                      f"{uncertainty.sigma_of(fewer):.4g} m)")
         robot = self.robot_of(execution) if execution is not None else None
-        origin = Derived(sources=tuple(r.value for r in chain if r.value is not None),
+        origin = Derived(sources=tuple(r.value for r in chain if r.value is not None), method=method,
                          execution=execution, robot=robot)
-        return self.set_relation(source, target, total, origin)
+        return self.set_relation(source, target, total, origin, covariance=covariance)
+
+    def least_uncertain_path(self, source: str, target: str) -> list[Relation]:
+        """The chain of topographic relations from ``source`` to ``target`` whose covariances add up
+        to the least total variance, each oriented along the way; fewest hops, then object names,
+        break ties; empty when there is none."""
+        self.iri(source), self.iri(target)
+
+        def step(here: str) -> list[tuple[str, float]]:
+            out = []
+            for n in self.neighbours(here, "topographic"):
+                rel = self._stored(here, n)
+                out.append((n, uncertainty.uncertainty(rel.covariance) if rel.covariance is not None else 0.0))
+            return out
+
+        chain = least_chain(source, target, step)
+        return [self._stored(a, b) for a, b in zip(chain, chain[1:], strict=False)]
 
     def shift(self, name: str, displacement: Sequence[float] | np.ndarray, *,
-              execution: URIRef | None = None, skip: Iterable[str] = ()) -> list[Relation]:
+              execution: URIRef | None = None, skip: Iterable[str] = (),
+              motion: object | None = None) -> list[Relation]:
         """``name`` moved by ``displacement``: correct every topographic relation that touches it,
         in either direction (the ones named in ``skip`` excepted). Each new value is derived from the
-        old one and the motion."""
+        old one and the motion; its covariance is the old one plus ``motion``'s (the motion's own
+        noise: a 3x3 matrix in m^2, or one standard deviation in metres; none: an exact motion)."""
         d = as_vector(displacement, f"displacement of {name!r}")
+        noise = np.zeros((3, 3)) if motion is None else uncertainty.as_covariance(motion, f"motion of {name!r}")
         me = self.iri(name)
         skip = set(skip)
         robot = self.robot_of(execution) if execution is not None else None
@@ -650,7 +705,8 @@ class WorldModel:
                 origin = Derived(sources=(rel.value,) if rel.value is not None else (),
                                  method=f"shifted by the displacement of {name}",
                                  execution=execution, robot=robot)
-                out.append(self.set_relation(name, other_name, rel.vector - d, origin))
+                before = rel.covariance if rel.covariance is not None else np.zeros((3, 3))
+                out.append(self.set_relation(name, other_name, rel.vector - d, origin, covariance=before + noise))
         return out
 
     def assert_facts(self, asserted: Iterable[Triple], provenance: Iterable[Triple] = ()) -> None:

@@ -37,11 +37,14 @@ def apply(world: WorldModel, library: SkillLibrary, skill: Skill, target: str, r
     origin = Measured(execution)
     written: list[str] = []
     if AGK.RobotAtTarget in skill.obtains:
+        # The motion's own noise: what it adds to every relation it shifts, and how well the robot
+        # is at the target afterwards.
+        motion = skill.motion_noise.covariance(displacement) if skill.motion_noise else None
         held = held_objects(world, robot)
-        world.shift(robot, displacement, execution=execution, skip=[target, *held])
+        world.shift(robot, displacement, execution=execution, skip=[target, *held], motion=motion)
         for h in held:  # it travels with the gripper
-            world.shift(h, displacement, execution=execution, skip=[robot, *held])
-        world.set_relation(robot, target, np.zeros(3), origin)
+            world.shift(h, displacement, execution=execution, skip=[robot, *held], motion=motion)
+        world.set_relation(robot, target, np.zeros(3), origin, covariance=motion)
         written.append(f"write topographic relation {robot} - {target}: [0.0, 0.0, 0.0]")
     if AGK.HoldsTarget in skill.obtains:
         tool = tool_of(world, library, skill, robot) or robot

@@ -25,6 +25,7 @@ from ..kb.integrity import integrity_shapes
 from ..kb.loading.files import parse, read
 from ..kb.namespace import AGK, GRAPH
 from ..kb.terms import Triple, as_iri, iris, optional_iri
+from ..kb.uncertainty import NoiseModel, noise_model
 from ..kb.validation import Report
 from ..kb.world import ASSERTED, INFERRED, ONTOLOGY, WorldModel
 from ..resources import data_dir, data_files
@@ -66,6 +67,11 @@ class Skill:
     precondition: URIRef
     postcondition: URIRef | None
     description: str = ""
+    #: What a measurement of this (detection) skill is worth: its own ``agk:noise``, or its sensor
+    #: class's; None: no model (the value gets the measured prior).
+    noise: NoiseModel | None = None
+    #: The noise of this (action) skill's motion (``agk:motionNoise``), added to what it shifts.
+    motion_noise: NoiseModel | None = None
 
 
 def packaged_shape_files() -> list[Traversable]:
@@ -130,7 +136,18 @@ class SkillLibrary:
                      blocked_by=tuple(sorted(iris(g.objects(iri, AGK.blockedBy), f"skill {name}: agk:blockedBy"))),
                      precondition=as_iri(pre, f"skill {name}: agk:precondition"),
                      postcondition=optional_iri(post, f"skill {name}: agk:postcondition"),
-                     description=str(g.value(iri, RDFS.comment) or ""))
+                     description=str(g.value(iri, RDFS.comment) or ""),
+                     noise=self._noise(iri, name), motion_noise=self._model(iri, AGK.motionNoise, name))
+
+    def _model(self, node: Node, prop: URIRef, name: object) -> NoiseModel | None:
+        found = self.graph.value(node, prop)
+        where = f"skill {name}: agk:{str(prop).rsplit('#', 1)[-1]}"
+        return None if found is None else noise_model(self.graph, found, where)
+
+    def _noise(self, iri: URIRef, name: object) -> NoiseModel | None:
+        own = self._model(iri, AGK.noise, name)
+        sensor = self.graph.value(iri, AGK.usesSensor)
+        return own if own is not None or sensor is None else self._model(sensor, AGK.noise, name)
 
     def skill(self, name: str | URIRef) -> Skill:
         """The skill called ``name`` (or with that IRI)."""

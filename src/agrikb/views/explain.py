@@ -7,6 +7,7 @@ from rdflib.namespace import PROV
 from rdflib.term import Node
 
 from ..errors import UnknownTermError
+from ..kb import uncertainty
 from ..kb.namespace import AGK
 from ..kb.relations import format_vector
 from ..kb.terms import iris
@@ -40,6 +41,10 @@ def describe_value(world: WorldModel, rec: ValueRecord) -> str:
     head += f" (revision {rec.revision}, {rec.origin or 'unknown'}"
     if rec.time:
         head += f", {rec.time}"
+    if rec.vector is not None:
+        sigma = uncertainty.sigma_of(world.covariance_of(rec.iri))
+        own = uncertainty.read(g, rec.iri) is not None
+        head += f", sigma {sigma:.3g} m" + ("" if own else " as its origin's prior")
     head += ")"
     if rec.origin == "nominal":
         agent = g.value(rec.iri, PROV.wasAttributedTo)

@@ -85,8 +85,10 @@ def as_covariance(value: object, what: str = "covariance") -> np.ndarray:
 
 
 def triples(value: URIRef, covariance: np.ndarray) -> list[Triple]:
-    """The statements that give ``value`` its covariance."""
-    return [(value, p, Literal(float(covariance[i, j]), datatype=XSD.double)) for p, i, j in COMPONENTS]
+    """The statements that give ``value`` its covariance, each component to 15 significant digits
+    (what a saved world's ``xsd:double`` keeps: a sum's last-bit noise would not read back)."""
+    return [(value, p, Literal(float(f"{float(covariance[i, j]):.15g}"), datatype=XSD.double))
+            for p, i, j in COMPONENTS]
 
 
 def read(graph: Graph, value: Node) -> np.ndarray | None:

@@ -19,7 +19,10 @@ reach as null), and measures, as medians:
   ``check_holds_ms`` once robot-truss is known).
 * ``hop_ms``: one one-hop traversal, ``world.neighbours("stem")``.
 * ``path_ms``: one path derivation's read, ``world.path("robot", "truss")`` once robot-stem is known
-  (three hops); ``derive_ms``: the derivation itself (path, sum, write, inference), timed once.
+  (three hops); ``least_path_ms``: the path a derivation takes, the least uncertain of those known
+  (``world.least_uncertain_path``, Dijkstra on the values' covariances), ``least_path_vs_path`` its
+  ratio to the fewest-hop path; ``derive_ms``: the derivation itself (path, sum, write, inference),
+  timed once.
 * ``step_ms``: one query-machine step: every step of the thesis scenarios 1-4 (65 steps), each scenario
   freshly prepared on the big world, each step method timed (``step_ms_by_query``,
   ``step_ms_by_scenario``, ``step_max_ms``); every run is checked against the thesis' trace.
@@ -71,10 +74,11 @@ QUICK_STEP_SCENARIOS = "thesis-2"  # ten steps, queries A to E
 TARGETS = (("ready_s", 30.0, "ready to decide <= 30 s"), ("peak_mib", 4096.0, "peak memory <= 4 GiB"),
            ("step_ms", 5.0, "query-machine step <= 5 ms"), ("absorb_ms", 20.0, "detection absorbed <= 20 ms"),
            ("step_vs_10", 2.0, "step within 2x of 10 plants"), ("scenarios_s", 1.0, "thesis suite < 1 s"))
-RATIO_FIGURES = ("ready_s", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms", "retract_ms")
+RATIO_FIGURES = ("ready_s", "check_ms", "hop_ms", "path_ms", "least_path_ms", "step_ms", "absorb_ms", "retract_ms")
 DICT_FIGURES = ("check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms")
 # The figures every result has, null where they were not measured.
-NULL_FIGURES = ("triples", "ready_s", "load_s", "infer_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "derive_ms",
+NULL_FIGURES = ("triples", "ready_s", "load_s", "infer_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "least_path_ms",
+                "derive_ms",
                 "store_floor_s", "step_ms", "steps", "absorb_ms", "retract_ms", *(f"dict_{f}" for f in DICT_FIGURES),
                 *(f"reference_{f}" for f in (*RATIO_FIGURES, "derive_ms", "steps")))
 
@@ -162,6 +166,7 @@ def add_ratios(result: dict[str, Any], base: dict[str, Any] | None) -> None:
     result["step_same_scenarios_ms"] = statistics.median(same) if same else None
     result["step_vs_reference"] = ratio(result["step_same_scenarios_ms"], result.get("reference_step_ms"))
     result["ready_vs_floor"] = ratio(result.get("ready_s"), result.get("store_floor_s"))
+    result["least_path_vs_path"] = ratio(result.get("least_path_ms"), result.get("path_ms"))
     for f in RATIO_FIGURES:
         result[f"{f.rsplit('_', 1)[0]}_vs_10"] = ratio(result.get(f), base.get(f)) if base else None
 

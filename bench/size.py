@@ -177,6 +177,8 @@ def micro(world: WorldModel, library: SkillLibrary, figures: Figures, prefix: st
     absorb(world, "stem", ROBOT_STEM)  # the robot has looked at the stem: robot-stem-peduncle-truss
     taken = snapshot(world) if snapshot is not None else None
     figures.put(**{f"{prefix}path_ms": median_ms(lambda: world.path("robot", "truss"), repeat, warmup)})
+    figures.put(**{f"{prefix}least_path_ms": median_ms(lambda: world.least_uncertain_path("robot", "truss"), repeat,
+                                                       warmup)})
     # A derivation writes robot-truss, after which the path is one hop: it is timed once.
     figures.put(**{f"{prefix}derive_ms": seconds(lambda: (world.derive("robot", "truss"), world.ensure_inferred()))
                    * 1000})

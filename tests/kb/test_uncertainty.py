@@ -14,6 +14,8 @@ import pytest
 from agrikb import Measured, Nominal, WorldModel
 from agrikb.cli import main
 from agrikb.errors import IntegrityError
+from agrikb.kb import world as world_module
+from agrikb.kb.namespace import AGK
 from agrikb.kb.uncertainty import NoiseModel, as_covariance, isotropic, sigma_of
 from agrikb.skills import SKILL, SkillLibrary
 
@@ -78,7 +80,8 @@ def test_derivation_adds_the_covariances_and_takes_the_least_uncertain_path() ->
     assert d.vector.tolist() == [3.0, 1.0, 0.0], "composed along a-b-c-d-e, not the guess"
     assert np.allclose(d.covariance, isotropic(0.01) * 3 + isotropic(0.02)), "the sum of the four"
     method = w.prov_document("a", "e").get_provn()
-    assert "least uncertain path (4 hops via b, c, d" in method and "rather than the shortest (2 hops via d" in method
+    assert "least uncertain path (4 hops via b, c, d, sigma" in method
+    assert "rather than the first of fewest hops (2 hops via d, sigma" in method
 
 
 def test_of_equally_uncertain_paths_the_one_of_fewer_hops_is_taken() -> None:
@@ -130,3 +133,52 @@ ex:pre a sh:NodeShape .
 def test_one_number_for_a_covariance_is_its_isotropic_sigma() -> None:
     assert sigma_of(as_covariance(0.03)) == pytest.approx(0.03)
     assert sigma_of(np.diag([0.01, 0.04, 0.09])) == pytest.approx(np.sqrt(0.14 / 3))
+
+
+def test_of_two_paths_of_one_length_the_surveyed_one_is_used_and_the_explanation_says_so() -> None:
+    from agrikb.sim.scenario import load_scenario, prepare, run_scenario, scenario_path
+    from agrikb.views.explain import explain
+
+    sc = load_scenario(scenario_path("two-paths"))
+    result = run_scenario(sc, prepare(sc, "memory"))
+    assert result.met, result.mismatches
+    text = explain(result.world, "robot", "truss")
+    assert "least uncertain path (3 hops via stem, wire, sigma 0.08211 m)" in text, text
+    assert "rather than the first of fewest hops (3 hops via stem, peduncle, sigma 0.1083 m)" in text, text
+
+
+WIRE = """@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix : <https://w3id.org/agrikb/id/> .
+:wire a agk:Wire ; agk:name "wire" .
+:stem-wire a agk:TopographicRelation ; agk:source :stem ; agk:target :wire ; agk:x 0.0 ; agk:y 0.0 ; agk:z 1.0 ;
+    COVARIANCE .
+"""
+
+
+@pytest.mark.parametrize("bulk", [True, False], ids=["bulk", "ordinary"])
+def test_a_world_file_gives_a_value_its_covariance(bulk: bool) -> None:
+    w = WorldModel()
+    w.load(PRIOR)
+    six = "agk:covXX 0.04 ; agk:covXY 0.01 ; agk:covXZ 0.0 ; agk:covYY 0.09 ; agk:covYZ 0.0 ; agk:covZZ 0.01"
+    w.load("wire.ttl", data=WIRE.replace("COVARIANCE", six), bulk=bulk)
+    assert np.allclose(w.relation("wire", "stem").covariance, [[0.04, 0.01, 0], [0.01, 0.09, 0], [0, 0, 0.01]])
+    rel = w.relation("stem", "wire")
+    assert not list(w.graph(world_module.ASSERTED).triples((rel.iri, AGK.covXX, None))), "on the value, not the relation"
+
+
+@pytest.mark.parametrize(("given", "message"), [
+    ("agk:sigma -0.1", "agk:sigma: a standard deviation must be a finite number of 0 or more"),
+    ("agk:sigma 0.1 ; agk:covXX 0.1", "give either agk:sigma or the six covariance components, not both"),
+    ("agk:covXX 0.1", "a covariance needs all six components; missing agk:covXY"),
+    ('agk:sigma "wide"', 'agk:sigma must be a number, got "wide"'),
+    ("agk:covXX 1 ; agk:covXY 2 ; agk:covXZ 0 ; agk:covYY 1 ; agk:covYZ 0 ; agk:covZZ 1",
+     "its covariance: a covariance must be positive semi-definite"),
+])
+def test_a_bad_covariance_in_a_world_file_is_refused_and_changes_nothing(given: str, message: str) -> None:
+    w = WorldModel()
+    w.load(PRIOR)
+    before = w.snapshot()
+    with pytest.raises(IntegrityError,
+                       match=rf"^wire.ttl: relation https://w3id.org/agrikb/id/stem-wire: {message}"):
+        w.load("wire.ttl", data=WIRE.replace("COVARIANCE", given))
+    assert w.snapshot() == before

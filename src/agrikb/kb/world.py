@@ -88,6 +88,12 @@ def _vector(g: Graph, node: Node) -> np.ndarray | None:
     raise IntegrityError(f"the components of {node} must be literals, got {x!r}, {y!r}, {z!r}")
 
 
+def _route(chain: Sequence[Relation]) -> str:
+    """``3 hops via stem, wire``: a chain's length and the objects it passes."""
+    via = ", ".join(r.target for r in chain[:-1])
+    return f"{len(chain)} hop{'s' if len(chain) != 1 else ''}" + (f" via {via}" if via else "")
+
+
 class WorldModel:
     """A robot's beliefs about the greenhouse and itself.
 
@@ -653,13 +659,11 @@ class WorldModel:
             total, covariance = total + r.vector, covariance + r.covariance
         method = "composition"
         shortest = self.path(source, target)
-        if len(shortest) < len(chain):
+        if [r.iri for r in shortest] != [r.iri for r in chain]:
             fewer = sum((r.covariance for r in shortest if r.covariance is not None), np.zeros((3, 3)))
-            method = (f"composition along the least uncertain path ({len(chain)} hops via "
-                      f"{', '.join(r.target for r in chain[:-1])}, sigma {uncertainty.sigma_of(covariance):.4g} m) "
-                      f"rather than the shortest ({len(shortest)} hops via "
-                      f"{', '.join(r.target for r in shortest[:-1]) or 'none'}, sigma "
-                      f"{uncertainty.sigma_of(fewer):.4g} m)")
+            method = (f"composition along the least uncertain path ({_route(chain)}, sigma "
+                      f"{uncertainty.sigma_of(covariance):.4g} m) rather than the first of fewest hops "
+                      f"({_route(shortest)}, sigma {uncertainty.sigma_of(fewer):.4g} m)")
         robot = self.robot_of(execution) if execution is not None else None
         origin = Derived(sources=tuple(r.value for r in chain if r.value is not None), method=method,
                          execution=execution, robot=robot)

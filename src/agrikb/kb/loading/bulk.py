@@ -69,6 +69,7 @@ _INTEGER = _n(XSD.integer)
 _SCHEMA = {_n(p) for p in SCHEMA_PREDICATES} | {_n(RDF.first), _n(RDF.rest)}
 _SCHEMA_TYPES = {_n(c) for c in SCHEMA_TYPES}
 _VALUES = {_n(p) for p in VALUE_PREDICATES}
+_COVARIANCES = {_n(p) for p in rules.COVARIANCE_TERMS}
 _KEPT_FORMS = {str(XSD.string), str(XSD.decimal), str(RDF.langString)}
 
 
@@ -146,6 +147,8 @@ class _Load:
     # -------------------------------------------------------------- the ordinary loader's checks
 
     def run(self) -> None:
+        if any(p in _COVARIANCES for _, p, _ in self.triples):
+            raise _Fallback  # values with covariances of their own: the ordinary loader gives them theirs
         self.check_iris()
         self.check_terms()
         objects = self.find_objects()

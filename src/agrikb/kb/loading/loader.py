@@ -21,6 +21,7 @@ from rdflib import OWL, RDF, RDFS, Dataset, Graph, Literal, URIRef
 from rdflib.term import Node
 
 from ...errors import IntegrityError
+from .. import uncertainty
 from ..namespace import AGK, GRAPH, ID
 from ..provenance import Nominal
 from ..terms import Triple, as_iri, as_literal, iris, sorted_terms
@@ -120,8 +121,8 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
         for n in list(g.objects(s, AGK.name)):
             g.remove((s, AGK.name, n))
 
-    new_relations: list[tuple[URIRef, np.ndarray | None]] = []
-    restated: list[tuple[URIRef, np.ndarray]] = []
+    new_relations: list[tuple[URIRef, np.ndarray | None, np.ndarray | None]] = []
+    restated: list[tuple[URIRef, np.ndarray, np.ndarray | None]] = []
     seen: dict[tuple[object, frozenset[Node]], object] = {}
     for rel in sorted(iris(set(g.subjects(RDF.type, AGK.TopographicRelation)), f"{label}: a topographic relation")):
         src, tgt = _ends(world, label, g, rel, objects)
@@ -129,23 +130,24 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
                                  _in_world(world, AGK.TopographicRelation, rel, src, tgt))
         vec = np.array([rules.number(label, str(rel), str(p), list(g.objects(rel, p)), lambda v: v)
                         for p in (AGK.x, AGK.y, AGK.z)])
-        for p in (AGK.x, AGK.y, AGK.z):
+        cov = rules.covariance(label, str(rel), {p: list(g.objects(rel, p)) for p in rules.COVARIANCE_TERMS})
+        for p in (AGK.x, AGK.y, AGK.z, *rules.COVARIANCE_TERMS):  # the value carries its covariance
             g.remove((rel, p, None))
         if asserted.value(rel, AGK.currentValue) is not None:
             if (asserted.value(rel, AGK.source), asserted.value(rel, AGK.target)) != (src, tgt):
                 raise IntegrityError(f"{label}: relation {rel} exists already between other objects")
-            restated.append((URIRef(rel), vec))  # a new nominal value, if it differs from the current one
+            restated.append((URIRef(rel), vec, cov))  # a new nominal value, if it differs from the current one
             continue
         extra.append((src, AGK.locates, tgt))
         if (rel, AGK.inFrame, None) not in g:
             extra.append((rel, AGK.inFrame, AGK.WorldFrame))
-        new_relations.append((URIRef(rel), vec))
+        new_relations.append((URIRef(rel), vec, cov))
     for rel in sorted(iris(set(g.subjects(RDF.type, AGK.PhysicalRelation)), f"{label}: a physical relation")):
         src, tgt = _ends(world, label, g, rel, objects, check_loop=False)
         rules.check_one_per_pair(label, seen, str(AGK.PhysicalRelation), rel, src, tgt,
                                  _in_world(world, AGK.PhysicalRelation, rel, src, tgt))
         rules.check_model(label, str(rel), len(list(g.objects(rel, AGK.model))))
-        new_relations.append((URIRef(rel), None))
+        new_relations.append((URIRef(rel), None, None))
 
     connections: list[tuple[URIRef, URIRef, URIRef]] = []
     for prop in (AGK.connects, AGK.attachedTo):
@@ -164,14 +166,16 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
     with world.transaction():
         world.assert_facts([*g, *extra])
         source = Nominal(label)
-        for relation, vector in new_relations:
+        for relation, vector, cov in new_relations:
             if asserted.value(relation, AGK.currentValue) is None:
-                world.record_value(relation, vector, source)
-        for relation, stated in restated:
+                world.record_value(relation, vector, source, cov)
+        for relation, stated, cov in restated:
             current = [float(as_literal(asserted.value(relation, p), f"{label}: relation {relation}: {p}"))
                        for p in (AGK.x, AGK.y, AGK.z)]
-            if current != list(stated):
-                world.record_value(relation, stated, source)
+            value = asserted.value(relation, AGK.currentValue)
+            had = uncertainty.read(world.graph(PROVENANCE), value) if value is not None else None
+            if current != list(stated) or (cov is not None and (had is None or not np.allclose(had, cov))):
+                world.record_value(relation, stated, source, cov)
         for a, b, prop in sorted(connections):
             an, bn = world.name(URIRef(a)), world.name(URIRef(b))
             if world.relation(an, bn, "topological") is None:

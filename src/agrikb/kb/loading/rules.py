@@ -20,11 +20,13 @@ from collections.abc import Callable, Container, Hashable, Iterable, Sequence
 from decimal import Decimal
 from typing import Any, TypeVar
 
+import numpy as np
 from rdflib import OWL, RDF, RDFS, XSD, Literal, URIRef
 from rdflib.namespace import PROV, SH, SKOS
 from rdflib.term import Node
 
 from ...errors import InputError, IntegrityError, UnknownTermError
+from .. import uncertainty
 from ..namespace import AGK
 from ..naming import name_from_iri
 from ..rendering import plain_iri
@@ -133,6 +135,33 @@ def number(label: str, rel: str, prop: str, found: Sequence[T], as_rdflib: Calla
     if not math.isfinite(f):
         raise IntegrityError(f"{what}: agk:{name} must be finite, got {as_rdflib(found[0])}")
     return f
+
+
+#: What a world file may give a topographic relation's value: one standard deviation, or the six
+#: components of its covariance (see :mod:`agrikb.kb.uncertainty`).
+COVARIANCE_TERMS = (AGK.sigma, *(p for p, _, _ in uncertainty.COMPONENTS))
+
+
+def covariance(label: str, rel: str, found: dict[URIRef, list[Node]]) -> np.ndarray | None:
+    """The covariance a relation of a world file gives its value (``found``: the values of each of
+    :data:`COVARIANCE_TERMS` on it): None, an ``agk:sigma``, or all six components, each one finite
+    number, together a symmetric positive semi-definite matrix."""
+    given = {p: v for p, v in found.items() if v}
+    if not given:
+        return None
+    what = f"{label}: relation {rel}"
+    if AGK.sigma in given and len(given) > 1:
+        raise IntegrityError(f"{what}: give either agk:sigma or the six covariance components, not both")
+    if AGK.sigma not in given and len(given) < len(uncertainty.COMPONENTS):
+        missing = [f"agk:{local(str(p))}" for p, _, _ in uncertainty.COMPONENTS if p not in given]
+        raise IntegrityError(f"{what}: a covariance needs all six components; missing {', '.join(missing)}")
+    numbers = {p: number(label, rel, str(p), v, lambda t: t) for p, v in given.items()}
+    if AGK.sigma in numbers:
+        return uncertainty.as_covariance(numbers[AGK.sigma], f"{what}: agk:sigma")
+    m = np.zeros((3, 3))
+    for p, i, j in uncertainty.COMPONENTS:
+        m[i, j] = m[j, i] = numbers[p]
+    return uncertainty.as_covariance(m, f"{what}: its covariance")
 
 
 def check_model(label: str, rel: str, models: int) -> None:

@@ -163,7 +163,8 @@ def test_a_world_file_gives_a_value_its_covariance(bulk: bool) -> None:
     w.load("wire.ttl", data=WIRE.replace("COVARIANCE", six), bulk=bulk)
     assert np.allclose(w.relation("wire", "stem").covariance, [[0.04, 0.01, 0], [0.01, 0.09, 0], [0, 0, 0.01]])
     rel = w.relation("stem", "wire")
-    assert not list(w.graph(world_module.ASSERTED).triples((rel.iri, AGK.covXX, None))), "on the value, not the relation"
+    on_relation = list(w.graph(world_module.ASSERTED).triples((rel.iri, AGK.covXX, None)))
+    assert not on_relation, "on the value, not the relation"
 
 
 @pytest.mark.parametrize(("given", "message"), [

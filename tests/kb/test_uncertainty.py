@@ -183,3 +183,33 @@ def test_a_bad_covariance_in_a_world_file_is_refused_and_changes_nothing(given: 
                        match=rf"^wire.ttl: relation https://w3id.org/agrikb/id/stem-wire: {message}"):
         w.load("wire.ttl", data=WIRE.replace("COVARIANCE", given))
     assert w.snapshot() == before
+
+
+def noisy_thesis_1(tmp_path: Path, seed: int) -> Path:
+    """Thesis scenario 1 with the simulator drawing its noise from the skills' models."""
+    from agrikb.sim.scenario import scenario_path
+
+    text = scenario_path("thesis-1").read_text(encoding="utf-8")
+    worlds = scenario_path("thesis-1").parent / "worlds"
+    text = text.replace('"worlds/', f'"{worlds}/').replace("[truth]\n", f'[truth]\nnoise = "model"\nseed = {seed}\n')
+    text = text.split("[[expect.relations]]")[0]  # the measured vector is noisy now
+    path = tmp_path / f"noisy-{seed}.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_the_simulator_draws_noise_from_the_model_the_world_records(tmp_path: Path, capsys) -> None:
+    runs = {}
+    for seed in (3, 3, 4):
+        assert main(["scenarios", "run", str(noisy_thesis_1(tmp_path, seed)), "--json"]) == 0, "thesis 1's decisions"
+        steps = json.loads(capsys.readouterr().out)["steps"]
+        [seen] = [s for s in steps if s.get("skill") == "look" and s["conclusion"] == "successful"]
+        runs.setdefault(seed, []).append(seen)
+    (first, again), [other] = runs[3], runs[4]
+    assert first["vector"] == again["vector"] != other["vector"], "seeded: the same seed, the same sample"
+    truth = np.array([3.0, 3.0, 3.5])
+    sigma = 0.002 + 0.004 * float(np.linalg.norm(truth)) ** 2  # the camera's model at the true range
+    error = np.array(first["vector"]) - truth
+    assert 0 < float(np.max(np.abs(error))) < 4 * sigma, (error, sigma)
+    r = float(np.linalg.norm(first["vector"]))
+    assert np.allclose(first["covariance"], isotropic(0.002 + 0.004 * r * r)), "the model's covariance, not the sample"

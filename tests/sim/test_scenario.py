@@ -51,7 +51,8 @@ def test_a_degenerate_disturbance_is_refused_by_the_api_too() -> None:
     ("robot = [1, 1, 3]", "robot = [true, 1, 3]", "expected three numbers, got True"),
     ('kinds = ["VisualOcclusion"]', 'kinds = "VisualOcclusion"', "kinds must be a list of strings"),
     ('kinds = ["VisualOcclusion"]', "kinds = []", "name at least one kind"),
-], ids=["string component", "boolean component", "kinds a string", "no kinds"])
+    ("[truth]\n", '[truth]\nnoise = "modle"\n', 'noise must be a non-negative number or "model", got \'modle\''),
+], ids=["string component", "boolean component", "kinds a string", "no kinds", "noise neither number nor model"])
 def test_toml_values_of_the_wrong_type_are_refused(tmp_path: Path, old: str, new: str, words: str) -> None:
     with pytest.raises(InputError, match=words) as err:
         load_scenario(variant(tmp_path, old, new))

@@ -29,6 +29,8 @@ TOP_KEYS = {"name", "title", "description", "world", "skills", "task", "robot", 
             "disturbances", "expect", "mode"}
 MODES = ("thesis", "planner")
 TRUTH_KEYS = {"positions", "connections", "noise", "seed"}
+#: ``[truth] noise = "model"``: the simulator draws each detection's noise from its skill's noise model.
+MODEL_NOISE = "model"
 DISTURBANCE_KEYS = {"name", "kinds", "p0", "u", "v"}
 EXPECT_KEYS = {"outcome", "steps", "relations"}
 RELATION_KEYS = {"relation", "vector", "origin", "current"}
@@ -63,7 +65,7 @@ class Scenario:
     max_steps: int
     positions: dict[str, list[float]]
     connections: list[list[str]] | None
-    noise: float
+    noise: float | str  # a standard deviation (metres), or MODEL_NOISE: each skill's noise model
     seed: int
     disturbances: list[dict[str, Any]]
     expect: dict[str, Any] | None
@@ -155,8 +157,9 @@ def load_scenario(path: str | Path) -> Scenario:
             isinstance(c, list) and len(c) == 2 and all(isinstance(x, str) for x in c) for c in connections)):
         raise _fail(path, "[truth] connections must be a list of [object, object] pairs")
     noise, seed = truth.get("noise", 0.0), truth.get("seed", 0)
-    if isinstance(noise, bool) or not isinstance(noise, int | float) or not np.isfinite(noise) or noise < 0:
-        raise _fail(path, f"[truth] noise must be a non-negative number, got {noise!r}")
+    if noise != MODEL_NOISE and (isinstance(noise, bool) or not isinstance(noise, int | float)
+                                 or not np.isfinite(noise) or noise < 0):
+        raise _fail(path, f"[truth] noise must be a non-negative number or \"{MODEL_NOISE}\", got {noise!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise _fail(path, f"[truth] seed must be an integer of 0 or more, got {seed!r}")
     disturbances = data.get("disturbances", [])
@@ -212,7 +215,8 @@ def load_scenario(path: str | Path) -> Scenario:
     return Scenario(path=path, name=data.get("name", path.stem), title=data.get("title", ""),
                     description=data.get("description", ""), worlds=worlds, skills=skills,
                     task=data.get("task"), robot=data.get("robot", "robot"), max_steps=max_steps,
-                    positions=positions, connections=connections, noise=float(noise), seed=seed,
+                    positions=positions, connections=connections,
+                    noise=noise if noise == MODEL_NOISE else float(noise), seed=seed,
                     disturbances=checked, expect=expect, mode=mode)
 
 
@@ -267,7 +271,9 @@ def build(scenario: Scenario, clock: SimClock | None = None, store: str = "memor
                     for d in scenario.disturbances]
     try:
         sim = Simulator.build(scenario.positions, robot=scenario.robot, disturbances=disturbances,
-                              connections=connections, noise=scenario.noise, seed=scenario.seed)
+                              connections=connections, seed=scenario.seed,
+                              noise=0.0 if scenario.noise == MODEL_NOISE else float(scenario.noise),
+                              noise_from_models=scenario.noise == MODEL_NOISE)
     except AgrikbError as e:
         raise type(e)(f"{scenario.path}: {e}") from None
     return world, library, sim

@@ -104,6 +104,9 @@ class Simulator:
     noise: float = 0.0
     seed: int = 0
     held: set[str] = field(default_factory=set)  # what the robot's gripper holds; it moves with the robot
+    #: Draw each detection's noise from its skill's noise model (at the true range) instead of
+    #: ``noise``: the model the world model records the covariance of.
+    noise_from_models: bool = False
     moves: list[Move] = field(default_factory=list, init=False)  # every act(), in order
     start: np.ndarray = field(init=False, repr=False)  # where the robot stood before any move
 
@@ -125,11 +128,11 @@ class Simulator:
     @classmethod
     def build(cls, positions: Mapping[str, Sequence[float]], *, robot: str = "robot",
               disturbances: Iterable[Disturbance] = (), connections: Iterable[Sequence[str]] = (),
-              noise: float = 0.0, seed: int = 0) -> Simulator:
+              noise: float = 0.0, seed: int = 0, noise_from_models: bool = False) -> Simulator:
         """A simulator from plain data (positions as lists)."""
         pos = {k: np.asarray(v, dtype=float) for k, v in positions.items()}
         conns = {frozenset(c) for c in connections}
-        return cls(pos, robot, list(disturbances), conns, noise, seed)
+        return cls(pos, robot, list(disturbances), conns, noise, seed, noise_from_models=noise_from_models)
 
     def where(self, name: str) -> np.ndarray:
         """The true position of an object."""
@@ -143,10 +146,13 @@ class Simulator:
                 return d
         return None
 
-    def _noisy(self, v: np.ndarray) -> np.ndarray:
-        if self.noise == 0:
+    def _noisy(self, v: np.ndarray, skill: Skill) -> np.ndarray:
+        sigma = self.noise
+        if self.noise_from_models:
+            sigma = skill.noise.sigma(float(np.linalg.norm(v))) if skill.noise is not None else 0.0
+        if sigma == 0:
             return v.copy()
-        return v + self._rng.normal(0.0, self.noise, size=3)
+        return v + self._rng.normal(0.0, sigma, size=3)
 
     def at(self, tolerance: float = 1e-3) -> list[str]:
         """The objects at the robot's true position (what it touches), sorted."""
@@ -168,7 +174,7 @@ class Simulator:
             connections = [(here, target) for here in self.at() if frozenset((here, target)) in self.connections]
             if not connections:
                 return Outcome(False, f"{skill.name}: the robot is at nothing connected to {target}")
-        return Outcome(True, vector=self._noisy(goal - robot), connections=tuple(connections))
+        return Outcome(True, vector=self._noisy(goal - robot, skill), connections=tuple(connections))
 
     def act(self, skill: Skill, target: str, displacement: Sequence[float] | np.ndarray) -> Outcome:
         """Run an action skill: move the robot (and what it holds) by ``displacement`` unless the

@@ -170,3 +170,12 @@ def test_a_shared_view_is_not_refreshed_inside_a_transaction(oxigraph_server: Ox
         world.refresh()
     assert not world.has_object("stem"), "the transaction was undone"
     world.close()
+
+
+@pytest.mark.parametrize("spec", ["disk:{tmp}/missing", "cloud:x", "sparql:http://127.0.0.1:9?timeout=abc"])
+def test_repair_of_a_store_that_cannot_be_opened_is_one_clear_line_and_creates_nothing(
+        tmp_path: Path, capsys, spec: str) -> None:
+    assert main(["repair", "--store", spec.format(tmp=tmp_path)]) == 2
+    [line] = capsys.readouterr().err.splitlines()
+    assert line.startswith("agrikb: error: "), line
+    assert not (tmp_path / "missing").exists(), "a read never creates a disk store"

@@ -484,10 +484,7 @@ class WorldModel:
         g = self.graph(ASSERTED)
         with self.transaction():
             if vector is not None:
-                for p in (AGK.x, AGK.y, AGK.z):
-                    self._unwrite(ASSERTED, list(g.triples((relation, p, None))))
-                self._write(ASSERTED, [(relation, p, _double(c))
-                                       for p, c in zip((AGK.x, AGK.y, AGK.z), vector, strict=True)])
+                self._write_vector(relation, vector)
             previous = optional_iri(g.value(relation, AGK.currentValue), "a relation's current value")
             revision = 1
             if previous is not None:
@@ -531,16 +528,20 @@ class WorldModel:
         return repairs
 
     def _keep_value(self, repair: Repair) -> None:
-        g, prov = self.graph(ASSERTED), self.graph(PROVENANCE)
+        prov = self.graph(PROVENANCE)
         self._unwrite(ASSERTED, [(repair.relation, AGK.currentValue, v) for v in repair.dropped])
         for v in repair.dropped:
             self._write(PROVENANCE, provenance.invalidation_triples(v, repair.at or self.clock()))
         kept = _vector(prov, repair.kept) if repair.kept is not None else None
         if kept is not None:  # the relation's vector is the kept value's
-            for p in (AGK.x, AGK.y, AGK.z):
-                self._unwrite(ASSERTED, list(g.triples((repair.relation, p, None))))
-            self._write(ASSERTED, [(repair.relation, p, _double(c))
-                                   for p, c in zip((AGK.x, AGK.y, AGK.z), kept, strict=True)])
+            self._write_vector(repair.relation, kept)
+
+    def _write_vector(self, relation: URIRef, vector: np.ndarray) -> None:
+        """Make ``vector`` the relation's only ``agk:x``, ``agk:y``, ``agk:z``."""
+        g = self.graph(ASSERTED)
+        for p in (AGK.x, AGK.y, AGK.z):
+            self._unwrite(ASSERTED, list(g.triples((relation, p, None))))
+        self._write(ASSERTED, [(relation, p, _double(c)) for p, c in zip((AGK.x, AGK.y, AGK.z), vector, strict=True)])
 
     def _remove_twins(self, repair: Repair) -> None:
         g = self.graph(ASSERTED)
@@ -675,15 +676,17 @@ class WorldModel:
         break ties; empty when there is none."""
         self.iri(source), self.iri(target)
 
+        seen: dict[tuple[str, str], Relation] = {}  # each hop read once, for the search and the chain
+
         def step(here: str) -> list[tuple[str, float]]:
             out = []
             for n in self.neighbours(here, "topographic"):
-                rel = self._stored(here, n)
+                rel = seen[(here, n)] = self._stored(here, n)
                 out.append((n, uncertainty.uncertainty(rel.covariance) if rel.covariance is not None else 0.0))
             return out
 
         chain = least_chain(source, target, step)
-        return [self._stored(a, b) for a, b in zip(chain, chain[1:], strict=False)]
+        return [seen[(a, b)] for a, b in zip(chain, chain[1:], strict=False)]
 
     def shift(self, name: str, displacement: Sequence[float] | np.ndarray, *,
               execution: URIRef | None = None, skip: Iterable[str] = (),

@@ -91,6 +91,8 @@ QUERIES: tuple[Query, ...] = (
     # Repair (`agrikb repair`): every relation of the world, looking for doubles.
     Query("doubled_values", "", lambda w: {}),
     Query("doubled_relations", "", lambda w: {}),
+    # `agrikb check` and world.conflicts(): every recorded conflict of a measurement with a belief.
+    Query("conflicts", "", lambda w: {}),
 )
 REASONER_QUERIES = ("rule_chains", "rule_tables", "rule_transitive")
 

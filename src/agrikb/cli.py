@@ -316,10 +316,12 @@ def cmd_check(args: argparse.Namespace) -> int:
     report = check_integrity(world)
     problems = [f"integrity: {f}" for f in report.failures]
     problems += [f"inconsistent: {i.describe()}" for i in world.inconsistencies(args.tolerance)]
+    problems += [f"conflict: {c.describe()}" for c in world.conflicts()]
     for line in problems:
         print(line)
     if not problems:
-        print("the world model conforms to its integrity shapes and its topographic relations agree")
+        print("the world model conforms to its integrity shapes, its topographic relations agree and no "
+              "measurement conflicted with a belief")
     return EXIT_NO if problems else EXIT_OK
 
 

@@ -33,7 +33,7 @@ from ..kb.namespace import AGK, ID
 from ..kb.provenance import ExecutionOutcome, Measured
 from ..kb.relations import as_vector, format_vector
 from ..kb.terms import as_iri, optional_iri
-from ..kb.world import ASSERTED, WorldModel
+from ..kb.world import ASSERTED, Fusion, Observation, WorldModel
 from ..skills import effects
 from ..skills.library import Skill, SkillKind, SkillLibrary
 from . import planning
@@ -91,6 +91,7 @@ class Step:
     vector: list[float] | None = None
     covariance: list[list[float]] | None = None  # of the value written, world axes, m^2
     derived: dict[str, Any] | None = None
+    fusion: dict[str, Any] | None = None  # what became of a measurement against the belief
     reasons: list[str] = field(default_factory=list)
     facts: list[URIRef] = field(default_factory=list)  # the relation values and failures it used
 
@@ -109,6 +110,8 @@ class Step:
             out["covariance"] = self.covariance
         if self.derived is not None:
             out["derived"] = self.derived
+        if self.fusion is not None:
+            out["fusion"] = self.fusion
         if self.reasons:
             out["reasons"] = self.reasons
         if self.facts:
@@ -175,6 +178,29 @@ def _vec(v: np.ndarray | None) -> list[float] | None:
 
 def _cov(m: np.ndarray | None) -> list[list[float]] | None:
     return None if m is None else [[round(float(c), 12) + 0.0 for c in row] for row in m]
+
+
+def _fusion_text(seen: Observation) -> str:
+    if seen.fusion == Fusion.FUSED:
+        assert seen.relation.vector is not None and seen.distance2 is not None
+        return (f"; fused with the belief (squared Mahalanobis distance {seen.distance2:.3g}): "
+                f"{format_vector(seen.relation.vector)} (derived)")
+    if seen.fusion == Fusion.CONFLICT:
+        assert seen.distance2 is not None
+        kept = "the measurement kept" if seen.kept_estimate else "the belief kept"
+        return f"; conflict with the belief (squared Mahalanobis distance {seen.distance2:.3g}): {kept}"
+    return ""
+
+
+def _fusion_json(seen: Observation) -> dict[str, Any] | None:
+    if seen.fusion == Fusion.NEW:
+        return None
+    out: dict[str, Any] = {"result": str(seen.fusion), "distance2": round(float(seen.distance2 or 0.0), 9)}
+    if seen.fusion == Fusion.FUSED:
+        out |= {"vector": _vec(seen.relation.vector), "covariance": _cov(seen.relation.covariance)}
+    else:
+        out["kept"] = "measurement" if seen.kept_estimate else "belief"
+    return out
 
 
 class QueryMachine:
@@ -377,14 +403,15 @@ class QueryMachine:
                              text=f"write topographic relation {self.robot} - {obj}: {outcome.reason}")
                 return Query.D
             measured = as_vector(outcome.vector, f"vector of {self.robot!r} -> {obj!r}")
-            rel = self.world.set_relation(self.robot, obj, measured, Measured(execution),
-                                          covariance=skill.noise.covariance(measured) if skill.noise else None)
-            assert rel.vector is not None  # a topographic relation has one
+            noise = skill.noise.covariance(measured) if skill.noise else None
+            seen = self.world.observe(self.robot, obj, measured, Measured(execution), covariance=noise)
             for a, b in outcome.connections:
                 self.world.connect(a, b, origin=Measured(execution))
-            text = f"write topographic relation {self.robot} - {obj}: {format_vector(rel.vector)} (measured)"
+            text = f"write topographic relation {self.robot} - {obj}: {format_vector(measured)} (measured)"
+            text += _fusion_text(seen)
             derived = None
-            facts = [rel.value] if rel.value is not None else []
+            facts = [seen.estimate, *([seen.relation.value] if seen.relation.value != seen.estimate else [])]
+            fusion = _fusion_json(seen)
             if obj != target and self.world.relation(self.robot, target) is None:
                 d = self.world.derive(self.robot, target, execution=execution)
                 assert d.vector is not None
@@ -392,8 +419,8 @@ class QueryMachine:
                 text += f"; derive {self.robot} - {target}: {format_vector(d.vector)} (derived)"
                 facts += [d.value] if d.value is not None else []
             self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, relation=(self.robot, obj),
-                         vector=_vec(rel.vector), covariance=_cov(rel.covariance), derived=derived, text=text,
-                         facts=facts)
+                         vector=_vec(measured), covariance=_cov(self.world.covariance_of(seen.estimate)),
+                         derived=derived, fusion=fusion, text=text, facts=facts)
         return Query.A
 
     def d_related_object(self) -> Query | Finished:

@@ -122,6 +122,21 @@ class PropertyCheck:
     max_count: int | None = None
     datatype: Any = None
     cls: Any = None
+    #: ``sh:minInclusive``, ``sh:minExclusive``, ``sh:maxInclusive``, ``sh:maxExclusive`` (numbers).
+    bounds: tuple[tuple[str, float], ...] = ()
+
+    def in_bounds(self, value: Any) -> bool:
+        """Whether ``value`` (a pyoxigraph term) meets every bound: a number that compares; any
+        other term fails, as SHACL's value range constraints have it (SHACL 4.3)."""
+        if not self.bounds:
+            return True
+        if not isinstance(value, ox.Literal) or value.datatype.value not in _NUMERIC:
+            return False
+        try:
+            n = float(value.value)
+        except ValueError:
+            return False
+        return all(_COMPARE[kind](n, bound) for kind, bound in self.bounds)
 
 
 @dataclass(frozen=True)
@@ -138,8 +153,13 @@ class ShapeCheck:
 
 _NODE_KEYS = {RDF.type, SH.targetClass, SH.targetSubjectsOf, SH.targetNode, SH.property, SH.sparql, SH.message,
               SH.name, SH.description, RDFS.label, RDFS.comment}
+_BOUNDS = {SH.minInclusive: "minInclusive", SH.minExclusive: "minExclusive", SH.maxInclusive: "maxInclusive",
+           SH.maxExclusive: "maxExclusive"}
+_COMPARE: dict[str, Callable[[float, float], bool]] = {
+    "minInclusive": lambda n, b: n >= b, "minExclusive": lambda n, b: n > b,
+    "maxInclusive": lambda n, b: n <= b, "maxExclusive": lambda n, b: n < b}
 _PROPERTY_KEYS = {SH.path, SH.minCount, SH.maxCount, SH.datatype, SH["class"], SH.message, SH.name,
-                  SH.description, RDFS.label, RDFS.comment}
+                  SH.description, RDFS.label, RDFS.comment, *_BOUNDS}
 _SPARQL_KEYS = {RDF.type, SH.select, SH.message, SH.prefixes}
 # SHACL's datatype constraint also refuses ill-typed literals: the numeric types a world holds.
 _NUMERIC = {str(XSD.double), str(XSD.float), str(XSD.decimal), str(XSD.integer)}
@@ -149,7 +169,7 @@ _NUMERIC = {str(XSD.double), str(XSD.float), str(XSD.decimal), str(XSD.integer)}
 def compiled() -> tuple[ShapeCheck, ...] | None:
     """The integrity shapes as :class:`ShapeCheck` records, or None if one of them uses more of
     SHACL than targets by class, subject or node, predicate paths, ``sh:minCount``,
-    ``sh:maxCount``, ``sh:datatype``, ``sh:class`` and SPARQL selects on ``$this``, each with a
+    ``sh:maxCount``, ``sh:datatype``, ``sh:class``, numeric value ranges and SPARQL selects on ``$this``, each with a
     message: pyshacl must judge such shapes (a bulk load then goes the ordinary way)."""
     g = integrity_shapes()
     out = []
@@ -170,9 +190,11 @@ def compiled() -> tuple[ShapeCheck, ...] | None:
             min_count, max_count = (_count(g.value(prop, k), f"{k} of a property of {shape}")
                                     for k in (SH.minCount, SH.maxCount))
             datatype, cls = (g.value(prop, k) for k in (SH.datatype, SH["class"]))
+            bounds = tuple((name, float(as_literal(g.value(prop, k), f"{k} of a property of {shape}")))
+                           for k, name in _BOUNDS.items() if g.value(prop, k) is not None)
             properties.append(PropertyCheck(to_oxigraph(path), str(message), min_count, max_count,
                                             to_oxigraph(datatype) if datatype is not None else None,
-                                            to_oxigraph(cls) if cls is not None else None))
+                                            to_oxigraph(cls) if cls is not None else None, bounds))
         selects = []
         for constraint in g.objects(shape, SH.sparql):
             select, message = g.value(constraint, SH.select), g.value(constraint, SH.message)
@@ -281,7 +303,8 @@ def check_facts(checks: Sequence[ShapeCheck], focus: Iterable[Any], objects: Cal
                         or prop.datatype is not None and not all(_conforms_to_datatype(v, prop.datatype)
                                                                  for v in values)
                         or prop.cls is not None and not all(
-                            not isinstance(v, ox.Literal) and prop.cls in classes(v) for v in values)):
+                            not isinstance(v, ox.Literal) and prop.cls in classes(v) for v in values)
+                        or not all(prop.in_bounds(v) for v in values)):
                     failures.add(f"{node.value}: {prop.message}")
     return sorted(failures)
 

@@ -74,17 +74,19 @@ class AGK(DefinedNamespace):
     TopographicRelation: URIRef
     TopologicalRelation: URIRef
     Truss: URIRef
+    ValueConflict: URIRef
     VisualOcclusion: URIRef
     Wire: URIRef
     WorldFrame: URIRef
-    actions: URIRef
     actionTarget: URIRef
+    actions: URIRef
     anchor: URIRef
     appliesTo: URIRef
     attachedTo: URIRef
     blockedBy: URIRef
     conditionFocus: URIRef
     conditionShape: URIRef
+    conflictOf: URIRef
     connection: URIRef
     connects: URIRef
     covXX: URIRef
@@ -93,18 +95,24 @@ class AGK(DefinedNamespace):
     covYY: URIRef
     covYZ: URIRef
     covZZ: URIRef
+    currentSigma: URIRef
     currentValue: URIRef
     desiredState: URIRef
+    distance: URIRef
+    distance2: URIRef
+    driftRate: URIRef
     executedSkill: URIRef
     executionTarget: URIRef
     failedAt: URIRef
     failedSkill: URIRef
     failedTarget: URIRef
+    fusionGate: URIRef
     hasPart: URIRef
     inFrame: URIRef
     initialPlan: URIRef
     initialState: URIRef
     invariant: URIRef
+    kept: URIRef
     locates: URIRef
     model: URIRef
     motionNoise: URIRef
@@ -116,6 +124,8 @@ class AGK(DefinedNamespace):
     postcondition: URIRef
     precondition: URIRef
     priorSigma: URIRef
+    reach: URIRef
+    rejected: URIRef
     revision: URIRef
     sigma: URIRef
     sigmaConstant: URIRef
@@ -125,6 +135,7 @@ class AGK(DefinedNamespace):
     source: URIRef
     target: URIRef
     taskObject: URIRef
+    trust: URIRef
     usesSensor: URIRef
     usesTool: URIRef
     valueOf: URIRef

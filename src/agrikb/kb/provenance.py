@@ -177,6 +177,24 @@ def value_triples(value: URIRef, relation: URIRef, revision: int, vector: np.nda
     return triples
 
 
+def conflict_triples(conflict: URIRef, relation: URIRef, kept: URIRef, rejected: URIRef, distance2: float,
+                     gate: float, at: datetime) -> list[Triple]:
+    """A recorded conflict: two estimates of ``relation`` farther apart than the fusion ``gate``
+    (squared Mahalanobis distances), the value ``kept`` as the belief and the one ``rejected``."""
+    return [
+        (conflict, RDF.type, PROV.Entity),
+        (conflict, RDF.type, AGK.ValueConflict),
+        (conflict, AGK.conflictOf, relation),
+        (conflict, AGK.kept, kept),
+        (conflict, AGK.rejected, rejected),
+        (conflict, PROV.wasDerivedFrom, kept),
+        (conflict, PROV.wasDerivedFrom, rejected),
+        (conflict, AGK.distance2, Literal(float(f"{distance2:.15g}"), datatype=XSD.double)),
+        (conflict, AGK.fusionGate, Literal(float(gate), datatype=XSD.double)),
+        (conflict, PROV.generatedAtTime, _time(at)),
+    ]
+
+
 def invalidation_triples(value: URIRef, at: datetime | Literal) -> list[Triple]:
     """Mark a value as no longer believed (its relation was removed, or another value superseded it);
     the record stays. ``at``: a time, or an ``xsd:dateTime`` literal as the provenance has it."""

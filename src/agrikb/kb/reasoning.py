@@ -31,7 +31,7 @@ ClosureFunction = Callable[[Graph, Graph], set[Triple]]
 
 # Predicates that hold a relation's current value. No ontology axiom reasons over them, so they are
 # kept out of the reasoner's input and changing a value does not make the inferred graph stale.
-VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.currentValue})
+VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.distance, AGK.currentSigma, AGK.currentValue})
 # Statements that change the rule tables themselves (a world file defining classes or properties).
 SCHEMA_PREDICATES = frozenset({RDFS.subClassOf, RDFS.subPropertyOf, RDFS.domain, RDFS.range, OWL.inverseOf,
                                OWL.equivalentClass, OWL.equivalentProperty, OWL.propertyChainAxiom})

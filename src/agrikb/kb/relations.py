@@ -8,11 +8,13 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-from rdflib import URIRef
+from rdflib import XSD, Literal, URIRef
 
 from ..errors import IntegrityError, UnknownTermError
+from . import uncertainty
 from .namespace import AGK
 from .provenance import OriginKind
+from .terms import Triple
 
 
 class RelationKind(StrEnum):
@@ -113,3 +115,22 @@ class Relation:
 def format_vector(v: Sequence[float] | np.ndarray) -> str:
     """``[3.0, 3.0, 3.5]``, with -0.0 shown as 0.0 and float noise rounded away."""
     return "[" + ", ".join(repr(round(float(c), 9) + 0.0) for c in v) + "]"
+
+
+#: What a relation carries of its current value: its vector, length and sigma (see :func:`current_triples`).
+CURRENT_TERMS = (AGK.x, AGK.y, AGK.z, AGK.distance, AGK.currentSigma)
+
+
+def current_triples(relation: URIRef, vector: Sequence[float] | np.ndarray, covariance: np.ndarray) -> list[Triple]:
+    """What a topographic relation states of its current value: the vector's components
+    (``agk:x``, ``agk:y``, ``agk:z``), its length (``agk:distance``) and the value's sigma
+    (``agk:currentSigma``, see :func:`~agrikb.kb.uncertainty.sigma_of`), all ``xsd:double``."""
+    v = np.asarray(vector, dtype=float)
+
+    def double(n: float) -> Literal:
+        return Literal(float(f"{n:.15g}"), datatype=XSD.double)
+
+    return [*((relation, p, Literal(float(c), datatype=XSD.double)) for p, c in zip((AGK.x, AGK.y, AGK.z), v,
+                                                                                  strict=True)),
+            (relation, AGK.distance, double(float(np.linalg.norm(v)))),
+            (relation, AGK.currentSigma, double(uncertainty.sigma_of(covariance)))]

@@ -175,3 +175,110 @@ def noise_model(graph: Graph, node: Node, what: str) -> NoiseModel:
         return NoiseModel(**values)
     except IntegrityError as e:
         raise IntegrityError(f"{what}: {e}") from None
+
+
+def mahalanobis2(a: np.ndarray, a_cov: np.ndarray, b: np.ndarray, b_cov: np.ndarray) -> float:
+    """The squared Mahalanobis distance between two independent estimates of one vector: the
+    difference weighed by the sum of their covariances; infinite when the difference lies where
+    both are certain (a direction of zero variance).
+
+    >>> round(mahalanobis2(np.zeros(3), isotropic(0.1), np.array([0.3, 0, 0]), isotropic(0.0)), 9)
+    9.0
+    """
+    d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
+    s = np.asarray(a_cov, dtype=float) + np.asarray(b_cov, dtype=float)
+    inv = np.linalg.pinv(s, hermitian=True)
+    if not np.allclose(s @ inv @ d, d, atol=1e-12):
+        return math.inf
+    return max(float(d @ inv @ d), 0.0)
+
+
+def fuse(estimates: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """The fused estimate of independent estimates ``(vector, covariance)`` of one vector, in the
+    information form: informations (inverse covariances) add, and so do the informations times the
+    vectors. The result does not depend on the order of the estimates, and its covariance is never
+    larger than any input's. An estimate with a singular covariance (exact in some direction) is
+    fused by the equivalent covariance form, which needs no inverse of it.
+
+    >>> v, c = fuse([(np.zeros(3), isotropic(0.02)), (np.array([0.1, 0, 0]), isotropic(0.02))])
+    >>> [round(float(x), 6) for x in v], round(sigma_of(c), 6)
+    ([0.05, 0.0, 0.0], 0.014142)
+    """
+    if not estimates:
+        raise ValueError("fuse needs at least one estimate")
+    vecs = [np.asarray(v, dtype=float) for v, _ in estimates]
+    covs = [np.asarray(c, dtype=float) for _, c in estimates]
+    if all(np.linalg.cond(c) < 1e12 for c in covs):
+        info = sum((np.linalg.inv(c) for c in covs), np.zeros((3, 3)))
+        weighted = sum((np.linalg.solve(c, v) for v, c in zip(vecs, covs, strict=True)), np.zeros(3))
+        cov = np.linalg.inv(info)
+        vec = cov @ weighted
+    else:
+        vec, cov = vecs[0], covs[0]
+        for v, c in zip(vecs[1:], covs[1:], strict=True):
+            gain = cov @ np.linalg.pinv(cov + c, hermitian=True)
+            vec, cov = vec + gain @ (v - vec), cov - gain @ cov
+    return vec, (cov + cov.T) / 2
+
+
+@dataclass(frozen=True)
+class FusionPolicy:
+    """How a new estimate meets the belief (data: ``agk:fusionGate`` on ``agk:RelationValue``,
+    ``agk:trust`` on each origin class). ``gate``: the largest squared Mahalanobis distance at
+    which the two are taken to see the same thing and fused; beyond it they conflict, and the value
+    of the higher ``trust`` is kept (on equal trust, the newer)."""
+
+    gate: float
+    trust: dict[URIRef, int]
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.gate) and self.gate > 0):
+            raise IntegrityError(f"agk:fusionGate must be a finite number more than 0, got {self.gate!r}")
+
+    def keeps_new(self, old_class: URIRef, new_class: URIRef) -> bool:
+        """Whether a conflicting new value of ``new_class`` wins over the belief of ``old_class``."""
+        return self.trust.get(new_class, 0) >= self.trust.get(old_class, 0)
+
+
+def fusion_policy(graphs: Sequence[Graph]) -> FusionPolicy:
+    """The fusion policy the first of ``graphs`` (a world's asserted facts, then its ontology) that
+    declares each term gives; :class:`IntegrityError` naming the term when one is missing or odd."""
+    def first(s: Node, p: URIRef) -> Node | None:
+        return next((v for g in graphs if (v := g.value(s, p)) is not None), None)
+
+    gate = first(AGK.RelationValue, AGK.fusionGate)
+    if gate is None:
+        raise IntegrityError("agk:RelationValue declares no agk:fusionGate (the squared Mahalanobis distance "
+                             "within which a measurement is fused with the belief)")
+    trust: dict[URIRef, int] = {}
+    for cls in (AGK.NominalValue, AGK.MeasuredValue, AGK.DerivedValue):
+        found = first(cls, AGK.trust)
+        if found is None:
+            raise IntegrityError(f"{cls} declares no agk:trust (its place in the order of trusted origins)")
+        n = _number(found, f"the agk:trust of {cls}")
+        if n != int(n):
+            raise IntegrityError(f"the agk:trust of {cls} must be a whole number, got {n!r}")
+        trust[cls] = int(n)
+    return FusionPolicy(_number(gate, "agk:fusionGate"), trust)
+
+
+def drift_rates(graphs: Sequence[Graph]) -> dict[URIRef, float]:
+    """The classes whose objects move or grow by themselves and how fast (``agk:driftRate``: the
+    standard deviation, metres, a position of one gains per hour since it was obtained)."""
+    out: dict[URIRef, float] = {}
+    for g in reversed(graphs):  # the first graph has the last word
+        for cls, rate in g.subject_objects(AGK.driftRate):
+            n = _number(rate, f"the agk:driftRate of {cls}")
+            if n < 0:
+                raise IntegrityError(f"the agk:driftRate of {cls} must be 0 or more (metres per hour), got {n!r}")
+            if isinstance(cls, URIRef):
+                out[cls] = n
+    return out
+
+
+def aged(covariance: np.ndarray, hours: float, rate: float) -> np.ndarray:
+    """``covariance`` after ``hours`` of drift at ``rate`` (metres per hour): the drift's standard
+    deviation grows linearly with time, in no known direction, so it adds an isotropic variance."""
+    if hours <= 0 or rate <= 0:
+        return covariance
+    return covariance + isotropic(rate * hours)

@@ -13,10 +13,13 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+from datetime import datetime
+from enum import StrEnum
 from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
+import pyoxigraph as ox
 from prov.model import ProvDocument
 from rdflib import RDF, RDFS, XSD, Dataset, Graph, Literal, URIRef
 from rdflib.namespace import PROV
@@ -33,11 +36,20 @@ from .namespace import AGK, GRAPH, ID
 from .naming import execution_iri, free_value_iri, name_from_iri, object_iri, relation_iri
 from .provenance import Clock, Derived, ExecutionOutcome, Measured, Nominal, Origin, OriginKind, utc_now
 from .reasoning import ClosureFunction, Reasoner, Retracting, as_reasoner, changes_schema, structural
-from .relations import Relation, RelationKind, as_vector, kind_class, relation_kind
+from .relations import (
+    CURRENT_TERMS,
+    Relation,
+    RelationKind,
+    as_vector,
+    current_triples,
+    format_vector,
+    kind_class,
+    relation_kind,
+)
 from .rendering import plain_iri
 from .repair import Repair, resolve, resolve_twins
 from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, open_store
-from .terms import Triple, as_iri, as_literal, optional_iri
+from .terms import Triple, as_iri, as_literal, optional_iri, to_oxigraph
 from .topology import Inconsistency, closure, inconsistencies, least_chain, reaches, shortest_chain
 
 T = TypeVar("T")
@@ -59,6 +71,50 @@ class ValueRecord:
     vector: np.ndarray | None
     origin: OriginKind | None
     time: str | None
+
+
+class Fusion(StrEnum):
+    """What became of a new estimate of a relation (see :meth:`WorldModel.observe`)."""
+
+    NEW = "new"  #: the relation had no belief; the estimate is it
+    FUSED = "fused"  #: within the gate of the belief: fused with it
+    CONFLICT = "conflict"  #: outside the gate: the more trusted of the two was kept, the conflict recorded
+
+
+@dataclass(frozen=True, eq=False)
+class Observation:
+    """A new estimate as the world model took it: the relation now, the value the estimate was
+    recorded as, what became of it, and (against a belief) their squared Mahalanobis distance."""
+
+    relation: Relation
+    estimate: URIRef
+    fusion: Fusion
+    distance2: float | None = None
+    conflict: URIRef | None = None
+    kept_estimate: bool = True  #: in a conflict: whether the estimate won
+
+
+@dataclass(frozen=True, eq=False)
+class Conflict:
+    """A recorded conflict between two values of one relation (see :meth:`WorldModel.conflicts`)."""
+
+    iri: URIRef
+    relation: URIRef
+    kept: ValueRecord
+    rejected: ValueRecord
+    distance2: float
+    gate: float
+    time: str | None
+
+    def describe(self) -> str:
+        """One line for a person."""
+        def value(r: ValueRecord) -> str:
+            vec = format_vector(r.vector) if r.vector is not None else "?"
+            return f"{r.origin or 'unknown'} {vec} (revision {r.revision})"
+
+        return (f"{self.kept.source} -> {self.kept.target}: {value(self.kept)} kept over {value(self.rejected)}; "
+                f"squared Mahalanobis distance {self.distance2:.4g} beyond the gate {self.gate:.4g}"
+                + (f" ({self.time})" if self.time else ""))
 
 
 @dataclass(frozen=True)
@@ -369,7 +425,9 @@ class WorldModel:
             vector = -vector
         value = optional_iri(g.value(rel, AGK.currentValue), "a relation's current value")
         origin = self._origin_name(value)
-        covariance = self.covariance_of(value, origin) if vector is not None and value is not None else None
+        covariance = None
+        if vector is not None and value is not None:
+            covariance = self._aged(self.covariance_of(value, origin), value, (a, b))
         return Relation(iri=rel, kind=kind, source=source, target=target, vector=vector,
                         model=optional_iri(g.value(rel, AGK.model), "a relation's model"),
                         origin=origin, value=value, stored_reversed=reverse, covariance=covariance)
@@ -380,12 +438,44 @@ class WorldModel:
         own = uncertainty.read(self.graph(PROVENANCE), value)
         if own is not None:
             return own
-        kind = origin or self._origin_name(value) or OriginKind.NOMINAL
-        prior = self._priors.get(kind)
+        return self.prior_covariance(origin or self._origin_name(value) or OriginKind.NOMINAL)
+
+    def prior_covariance(self, origin: OriginKind) -> np.ndarray:
+        """The covariance a value of ``origin`` has when it carries none: its class's
+        ``agk:priorSigma``, isotropic."""
+        prior = self._priors.get(origin)
         if prior is None:
-            cls = next(c for c, k in provenance.ORIGIN_NAME.items() if k == kind)
-            prior = self._priors[kind] = uncertainty.isotropic(uncertainty.prior_sigma(self.graph(ONTOLOGY), cls))
+            cls = next(c for c, k in provenance.ORIGIN_NAME.items() if k == origin)
+            prior = self._priors[origin] = uncertainty.isotropic(uncertainty.prior_sigma(self.graph(ONTOLOGY), cls))
         return prior.copy()
+
+    def age_of(self, value: URIRef) -> float:
+        """Hours since ``value`` was generated, by the world model's clock (0 for a value without a
+        time, or one from the future)."""
+        t = self.graph(PROVENANCE).value(value, PROV.generatedAtTime)
+        if not isinstance(t, Literal):
+            return 0.0
+        when = t.toPython()
+        if not isinstance(when, datetime):
+            return 0.0
+        now = self.clock()
+        if when.tzinfo is None and now.tzinfo is not None:
+            when = when.replace(tzinfo=now.tzinfo)
+        return max((now - when).total_seconds() / 3600.0, 0.0)
+
+    def drift_rate(self, obj: URIRef) -> float:
+        """How fast ``obj`` moves or grows by itself (metres of standard deviation per hour): the
+        largest ``agk:driftRate`` of its classes, 0 if none declares one."""
+        rates = uncertainty.drift_rates([self.graph(ASSERTED), self.graph(ONTOLOGY)])
+        if not rates:
+            return 0.0
+        types = list(self.graph(ASSERTED).objects(obj, RDF.type))
+        return max((rate for cls, rate in rates.items() if any(self.is_subclass(t, cls) for t in types)),
+                   default=0.0)
+
+    def _aged(self, covariance: np.ndarray, value: URIRef, ends: tuple[URIRef, URIRef]) -> np.ndarray:
+        rate = sum(self.drift_rate(e) for e in ends)
+        return uncertainty.aged(covariance, self.age_of(value), rate) if rate else covariance
 
     def _origin_name(self, value: Node | None) -> OriginKind | None:
         if value is None:
@@ -484,7 +574,8 @@ class WorldModel:
         g = self.graph(ASSERTED)
         with self.transaction():
             if vector is not None:
-                self._write_vector(relation, vector)
+                self._write_vector(relation, vector, covariance if covariance is not None else self.prior_covariance(
+                    provenance.ORIGIN_NAME[provenance.ORIGIN_CLASS[type(origin)]]))
             previous = optional_iri(g.value(relation, AGK.currentValue), "a relation's current value")
             revision = 1
             if previous is not None:
@@ -501,6 +592,80 @@ class WorldModel:
             if covariance is not None:
                 self._write(PROVENANCE, uncertainty.triples(value, covariance))
         return value
+
+    def observe(self, source: str, target: str, vector: Sequence[float] | np.ndarray, origin: Origin, *,
+                covariance: object | None = None) -> Observation:
+        """Take a new, independent estimate of the topographic relation ``source`` -> ``target`` (a
+        measurement, usually) with its ``covariance`` (none: its origin's prior).
+
+        Without a belief, the estimate becomes it. Against a belief, their squared Mahalanobis
+        distance decides (:class:`~agrikb.kb.uncertainty.FusionPolicy`, data): within the gate the
+        estimate is recorded and then fused with the belief into a derived value, method
+        ``fusion``, ``prov:wasDerivedFrom`` both; beyond it the more trusted of the two stays the
+        belief (the estimate is recorded either way) and an ``agk:ValueConflict`` records both.
+        One transaction."""
+        vec = as_vector(vector, f"vector of {source!r} -> {target!r}")
+        kind = provenance.ORIGIN_NAME[provenance.ORIGIN_CLASS[type(origin)]]
+        cov = (self.prior_covariance(kind) if covariance is None
+               else uncertainty.as_covariance(covariance, f"covariance of {source!r} -> {target!r}"))
+        belief = self.relation(source, target)
+        if belief is None or belief.vector is None or belief.covariance is None or belief.value is None:
+            rel = self.set_relation(source, target, vec, origin, covariance=cov)
+            assert rel.value is not None
+            return Observation(rel, rel.value, Fusion.NEW)
+        policy = uncertainty.fusion_policy([self.graph(ASSERTED), self.graph(ONTOLOGY)])
+        distance2 = uncertainty.mahalanobis2(belief.vector, belief.covariance, vec, cov)
+        execution = origin.execution if isinstance(origin, Measured | Derived) else None
+        with self.transaction():
+            if distance2 <= policy.gate:
+                estimate = self.set_relation(source, target, vec, origin, covariance=cov).value
+                assert estimate is not None
+                fused, fused_cov = uncertainty.fuse([(belief.vector, belief.covariance), (vec, cov)])
+                robot = self.robot_of(execution) if execution is not None else None
+                rel = self.set_relation(source, target, fused, Derived(
+                    sources=(belief.value, estimate), method="fusion", execution=execution, robot=robot),
+                    covariance=fused_cov)
+                return Observation(rel, estimate, Fusion.FUSED, distance2)
+            old_class = provenance.ORIGIN_CLASS[type(origin)] if belief.origin is None else next(
+                c for c, k in provenance.ORIGIN_NAME.items() if k == belief.origin)
+            won = policy.keeps_new(old_class, provenance.ORIGIN_CLASS[type(origin)])
+            if won:
+                rel = self.set_relation(source, target, vec, origin, covariance=cov)
+                assert rel.value is not None
+                estimate, kept, rejected = rel.value, rel.value, belief.value
+            else:
+                rel = belief
+                estimate = self._record_aside(belief, -vec if belief.stored_reversed else vec, origin, cov)
+                kept, rejected = belief.value, estimate
+            conflict = URIRef(f"{estimate}/conflict")
+            self._write(PROVENANCE, provenance.conflict_triples(conflict, belief.iri, kept, rejected, distance2,
+                                                                policy.gate, self.clock()))
+        return Observation(rel, estimate, Fusion.CONFLICT, distance2, conflict, won)
+
+    def _record_aside(self, belief: Relation, stored: np.ndarray, origin: Origin, covariance: np.ndarray) -> URIRef:
+        """Record an estimate of ``belief``'s relation that is not believed: a value of it, no
+        revision of the current one, invalidated as it is made."""
+        prov = self.graph(PROVENANCE)
+        n = prov.value(belief.value, AGK.revision)
+        start = int(as_literal(n, f"the revision of {belief.value}")) + 1 if n is not None else 2
+        revision, iri = free_value_iri(str(belief.iri), start, self.writer, lambda v: (URIRef(v), None, None) in prov)
+        value, now = URIRef(iri), self.clock()
+        self._write(PROVENANCE, provenance.value_triples(value, belief.iri, revision, stored, origin, None, now,
+                                                         self.robot_of)
+                    + uncertainty.triples(value, covariance) + provenance.invalidation_triples(value, now))
+        return value
+
+    def conflicts(self) -> list[Conflict]:
+        """Every recorded conflict between two values of a relation, oldest first."""
+        out = []
+        for row in sparql.select_rows(self.store, "conflicts"):
+            kept, rejected = self.value_record(as_iri(row.kept, "a kept value")), self.value_record(
+                as_iri(row.rejected, "a rejected value"))
+            out.append(Conflict(as_iri(row.conflict, "a conflict"), as_iri(row.relation, "a relation"), kept,
+                                rejected, float(as_literal(row.distance2, "a conflict's distance")),
+                                float(as_literal(row.gate, "a conflict's gate")),
+                                str(row.time) if row.time is not None else None))
+        return out
 
     def repair(self) -> list[Repair]:
         """Give every relation with several current values one again, and keep one of several
@@ -533,15 +698,17 @@ class WorldModel:
         for v in repair.dropped:
             self._write(PROVENANCE, provenance.invalidation_triples(v, repair.at or self.clock()))
         kept = _vector(prov, repair.kept) if repair.kept is not None else None
-        if kept is not None:  # the relation's vector is the kept value's
-            self._write_vector(repair.relation, kept)
+        if kept is not None and repair.kept is not None:  # the relation's vector is the kept value's
+            self._write_vector(repair.relation, kept, self.covariance_of(repair.kept))
 
-    def _write_vector(self, relation: URIRef, vector: np.ndarray) -> None:
-        """Make ``vector`` the relation's only ``agk:x``, ``agk:y``, ``agk:z``."""
+    def _write_vector(self, relation: URIRef, vector: np.ndarray, covariance: np.ndarray) -> None:
+        """Make ``vector`` the relation's only ``agk:x``, ``agk:y``, ``agk:z``, with its length
+        (``agk:distance``) and the sigma of ``covariance`` (``agk:currentSigma``) beside it, for the
+        conditions on reach and accuracy to read."""
         g = self.graph(ASSERTED)
-        for p in (AGK.x, AGK.y, AGK.z):
+        for p in CURRENT_TERMS:
             self._unwrite(ASSERTED, list(g.triples((relation, p, None))))
-        self._write(ASSERTED, [(relation, p, _double(c)) for p, c in zip((AGK.x, AGK.y, AGK.z), vector, strict=True)])
+        self._write(ASSERTED, current_triples(relation, vector, covariance))
 
     def _remove_twins(self, repair: Repair) -> None:
         g = self.graph(ASSERTED)
@@ -878,9 +1045,19 @@ class WorldModel:
         return ds
 
     def serialize(self, fmt: str = "trig") -> str:
-        """The world model, provenance included, as TriG (or N-Quads)."""
+        """The world model, provenance included, as TriG (or N-Quads). Every literal keeps its
+        lexical form (Oxigraph writes the file: rdflib's writer would shorten an ``xsd:double`` to
+        seven digits)."""
         self.ensure_inferred()
-        return self.dataset().serialize(format=fmt)
+        formats = {"trig": ox.RdfFormat.TRIG, "nquads": ox.RdfFormat.N_QUADS}
+        if fmt not in formats:
+            return self.dataset().serialize(format=fmt)
+        quads = [ox.Quad(to_oxigraph(s), to_oxigraph(p), to_oxigraph(o), to_oxigraph(n))
+                 for n in WORLD_GRAPHS for s, p, o in self.graph(n)]
+        prefixes = {"agk": str(AGK), "id": str(ID), "prov": str(PROV), "xsd": str(XSD), "rdf": str(RDF),
+                    "rdfs": str(RDFS)} if fmt == "trig" else None
+        out = ox.serialize(sorted(quads, key=str), format=formats[fmt], prefixes=prefixes)
+        return out.decode("utf-8") if out is not None else ""
 
     def save(self, path: str | Path) -> None:
         """Write the world model, provenance included, as TriG; the file is written whole or not at

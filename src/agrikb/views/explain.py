@@ -86,6 +86,10 @@ def explain_lines(world: WorldModel, source: str, target: str, kind: str = "topo
         if i == 1:
             lines.append("  earlier values:")
         walk(v, 1 if i == 0 else 2)
+    conflicts = [c for c in world.conflicts() if c.relation == rel.iri]
+    if conflicts:
+        lines.append("  conflicts:")
+        lines += [f"    {c.describe()}" for c in conflicts]
     return lines
 
 

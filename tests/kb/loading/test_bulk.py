@@ -98,7 +98,7 @@ def test_bulk_applies_only_to_the_default_store_outside_a_transaction() -> None:
 def test_the_integrity_shapes_compile() -> None:
     checks = integrity.compiled()
     assert checks is not None
-    assert sum(len(c.properties) for c in checks) == 10 and sum(len(c.selects) for c in checks) == 1
+    assert sum(len(c.properties) for c in checks) == 13 and sum(len(c.selects) for c in checks) == 1
 
 
 HEADER = (PREFIXES + ':house a agk:Greenhouse ; agk:name "house" .\n'
@@ -132,6 +132,8 @@ BAD = {
                    "agk:z 3 ; agk:inFrame agk:WorldFrame, agk:RobotFrame ."),
     "syntax": ":stem agk:connects :leaf",
     "bad IRI": "<https://w3id.org/agrikb/id/a b> a agk:Tomato .",
+    "negative reach": ':arm a agk:Robot ; agk:name "arm" ; agk:reach -1.0e0 .',
+    "text drift rate": 'agk:Stem agk:driftRate "fast" .',
 }
 
 
@@ -209,6 +211,9 @@ def broken(damage: str) -> WorldModel:
     writes = {
         "none": [],
         "text x": [ox.Quad(rel, ox.NamedNode(agk + "x"), ox.Literal("abc"), asserted)],
+        "negative drift": [ox.Quad(ox.NamedNode(agk + "Truss"), ox.NamedNode(agk + "driftRate"),
+                                   ox.Literal("-1", datatype=ox.NamedNode("http://www.w3.org/2001/XMLSchema#double")),
+                                   asserted)],
         "second name": [ox.Quad(stem, ox.NamedNode(agk + "name"), ox.Literal("stalk"), asserted)],
         "part of a frame": [ox.Quad(leaf, ox.NamedNode(agk + "partOf"), ox.NamedNode(agk + "WorldFrame"), asserted)],
         "part cycle": [ox.Quad(stem, ox.NamedNode(agk + "partOf"), leaf, asserted),
@@ -221,7 +226,7 @@ def broken(damage: str) -> WorldModel:
     return w
 
 
-@pytest.mark.parametrize("damage", ["none", "text x", "second name", "part of a frame", "part cycle", "no source"])
+@pytest.mark.parametrize("damage", ["none", "text x", "negative drift", "second name", "part of a frame", "part cycle", "no source"])
 def test_the_whole_world_check_judges_as_pyshacl_does(damage: str) -> None:
     w = broken(damage)
     fast, reference = integrity.check(w.store), integrity.check(w.store, with_pyshacl=True)

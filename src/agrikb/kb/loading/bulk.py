@@ -32,9 +32,9 @@ from .. import integrity
 from ..bulkwrite import QuadWriter, paused_gc
 from ..namespace import AGK, GRAPH, ID
 from ..naming import free_value_iri, relation_iri
-from ..provenance import Nominal, value_triples
+from ..provenance import Nominal, OriginKind, value_triples
 from ..reasoning import SCHEMA_PREDICATES, SCHEMA_TYPES, VALUE_PREDICATES, RuleReasoner
-from ..relations import RelationKind
+from ..relations import CURRENT_TERMS, RelationKind, current_triples
 from ..store import OxigraphMemoryStore
 from ..terms import OxTriple, from_oxigraph, to_oxigraph
 from . import rules
@@ -70,6 +70,7 @@ _SCHEMA = {_n(p) for p in SCHEMA_PREDICATES} | {_n(RDF.first), _n(RDF.rest)}
 _SCHEMA_TYPES = {_n(c) for c in SCHEMA_TYPES}
 _VALUES = {_n(p) for p in VALUE_PREDICATES}
 _COVARIANCES = {_n(p) for p in rules.COVARIANCE_TERMS}
+STATED_CURRENT = tuple(_n(p) for p in CURRENT_TERMS)  # what the world model states of a current value
 _KEPT_FORMS = {str(XSD.string), str(XSD.decimal), str(RDF.langString)}
 
 
@@ -159,13 +160,16 @@ class _Load:
         ends: dict[tuple[Any, frozenset[Any]], Any] = {}
         world_pairs = self.world_pairs()
         relations: list[tuple[Any, list[ox.Literal] | None]] = []
+        prior = self.world.prior_covariance(OriginKind.NOMINAL)
         for rel in sorted({s for s, p, o in self.triples if p == TYPE and o == TOPOGRAPHIC}, key=_key):
             src, tgt = self.one(rel, SOURCE, known), self.one(rel, TARGET, known)
             rules.check_ends_differ(self.label, rel.value, src, tgt, _key)
             self.one_per_pair(ends, world_pairs, TOPOGRAPHIC, rel, src, tgt)
-            vec = [_double(self.number(rel, p)) for p in XYZ]
-            dropped.update((rel, p, o) for p in XYZ for o in self.values(rel, p))
-            extra += [(rel, p, c) for p, c in zip(XYZ, vec, strict=True)]
+            numbers = [self.number(rel, p) for p in XYZ]
+            vec = [_double(c) for c in numbers]
+            dropped.update((rel, p, o) for p in STATED_CURRENT for o in self.values(rel, p))
+            extra += [(_n(r), _n(p), _double(float(o)))
+                      for r, p, o in current_triples(URIRef(rel.value), numbers, prior)]
             extra.append((src, LOCATES, tgt))
             if not self.values(rel, FRAME):
                 extra.append((rel, FRAME, WORLD_FRAME))

@@ -24,6 +24,7 @@ from ...errors import IntegrityError
 from .. import uncertainty
 from ..namespace import AGK, GRAPH, ID
 from ..provenance import Nominal
+from ..relations import CURRENT_TERMS
 from ..terms import Triple, as_iri, as_literal, iris, sorted_terms
 from . import bulk as bulk_loader
 from . import rules
@@ -131,8 +132,8 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
         vec = np.array([rules.number(label, str(rel), str(p), list(g.objects(rel, p)), lambda v: v)
                         for p in (AGK.x, AGK.y, AGK.z)])
         cov = rules.covariance(label, str(rel), {p: list(g.objects(rel, p)) for p in rules.COVARIANCE_TERMS})
-        for p in (AGK.x, AGK.y, AGK.z, *rules.COVARIANCE_TERMS):  # the value carries its covariance
-            g.remove((rel, p, None))
+        for p in (*CURRENT_TERMS, *rules.COVARIANCE_TERMS):  # the value carries its covariance; the
+            g.remove((rel, p, None))  # world model states the relation's current vector, length and sigma
         if asserted.value(rel, AGK.currentValue) is not None:
             if (asserted.value(rel, AGK.source), asserted.value(rel, AGK.target)) != (src, tgt):
                 raise IntegrityError(f"{label}: relation {rel} exists already between other objects")

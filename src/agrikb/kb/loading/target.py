@@ -11,7 +11,7 @@ import numpy as np
 from rdflib import Graph, URIRef
 from rdflib.term import Node
 
-from ..provenance import Clock, Origin
+from ..provenance import Clock, Origin, OriginKind
 from ..reasoning import Reasoner
 from ..relations import Relation
 from ..store import Store
@@ -39,6 +39,7 @@ class LoadTarget(Protocol):
     def record_value(self, relation: URIRef, vector: np.ndarray | None, origin: Origin,
                      covariance: np.ndarray | None = ...) -> URIRef: ...
     def robot_of(self, execution: URIRef) -> URIRef | None: ...
+    def prior_covariance(self, origin: OriginKind) -> np.ndarray: ...
     def invalidate_inference(self) -> None: ...
     def mark_inferred(self) -> None: ...
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +53,10 @@ def test_a_degenerate_disturbance_is_refused_by_the_api_too() -> None:
     ('kinds = ["VisualOcclusion"]', 'kinds = "VisualOcclusion"', "kinds must be a list of strings"),
     ('kinds = ["VisualOcclusion"]', "kinds = []", "name at least one kind"),
     ("[truth]\n", '[truth]\nnoise = "modle"\n', 'noise must be a non-negative number or "model", got \'modle\''),
-], ids=["string component", "boolean component", "kinds a string", "no kinds", "noise neither number nor model"])
+    ("[truth]\n", "[truth]\ntolerance = 0\n", "tolerance must be a number of metres more than 0, got 0"),
+    ('outcome = "success"', 'outcome = "success"\ntruth_outcome = "truly"', 'truth_outcome must be "success" or'),
+], ids=["string component", "boolean component", "kinds a string", "no kinds", "noise neither number nor model",
+        "zero tolerance", "truth outcome neither"])
 def test_toml_values_of_the_wrong_type_are_refused(tmp_path: Path, old: str, new: str, words: str) -> None:
     with pytest.raises(InputError, match=words) as err:
         load_scenario(variant(tmp_path, old, new))
@@ -80,3 +84,34 @@ def test_a_deeply_nested_toml_file_is_a_clean_error(tmp_path: Path) -> None:
     path.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n", encoding="utf-8")
     with pytest.raises(InputError, match="deep.toml: "):
         load_scenario(path)
+
+
+def test_a_robot_that_believes_it_is_at_the_truss_while_it_truly_is_not_did_not_succeed(tmp_path: Path,
+                                                                                         capsys) -> None:
+    # As thesis 2, but the truss truly hangs 20 cm from where the plant model puts it: the derived
+    # move reaches the believed truss, not the true one.
+    path = variant(tmp_path, "truss = [4, 4, 6.5]", "truss = [4.2, 4, 6.5]")
+    text = path.read_text(encoding="utf-8")
+    cut = text.index("[[expect.relations]]") if "[[expect.relations]]" in text else len(text)
+    path.write_text(text[:cut].replace('outcome = "success"', 'outcome = "success"\ntruth_outcome = "failed"'),
+                    encoding="utf-8")
+    assert main(["scenarios", "run", str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[0])
+    assert (out["outcome"], out["truth_outcome"]) == ("success", "failed")
+    assert out["truth_mismatches"] == ["the robot believes it is at truss; it is truly 0.2 m away"]
+
+
+def test_every_scenario_reports_its_truth_outcome(capsys) -> None:
+    assert main(["scenarios", "run", "thesis-1", "out-of-reach", "--json"]) == 0
+    first, second = (json.loads(line) for line in capsys.readouterr().out.strip().splitlines()[:2])
+    assert (first["truth_outcome"], second["truth_outcome"]) == ("success", "failed")
+
+
+def test_a_contradicted_prior_is_a_recorded_conflict_that_check_reports(tmp_path: Path, capsys) -> None:
+    saved = tmp_path / "after.trig"
+    assert main(["scenarios", "run", "contradiction", "--save", str(saved)]) == 0
+    capsys.readouterr()
+    assert main(["check", "--world", str(saved)]) == 1
+    (line,) = [x for x in capsys.readouterr().out.splitlines() if x.startswith("conflict:")]
+    assert line.startswith("conflict: robot -> truss: measured [0.247514793, -0.2757144, -0.180175579]")
+    assert "kept over measured [0.0, 0.0, 0.0] (revision 2)" in line and "beyond the gate 11.35" in line

@@ -8,13 +8,15 @@ import pytest
 from rdflib.namespace import SH
 
 from agrikb.kb import validation
+from agrikb.kb.namespace import AGK
 from agrikb.kb.world import WorldModel
 from agrikb.sim.scenario import load_scenario, prepare, run_scenario
 from agrikb.skills.library import SkillLibrary, focused_graph, validation_graph
 
 from ..data import SCENARIOS
 
-RUNS = ["thesis-2-visual-occlusion", "thesis-4-stem-obstruction", "harvest-2-disturbed", "extension-rfid-clip"]
+RUNS = ["thesis-2-visual-occlusion", "thesis-4-stem-obstruction", "harvest-2-disturbed", "extension-rfid-clip",
+        "uncertainty-coarse-to-fine", "uncertainty-contradiction", "uncertainty-out-of-reach"]
 
 
 def judgements(world: WorldModel, library: SkillLibrary) -> tuple[list, list]:
@@ -29,16 +31,18 @@ def judgements(world: WorldModel, library: SkillLibrary) -> tuple[list, list]:
             for name in world.objects():
                 focus = world.iri(name)
                 extract = focused_graph(world, library.graph, shape, focus)
-                # Only a SHACL-SPARQL condition (place's "holds a cut-off organ") needs the whole world.
-                assert (len(extract) < len(whole)) != uses_sparql(library, shape)
+                # Only a SHACL-SPARQL condition that declares no agk:reads (place's "holds a cut-off
+                # organ") needs the whole world; reach and accuracy declare what they read.
+                assert (len(extract) < len(whole)) != unbounded(library, shape)
                 focused.append((skill.name, condition, name, validation.check(extract, library.graph, focus, shape)))
                 reference.append((skill.name, condition, name, validation.check(whole, library.graph, focus, shape)))
     return focused, reference
 
 
-def uses_sparql(library: SkillLibrary, shape: object) -> bool:
-    """Whether the shape reaches a SHACL-SPARQL constraint through nested shapes."""
-    return (None, SH.sparql, None) in validation.reachable_shapes(library.graph, shape)
+def unbounded(library: SkillLibrary, shape: object) -> bool:
+    """Whether the shape reaches a SHACL-SPARQL constraint that declares no paths it reads."""
+    reached = validation.reachable_shapes(library.graph, shape)
+    return any((c, AGK.reads, None) not in reached for c in reached.objects(None, SH.sparql))
 
 
 @pytest.mark.parametrize("name", RUNS)
@@ -61,3 +65,13 @@ def test_a_check_reads_a_handful_of_statements() -> None:
     move = lib.skill("move")
     extract = focused_graph(w, lib.graph, move.precondition, w.iri("truss"))
     assert 0 < len(extract) < len(validation_graph(w)) / 10
+
+
+def test_a_check_on_reach_and_accuracy_reads_the_robot_target_relation_not_the_greenhouse() -> None:
+    machine = prepare(load_scenario(SCENARIOS / "uncertainty-coarse-to-fine.toml"))
+    run_scenario(load_scenario(SCENARIOS / "uncertainty-coarse-to-fine.toml"), machine)
+    w, lib = machine.world, machine.library
+    approach = lib.skill("approach")
+    extract = focused_graph(w, lib.graph, approach.precondition, w.iri("truss"))
+    assert 0 < len(extract) < len(validation_graph(w)) / 10
+    assert any(p == AGK.currentSigma for _, p, _ in extract) and any(p == AGK.reach for _, p, _ in extract)

@@ -410,7 +410,8 @@ class QueryMachine:
             text = f"write topographic relation {self.robot} - {obj}: {format_vector(measured)} (measured)"
             text += _fusion_text(seen)
             derived = None
-            facts = [seen.estimate, *([seen.relation.value] if seen.relation.value != seen.estimate else [])]
+            current = seen.relation.value
+            facts = [seen.estimate, *([current] if current is not None and current != seen.estimate else [])]
             fusion = _fusion_json(seen)
             if obj != target and self.world.relation(self.robot, target) is None:
                 d = self.world.derive(self.robot, target, execution=execution)

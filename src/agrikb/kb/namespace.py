@@ -125,6 +125,7 @@ class AGK(DefinedNamespace):
     precondition: URIRef
     priorSigma: URIRef
     reach: URIRef
+    reads: URIRef
     rejected: URIRef
     revision: URIRef
     sigma: URIRef

@@ -20,6 +20,7 @@ from rdflib.namespace import SH
 from rdflib.term import Identifier, Node
 
 from ..errors import AgrikbError, InputError
+from .namespace import AGK
 from .terms import Triple
 from .topology import closure
 
@@ -47,13 +48,16 @@ def _validate(data: Graph, shapes: Graph, focus: Sequence[Identifier] | None = N
 
 
 def _messages(results: Graph, shapes: Graph) -> list[str]:
-    """The messages a person can read: those the shapes wrote themselves, else pyshacl's own."""
+    """The messages a person can read: those the shapes (or their SPARQL constraints) wrote
+    themselves, else pyshacl's own."""
     own: list[str] = []
     generic: list[str] = []
     for result in results.subjects(RDF.type, SH.ValidationResult):
         source = results.value(result, SH.sourceShape)
+        constraint = results.value(result, SH.sourceConstraint)  # a SPARQL constraint with its message
+        mine = any(n is not None and (n, SH.message, None) in shapes for n in (source, constraint))
         for m in results.objects(result, SH.resultMessage):
-            bucket = own if source is not None and (source, SH.message, None) in shapes else generic
+            bucket = own if mine else generic
             if str(m) not in bucket:
                 bucket.append(str(m))
     return sorted(own) or sorted(generic) or ["the shape does not hold"]
@@ -110,8 +114,9 @@ def focus_extract(lookup: Lookup, shapes: Graph, shape: URIRef, focus: Node) -> 
     and the triples along the shape's paths, followed from the focus node through nested shapes
     (``sh:property``, ``sh:node``, ``sh:qualifiedValueShape``, ``sh:and``/``or``/``xone``/``not``).
     ``lookup(s, p, o)`` gives the world's triples for a pattern. The extract is what the decision
-    touches, not the greenhouse, so a check costs the same for 10 plants or 10,000. None when a
-    shape uses SHACL-SPARQL (the whole graph must be validated then)."""
+    touches, not the greenhouse, so a check costs the same for 10 plants or 10,000. A SHACL-SPARQL
+    constraint is followed along the paths its ``agk:reads`` declares; None when one declares none
+    (the whole graph must be validated then)."""
     out = Graph()
     seen: set[tuple[Node, Node, bool]] = set()
     try:
@@ -136,8 +141,8 @@ def _visit(lookup: Lookup, shapes: Graph, shape: Node, nodes: set[Node], out: Gr
     if not todo:
         return
     seen.update((shape, n, values) for n in todo)
-    if (shape, SH.sparql, None) in shapes:
-        raise _Unbounded
+    for constraint in shapes.objects(shape, SH.sparql):
+        _read_along(lookup, shapes, constraint, todo, out)
     for n in todo:
         if not isinstance(n, Literal):
             for t in lookup(n, RDF.type, None):
@@ -151,6 +156,24 @@ def _visit(lookup: Lookup, shapes: Graph, shape: Node, nodes: set[Node], out: Gr
                 _visit(lookup, shapes, inner, todo, out, seen)
     for prop in shapes.objects(shape, SH.property):
         _visit(lookup, shapes, prop, todo, out, seen)
+
+
+def _read_along(lookup: Lookup, shapes: Graph, constraint: Node, nodes: set[Node], out: Graph) -> None:
+    """What a SHACL-SPARQL ``constraint`` reads of ``nodes``: the triples along each SHACL path its
+    ``agk:reads`` declares (walked from the focus node) and the types of every node they reach. A
+    constraint that declares none could read anything: :class:`_Unbounded`."""
+    paths = list(shapes.objects(constraint, AGK.reads))
+    if not paths:
+        raise _Unbounded
+    walked = Graph()
+    for n in nodes:
+        for path in paths:
+            _walk(lookup, shapes, path, n, walked)
+    for t in walked:
+        out.add(t)
+    for node in {x for s, _, o in walked for x in (s, o) if not isinstance(x, Literal)}:
+        for t in lookup(node, RDF.type, None):
+            out.add(t)
 
 
 def _walk(lookup: Lookup, shapes: Graph, path: Node | None, node: Node, out: Graph) -> set[Node]:

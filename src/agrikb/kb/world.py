@@ -1052,8 +1052,8 @@ class WorldModel:
         formats = {"trig": ox.RdfFormat.TRIG, "nquads": ox.RdfFormat.N_QUADS}
         if fmt not in formats:
             return self.dataset().serialize(format=fmt)
-        quads = [ox.Quad(to_oxigraph(s), to_oxigraph(p), to_oxigraph(o), to_oxigraph(n))
-                 for n in WORLD_GRAPHS for s, p, o in self.graph(n)]
+        quads = [ox.Quad(to_oxigraph(s), to_oxigraph(p), to_oxigraph(o), to_oxigraph(n))  # type: ignore[arg-type]
+                 for n in WORLD_GRAPHS for s, p, o in self.graph(n)]  # no literal is a subject or predicate
         prefixes = {"agk": str(AGK), "id": str(ID), "prov": str(PROV), "xsd": str(XSD), "rdf": str(RDF),
                     "rdfs": str(RDFS)} if fmt == "trig" else None
         out = ox.serialize(sorted(quads, key=str), format=formats[fmt], prefixes=prefixes)

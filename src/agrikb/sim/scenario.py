@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from rdflib import URIRef
 
-from ..decision.machine import QueryMachine, Run, Step
+from ..decision.machine import QueryMachine, Run, RunOutcome, Step
 from ..errors import AgrikbError, InputError, IntegrityError, UnknownTermError
 from ..kb.namespace import AGK
 from ..kb.relations import as_vector, format_vector
@@ -28,11 +28,11 @@ from .simulation import Disturbance, Simulator
 TOP_KEYS = {"name", "title", "description", "world", "skills", "task", "robot", "max_steps", "truth",
             "disturbances", "expect", "mode"}
 MODES = ("thesis", "planner")
-TRUTH_KEYS = {"positions", "connections", "noise", "seed"}
+TRUTH_KEYS = {"positions", "connections", "noise", "seed", "tolerance"}
 #: ``[truth] noise = "model"``: the simulator draws each detection's noise from its skill's noise model.
 MODEL_NOISE = "model"
 DISTURBANCE_KEYS = {"name", "kinds", "p0", "u", "v"}
-EXPECT_KEYS = {"outcome", "steps", "relations"}
+EXPECT_KEYS = {"outcome", "truth_outcome", "steps", "relations"}
 RELATION_KEYS = {"relation", "vector", "origin", "current"}
 PRINCIPAL = {"A": "skill", "B": "skill", "C": "skill", "E": "skill", "D": "object", "F": "object", "G": "plan"}
 
@@ -70,6 +70,7 @@ class Scenario:
     disturbances: list[dict[str, Any]]
     expect: dict[str, Any] | None
     mode: str = "thesis"  # thesis: the plans the world files name; planner: plans from the planner
+    tolerance: float = 1e-3  # how close the robot must truly be to be at an object (metres, each component)
 
     @property
     def has_expectations(self) -> bool:
@@ -87,10 +88,14 @@ class Result:
     mismatches: list[str] = field(default_factory=list)
     simulator: Simulator | None = None  # the true greenhouse after the run (positions, moves)
     mode: str = "thesis"
+    #: The outcome judged on the truth as well (None: no simulator), and where belief and truth part.
+    truth_outcome: RunOutcome | None = None
+    truth_mismatches: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         """The JSON trace contract: scenario, outcome, steps (and more keys)."""
         return {"scenario": self.scenario.name, "outcome": self.run.outcome, "reason": self.run.reason,
+                "truth_outcome": self.truth_outcome, "truth_mismatches": self.truth_mismatches,
                 "title": self.scenario.title, "mode": self.mode, "expectations_met": self.met,
                 "mismatches": self.mismatches, "steps": [s.to_json() for s in self.run.steps]}
 
@@ -157,6 +162,10 @@ def load_scenario(path: str | Path) -> Scenario:
             isinstance(c, list) and len(c) == 2 and all(isinstance(x, str) for x in c) for c in connections)):
         raise _fail(path, "[truth] connections must be a list of [object, object] pairs")
     noise, seed = truth.get("noise", 0.0), truth.get("seed", 0)
+    tolerance = truth.get("tolerance", 1e-3)
+    if isinstance(tolerance, bool) or not isinstance(tolerance, int | float) or not (
+            np.isfinite(tolerance) and tolerance > 0):
+        raise _fail(path, f"[truth] tolerance must be a number of metres more than 0, got {tolerance!r}")
     if noise != MODEL_NOISE and (isinstance(noise, bool) or not isinstance(noise, int | float)
                                  or not np.isfinite(noise) or noise < 0):
         raise _fail(path, f"[truth] noise must be a non-negative number or \"{MODEL_NOISE}\", got {noise!r}")
@@ -184,8 +193,9 @@ def load_scenario(path: str | Path) -> Scenario:
     expect = data.get("expect")
     if expect is not None:
         expect = _check_keys(path, "[expect]", expect, EXPECT_KEYS)
-        if "outcome" in expect and expect["outcome"] not in ("success", "failed"):
-            raise _fail(path, "[expect] outcome must be \"success\" or \"failed\"")
+        for key in ("outcome", "truth_outcome"):
+            if key in expect and expect[key] not in ("success", "failed"):
+                raise _fail(path, f"[expect] {key} must be \"success\" or \"failed\"")
         steps = _str_list(path, "[expect] steps", expect.get("steps", []))
         for s in steps:
             parts = s.split()
@@ -217,7 +227,7 @@ def load_scenario(path: str | Path) -> Scenario:
                     task=data.get("task"), robot=data.get("robot", "robot"), max_steps=max_steps,
                     positions=positions, connections=connections,
                     noise=noise if noise == MODEL_NOISE else float(noise), seed=seed,
-                    disturbances=checked, expect=expect, mode=mode)
+                    disturbances=checked, expect=expect, mode=mode, tolerance=float(tolerance))
 
 
 def disturbance_kind(world: WorldModel, kind: str, where: str) -> URIRef:
@@ -273,7 +283,7 @@ def build(scenario: Scenario, clock: SimClock | None = None, store: str = "memor
         sim = Simulator.build(scenario.positions, robot=scenario.robot, disturbances=disturbances,
                               connections=connections, seed=scenario.seed,
                               noise=0.0 if scenario.noise == MODEL_NOISE else float(scenario.noise),
-                              noise_from_models=scenario.noise == MODEL_NOISE)
+                              noise_from_models=scenario.noise == MODEL_NOISE, tolerance=scenario.tolerance)
     except AgrikbError as e:
         raise type(e)(f"{scenario.path}: {e}") from None
     return world, library, sim
@@ -291,6 +301,32 @@ def _step_matches(expected: str, step: Step) -> bool:
 def _describe_step(step: Step) -> str:
     value = getattr(step, PRINCIPAL[step.query])
     return f"{step.query} {step.conclusion}" + (f" {value}" if value and step.conclusion in ("yes",) else "")
+
+
+def judge_truth(run: Run, world: WorldModel, sim: Simulator) -> tuple[RunOutcome, list[str]]:
+    """The run's outcome judged on the truth too: a success only if, besides, the robot truly is
+    (within the simulator's tolerance) at every object it believes it is at (a robot-object vector
+    within 1 mm of zero) and truly holds every object it believes an end effector of it holds.
+    Returns the outcome and, for each belief the truth contradicts, a line saying how."""
+    out: list[str] = []
+    robot = sim.robot
+    for rel in world.relations("topographic"):
+        if robot not in (rel.source, rel.target) or rel.vector is None or float(np.max(np.abs(rel.vector))) > 1e-3:
+            continue
+        other = rel.target if rel.source == robot else rel.source
+        if other not in sim.positions:
+            continue
+        off = sim.where(other) - sim.where(robot)
+        if float(np.max(np.abs(off))) > sim.tolerance:
+            out.append(f"the robot believes it is at {other}; it is truly {float(np.linalg.norm(off)):.3g} m away")
+    for tool in world.parts(robot):
+        if world.is_a(tool, AGK.EndEffector):
+            for held in world.neighbours(tool, "topological"):
+                if held not in sim.held and held in sim.positions:
+                    out.append(f"the robot believes its {tool} holds {held}; it truly does not")
+    if run.outcome != RunOutcome.SUCCESS:
+        return RunOutcome.FAILED, out
+    return (RunOutcome.FAILED if out else RunOutcome.SUCCESS), out
 
 
 def compare(scenario: Scenario, run: Run, world: WorldModel, mode: str | None = None) -> list[str]:
@@ -354,10 +390,16 @@ def run_scenario(scenario: Scenario, machine: QueryMachine | None = None) -> Res
     run = machine.run()
     mode = "planner" if machine.planner else "thesis"
     simulator = machine.executor if isinstance(machine.executor, Simulator) else None
+    truth, against = judge_truth(run, world, simulator) if simulator is not None else (None, [])
     if not scenario.has_expectations:
-        return Result(scenario, run, world, None, simulator=simulator, mode=mode)
+        return Result(scenario, run, world, None, simulator=simulator, mode=mode, truth_outcome=truth,
+                      truth_mismatches=against)
     mismatches = compare(scenario, run, world, mode)
-    return Result(scenario, run, world, not mismatches, mismatches, simulator=simulator, mode=mode)
+    want = (scenario.expect or {}).get("truth_outcome")
+    if want is not None and want != truth:
+        mismatches.append(f"truth outcome {truth!r} ({'; '.join(against) or 'the run failed'}), expected {want!r}")
+    return Result(scenario, run, world, not mismatches, mismatches, simulator=simulator, mode=mode,
+                  truth_outcome=truth, truth_mismatches=against)
 
 
 def packaged_scenarios() -> list[Path]:

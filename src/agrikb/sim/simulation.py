@@ -107,6 +107,9 @@ class Simulator:
     #: Draw each detection's noise from its skill's noise model (at the true range) instead of
     #: ``noise``: the model the world model records the covariance of.
     noise_from_models: bool = False
+    #: How close (metres, each component) the robot must truly be to an object to be at it: what a
+    #: grasp, a shake or a place forgives.
+    tolerance: float = 1e-3
     moves: list[Move] = field(default_factory=list, init=False)  # every act(), in order
     start: np.ndarray = field(init=False, repr=False)  # where the robot stood before any move
 
@@ -116,6 +119,9 @@ class Simulator:
         self.positions = {k: as_vector(v, f"true position of {k!r}") for k, v in self.positions.items()}
         if not (self.noise >= 0 and np.isfinite(self.noise)):
             raise IntegrityError(f"noise must be a finite non-negative number, got {self.noise!r}")
+        if isinstance(self.tolerance, bool) or not (isinstance(self.tolerance, int | float)
+                                                    and np.isfinite(self.tolerance) and self.tolerance > 0):
+            raise IntegrityError(f"the tolerance must be a finite number more than 0 (metres), got {self.tolerance!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise IntegrityError(f"the seed must be an integer of 0 or more, got {self.seed!r}")
         self._rng = np.random.default_rng(self.seed)
@@ -128,11 +134,13 @@ class Simulator:
     @classmethod
     def build(cls, positions: Mapping[str, Sequence[float]], *, robot: str = "robot",
               disturbances: Iterable[Disturbance] = (), connections: Iterable[Sequence[str]] = (),
-              noise: float = 0.0, seed: int = 0, noise_from_models: bool = False) -> Simulator:
+              noise: float = 0.0, seed: int = 0, noise_from_models: bool = False,
+              tolerance: float = 1e-3) -> Simulator:
         """A simulator from plain data (positions as lists)."""
         pos = {k: np.asarray(v, dtype=float) for k, v in positions.items()}
         conns = {frozenset(c) for c in connections}
-        return cls(pos, robot, list(disturbances), conns, noise, seed, noise_from_models=noise_from_models)
+        return cls(pos, robot, list(disturbances), conns, noise, seed, noise_from_models=noise_from_models,
+                   tolerance=tolerance)
 
     def where(self, name: str) -> np.ndarray:
         """The true position of an object."""
@@ -154,8 +162,10 @@ class Simulator:
             return v.copy()
         return v + self._rng.normal(0.0, sigma, size=3)
 
-    def at(self, tolerance: float = 1e-3) -> list[str]:
-        """The objects at the robot's true position (what it touches), sorted."""
+    def at(self, tolerance: float | None = None) -> list[str]:
+        """The objects at the robot's true position (within ``tolerance``, by default the
+        simulator's, on each component), sorted."""
+        tolerance = self.tolerance if tolerance is None else tolerance
         here = self.positions[self.robot]
         return sorted(n for n, p in self.positions.items()
                       if n != self.robot and float(np.max(np.abs(p - here))) <= tolerance)

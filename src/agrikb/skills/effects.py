@@ -37,14 +37,17 @@ def apply(world: WorldModel, library: SkillLibrary, skill: Skill, target: str, r
     origin = Measured(execution)
     written: list[str] = []
     if AGK.RobotAtTarget in skill.obtains:
-        # The motion's own noise: what it adds to every relation it shifts, and how well the robot
-        # is at the target afterwards.
+        # The motion's own noise: what it adds to every relation it shifts. How well the robot is at
+        # the target afterwards: as well as it knew where the target was, plus that noise.
         motion = skill.motion_noise.covariance(displacement) if skill.motion_noise else None
+        before = world.relation(robot, target)
+        at = before.covariance if before is not None and before.covariance is not None else np.zeros((3, 3))
+        at = at + (motion if motion is not None else np.zeros((3, 3)))
         held = held_objects(world, robot)
         world.shift(robot, displacement, execution=execution, skip=[target, *held], motion=motion)
         for h in held:  # it travels with the gripper
             world.shift(h, displacement, execution=execution, skip=[robot, *held], motion=motion)
-        world.set_relation(robot, target, np.zeros(3), origin, covariance=motion)
+        world.set_relation(robot, target, np.zeros(3), origin, covariance=at)
         written.append(f"write topographic relation {robot} - {target}: [0.0, 0.0, 0.0]")
     if AGK.HoldsTarget in skill.obtains:
         tool = tool_of(world, library, skill, robot) or robot

@@ -226,7 +226,8 @@ def broken(damage: str) -> WorldModel:
     return w
 
 
-@pytest.mark.parametrize("damage", ["none", "text x", "negative drift", "second name", "part of a frame", "part cycle", "no source"])
+@pytest.mark.parametrize("damage", ["none", "text x", "negative drift", "second name", "part of a frame", "part cycle",
+                                    "no source"])
 def test_the_whole_world_check_judges_as_pyshacl_does(damage: str) -> None:
     w = broken(damage)
     fast, reference = integrity.check(w.store), integrity.check(w.store, with_pyshacl=True)

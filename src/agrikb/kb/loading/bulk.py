@@ -36,7 +36,7 @@ from ..provenance import Nominal, OriginKind, value_triples
 from ..reasoning import SCHEMA_PREDICATES, SCHEMA_TYPES, VALUE_PREDICATES, RuleReasoner
 from ..relations import CURRENT_TERMS, RelationKind, current_triples
 from ..store import OxigraphMemoryStore
-from ..terms import OxTriple, from_oxigraph, to_oxigraph
+from ..terms import OxTriple, as_literal, from_oxigraph, to_oxigraph
 from . import rules
 from .files import too_long
 from .target import LoadTarget
@@ -168,8 +168,9 @@ class _Load:
             numbers = [self.number(rel, p) for p in XYZ]
             vec = [_double(c) for c in numbers]
             dropped.update((rel, p, o) for p in STATED_CURRENT for o in self.values(rel, p))
-            extra += [(_n(r), _n(p), _double(float(o)))
-                      for r, p, o in current_triples(URIRef(rel.value), numbers, prior)]
+            extra += [(rel, p, _double(float(as_literal(o, "a current value's component"))))
+                      for p, (_, _, o) in zip(STATED_CURRENT, current_triples(URIRef(rel.value), numbers, prior),
+                                              strict=True)]
             extra.append((src, LOCATES, tgt))
             if not self.values(rel, FRAME):
                 extra.append((rel, FRAME, WORLD_FRAME))

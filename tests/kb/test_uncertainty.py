@@ -112,7 +112,8 @@ def test_a_detection_gets_its_sensors_noise_model_at_the_measured_range(capsys) 
     r = float(np.linalg.norm(seen["vector"]))
     assert np.allclose(seen["covariance"], isotropic(0.002 + 0.004 * r * r)), "the model at the range"
     [moved] = [s for s in steps if s.get("skill") == "move" and s["conclusion"] == "successful"]
-    assert np.allclose(moved["covariance"], isotropic(0.001 + 0.005 * r)), "where the move left it"
+    where = isotropic(0.002 + 0.004 * r * r) + isotropic(0.001 + 0.005 * r)
+    assert np.allclose(moved["covariance"], where), "as sure as the look it moved on, plus the motion's noise"
 
 
 def test_a_bad_noise_model_is_refused_naming_the_skill(tmp_path: Path) -> None:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from rdflib import URIRef
 
 from ..skills.library import Skill
 
@@ -29,11 +30,36 @@ class Outcome:
     blocked_by: str | None = None
 
 
+@dataclass(frozen=True)
+class Sighting:
+    """One anonymous detection of a scan: the class it reports, the vector from the robot to it
+    (world axes, metres) and that vector's covariance (m^2): never a name."""
+
+    cls: URIRef
+    vector: np.ndarray
+    covariance: np.ndarray
+
+
+@dataclass(frozen=True)
+class ScanOutcome:
+    """What one scan saw: whether it ran (and why not), and its detections."""
+
+    success: bool
+    reason: str = ""
+    sightings: tuple[Sighting, ...] = ()
+
+
 class Executor(Protocol):
     """Runs skills for the query machine."""
 
     def detect(self, skill: Skill, target: str) -> Outcome:
         """Run the detection ``skill`` on ``target`` (an object name)."""
+        ...
+
+    def scan(self, skill: Skill, target: str, aim: Sequence[float] | np.ndarray) -> ScanOutcome:
+        """Run the scan ``skill`` around ``target``, the camera pointed along ``aim`` (where the world
+        model believes the target is from the robot): every object of a class the skill scans that
+        is in its field of view and not hidden."""
         ...
 
     def act(self, skill: Skill, target: str, displacement: Sequence[float] | np.ndarray) -> Outcome:

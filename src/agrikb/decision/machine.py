@@ -29,6 +29,7 @@ from rdflib import RDFS, URIRef
 from rdflib.collection import Collection
 
 from ..errors import IntegrityError, UnknownTermError
+from ..kb import association
 from ..kb.namespace import AGK, ID
 from ..kb.provenance import ExecutionOutcome, Measured
 from ..kb.relations import as_vector, format_vector
@@ -92,6 +93,7 @@ class Step:
     covariance: list[list[float]] | None = None  # of the value written, world axes, m^2
     derived: dict[str, Any] | None = None
     fusion: dict[str, Any] | None = None  # what became of a measurement against the belief
+    scan: dict[str, Any] | None = None  # a scan's detections: how many, the objects created, ...
     reasons: list[str] = field(default_factory=list)
     facts: list[URIRef] = field(default_factory=list)  # the relation values and failures it used
 
@@ -112,6 +114,8 @@ class Step:
             out["derived"] = self.derived
         if self.fusion is not None:
             out["fusion"] = self.fusion
+        if self.scan is not None:
+            out["scan"] = self.scan
         if self.reasons:
             out["reasons"] = self.reasons
         if self.facts:
@@ -391,6 +395,8 @@ class QueryMachine:
         skill, obj, target = self._detection, self.interest, self.action.target
         assert skill is not None
         self.tried.add((skill.name, obj))
+        if skill.scan is not None:
+            return self._scan(skill, obj, target)
         outcome = self.executor.detect(skill, obj)
         with self.world.transaction():
             execution = self.world.record_execution(
@@ -422,6 +428,53 @@ class QueryMachine:
             self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, relation=(self.robot, obj),
                          vector=_vec(measured), covariance=_cov(self.world.covariance_of(seen.estimate)),
                          derived=derived, fusion=fusion, text=text, facts=facts)
+        return Query.A
+
+    def _scan(self, skill: Skill, obj: str, target: str) -> Query | Finished:
+        """C for a scan: point the camera where ``obj`` is believed to be, take every detection in,
+        associated jointly with what is known nearby (see :mod:`agrikb.kb.association`);
+        successful if one of them was ``obj``."""
+        assert skill.scan is not None
+        belief = association.robot_belief(self.world, self.robot, obj)
+        if belief is None:
+            self._record(Query.C, Conclusion.FAILED, skill=skill.name, object=obj, relation=(self.robot, obj),
+                         reasons=[f"{skill.name}: where {obj} is is not known, so there is nowhere to point"],
+                         text=f"scan around {obj}: where it is is not known")
+            return Query.D
+        outcome = self.executor.scan(skill, obj, belief[0])
+        with self.world.transaction():
+            execution = self.world.record_execution(
+                skill.iri, obj, self.robot, instruments=self._instruments(skill),
+                outcome=ExecutionOutcome.of(outcome.success))
+            if not outcome.success:
+                self._record(Query.C, Conclusion.FAILED, skill=skill.name, object=obj, relation=(self.robot, obj),
+                             reasons=[outcome.reason], text=f"scan around {obj}: {outcome.reason}")
+                return Query.D
+            report = association.absorb_scan(
+                self.world, self.robot, obj, [association.Detection(s.cls, s.vector, s.covariance)
+                                              for s in outcome.sightings], execution, skill.scan)
+            found = report.of(obj)
+            text = f"scan around {obj}: {report.summary()}"
+            scan_json = {"detections": len(report.detections), "created": list(report.created),
+                         "ambiguous": sum(1 for d in report.detections if d.kind == association.Kind.AMBIGUOUS),
+                         "resolved": [name for _, name in report.resolved]}
+            facts = [d.observation.relation.value for d in report.detections
+                     if d.observation is not None and d.observation.relation.value is not None]
+            if found is None or found.observation is None:
+                why = f"{obj} was not among them, or not told apart from another"
+                self._record(Query.C, Conclusion.FAILED, skill=skill.name, object=obj, relation=(self.robot, obj),
+                             reasons=[why], text=f"{text}; {why}", derived=None, facts=facts, scan=scan_json)
+                return Query.D
+            seen = found.observation
+            derived = None
+            if obj != target and self.world.relation(self.robot, target) is None:
+                d = self.world.derive(self.robot, target, execution=execution)
+                assert d.vector is not None
+                derived = {"relation": [self.robot, target], "vector": _vec(d.vector), "covariance": _cov(d.covariance)}
+                text += f"; derive {self.robot} - {target}: {format_vector(d.vector)} (derived)"
+            self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, relation=(self.robot, obj),
+                         vector=_vec(found.vector), covariance=_cov(found.covariance), derived=derived,
+                         fusion=_fusion_json(seen), text=text + _fusion_text(seen), facts=facts, scan=scan_json)
         return Query.A
 
     def d_related_object(self) -> Query | Finished:

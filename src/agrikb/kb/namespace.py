@@ -24,7 +24,9 @@ class AGK(DefinedNamespace):
     Derivation: URIRef
     DerivedValue: URIRef
     DetachesTarget: URIRef
+    Detection: URIRef
     DetectionSkill: URIRef
+    DiscoversObjects: URIRef
     Disturbance: URIRef
     Effect: URIRef
     EndEffector: URIRef
@@ -36,6 +38,7 @@ class AGK(DefinedNamespace):
     Gripper: URIRef
     Ground: URIRef
     HoldsTarget: URIRef
+    Hypothesis: URIRef
     Joint: URIRef
     JointEncoder: URIRef
     Leaf: URIRef
@@ -56,6 +59,7 @@ class AGK(DefinedNamespace):
     PriorKnowledge: URIRef
     Relation: URIRef
     RelationValue: URIRef
+    Resolution: URIRef
     Robot: URIRef
     RobotAtTarget: URIRef
     RobotBase: URIRef
@@ -80,10 +84,13 @@ class AGK(DefinedNamespace):
     WorldFrame: URIRef
     actionTarget: URIRef
     actions: URIRef
+    ambiguityMargin: URIRef
     anchor: URIRef
     appliesTo: URIRef
+    associatedWith: URIRef
     attachedTo: URIRef
     blockedBy: URIRef
+    candidate: URIRef
     conditionFocus: URIRef
     conditionShape: URIRef
     conflictOf: URIRef
@@ -97,7 +104,9 @@ class AGK(DefinedNamespace):
     covZZ: URIRef
     currentSigma: URIRef
     currentValue: URIRef
+    decidedBy: URIRef
     desiredState: URIRef
+    detectedClass: URIRef
     distance: URIRef
     distance2: URIRef
     driftRate: URIRef
@@ -106,28 +115,42 @@ class AGK(DefinedNamespace):
     failedAt: URIRef
     failedSkill: URIRef
     failedTarget: URIRef
+    fieldOfView: URIRef
     fusionGate: URIRef
+    halfAngle: URIRef
     hasPart: URIRef
+    hypothesisOf: URIRef
     inFrame: URIRef
     initialPlan: URIRef
     initialState: URIRef
     invariant: URIRef
     kept: URIRef
     locates: URIRef
+    maxHypotheses: URIRef
     model: URIRef
     motionNoise: URIRef
     name: URIRef
     noise: URIRef
     obtains: URIRef
+    offsetSigma: URIRef
+    offsetX: URIRef
+    offsetY: URIRef
+    offsetZ: URIRef
     outcome: URIRef
     partOf: URIRef
     postcondition: URIRef
     precondition: URIRef
+    preference: URIRef
     priorSigma: URIRef
+    range: URIRef
     reach: URIRef
     reads: URIRef
     rejected: URIRef
+    relativeTo: URIRef
+    resolves: URIRef
     revision: URIRef
+    scans: URIRef
+    searchDepth: URIRef
     sigma: URIRef
     sigmaConstant: URIRef
     sigmaPerMetre: URIRef
@@ -140,6 +163,7 @@ class AGK(DefinedNamespace):
     usesSensor: URIRef
     usesTool: URIRef
     valueOf: URIRef
+    weight: URIRef
     x: URIRef
     y: URIRef
     z: URIRef

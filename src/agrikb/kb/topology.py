@@ -85,21 +85,31 @@ def least_chain(source: N, target: N, step: Callable[[N], Iterable[tuple[N, floa
     empty when there is none or they are the same."""
     if source == target:
         return []
+    return least_chains(source, step, target=target).get(target, [])
+
+
+def least_chains(source: N, step: Callable[[N], Iterable[tuple[N, float]]], *, max_hops: int | None = None,
+                 target: N | None = None) -> dict[N, list[N]]:
+    """For every node within ``max_hops`` steps of ``source`` (any number: None), the chain from
+    ``source`` to it as :func:`least_chain` chooses it (``source`` itself: ``[source]``); with a
+    ``target``, the search stops once it is reached."""
     best: dict[N, tuple[float, int, tuple[int, ...]]] = {source: (0.0, 0, ())}
     parent: dict[N, N] = {}
-    done: set[N] = set()
+    done: dict[N, list[N]] = {}
     heap: list[tuple[float, int, tuple[int, ...], int, N]] = [(0.0, 0, (), 0, source)]
     counter = 1
     while heap:
         cost, hops, order, _, here = heapq.heappop(heap)
         if here in done:
             continue
-        done.add(here)
-        if here == target:
-            chain = [target]
-            while chain[-1] != source:
-                chain.append(parent[chain[-1]])
-            return chain[::-1]
+        chain = [here]
+        while chain[-1] != source:
+            chain.append(parent[chain[-1]])
+        done[here] = chain[::-1]
+        if here == target or (max_hops is not None and hops >= max_hops):
+            if here == target:
+                break
+            continue
         for rank, (nxt, c) in enumerate(step(here)):
             if nxt in done:
                 continue
@@ -108,7 +118,7 @@ def least_chain(source: N, target: N, step: Callable[[N], Iterable[tuple[N, floa
                 best[nxt], parent[nxt] = key, here
                 heapq.heappush(heap, (key[0], key[1], key[2], counter, nxt))
                 counter += 1
-    return []
+    return done
 
 
 def part_cycle(edges: dict[N, set[N]], key: Callable[[N], str] = str) -> N | None:

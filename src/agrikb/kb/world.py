@@ -118,6 +118,18 @@ class Conflict:
 
 
 @dataclass(frozen=True)
+class Hypothesis:
+    """An open hypothesis (see :mod:`agrikb.kb.association`): that an ambiguous detection is the
+    object ``candidate``, with its ``weight`` among the detection's hypotheses."""
+
+    iri: URIRef
+    detection: URIRef
+    candidate: str
+    weight: float
+    time: str | None
+
+
+@dataclass(frozen=True)
 class PendingInference:
     """What the next inference has to do: recompute the closure from scratch, or absorb and retract
     the statements asserted and removed since the last one (see :meth:`WorldModel.ensure_inferred`)."""
@@ -666,6 +678,14 @@ class WorldModel:
                                 float(as_literal(row.gate, "a conflict's gate")),
                                 str(row.time) if row.time is not None else None))
         return out
+
+    def hypotheses(self) -> list[Hypothesis]:
+        """Every hypothesis of an ambiguous detection that no later detection has decided yet,
+        by detection and then weight (heaviest first)."""
+        return [Hypothesis(as_iri(r.hypothesis, "a hypothesis"), as_iri(r.detection, "a detection"),
+                           self.name(r.candidate), float(as_literal(r.weight, "a hypothesis's weight")),
+                           str(r.time) if r.time is not None else None)
+                for r in sparql.select_rows(self.store, "hypotheses")]
 
     def repair(self) -> list[Repair]:
         """Give every relation with several current values one again, and keep one of several

@@ -14,13 +14,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rdflib import URIRef
+from rdflib import RDFS, URIRef
 
 from ..decision.machine import QueryMachine, Run, RunOutcome, Step
 from ..errors import AgrikbError, InputError, IntegrityError, UnknownTermError
 from ..kb.namespace import AGK
 from ..kb.relations import as_vector, format_vector
-from ..kb.world import WorldModel
+from ..kb.topology import closure
+from ..kb.world import ASSERTED, ONTOLOGY, WorldModel
 from ..resources import data_dir
 from ..skills.library import SkillLibrary
 from .simulation import Disturbance, Simulator
@@ -28,7 +29,7 @@ from .simulation import Disturbance, Simulator
 TOP_KEYS = {"name", "title", "description", "world", "skills", "task", "robot", "max_steps", "truth",
             "disturbances", "expect", "mode"}
 MODES = ("thesis", "planner")
-TRUTH_KEYS = {"positions", "connections", "noise", "seed", "tolerance"}
+TRUTH_KEYS = {"positions", "connections", "noise", "seed", "tolerance", "unknown", "miss_rate", "false_rate"}
 #: ``[truth] noise = "model"``: the simulator draws each detection's noise from its skill's noise model.
 MODEL_NOISE = "model"
 DISTURBANCE_KEYS = {"name", "kinds", "p0", "u", "v"}
@@ -71,6 +72,9 @@ class Scenario:
     expect: dict[str, Any] | None
     mode: str = "thesis"  # thesis: the plans the world files name; planner: plans from the planner
     tolerance: float = 1e-3  # how close the robot must truly be to be at an object (metres, each component)
+    unknown: dict[str, str] = field(default_factory=dict)  # objects only the simulator knows: name -> class
+    miss_rate: float = 0.0  # a scan misses an object in view with this probability
+    false_rate: float = 0.0  # false detections per scan, on average
 
     @property
     def has_expectations(self) -> bool:
@@ -166,6 +170,20 @@ def load_scenario(path: str | Path) -> Scenario:
     if isinstance(tolerance, bool) or not isinstance(tolerance, int | float) or not (
             np.isfinite(tolerance) and tolerance > 0):
         raise _fail(path, f"[truth] tolerance must be a number of metres more than 0, got {tolerance!r}")
+    unknown = truth.get("unknown", {})
+    if not isinstance(unknown, dict) or not all(isinstance(v, str) for v in unknown.values()):
+        raise _fail(path, "[truth] unknown must be a table of object = \"Class\", e.g. truss-b = \"Truss\"")
+    for name in unknown:
+        if name not in positions:
+            raise _fail(path, f"[truth] unknown object {name!r} has no true position")
+    rates = {}
+    for key, top in (("miss_rate", 1.0), ("false_rate", None)):
+        r = truth.get(key, 0.0)
+        if isinstance(r, bool) or not isinstance(r, int | float) or not np.isfinite(r) or r < 0 or (
+                top is not None and r > top):
+            bound = "a probability from 0 to 1" if top is not None else "a number of 0 or more"
+            raise _fail(path, f"[truth] {key} must be {bound}, got {r!r}")
+        rates[key] = float(r)
     if noise != MODEL_NOISE and (isinstance(noise, bool) or not isinstance(noise, int | float)
                                  or not np.isfinite(noise) or noise < 0):
         raise _fail(path, f"[truth] noise must be a non-negative number or \"{MODEL_NOISE}\", got {noise!r}")
@@ -227,7 +245,8 @@ def load_scenario(path: str | Path) -> Scenario:
                     task=data.get("task"), robot=data.get("robot", "robot"), max_steps=max_steps,
                     positions=positions, connections=connections,
                     noise=noise if noise == MODEL_NOISE else float(noise), seed=seed,
-                    disturbances=checked, expect=expect, mode=mode, tolerance=float(tolerance))
+                    disturbances=checked, expect=expect, mode=mode, tolerance=float(tolerance), unknown=dict(unknown),
+                    miss_rate=rates["miss_rate"], false_rate=rates["false_rate"])
 
 
 def disturbance_kind(world: WorldModel, kind: str, where: str) -> URIRef:
@@ -265,9 +284,22 @@ def build(scenario: Scenario, clock: SimClock | None = None, store: str = "memor
         world.store.claim(owner)
         library = read(world)
     library.attach(world)
+    classes: dict[str, frozenset[URIRef]] = {}
     for name in scenario.positions:
-        if not world.has_object(name):
-            raise UnknownTermError(f"{scenario.path}: [truth] names {name!r}, which no world file defines")
+        if name in scenario.unknown:
+            if world.has_object(name):
+                raise InputError(f"{scenario.path}: [truth] unknown object {name!r} is defined by a world file")
+            try:
+                cls = world.resolve_class(scenario.unknown[name])
+            except UnknownTermError as e:
+                raise UnknownTermError(f"{scenario.path}: [truth] unknown object {name!r}: {e}") from None
+            classes[name] = frozenset(closure([cls], lambda c: [o for g in (world.graph(ONTOLOGY), world.graph(
+                ASSERTED)) for o in g.objects(c, RDFS.subClassOf) if isinstance(o, URIRef)]))
+        elif not world.has_object(name):
+            raise UnknownTermError(f"{scenario.path}: [truth] names {name!r}, which no world file defines "
+                                   "(an object only the simulator knows goes in [truth] unknown)")
+        else:
+            classes[name] = frozenset(world.classes_of(name))
     connections = scenario.connections
     if connections is None:
         connections = [[r.source, r.target] for r in world.relations("topological")]
@@ -283,7 +315,8 @@ def build(scenario: Scenario, clock: SimClock | None = None, store: str = "memor
         sim = Simulator.build(scenario.positions, robot=scenario.robot, disturbances=disturbances,
                               connections=connections, seed=scenario.seed,
                               noise=0.0 if scenario.noise == MODEL_NOISE else float(scenario.noise),
-                              noise_from_models=scenario.noise == MODEL_NOISE, tolerance=scenario.tolerance)
+                              noise_from_models=scenario.noise == MODEL_NOISE, tolerance=scenario.tolerance,
+                              classes=classes, miss_rate=scenario.miss_rate, false_rate=scenario.false_rate)
     except AgrikbError as e:
         raise type(e)(f"{scenario.path}: {e}") from None
     return world, library, sim

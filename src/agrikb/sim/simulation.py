@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from rdflib import URIRef
 
-from ..decision.executor import Outcome
+from ..decision.executor import Outcome, ScanOutcome, Sighting
 from ..errors import IntegrityError, UnknownTermError
 from ..kb.namespace import AGK
 from ..kb.relations import as_vector
-from ..skills.library import Skill
+from ..skills.library import FieldOfView, Skill
 
 EPS = 1e-9
 
@@ -110,6 +110,15 @@ class Simulator:
     #: How close (metres, each component) the robot must truly be to an object to be at it: what a
     #: grasp, a shake or a place forgives.
     tolerance: float = 1e-3
+    #: Every class of each object (superclasses included): what a scan reports it as.
+    classes: dict[str, frozenset[URIRef]] = field(default_factory=dict)
+    #: A scan misses an object in view with this probability, and reports this many false
+    #: detections on average (Poisson), anywhere in its view (seeded).
+    miss_rate: float = 0.0
+    false_rate: float = 0.0
+    #: Each scan: the true names of what it reported, in order (None: a false detection). Only the
+    #: simulator knows them; the world model never sees this.
+    scans: list[list[str | None]] = field(default_factory=list, init=False)
     moves: list[Move] = field(default_factory=list, init=False)  # every act(), in order
     start: np.ndarray = field(init=False, repr=False)  # where the robot stood before any move
 
@@ -122,6 +131,11 @@ class Simulator:
         if isinstance(self.tolerance, bool) or not (isinstance(self.tolerance, int | float)
                                                     and np.isfinite(self.tolerance) and self.tolerance > 0):
             raise IntegrityError(f"the tolerance must be a finite number more than 0 (metres), got {self.tolerance!r}")
+        if not (0 <= self.miss_rate <= 1):
+            raise IntegrityError(f"the miss rate must be a probability from 0 to 1, got {self.miss_rate!r}")
+        if not (np.isfinite(self.false_rate) and self.false_rate >= 0):
+            raise IntegrityError(f"the false detection rate must be a finite number of 0 or more, got "
+                                 f"{self.false_rate!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise IntegrityError(f"the seed must be an integer of 0 or more, got {self.seed!r}")
         self._rng = np.random.default_rng(self.seed)
@@ -135,12 +149,14 @@ class Simulator:
     def build(cls, positions: Mapping[str, Sequence[float]], *, robot: str = "robot",
               disturbances: Iterable[Disturbance] = (), connections: Iterable[Sequence[str]] = (),
               noise: float = 0.0, seed: int = 0, noise_from_models: bool = False,
-              tolerance: float = 1e-3) -> Simulator:
+              tolerance: float = 1e-3, classes: Mapping[str, Iterable[URIRef]] | None = None,
+              miss_rate: float = 0.0, false_rate: float = 0.0) -> Simulator:
         """A simulator from plain data (positions as lists)."""
         pos = {k: np.asarray(v, dtype=float) for k, v in positions.items()}
         conns = {frozenset(c) for c in connections}
         return cls(pos, robot, list(disturbances), conns, noise, seed, noise_from_models=noise_from_models,
-                   tolerance=tolerance)
+                   tolerance=tolerance, classes={k: frozenset(v) for k, v in (classes or {}).items()},
+                   miss_rate=miss_rate, false_rate=false_rate)
 
     def where(self, name: str) -> np.ndarray:
         """The true position of an object."""
@@ -185,6 +201,52 @@ class Simulator:
             if not connections:
                 return Outcome(False, f"{skill.name}: the robot is at nothing connected to {target}")
         return Outcome(True, vector=self._noisy(goal - robot, skill), connections=tuple(connections))
+
+    def scan(self, skill: Skill, target: str, aim: Sequence[float] | np.ndarray) -> ScanOutcome:
+        """Run a scan around ``target`` with the camera pointed along ``aim``: every object of a
+        class the skill scans inside its field of view (from the robot's true position) and not
+        hidden by a disturbance that blocks the skill, each missed at the miss rate, plus false
+        detections; each reported by class, noisy vector and the skill's noise model."""
+        if skill.field_of_view is None or skill.scan is None:
+            raise IntegrityError(f"{skill.name} is not a scan skill (it declares no agk:fieldOfView)")
+        view, wanted = skill.field_of_view, set(skill.scan.classes)
+        axis = as_vector(aim, f"aim of {skill.name} at {target}")
+        here = self.where(self.robot)
+        seen: list[tuple[str | None, URIRef, np.ndarray]] = []
+        for name in sorted(self.positions):
+            kinds = self.classes.get(name, frozenset()) & wanted
+            offset = self.positions[name] - here
+            if name == self.robot or not kinds or not view.sees(axis, offset):
+                continue
+            if self._blocker(skill, here, self.positions[name]) is not None:
+                continue
+            if self.miss_rate and self._rng.random() < self.miss_rate:
+                continue
+            seen.append((name, min(kinds), offset))
+        for _ in range(int(self._rng.poisson(self.false_rate)) if self.false_rate else 0):
+            seen.append((None, sorted(wanted)[int(self._rng.integers(len(wanted)))], self._in_view(axis, view)))
+        order: list[int] = [int(k) for k in self._rng.permutation(len(seen))]  # in no particular order
+        self.scans.append([seen[k][0] for k in order])
+        sightings = []
+        for k in order:
+            _, cls, offset = seen[k]
+            measured = self._noisy(offset, skill)
+            cov = skill.noise.covariance(measured) if skill.noise is not None else np.zeros((3, 3))
+            sightings.append(Sighting(cls, measured, cov))
+        return ScanOutcome(True, sightings=tuple(sightings))
+
+    def _in_view(self, axis: np.ndarray, view: FieldOfView) -> np.ndarray:
+        """A point drawn uniformly from the directions and ranges of the cone (a false detection)."""
+        u = axis / np.linalg.norm(axis)
+        helper = np.array([1.0, 0, 0]) if abs(u[0]) < 0.9 else np.array([0, 1.0, 0])
+        e1 = np.cross(u, helper)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(u, e1)
+        cos_max = np.cos(np.radians(view.half_angle))
+        c = 1 - self._rng.random() * (1 - cos_max)
+        phi = self._rng.random() * 2 * np.pi
+        d = c * u + np.sqrt(1 - c * c) * (np.cos(phi) * e1 + np.sin(phi) * e2)
+        return d * view.range * float(self._rng.random()) ** (1 / 3)
 
     def act(self, skill: Skill, target: str, displacement: Sequence[float] | np.ndarray) -> Outcome:
         """Run an action skill: move the robot (and what it holds) by ``displacement`` unless the

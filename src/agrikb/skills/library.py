@@ -8,6 +8,7 @@ evaluated with the skill's target as focus node. Adding a skill is adding a file
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -15,12 +16,14 @@ from enum import StrEnum
 from importlib.resources.abc import Traversable
 from pathlib import Path
 
-from rdflib import RDF, RDFS, Graph, Namespace, URIRef
+import numpy as np
+from rdflib import RDF, RDFS, Graph, Literal, Namespace, URIRef
 from rdflib.namespace import SH
 from rdflib.term import Node
 
 from ..errors import InputError, IntegrityError, UnknownTermError
 from ..kb import integrity, validation
+from ..kb.association import ScanSettings
 from ..kb.integrity import integrity_shapes
 from ..kb.loading.files import parse, read
 from ..kb.namespace import AGK, GRAPH
@@ -72,6 +75,36 @@ class Skill:
     noise: NoiseModel | None = None
     #: The noise of this (action) skill's motion (``agk:motionNoise``), added to what it shifts.
     motion_noise: NoiseModel | None = None
+    #: A scan (a detection skill that obtains ``agk:DiscoversObjects``): what it reports and how
+    #: its detections are associated, and the cone it sees.
+    scan: ScanSettings | None = None
+    field_of_view: FieldOfView | None = None
+
+
+@dataclass(frozen=True)
+class FieldOfView:
+    """The cone a scan sees: from the robot towards where it believes the scan's target is, up to
+    ``range`` metres and ``half_angle`` degrees off that axis."""
+
+    range: float
+    half_angle: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.range) and self.range > 0):
+            raise IntegrityError(f"agk:range must be a finite number of metres more than 0, got {self.range!r}")
+        if not (0 < self.half_angle < 90):
+            raise IntegrityError(f"agk:halfAngle must be more than 0 and less than 90 degrees, got {self.half_angle!r}")
+
+    def sees(self, axis: np.ndarray, offset: np.ndarray) -> bool:
+        """Whether a point ``offset`` from the robot lies in the cone around ``axis`` (with no axis,
+        the robot believing itself at the target: anywhere within range)."""
+        r = float(np.linalg.norm(offset))
+        n = float(np.linalg.norm(axis))
+        if r > self.range or r < 1e-6:
+            return False  # too far, or what the camera touches
+        if n < 1e-9:
+            return True  # pointed at where the robot believes it is: around it, every way
+        return float(np.dot(axis, offset)) / (n * r) >= math.cos(math.radians(self.half_angle))
 
 
 def packaged_shape_files() -> list[Traversable]:
@@ -127,6 +160,7 @@ class SkillLibrary:
         if post is not None and (post, RDF.type, SH.NodeShape) not in g:
             raise IntegrityError(f"skill {name}: its postcondition must be a sh:NodeShape in the skill files")
         applies = tuple(sorted(iris(g.objects(iri, AGK.appliesTo), f"skill {name}: agk:appliesTo")))
+        scan, view = self._scan(iri, str(name))
         if not applies:
             raise IntegrityError(f"skill {name}: it applies to no class (agk:appliesTo)")
         return Skill(iri=iri, name=str(name), kind=kinds[0], applies_to=applies,
@@ -137,7 +171,47 @@ class SkillLibrary:
                      precondition=as_iri(pre, f"skill {name}: agk:precondition"),
                      postcondition=optional_iri(post, f"skill {name}: agk:postcondition"),
                      description=str(g.value(iri, RDFS.comment) or ""),
-                     noise=self._noise(iri, name), motion_noise=self._model(iri, AGK.motionNoise, name))
+                     noise=self._noise(iri, name), motion_noise=self._model(iri, AGK.motionNoise, name),
+                     scan=scan, field_of_view=view)
+
+    def _scan(self, iri: URIRef, name: str) -> tuple[ScanSettings | None, FieldOfView | None]:
+        """A scan skill's association settings and field of view; nothing for another skill."""
+        g = self.graph
+        if (iri, AGK.obtains, AGK.DiscoversObjects) not in g:
+            return None, None
+        where = f"skill {name}"
+
+        def number(node: Node | None, prop: URIRef, default: float | None = None) -> float:
+            found = g.value(node, prop) if node is not None else None
+            if found is None:
+                if default is None:
+                    raise IntegrityError(f"{where}: its scan needs {prop.n3(g.namespace_manager)}")
+                return default
+            try:
+                n = float(found) if isinstance(found, Literal) else math.nan
+            except (TypeError, ValueError):
+                n = math.nan
+            if not math.isfinite(n):
+                raise IntegrityError(f"{where}: {prop.n3(g.namespace_manager)} must be a finite number, got {found!r}")
+            return n
+
+        def whole(prop: URIRef, default: int) -> int:
+            n = number(iri, prop, float(default))
+            if n != int(n):
+                raise IntegrityError(f"{where}: {prop.n3(g.namespace_manager)} must be a whole number, got {n!r}")
+            return int(n)
+
+        fov = g.value(iri, AGK.fieldOfView)
+        if fov is None:
+            raise IntegrityError(f"{where}: a scan needs agk:fieldOfView [ agk:range ... ; agk:halfAngle ... ]")
+        try:
+            view = FieldOfView(number(fov, AGK.range), number(fov, AGK.halfAngle))
+            settings = ScanSettings(tuple(sorted(iris(g.objects(iri, AGK.scans), f"{where}: agk:scans"))),
+                                    whole(AGK.searchDepth, 2), whole(AGK.maxHypotheses, 3),
+                                    number(iri, AGK.ambiguityMargin, 4.0))
+        except IntegrityError as e:
+            raise IntegrityError(f"{where}: {e}") if not str(e).startswith(where) else e from None
+        return settings, view
 
     def _model(self, node: Node, prop: URIRef, name: object) -> NoiseModel | None:
         found = self.graph.value(node, prop)
@@ -224,5 +298,5 @@ def check_integrity(world: WorldModel, focus: Sequence[str] = ()) -> Report:
     return integrity.check(world.store, [world.iri(n) for n in focus] if focus else None)
 
 
-__all__ = ["SKILL", "Condition", "Skill", "SkillKind", "SkillLibrary", "check_integrity", "focused_graph",
-           "integrity_shapes", "validation_graph"]
+__all__ = ["SKILL", "Condition", "FieldOfView", "Skill", "SkillKind", "SkillLibrary", "check_integrity",
+           "focused_graph", "integrity_shapes", "validation_graph"]

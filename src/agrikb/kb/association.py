@@ -1,0 +1,414 @@
+"""Association of anonymous detections with known objects: the multi-hypothesis problem.
+
+A scan reports what it saw as :class:`Detection` records (a class, a vector from the robot and its
+covariance), never a name. :func:`absorb_scan` takes all detections of one scan at once:
+
+1. the candidates are the objects near the scan's target: within a few topographic hops of it
+   (``agk:searchDepth``), never a walk over the whole greenhouse; each gets a predicted
+   robot-object vector, the robot-target belief plus the least uncertain chain from the target,
+   or the robot's own relation with it where that is surer;
+2. detections and candidates of a compatible class are assigned jointly, by an optimal assignment
+   (:func:`scipy.optimize.linear_sum_assignment`) on their squared Mahalanobis distances, within
+   the fusion gate (:class:`~agrikb.kb.uncertainty.FusionPolicy`);
+3. a detection with one candidate within the gate, that no other detection gates either, is that
+   object: its measurement is observed (fused with the belief, see
+   :meth:`~agrikb.kb.world.WorldModel.observe`); one with none becomes a new object (a generated
+   name, its class, its measured relation); an ambiguous one (two candidates within the gate, or
+   two detections for one candidate) keeps weighted hypotheses (``agk:maxHypotheses`` at most, the
+   likeliest) and commits none;
+4. a detection associated now decides an earlier ambiguous detection that named the same object,
+   if the two agree (within the gate, measured from the same target) and no other detection of
+   this scan explains the earlier one as well: a ``agk:Resolution`` records which detection decided.
+
+Every detection, hypothesis and resolution is a ``prov:Entity`` of the provenance graph, generated
+by the scan's execution; SPARQL reaches them all.
+
+>>> from agrikb.kb.uncertainty import isotropic
+>>> d = [Detection(AGK.Truss, np.array([1.0, 0, 0]), isotropic(0.01))]
+>>> c = [Candidate("a", frozenset({AGK.Truss}), np.array([1.02, 0, 0]), isotropic(0.01)),
+...      Candidate("b", frozenset({AGK.Truss}), np.array([3.0, 0, 0]), isotropic(0.01))]
+>>> [(x.kind.value, x.candidate) for x in assign(d, c, gate=11.345)]
+[('associated', 0)]
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from datetime import datetime
+from enum import StrEnum
+
+import numpy as np
+from rdflib import RDF, XSD, Literal, URIRef
+from rdflib.namespace import PROV
+from scipy.optimize import linear_sum_assignment
+
+from ..errors import IntegrityError
+from . import uncertainty
+from .namespace import AGK
+from .provenance import Derived, Measured, invalidation_triples
+from .terms import Triple, as_literal
+from .topology import least_chains
+from .world import ASSERTED, ONTOLOGY, PROVENANCE, Observation, WorldModel
+
+
+@dataclass(frozen=True, eq=False)
+class Detection:
+    """One thing a scan saw: its class, where it was from the robot (world axes, metres) and the
+    covariance of that (m^2). No name: association finds out what it is."""
+
+    cls: URIRef
+    vector: np.ndarray
+    covariance: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """A known object a detection may be: its name, every class of it, and where the world model
+    predicts it from the robot (vector and covariance)."""
+
+    name: str
+    classes: frozenset[URIRef]
+    vector: np.ndarray
+    covariance: np.ndarray
+
+
+class Kind(StrEnum):
+    """What association made of one detection."""
+
+    ASSOCIATED = "associated"  #: a known object
+    NEW = "new"  #: nothing known: a new object
+    AMBIGUOUS = "ambiguous"  #: several possibilities: hypotheses, nothing committed
+
+
+@dataclass(frozen=True)
+class Decision:
+    """Association's verdict on one detection: the candidate (by index) and its squared distance,
+    or the hypotheses (candidate index, weight) of an ambiguous one."""
+
+    kind: Kind
+    candidate: int | None = None
+    distance2: float | None = None
+    hypotheses: tuple[tuple[int, float], ...] = ()
+
+
+def distances(detections: Sequence[Detection], candidates: Sequence[Candidate]) -> np.ndarray:
+    """The squared Mahalanobis distance of each detection (rows) to each candidate (columns);
+    infinite where the candidate is of none of the detection's class."""
+    out = np.full((len(detections), len(candidates)), math.inf)
+    for i, d in enumerate(detections):
+        for j, c in enumerate(candidates):
+            if d.cls in c.classes:
+                out[i, j] = uncertainty.mahalanobis2(c.vector, c.covariance, d.vector, d.covariance)
+    return out
+
+
+def _likelihood(d2: float, d: Detection, c: Candidate) -> float:
+    det = float(np.linalg.det(2 * math.pi * (d.covariance + c.covariance)))
+    return math.exp(-d2 / 2) / math.sqrt(det) if det > 0 else math.exp(-d2 / 2)
+
+
+def assign(detections: Sequence[Detection], candidates: Sequence[Candidate], gate: float,
+           max_hypotheses: int = 3, margin: float = 4.0) -> list[Decision]:
+    """Associate ``detections`` jointly with ``candidates``.
+
+    Each detection is either one candidate within ``gate`` (squared Mahalanobis distance) or a new
+    object, which costs ``gate``; the optimal assignment (:func:`scipy.optimize.linear_sum_assignment`)
+    minimises the total. A detection assigned a candidate is :attr:`Kind.AMBIGUOUS` when the best
+    assignment without that pairing costs less than ``margin`` more (another candidate within the
+    gate would do almost as well, or another detection could take the candidate), and so is the
+    detection that takes the candidate then; it keeps at most ``max_hypotheses`` weighted
+    hypotheses (likelihoods, normalised) among the candidates within its gate. The verdicts do not
+    depend on the order of the detections or of the candidates."""
+    if max_hypotheses < 1:
+        raise IntegrityError(f"agk:maxHypotheses must be 1 or more, got {max_hypotheses}")
+    n, m = len(detections), len(candidates)
+    if n == 0:
+        return []
+    d2 = distances(detections, candidates) if m else np.zeros((n, 0))
+    gated = d2 <= gate
+    big = gate * 4 * (n + 1) + 1.0  # dearer than any assignment of gated pairs and new objects
+    cost = np.full((n, m + n), big)
+    cost[:, :m] = np.where(gated, d2, big)
+    cost[np.arange(n), m + np.arange(n)] = gate
+
+    def solve(c: np.ndarray) -> tuple[float, dict[int, int]]:
+        rows, cols = linear_sum_assignment(c)
+        return float(c[rows, cols].sum()), {int(r): int(k) for r, k in zip(rows, cols, strict=True)}
+
+    total, best = solve(cost)
+    options: dict[int, set[int]] = {}
+    for i, j in best.items():
+        if j >= m:
+            continue
+        forbidden = cost.copy()
+        forbidden[i, j] = big * 10
+        alt_total, alt = solve(forbidden)
+        if alt_total - total < margin:
+            options.setdefault(i, set()).add(j)
+            if alt[i] < m and gated[i, alt[i]]:
+                options[i].add(alt[i])
+            for k, jk in alt.items():
+                if jk == j and k != i and gated[k, j]:
+                    options.setdefault(k, set()).add(j)
+    out = []
+    for i in range(n):
+        j = best[i]
+        if i not in options:
+            out.append(Decision(Kind.NEW) if j >= m else Decision(Kind.ASSOCIATED, j, float(d2[i, j])))
+            continue
+        weights = [(k, _likelihood(float(d2[i, k]), detections[i], candidates[k])) for k in sorted(options[i])]
+        weights.sort(key=lambda kw: (-kw[1], candidates[kw[0]].name))
+        kept = weights[:max_hypotheses]
+        norm = sum(w for _, w in kept) or 1.0
+        out.append(Decision(Kind.AMBIGUOUS, hypotheses=tuple((k, w / norm) for k, w in kept)))
+    return out
+
+
+@dataclass(frozen=True)
+class ScanSettings:
+    """What a scan skill's data says about association: the classes it reports, how far from its
+    target candidates are sought, and how many hypotheses an ambiguous detection keeps."""
+
+    classes: tuple[URIRef, ...]
+    depth: int = 2
+    max_hypotheses: int = 3
+    #: How much dearer (squared Mahalanobis distance) the best assignment without a pairing must be
+    #: for the pairing to count as decided (``agk:ambiguityMargin``).
+    margin: float = 4.0
+
+    def __post_init__(self) -> None:
+        if not self.classes:
+            raise IntegrityError("a scan skill needs at least one agk:scans class")
+        if self.depth < 0:
+            raise IntegrityError(f"agk:searchDepth must be 0 or more, got {self.depth}")
+        if self.max_hypotheses < 1:
+            raise IntegrityError(f"agk:maxHypotheses must be 1 or more, got {self.max_hypotheses}")
+        if not (math.isfinite(self.margin) and self.margin >= 0):
+            raise IntegrityError(f"agk:ambiguityMargin must be a finite number of 0 or more, got {self.margin!r}")
+
+
+@dataclass(frozen=True)
+class Absorbed:
+    """What became of one detection of a scan: its IRI, the verdict, the object it was taken to
+    be (known or new) and the observation of its measurement, or its hypotheses (object, weight)."""
+
+    detection: URIRef
+    kind: Kind
+    vector: np.ndarray
+    covariance: np.ndarray
+    name: str | None = None
+    observation: Observation | None = None
+    hypotheses: tuple[tuple[str, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class ScanReport:
+    """A scan as the world model took it: each detection, the new objects, and the earlier
+    detections it decided (detection IRI, object name)."""
+
+    detections: tuple[Absorbed, ...]
+    created: tuple[str, ...] = ()
+    resolved: tuple[tuple[URIRef, str], ...] = field(default=())
+
+    def of(self, name: str) -> Absorbed | None:
+        """The detection taken to be ``name``, if any."""
+        return next((d for d in self.detections if d.name == name), None)
+
+    def summary(self) -> str:
+        """In words: ``3 detections: truss (associated), truss-1 (new), 1 ambiguous``."""
+        parts = [f"{d.name} ({d.kind})" for d in self.detections if d.name is not None]
+        ambiguous = sum(1 for d in self.detections if d.kind == Kind.AMBIGUOUS)
+        if ambiguous:
+            parts.append(f"{ambiguous} ambiguous")
+        text = f"{len(self.detections)} detection{'s' if len(self.detections) != 1 else ''}"
+        text += (": " + ", ".join(parts)) if parts else ""
+        if self.resolved:
+            text += "; resolved " + ", ".join(f"an earlier detection as {n}" for _, n in self.resolved)
+        return text
+
+
+def robot_belief(world: WorldModel, robot: str, target: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """Where the robot believes ``target`` is (vector, covariance): its relation, or else the least
+    uncertain chain of relations between them (composed, not written); None when nothing joins them."""
+    rel = world.relation(robot, target)
+    if rel is not None and rel.vector is not None and rel.covariance is not None:
+        return rel.vector, rel.covariance
+    chain = world.least_uncertain_path(robot, target)
+    if not chain:
+        return None
+    return (sum((r.vector for r in chain if r.vector is not None), np.zeros(3)),
+            sum((r.covariance for r in chain if r.covariance is not None), np.zeros((3, 3))))
+
+
+def candidates(world: WorldModel, robot: str, target: str, settings: ScanSettings,
+               base: tuple[np.ndarray, np.ndarray]) -> list[Candidate]:
+    """The objects within ``settings.depth`` topographic hops of ``target`` (the robot not walked
+    through), of a class the scan reports, each with the robot-object prediction: ``base`` (the
+    robot-target belief) plus the least uncertain chain from the target, or the robot's own
+    relation with it where that is surer. Sorted by name."""
+    seen: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
+
+    def step(here: str) -> list[tuple[str, float]]:
+        out = []
+        for n in world.neighbours(here, "topographic", excluding=[robot]):
+            rel = world.relation(here, n)
+            if rel is None or rel.vector is None or rel.covariance is None:
+                continue
+            seen[(here, n)] = (rel.vector, rel.covariance)
+            out.append((n, uncertainty.uncertainty(rel.covariance)))
+        return out
+
+    chains = least_chains(target, step, max_hops=settings.depth)
+    wanted = set(settings.classes)
+    out = []
+    for name, chain in sorted(chains.items()):
+        classes = frozenset(world.classes_of(name))
+        if not classes & wanted:
+            continue
+        vec, cov = base[0].copy(), base[1].copy()
+        for a, b in zip(chain, chain[1:], strict=False):
+            v, c = seen[(a, b)]
+            vec, cov = vec + v, cov + c
+        own = world.relation(robot, name) if name != target else None
+        if own is not None and own.vector is not None and own.covariance is not None and (
+                uncertainty.uncertainty(own.covariance) < uncertainty.uncertainty(cov)):
+            vec, cov = own.vector, own.covariance
+        out.append(Candidate(name, classes, vec, cov))
+    return out
+
+
+def _double(v: float) -> Literal:
+    return Literal(float(f"{float(v):.15g}"), datatype=XSD.double)
+
+
+def _free_name(world: WorldModel, cls: URIRef, taken: set[str]) -> str:
+    stem = (cls.fragment or str(cls).rsplit("/", 1)[-1]).lower() or "object"
+    n = 1
+    while f"{stem}-{n}" in taken or world.has_object(f"{stem}-{n}"):
+        n += 1
+    return f"{stem}-{n}"
+
+
+def _wholes(world: WorldModel, name: str) -> list[str]:
+    return sorted(world.name(w) for w in world.graph(ASSERTED).objects(world.iri(name), AGK.partOf))
+
+
+def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence[Detection], execution: URIRef,
+                settings: ScanSettings) -> ScanReport:
+    """Take the detections of one scan of ``target`` by ``robot`` (run as ``execution``) into the
+    world model, in one transaction (see the module's description). A new object is a part of what
+    the target is a part of (its plant, say)."""
+    base = robot_belief(world, robot, target)
+    rel = world.relation(robot, target)
+    base_value = rel.value if rel is not None else None
+    if base is None:
+        raise IntegrityError(f"the robot does not know where {target!r} is: a scan of it cannot be associated")
+    policy = uncertainty.fusion_policy([world.graph(ASSERTED), world.graph(ONTOLOGY)])
+    cands = candidates(world, robot, target, settings, base)
+    decisions = assign(detections, cands, policy.gate, settings.max_hypotheses, settings.margin)
+    target_iri = world.iri(target)
+    absorbed: list[Absorbed] = []
+    created: list[str] = []
+    now = world.clock()
+    with world.transaction():
+        records: list[Triple] = []
+        offsets: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        for i, (d, verdict) in enumerate(zip(detections, decisions, strict=True), 1):
+            iri = URIRef(f"{execution}/detection/{i}")
+            offset, offset_cov = d.vector - base[0], d.covariance + base[1]
+            offsets[i] = (offset, offset_cov)
+            records += [(iri, RDF.type, PROV.Entity), (iri, RDF.type, AGK.Detection),
+                        (iri, PROV.wasGeneratedBy, execution), (iri, AGK.detectedClass, d.cls),
+                        (iri, PROV.generatedAtTime, Literal(now.isoformat(), datatype=XSD.dateTime)),
+                        *((iri, p, _double(c)) for p, c in zip((AGK.x, AGK.y, AGK.z), d.vector, strict=True)),
+                        *uncertainty.triples(iri, d.covariance),
+                        (iri, AGK.relativeTo, target_iri),
+                        *((iri, p, _double(c)) for p, c in zip((AGK.offsetX, AGK.offsetY, AGK.offsetZ), offset,
+                                                                  strict=True)),
+                        (iri, AGK.offsetSigma, _double(uncertainty.sigma_of(offset_cov)))]
+            if verdict.kind == Kind.AMBIGUOUS:
+                hyps = []
+                for k, (j, w) in enumerate(verdict.hypotheses, 1):
+                    h = URIRef(f"{iri}/hypothesis/{k}")
+                    records += [(h, RDF.type, PROV.Entity), (h, RDF.type, AGK.Hypothesis), (h, AGK.hypothesisOf, iri),
+                                (h, AGK.candidate, world.iri(cands[j].name)), (h, AGK.weight, _double(w)),
+                                (h, PROV.wasGeneratedBy, execution),
+                                (h, PROV.generatedAtTime, Literal(now.isoformat(), datatype=XSD.dateTime))]
+                    hyps.append((cands[j].name, w))
+                absorbed.append(Absorbed(iri, Kind.AMBIGUOUS, d.vector, d.covariance, hypotheses=tuple(hyps)))
+                continue
+            if verdict.kind == Kind.NEW:
+                name = _free_name(world, d.cls, set(created))
+                wholes = _wholes(world, target)
+                world.add_object(name, d.cls, part_of=wholes[0] if wholes else None)
+                created.append(name)
+            else:
+                assert verdict.candidate is not None
+                name = cands[verdict.candidate].name
+            seen = world.observe(robot, name, d.vector, Measured(execution), covariance=d.covariance)
+            if verdict.kind == Kind.NEW:
+                # Where it is from the target too (the measurement less the robot-target belief), so
+                # that the next scan near the target finds it among its candidates.
+                world.set_relation(target, name, offset, Derived(
+                    sources=tuple(v for v in (seen.estimate, base_value) if v is not None),
+                    method=f"the detection less the robot-{target} belief", execution=execution,
+                    robot=world.iri(robot)), covariance=offset_cov)
+            records.append((iri, AGK.associatedWith, world.iri(name)))
+            absorbed.append(Absorbed(iri, verdict.kind, d.vector, d.covariance, name, seen))
+        world.assert_facts([], records)
+        resolved = _resolve(world, robot, absorbed, policy.gate, now)
+    return ScanReport(tuple(absorbed), tuple(created), tuple(resolved))
+
+
+def _resolve(world: WorldModel, robot: str, absorbed: Sequence[Absorbed], gate: float,
+             now: datetime) -> list[tuple[URIRef, str]]:
+    """Decide the earlier ambiguous detections whose every candidate this scan associated without
+    doubt: each was the candidate whose new detection lies nearest to it (squared Mahalanobis
+    distance, both measured from the earlier scan's target; a tie goes to the heavier
+    hypothesis). Returns them with the object each was."""
+    prov = world.graph(PROVENANCE)
+    by_detection: dict[URIRef, list[tuple[URIRef, str, float]]] = {}
+    for h in world.hypotheses():
+        by_detection.setdefault(h.detection, []).append((h.iri, h.candidate, h.weight))
+    mine = {a.detection for a in absorbed}
+    located = {a.name: a for a in absorbed if a.kind == Kind.ASSOCIATED and a.name is not None}
+    out: list[tuple[URIRef, str]] = []
+    triples: list[Triple] = []
+    stamp = Literal(now.isoformat(), datatype=XSD.dateTime)
+    for old, hyps in sorted(by_detection.items()):
+        names = {n for _, n, _ in hyps}
+        if old in mine or not names <= set(located):
+            continue
+        anchor = prov.value(old, AGK.relativeTo)
+        base = robot_belief(world, robot, world.name(anchor)) if anchor is not None else None
+        weights = {n: w for _, n, w in hyps}
+
+        offset = np.array([float(as_literal(prov.value(old, p), f"the offset of {old}"))
+                           for p in (AGK.offsetX, AGK.offsetY, AGK.offsetZ)])
+        spread = uncertainty.isotropic(float(as_literal(prov.value(old, AGK.offsetSigma), f"the offset of {old}")))
+        scores = {}
+        for name in names:
+            a = located[name]
+            d2 = 0.0 if base is None else uncertainty.mahalanobis2(offset, spread, a.vector - base[0],
+                                                                  a.covariance + base[1])
+            scores[name] = (round(d2, 9), -weights[name], name)
+        winner = min(scores, key=lambda n: scores[n])
+        res = URIRef(f"{old}/resolution")
+        triples += [(res, RDF.type, PROV.Entity), (res, RDF.type, AGK.Resolution), (res, AGK.resolves, old),
+                    (res, AGK.associatedWith, world.iri(winner)), (res, PROV.wasDerivedFrom, old),
+                    (res, PROV.generatedAtTime, stamp), (old, AGK.associatedWith, world.iri(winner))]
+        for name in sorted(names):
+            triples += [(res, AGK.decidedBy, located[name].detection),
+                        (res, PROV.wasDerivedFrom, located[name].detection)]
+        for hypothesis, _, _ in hyps:
+            triples += invalidation_triples(hypothesis, stamp)
+        out.append((old, winner))
+    if triples:
+        world.assert_facts([], triples)
+    return out
+
+
+__all__ = ["Absorbed", "Candidate", "Decision", "Detection", "Kind", "ScanReport", "ScanSettings", "absorb_scan",
+           "assign", "candidates", "distances", "robot_belief"]

@@ -28,6 +28,11 @@ reach as null), and measures, as medians:
   ``step_ms_by_scenario``, ``step_max_ms``); every run is checked against the thesis' trace.
 * ``absorb_ms``: one detection absorbed with its inference: an execution with provenance and a new
   measured relation robot - generated truss, in one transaction, then ``world.ensure_inferred()``.
+* ``scan_ms``: one scan of 20 anonymous detections around a generated plant whose stem the robot
+  has seen (its trusses, peduncles and leaves where the world model believes them, and new trusses
+  beside it), associated and absorbed (``agrikb.kb.association.absorb_scan``: candidates within two
+  hops of the stem, the joint assignment, observations, new objects, integrity) with its
+  inference; ``scan_max_ms`` the worst of them.
 * ``retract_ms``: one removal absorbed with its inference: a generated truss cut from its peduncle
   (``world.disconnect``, as the harvest's cut), then ``world.ensure_inferred()`` (delete and
   rederive; the reference recomputes owlrl's closure, timed once); measured after the queries.
@@ -73,12 +78,14 @@ QUICK_STEP_SCENARIOS = "thesis-2"  # ten steps, queries A to E
 # Issue 5's targets, at 10,000 plants on this 2-core machine: (figure, upper limit, in words).
 TARGETS = (("ready_s", 30.0, "ready to decide <= 30 s"), ("peak_mib", 4096.0, "peak memory <= 4 GiB"),
            ("step_ms", 5.0, "query-machine step <= 5 ms"), ("absorb_ms", 20.0, "detection absorbed <= 20 ms"),
-           ("step_vs_10", 2.0, "step within 2x of 10 plants"), ("scenarios_s", 1.0, "thesis suite < 1 s"))
+           ("step_vs_10", 2.0, "step within 2x of 10 plants"), ("scenarios_s", 1.0, "thesis suite < 1 s"),
+           ("scan_ms", 20.0, "scan of 20 detections absorbed <= 20 ms"),
+           ("least_path_ms", 5.0, "derivation's choice among paths <= 5 ms"))
 RATIO_FIGURES = ("ready_s", "check_ms", "hop_ms", "path_ms", "least_path_ms", "step_ms", "absorb_ms", "retract_ms")
 DICT_FIGURES = ("check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms")
 # The figures every result has, null where they were not measured.
 NULL_FIGURES = ("triples", "ready_s", "load_s", "infer_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "least_path_ms",
-                "derive_ms",
+                "derive_ms", "scan_ms", "scan_max_ms",
                 "store_floor_s", "step_ms", "steps", "absorb_ms", "retract_ms", *(f"dict_{f}" for f in DICT_FIGURES),
                 *(f"reference_{f}" for f in (*RATIO_FIGURES, "derive_ms", "steps")))
 
@@ -234,9 +241,10 @@ def report(data: dict[str, Any]) -> str:
              f"pyoxigraph {m['versions']['pyoxigraph']}, rdflib {m['versions']['rdflib']}"]
     parts.append(table(
         ["plants", "triples", "ready s", "floor s", "peak MiB", "check ms", "hop ms", "path ms", "step ms", "absorb ms",
-         "cut ms", "steps", "error"],
+         "scan ms", "scan max", "cut ms", "steps", "error"],
         [[r["plants"], r["triples"], r["ready_s"], r["store_floor_s"], r["peak_mib"], r["check_ms"], r["hop_ms"],
-          r["path_ms"], r["step_ms"], r["absorb_ms"], r["retract_ms"], r.get("steps"), r["error"] or ""] for r in rs],
+          r["path_ms"], r["step_ms"], r["absorb_ms"], r["scan_ms"], r["scan_max_ms"], r["retract_ms"], r.get("steps"),
+          r["error"] or ""] for r in rs],
         "\nfigures (medians; ratios below are figure / baseline, under 1 is faster)"))
     parts.append(table(
         ["plants", "dict step ms", "step x dict", "check x dict", "hop x dict", "path x dict", "absorb x dict"],

@@ -93,6 +93,8 @@ QUERIES: tuple[Query, ...] = (
     Query("doubled_relations", "", lambda w: {}),
     # `agrikb check` and world.conflicts(): every recorded conflict of a measurement with a belief.
     Query("conflicts", "", lambda w: {}),
+    # world.hypotheses() and every scan's resolution: the open hypotheses of ambiguous detections.
+    Query("hypotheses", "", lambda w: {}),
 )
 REASONER_QUERIES = ("rule_chains", "rule_tables", "rule_transitive")
 

@@ -29,6 +29,9 @@ from typing import Any
 import numpy as np
 
 from agrikb import Measured, WorldModel
+from agrikb.kb.association import Detection, ScanSettings, absorb_scan
+from agrikb.kb.namespace import AGK
+from agrikb.kb.uncertainty import isotropic
 from agrikb.sim.scenario import Scenario, load_scenario, run_scenario
 from agrikb.skills.library import SKILL, SkillLibrary
 
@@ -55,6 +58,7 @@ from .world import (
 # a detection of a generated truss writes; the values only need to be finite.
 ROBOT_STEM = (2.0, 4.0, 0.0)
 DETECTED = (0.4, 0.1, 0.9)
+SCAN_DETECTIONS = 20
 STARTED = time.monotonic()
 MARGIN = 10.0  # seconds kept at the end of the budget to write the figures and exit
 FLOOR_INNER = 200  # the floor's operations take microseconds: each timing is of this many calls
@@ -128,6 +132,58 @@ def absorb(world: WorldModel, target: str, vector: tuple[float, float, float]) -
         execution = world.record_execution(SKILL.look, target, "robot", instruments=["camera"])
         world.set_relation("robot", target, vector, Measured(execution))
     world.ensure_inferred()
+
+
+def scan_detections(world: WorldModel, plant: int, n: int, rng: np.random.Generator) -> list[Detection]:
+    """``n`` anonymous detections of a scan around generated plant ``plant``'s stem, whose relation
+    with the robot is known: every truss, peduncle and leaf of the plant where the world model
+    believes it (a few millimetres off), and as many new trusses beside the plant as make ``n``."""
+    stem = f"stem-p{plant}"
+    base = world.relation("robot", stem)
+    assert base is not None and base.vector is not None
+    seen: list[tuple[str, np.ndarray]] = []
+    for organ in world.neighbours(stem, "topographic", excluding=["robot"]):
+        hop = world.relation(stem, organ)
+        assert hop is not None and hop.vector is not None
+        seen.append((organ, base.vector + hop.vector))
+        for truss in world.neighbours(organ, "topographic", excluding=["robot", stem]):
+            far = world.relation(organ, truss)
+            assert far is not None and far.vector is not None
+            seen.append((truss, base.vector + hop.vector + far.vector))
+    kinds = {"truss": AGK.Truss, "peduncle": AGK.Peduncle, "leaf": AGK.Leaf}
+    out = [Detection(kinds[name.split("-", 1)[0]], v + rng.normal(0, 0.003, 3), isotropic(0.005))
+           for name, v in seen[:n]]
+    while len(out) < n:  # trusses nobody listed, each well apart from the others
+        k = len(out)
+        out.append(Detection(AGK.Truss, base.vector + np.array([0.6 + 0.5 * k, -0.4, 1.0 + 0.1 * k]), isotropic(0.005)))
+    return out
+
+
+def scan(world: WorldModel, plant: int, settings: ScanSettings, detections: list[Detection]) -> None:
+    """One scan absorbed as query step C writes it: the execution, every detection associated with
+    what is known within two hops of the stem or made new, in one transaction, then its inference."""
+    with world.transaction():
+        execution = world.record_execution(SKILL.scan, f"stem-p{plant}", "robot", instruments=["camera"])
+        absorb_scan(world, "robot", f"stem-p{plant}", detections, execution, settings)
+    world.ensure_inferred()
+
+
+def scans(world: WorldModel, figures: Figures, prefix: str, plants: int, repeat: int, warmup: int = 1) -> None:
+    """Scans of 20 detections, each around another plant (the robot has seen its stem), absorbed
+    with their inference: the median and the worst of ``repeat``."""
+    library = SkillLibrary.load([SCENARIOS / "extensions" / "scan.ttl"])
+    settings = library.skill("scan").scan
+    assert settings is not None
+    rng = np.random.default_rng(0)
+    chosen = [(j * plants) // (repeat + warmup) for j in range(repeat + warmup)]
+    times = []
+    for k, plant in enumerate(chosen):
+        absorb(world, f"stem-p{plant}", ROBOT_STEM)
+        found = scan_detections(world, plant, SCAN_DETECTIONS, rng)
+        took = seconds(lambda: scan(world, plant, settings, found))  # noqa: B023 - called at once
+        if k >= warmup:
+            times.append(took * 1000)
+    figures.put(**{f"{prefix}scan_ms": statistics.median(times), f"{prefix}scan_max_ms": max(times)})
 
 
 def cut(world: WorldModel, truss: str) -> None:
@@ -278,6 +334,8 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
         floor_figures(floor, figures, n, args.repeat)
         figures.put(queries=queries.measure(world, args.repeat))
         say(n, f"queries: {len(figures['queries'])} measured")
+        scans(world, figures, "", n, args.repeat)
+        say(n, f"scan of {SCAN_DETECTIONS} {figures['scan_ms']:.2f} ms (worst {figures['scan_max_ms']:.2f} ms)")
         cuts(world, figures, "", n, args.repeat)
         say(n, f"cut {figures['retract_ms']:.2f} ms")
         world.close()

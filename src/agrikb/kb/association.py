@@ -115,12 +115,13 @@ def assign(detections: Sequence[Detection], candidates: Sequence[Candidate], gat
 
     Each detection is either one candidate within ``gate`` (squared Mahalanobis distance) or a new
     object, which costs ``gate``; the optimal assignment (:func:`scipy.optimize.linear_sum_assignment`)
-    minimises the total. A detection assigned a candidate is :attr:`Kind.AMBIGUOUS` when the best
-    assignment without that pairing costs less than ``margin`` more (another candidate within the
-    gate would do almost as well, or another detection could take the candidate), and so is the
-    detection that takes the candidate then; it keeps at most ``max_hypotheses`` weighted
-    hypotheses (likelihoods, normalised) among the candidates within its gate. The verdicts do not
-    depend on the order of the detections or of the candidates."""
+    minimises the total. Wherever pairing a detection with another candidate within its gate costs
+    less than ``margin`` more in the best assignment that makes that pairing, the pairing is in
+    doubt: that detection is :attr:`Kind.AMBIGUOUS` (another candidate would do almost as well), and
+    so is the detection the best assignment gave the candidate (two detections for one candidate).
+    An ambiguous detection keeps at most ``max_hypotheses`` weighted hypotheses (likelihoods,
+    normalised) among the candidates in doubt. The verdicts do not depend on the order of the
+    detections or of the candidates."""
     if max_hypotheses < 1:
         raise IntegrityError(f"agk:maxHypotheses must be 1 or more, got {max_hypotheses}")
     n, m = len(detections), len(candidates)
@@ -138,20 +139,21 @@ def assign(detections: Sequence[Detection], candidates: Sequence[Candidate], gat
         return float(c[rows, cols].sum()), {int(r): int(k) for r, k in zip(rows, cols, strict=True)}
 
     total, best = solve(cost)
+    holder = {j: i for i, j in best.items() if j < m}
     options: dict[int, set[int]] = {}
-    for i, j in best.items():
-        if j >= m:
+    for k, j in zip(*np.nonzero(gated), strict=True):
+        k, j = int(k), int(j)
+        if best[k] == j:
             continue
-        forbidden = cost.copy()
-        forbidden[i, j] = big * 10
-        alt_total, alt = solve(forbidden)
-        if alt_total - total < margin:
-            options.setdefault(i, set()).add(j)
-            if alt[i] < m and gated[i, alt[i]]:
-                options[i].add(alt[i])
-            for k, jk in alt.items():
-                if jk == j and k != i and gated[k, j]:
-                    options.setdefault(k, set()).add(j)
+        forced = cost.copy()  # the best assignment that pairs detection k with candidate j
+        forced[k, :], forced[:, j] = big * 10, big * 10
+        forced[k, j] = cost[k, j]
+        if solve(forced)[0] - total < margin:
+            options.setdefault(k, set()).add(j)
+            if best[k] < m:
+                options[k].add(best[k])
+            if j in holder:
+                options.setdefault(holder[j], set()).update({j})
     out = []
     for i in range(n):
         j = best[i]
@@ -271,7 +273,10 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
         for a, b in zip(chain, chain[1:], strict=False):
             v, c = seen[(a, b)]
             vec, cov = vec + v, cov + c
-        own = world.relation(robot, name) if name != target else None
+        me, it = world.iri(robot), world.iri(name)
+        asserted = world.graph(ASSERTED)
+        knows = name != target and ((me, AGK.locates, it) in asserted or (it, AGK.locates, me) in asserted)
+        own = world.relation(robot, name) if knows else None
         if own is not None and own.vector is not None and own.covariance is not None and (
                 uncertainty.uncertainty(own.covariance) < uncertainty.uncertainty(cov)):
             vec, cov = own.vector, own.covariance
@@ -284,11 +289,20 @@ def _double(v: float) -> Literal:
 
 
 def _free_name(world: WorldModel, cls: URIRef, taken: set[str]) -> str:
+    """``truss-N`` for a new truss: the first N after the last in use (names are given in order, so
+    the last is found by doubling, then halving: a few lookups however many were found before)."""
     stem = (cls.fragment or str(cls).rsplit("/", 1)[-1]).lower() or "object"
-    n = 1
-    while f"{stem}-{n}" in taken or world.has_object(f"{stem}-{n}"):
-        n += 1
-    return f"{stem}-{n}"
+
+    def used(n: int) -> bool:
+        return f"{stem}-{n}" in taken or world.has_object(f"{stem}-{n}")
+
+    low, high = 0, 1  # used(low) (or low is 0); the search ends at the first unused after it
+    while used(high):
+        low, high = high, high * 2
+    while high - low > 1:
+        mid = (low + high) // 2
+        low, high = (mid, high) if used(mid) else (low, mid)
+    return f"{stem}-{high}"
 
 
 def _wholes(world: WorldModel, name: str) -> list[str]:

@@ -84,14 +84,17 @@ def extract(store: Store, nodes: Iterable[Node]) -> Graph:
 
 
 def check(store: Store, nodes: Iterable[Node] | None = None, *, with_pyshacl: bool = False) -> Report:
-    """Check the integrity of the world model in ``store``, for ``nodes`` only (or everything). The
-    whole world is checked by the shapes' plain checks (:func:`compiled`) on an Oxigraph store when
-    they compile (much faster than pyshacl; ``python -m bench`` measures both), by pyshacl otherwise
-    or when asked."""
+    """Check the integrity of the world model in ``store``, for ``nodes`` only (or everything), by the
+    shapes' plain checks (:func:`compiled`) on an Oxigraph store when they compile (much faster than
+    pyshacl; ``python -m bench`` measures both, and the tests hold the two to the same judgements),
+    by pyshacl otherwise or when asked."""
     checks = compiled()
     engine = getattr(store, "oxigraph", None)
     if nodes is None and checks is not None and engine is not None and not with_pyshacl:
         return _check_whole(engine, checks)
+    if nodes is not None and checks is not None and engine is not None and not with_pyshacl:
+        return _check_focus(engine, checks, [to_oxigraph(n) for n in sorted({n for n in nodes
+                                                                               if isinstance(n, URIRef)})])
     if nodes is None:
         g = Graph()
         for name in (GRAPH.ontology, GRAPH.asserted, GRAPH.inferred):
@@ -328,12 +331,13 @@ def failures_of_selects(checks: Sequence[ShapeCheck], focus: set[Any],
     return sorted(failures)
 
 
-def _check_whole(engine: Any, checks: Sequence[ShapeCheck]) -> Report:
-    """The whole world against the plain checks: the data graph pyshacl would be given (ontology,
-    asserted and inferred statements), every node in it a candidate focus node."""
+def _reader(engine: Any) -> tuple[Callable[[Any, Any], list[Any]], Callable[[Any], frozenset[Any]]]:
+    """``objects(node, predicate)`` and ``classes(node)`` (superclasses included) over what
+    pyshacl would be given: the ontology, the asserted and the inferred statements."""
     graphs = [to_oxigraph(g) for g in (GRAPH.ontology, GRAPH.asserted, GRAPH.inferred)]
-    subclass = to_oxigraph(RDFS.subClassOf)
+    subclass, rdf_type = to_oxigraph(RDFS.subClassOf), to_oxigraph(RDF.type)
     supers: dict[Any, frozenset[Any]] = {}
+    known: dict[Any, frozenset[Any]] = {}
 
     def objects(s: Any, p: Any) -> list[Any]:
         return list(dict.fromkeys(q.object for g in graphs for q in engine.quads_for_pattern(s, p, None, g)))
@@ -344,10 +348,6 @@ def _check_whole(engine: Any, checks: Sequence[ShapeCheck]) -> Report:
             found = supers[cls] = superclasses(cls, lambda c: objects(c, subclass))
         return found
 
-    rdf_type = to_oxigraph(RDF.type)
-
-    known: dict[Any, frozenset[Any]] = {}
-
     def classes(node: Any) -> frozenset[Any]:
         # Once a node: a hub (the greenhouse, that every organ is part of) is slow to look up.
         found = known.get(node)
@@ -355,6 +355,87 @@ def _check_whole(engine: Any, checks: Sequence[ShapeCheck]) -> Report:
             found = known[node] = frozenset().union(*(above(t) for t in objects(node, rdf_type)))
         return found
 
+    return objects, classes
+
+
+def _check_focus(engine: Any, checks: Sequence[ShapeCheck], focus: Sequence[Any]) -> Report:
+    """The ``focus`` nodes against the plain checks, judged on what :func:`extract` would give
+    pyshacl: the nodes' asserted statements, the types (asserted and inferred) of what they point
+    to, a node's own inferred types only while it has an asserted one (those of a deleted node are
+    stale), the class hierarchy of the ontology and the world files. Each SPARQL select is asked,
+    with ``?this`` bound to each focus node it targets, of that node's asserted statements and its
+    part-whole ancestors' (the pending writes of a transaction included), as :func:`extract` has
+    them."""
+    asserted, inferred, ontology = (to_oxigraph(g) for g in (GRAPH.asserted, GRAPH.inferred, GRAPH.ontology))
+    subclass, rdf_type = to_oxigraph(RDFS.subClassOf), to_oxigraph(RDF.type)
+
+    def objects(s: Any, p: Any) -> list[Any]:
+        return list(dict.fromkeys(q.object for q in engine.quads_for_pattern(s, p, None, asserted)))
+
+    def in_graphs(s: Any, p: Any, graphs: Sequence[Any]) -> list[Any]:
+        return [q.object for g in graphs for q in engine.quads_for_pattern(s, p, None, g)]
+
+    pointed = {q.object for n in focus for q in engine.quads_for_pattern(n, None, None, asserted)
+               if isinstance(q.object, ox.NamedNode)}
+    supers: dict[Any, frozenset[Any]] = {}
+    known: dict[Any, frozenset[Any]] = {}
+
+    def above(cls: Any) -> frozenset[Any]:
+        found = supers.get(cls)
+        if found is None:
+            found = supers[cls] = superclasses(cls, lambda c: in_graphs(c, subclass, (ontology, asserted)))
+        return found
+
+    def classes(node: Any) -> frozenset[Any]:
+        found = known.get(node)
+        if found is None:
+            own = in_graphs(node, rdf_type, (asserted,))
+            types = own + in_graphs(node, rdf_type, (ontology,))
+            if own or node in pointed:
+                types += in_graphs(node, rdf_type, (inferred,))
+            found = known[node] = frozenset().union(*(above(t) for t in types))
+        return found
+
+    failures = check_facts(checks, focus, objects, classes)
+    part_of, has_part = to_oxigraph(AGK.partOf), to_oxigraph(AGK.hasPart)
+    around: dict[Any, list[Any]] = {}
+    for shape in checks:
+        for text, message, _ in shape.selects:
+            for node in focus:
+                if not (node in shape.nodes or classes(node) & shape.classes
+                        or any(objects(node, p) for p in shape.subjects_of)):
+                    continue
+                # What extract() gives pyshacl of the node's surroundings: its part-whole ancestry
+                # (a scratch store of it: Oxigraph walks a path over the whole graph it is given).
+                scratch, todo, seen = ox.Store(), [node], set()
+                while todo:
+                    here = todo.pop()
+                    if here in seen:
+                        continue
+                    seen.add(here)
+                    found = around.get(here)
+                    if found is None:  # each node's once a check: the greenhouse is slow to look up
+                        found = around[here] = [*engine.quads_for_pattern(here, None, None, asserted),
+                                                *engine.quads_for_pattern(None, has_part, here, asserted)]
+                    for q in found:
+                        scratch.add(ox.Quad(q.subject, q.predicate, q.object))
+                        if q.predicate == part_of:
+                            todo.append(q.object)
+                        elif q.predicate == has_part and q.object == here:
+                            todo.append(q.subject)
+                rows = scratch.query(text, substitutions={ox.Variable("this"): node})
+                if not isinstance(rows, ox.QuerySolutions):
+                    raise InputError(f"integrity shapes: sh:select must be a SELECT query, got {text!r}")
+                if any(True for _ in rows):
+                    failures.append(f"{node.value}: {message}")
+    return Report(not failures, tuple(sorted(set(failures))))
+
+
+def _check_whole(engine: Any, checks: Sequence[ShapeCheck]) -> Report:
+    """The whole world against the plain checks: the data graph pyshacl would be given (ontology,
+    asserted and inferred statements), every node in it a candidate focus node."""
+    graphs = [to_oxigraph(g) for g in (GRAPH.ontology, GRAPH.asserted, GRAPH.inferred)]
+    objects, classes = _reader(engine)
     focus = {q.subject for g in graphs for q in engine.quads_for_pattern(None, None, None, g)}
     failures = check_facts(checks, focus, objects, classes)
     failures += failures_of_selects(checks, focus, lambda p: (

@@ -70,6 +70,7 @@ class MemoryStore:
 
     def __init__(self) -> None:
         self._ds = Dataset(default_union=True)
+        self._graphs: dict[URIRef, Graph] = {}
         self._journal: list[tuple[str, URIRef, Triple]] | None = None
         self._prepared: dict[str, Query] = {}
         self._owner: str | None = None
@@ -83,7 +84,10 @@ class MemoryStore:
         return self._journal is not None
 
     def graph(self, name: URIRef) -> Graph:
-        return self._ds.graph(name)
+        found = self._graphs.get(name)
+        if found is None or found.store is not self._ds.store:  # one view of each graph, made once
+            found = self._graphs[name] = self._ds.graph(name)
+        return found
 
     def triples(self, names: Iterable[URIRef], pattern: Pattern
                 ) -> Iterator[Triple]:

@@ -91,6 +91,14 @@ def triples(value: URIRef, covariance: np.ndarray) -> list[Triple]:
             for p, i, j in COMPONENTS]
 
 
+def as_stored(covariance: np.ndarray) -> np.ndarray:
+    """``covariance`` as :func:`read` gives it back once :func:`triples` has written it."""
+    m = np.zeros((3, 3))
+    for _, i, j in COMPONENTS:
+        m[i, j] = m[j, i] = float(f"{float(covariance[i, j]):.15g}")
+    return m
+
+
 def read(graph: Graph, value: Node) -> np.ndarray | None:
     """The covariance ``graph`` gives ``value`` (its six components, or its ``agk:sigma``), if any."""
     parts = [term for p, _, _ in COMPONENTS if (term := graph.value(value, p)) is not None]

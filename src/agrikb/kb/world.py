@@ -183,6 +183,8 @@ class WorldModel:
         self._removed: list[Triple] = []  # taken out since the last inference; retracted incrementally
         self._depth = 0
         self._priors: dict[OriginKind, np.ndarray] = {}
+        self._drift: dict[URIRef, float] | None = None  # agk:driftRate by class, read when first needed
+        self._drift_of: dict[Node, float] = {}  # by asserted type of an object
         for prefix, ns in (("agk", str(AGK)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
         if len(self.store.graph(ONTOLOGY)) == 0:
@@ -222,6 +224,7 @@ class WorldModel:
                 self._check_written()
         except BaseException:
             self._stale = True
+            self._forget_schema()
             raise
         finally:
             self._depth -= 1
@@ -241,6 +244,7 @@ class WorldModel:
         changed = self.store.refresh()
         if changed:
             self._stale = True
+            self._forget_schema()
         return changed
 
     @property
@@ -256,6 +260,7 @@ class WorldModel:
         """Have the next inference compute the closure from scratch (say, after the asserted graph was
         replaced wholesale)."""
         self._stale = True
+        self._forget_schema()
 
     def mark_inferred(self) -> None:
         """Declare the inferred graph up to date with the asserted facts, nothing pending: for a writer
@@ -265,6 +270,9 @@ class WorldModel:
     def note_asserted(self, added: Iterable[Triple] = (), removed: Iterable[Triple] = ()) -> None:
         """Tell the world model of statements added to or removed from its asserted graph directly on
         its store, around its checks: the next inference absorbs and retracts them."""
+        added, removed = list(added), list(removed)
+        if any(t[1] in (AGK.driftRate, RDFS.subClassOf) for t in (*added, *removed)):
+            self._forget_schema()
         if self._stale:
             return
         self._added.extend(structural(added))
@@ -293,6 +301,7 @@ class WorldModel:
         """Forget every object, relation and value (the ontology stays)."""
         self.store.clear()
         self._stale = True
+        self._forget_schema()
 
     def close(self) -> None:
         """Release the store (a disk store can then be opened by another process)."""
@@ -403,6 +412,8 @@ class WorldModel:
 
     def _part_path(self, start: Node, goal: Node) -> bool:
         g = self.graph(ASSERTED)
+        if (None, AGK.partOf, goal) not in g and (goal, AGK.hasPart, None) not in g:
+            return False  # nothing is a part of goal: no chain of wholes leads down to it
         return reaches(start, goal, lambda n: [*g.objects(n, AGK.partOf), *g.subjects(AGK.hasPart, n)])
 
     def parts(self, whole: str) -> list[str]:
@@ -478,12 +489,24 @@ class WorldModel:
     def drift_rate(self, obj: URIRef) -> float:
         """How fast ``obj`` moves or grows by itself (metres of standard deviation per hour): the
         largest ``agk:driftRate`` of its classes, 0 if none declares one."""
-        rates = uncertainty.drift_rates([self.graph(ASSERTED), self.graph(ONTOLOGY)])
-        if not rates:
+        if self._drift is None:
+            self._drift = uncertainty.drift_rates([self.graph(ASSERTED), self.graph(ONTOLOGY)])
+            self._drift_of.clear()
+        if not self._drift:
             return 0.0
-        types = list(self.graph(ASSERTED).objects(obj, RDF.type))
-        return max((rate for cls, rate in rates.items() if any(self.is_subclass(t, cls) for t in types)),
-                   default=0.0)
+        rate = 0.0
+        for t in self.graph(ASSERTED).objects(obj, RDF.type):
+            found = self._drift_of.get(t)
+            if found is None:
+                found = self._drift_of[t] = max(
+                    (r for cls, r in self._drift.items() if self.is_subclass(t, cls)), default=0.0)
+            rate = max(rate, found)
+        return rate
+
+    def _forget_schema(self) -> None:
+        """Forget what was read of the classes and their drift rates (the schema may have changed)."""
+        self._drift = None
+        self._drift_of.clear()
 
     def _aged(self, covariance: np.ndarray, value: URIRef, ends: tuple[URIRef, URIRef]) -> np.ndarray:
         rate = sum(self.drift_rate(e) for e in ends)
@@ -562,19 +585,29 @@ class WorldModel:
         if s == t:
             raise IntegrityError(f"a topographic relation from {source!r} to itself is meaningless")
         self._check_origin(origin)
-        existing = self.relation(source, target, "topographic")
+        return self._write_relation(source, target, vec, origin, cov, self.relation(source, target, "topographic"),
+                                    frame)
+
+    def _write_relation(self, source: str, target: str, vec: np.ndarray, origin: Origin, cov: np.ndarray | None,
+                        existing: Relation | None, frame: URIRef = AGK.WorldFrame) -> Relation:
+        """:meth:`set_relation` once checked, ``existing`` the relation as it is (None: there is
+        none); the relation as it is now, as :meth:`relation` would read it."""
         with self.transaction():
             if existing is None:
+                s, t = self.iri(source), self.iri(target)
                 rel = relation_iri(RelationKind.TOPOGRAPHIC, source, target)
                 self._write(ASSERTED, [(rel, RDF.type, AGK.TopographicRelation), (rel, AGK.source, s),
                                        (rel, AGK.target, t), (rel, AGK.inFrame, frame),
                                        (s, AGK.locates, t)])
-                stored = vec
+                reverse = False
             else:
-                rel = existing.iri
-                stored = -vec if existing.stored_reversed else vec
-            self.record_value(rel, stored, origin, cov)
-        return self._stored(source, target, "topographic")
+                rel, reverse = existing.iri, existing.stored_reversed
+            value = self.record_value(rel, -vec if reverse else vec, origin, cov)
+        kind = provenance.ORIGIN_NAME[provenance.ORIGIN_CLASS[type(origin)]]
+        return Relation(iri=rel, kind=RelationKind.TOPOGRAPHIC, source=source, target=target, vector=vec.copy(),
+                        model=existing.model if existing is not None else None, origin=kind, value=value,
+                        stored_reversed=reverse,
+                        covariance=uncertainty.as_stored(cov) if cov is not None else self.prior_covariance(kind))
 
     def record_value(self, relation: URIRef, vector: np.ndarray | None, origin: Origin,
                      covariance: np.ndarray | None = None) -> URIRef:
@@ -585,24 +618,29 @@ class WorldModel:
         IRI. The methods that write relations call it; so do the world-file loaders."""
         g = self.graph(ASSERTED)
         with self.transaction():
-            if vector is not None:
-                self._write_vector(relation, vector, covariance if covariance is not None else self.prior_covariance(
-                    provenance.ORIGIN_NAME[provenance.ORIGIN_CLASS[type(origin)]]))
             previous = optional_iri(g.value(relation, AGK.currentValue), "a relation's current value")
+            removed: list[Triple] = []
+            added: list[Triple] = []
+            if vector is not None:
+                removed += [t for t in g.triples((relation, None, None)) if t[1] in CURRENT_TERMS]
+                added += current_triples(relation, vector, covariance if covariance is not None else
+                                         self.prior_covariance(provenance.ORIGIN_NAME[provenance.ORIGIN_CLASS[
+                                             type(origin)]]))
             revision = 1
-            if previous is not None:
-                n = self.graph(PROVENANCE).value(previous, AGK.revision)
-                revision = int(as_literal(n, f"the revision of {previous}")) + 1 if n is not None else 2
-                self._unwrite(ASSERTED, [(relation, AGK.currentValue, previous)])
             prov = self.graph(PROVENANCE)
+            if previous is not None:
+                n = prov.value(previous, AGK.revision)
+                revision = int(as_literal(n, f"the revision of {previous}")) + 1 if n is not None else 2
+                removed.append((relation, AGK.currentValue, previous))
             revision, iri = free_value_iri(str(relation), revision, self.writer,
                                            lambda v: (URIRef(v), None, None) in prov)
             value = URIRef(iri)
-            self._write(ASSERTED, [(relation, AGK.currentValue, value)])
+            if removed:
+                self._unwrite(ASSERTED, removed)
+            self._write(ASSERTED, [*added, (relation, AGK.currentValue, value)])
             self._write(PROVENANCE, provenance.value_triples(
-                value, relation, revision, vector, origin, previous, self.clock(), self.robot_of))
-            if covariance is not None:
-                self._write(PROVENANCE, uncertainty.triples(value, covariance))
+                value, relation, revision, vector, origin, previous, self.clock(), self.robot_of)
+                + (uncertainty.triples(value, covariance) if covariance is not None else []))
         return value
 
     def observe(self, source: str, target: str, vector: Sequence[float] | np.ndarray, origin: Origin, *,
@@ -620,34 +658,37 @@ class WorldModel:
         kind = provenance.ORIGIN_NAME[provenance.ORIGIN_CLASS[type(origin)]]
         cov = (self.prior_covariance(kind) if covariance is None
                else uncertainty.as_covariance(covariance, f"covariance of {source!r} -> {target!r}"))
+        if self.iri(source) == self.iri(target):
+            raise IntegrityError(f"a topographic relation from {source!r} to itself is meaningless")
+        self._check_origin(origin)
         belief = self.relation(source, target)
         if belief is None or belief.vector is None or belief.covariance is None or belief.value is None:
-            rel = self.set_relation(source, target, vec, origin, covariance=cov)
+            rel = self._write_relation(source, target, vec, origin, cov, belief)
             assert rel.value is not None
             return Observation(rel, rel.value, Fusion.NEW)
         policy = uncertainty.fusion_policy([self.graph(ASSERTED), self.graph(ONTOLOGY)])
         distance2 = uncertainty.mahalanobis2(belief.vector, belief.covariance, vec, cov)
         execution = origin.execution if isinstance(origin, Measured | Derived) else None
         with self.transaction():
+            flip = -1.0 if belief.stored_reversed else 1.0  # values are stored source to target
             if distance2 <= policy.gate:
-                estimate = self.set_relation(source, target, vec, origin, covariance=cov).value
-                assert estimate is not None
+                estimate = self.record_value(belief.iri, flip * vec, origin, cov)
                 fused, fused_cov = uncertainty.fuse([(belief.vector, belief.covariance), (vec, cov)])
                 robot = self.robot_of(execution) if execution is not None else None
-                rel = self.set_relation(source, target, fused, Derived(
-                    sources=(belief.value, estimate), method="fusion", execution=execution, robot=robot),
-                    covariance=fused_cov)
+                rel = self._write_relation(source, target, fused, Derived(
+                    sources=(belief.value, estimate), method="fusion", execution=execution, robot=robot), fused_cov,
+                    belief)
                 return Observation(rel, estimate, Fusion.FUSED, distance2)
             old_class = provenance.ORIGIN_CLASS[type(origin)] if belief.origin is None else next(
                 c for c, k in provenance.ORIGIN_NAME.items() if k == belief.origin)
             won = policy.keeps_new(old_class, provenance.ORIGIN_CLASS[type(origin)])
             if won:
-                rel = self.set_relation(source, target, vec, origin, covariance=cov)
+                rel = self._write_relation(source, target, vec, origin, cov, belief)
                 assert rel.value is not None
                 estimate, kept, rejected = rel.value, rel.value, belief.value
             else:
                 rel = belief
-                estimate = self._record_aside(belief, -vec if belief.stored_reversed else vec, origin, cov)
+                estimate = self._record_aside(belief, flip * vec, origin, cov)
                 kept, rejected = belief.value, estimate
             conflict = URIRef(f"{estimate}/conflict")
             self._write(PROVENANCE, provenance.conflict_triples(conflict, belief.iri, kept, rejected, distance2,
@@ -726,8 +767,7 @@ class WorldModel:
         (``agk:distance``) and the sigma of ``covariance`` (``agk:currentSigma``) beside it, for the
         conditions on reach and accuracy to read."""
         g = self.graph(ASSERTED)
-        for p in CURRENT_TERMS:
-            self._unwrite(ASSERTED, list(g.triples((relation, p, None))))
+        self._unwrite(ASSERTED, [t for t in g.triples((relation, None, None)) if t[1] in CURRENT_TERMS])
         self._write(ASSERTED, current_triples(relation, vector, covariance))
 
     def _remove_twins(self, repair: Repair) -> None:

@@ -236,7 +236,12 @@ class Simulator:
         return ScanOutcome(True, sightings=tuple(sightings))
 
     def _in_view(self, axis: np.ndarray, view: FieldOfView) -> np.ndarray:
-        """A point drawn uniformly from the directions and ranges of the cone (a false detection)."""
+        """A point drawn uniformly from the directions and ranges of the cone (a false detection);
+        with no axis (the robot believes itself at the target), from the whole ball of its range."""
+        r = view.range * float(self._rng.random()) ** (1 / 3)
+        if float(np.linalg.norm(axis)) < 1e-9:
+            d = self._rng.normal(size=3)
+            return d / np.linalg.norm(d) * r
         u = axis / np.linalg.norm(axis)
         helper = np.array([1.0, 0, 0]) if abs(u[0]) < 0.9 else np.array([0, 1.0, 0])
         e1 = np.cross(u, helper)
@@ -246,7 +251,7 @@ class Simulator:
         c = 1 - self._rng.random() * (1 - cos_max)
         phi = self._rng.random() * 2 * np.pi
         d = c * u + np.sqrt(1 - c * c) * (np.cos(phi) * e1 + np.sin(phi) * e2)
-        return d * view.range * float(self._rng.random()) ** (1 / 3)
+        return d * r
 
     def act(self, skill: Skill, target: str, displacement: Sequence[float] | np.ndarray) -> Outcome:
         """Run an action skill: move the robot (and what it holds) by ``displacement`` unless the

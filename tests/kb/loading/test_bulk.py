@@ -8,6 +8,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from rdflib import URIRef
 
 from agrikb.errors import AgrikbError
 from agrikb.kb import integrity
@@ -231,6 +232,37 @@ def broken(damage: str) -> WorldModel:
 def test_the_whole_world_check_judges_as_pyshacl_does(damage: str) -> None:
     w = broken(damage)
     fast, reference = integrity.check(w.store), integrity.check(w.store, with_pyshacl=True)
+    assert fast == reference
+    assert fast.conforms == (damage == "none")
+
+
+@pytest.mark.parametrize("damage", ["none", "text x", "negative drift", "second name", "part of a frame", "part cycle",
+                                    "no source"])
+def test_the_check_of_what_a_write_touched_judges_as_pyshacl_does(damage: str) -> None:
+    w = broken(damage)
+    nodes = sorted({s for s, _, _ in w.graph(ASSERTED)}, key=str)
+    fast, reference = integrity.check(w.store, nodes), integrity.check(w.store, nodes, with_pyshacl=True)
+    assert fast == reference
+    assert fast.conforms == (damage == "none")
+
+
+def test_a_relation_deleted_before_inference_is_judged_as_pyshacl_judges_it() -> None:
+    w = world_after(THESIS, False)
+    w.ensure_inferred()
+    rel = w.relation("truss", "peduncle", "topological")
+    assert rel is not None
+    gone = list(w.graph(ASSERTED).triples((rel.iri, None, None)))
+    w.store.remove(ASSERTED, gone)  # its inferred types stay until the next inference
+    nodes = [rel.iri, w.iri("truss"), w.iri("peduncle")]
+    fast, reference = integrity.check(w.store, nodes), integrity.check(w.store, nodes, with_pyshacl=True)
+    assert fast == reference and fast.conforms
+
+
+def test_the_check_of_what_a_write_touched_judges_as_pyshacl_does_on_the_ontology_nodes(damage: str = "none") -> None:
+    w = broken(damage)
+    nodes = sorted({s for s, _, _ in w.graph(ASSERTED)} | {o for _, _, o in w.graph(ASSERTED)
+                                                             if isinstance(o, URIRef)}, key=str)
+    fast, reference = integrity.check(w.store, nodes), integrity.check(w.store, nodes, with_pyshacl=True)
     assert fast == reference
     assert fast.conforms == (damage == "none")
 

@@ -393,3 +393,15 @@ def test_pddl_refuses_bad_input_with_one_message_and_writes_nothing(tmp_path: Pa
     assert err.count("\n") == 1 and str(scenario if case != "unwritable" else out) in err
     assert "Traceback" not in err
     assert not (tmp_path / "pddl").exists()
+
+
+def test_the_planner_leaves_the_working_directory_alone(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Fast Downward writes its translation to output.sas in the working directory: two robots
+    # planning in one directory would read each other's problems. Each solve runs in a directory
+    # of its own, so a working directory where that file cannot be written changes nothing.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "output.sas").mkdir()
+    sc = load_scenario(SCENARIOS / "planner-1-no-disturbance.toml")
+    result = run_scenario(sc, prepare(sc))
+    assert result.met is True, result.mismatches
+    assert [p.name for p in tmp_path.iterdir()] == ["output.sas"]

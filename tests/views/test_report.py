@@ -24,6 +24,7 @@ from agrikb.cli import main, open_world
 from agrikb.sim.scenario import load_scenario, run_scenario
 from agrikb.views import drawing
 
+from ..data import SCENARIOS
 from ..test_cli import THESIS, TRACES
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -223,6 +224,43 @@ def test_scene_is_labelled_and_has_a_legend() -> None:
     for d in sc.disturbances:
         assert any(d["name"] in entry and all(k in entry for k in d["kinds"]) for entry in legend), d["name"]
     assert fig.axes[0].get_xlabel() == "x [m]" and fig.axes[0].get_zlabel() == "z [m]"
+
+
+def _gids(fig: object, gid: str) -> list:
+    ax = fig.axes[0]  # type: ignore[attr-defined]
+    return [a for a in (*ax.lines, *ax.collections) if a.get_gid() == gid]
+
+
+def test_the_scene_draws_each_belief_with_its_uncertainty_at_two_sigma() -> None:
+    sc = load_scenario(SCENARIOS / "uncertainty-coarse-to-fine.toml")
+    res = run_scenario(sc)
+    fig = drawing.scene_figure(res.world, res.simulator, res.run.steps, sc.title)
+    believed = drawing.beliefs(res.world, res.simulator, res.run.steps)
+    assert believed and all(b.covariance is not None for b in believed)
+    assert len(_gids(fig, "uncertainty")) == 3 * len([b for b in believed if np.linalg.norm(b.vector) > 1e-9])
+    # The ring of a belief is 2 sigma from its tip along its principal axes.
+    b = next(b for b in believed if b.origin == "derived")
+    ring = drawing.ellipsoid_rings(b.anchor + b.vector, b.covariance)[0]
+    radius = np.linalg.norm(ring - (b.anchor + b.vector), axis=1).max()
+    assert radius == pytest.approx(2 * np.sqrt(np.linalg.eigvalsh(b.covariance).max()), rel=1e-3)
+    assert any("2 sigma" in t.get_text() for t in fig.legends[0].get_texts())
+
+
+def test_the_scene_marks_what_a_scan_found_and_the_detections_still_undecided() -> None:
+    sc = load_scenario(SCENARIOS / "uncertainty-discovery.toml")
+    res = run_scenario(sc)
+    fig = drawing.scene_figure(res.world, res.simulator, res.run.steps, sc.title)
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert "truss-1 (found, step 3)" in texts and "truss-2 (found, step 3)" in texts
+    assert len(_gids(fig, "discovered")) == 2 and not _gids(fig, "hypothesis")
+    sc = load_scenario(SCENARIOS / "uncertainty-ambiguity.toml")
+    sc.max_steps = 3  # stopped after the first scan: its detection is still undecided
+    res = run_scenario(sc)
+    fig = drawing.scene_figure(res.world, res.simulator, res.run.steps, sc.title)
+    lines = _gids(fig, "hypothesis")
+    assert len(lines) == 1 + 2, "the detection and a line to each of its two candidates"
+    weights = [float(t.get_text()) for t in fig.axes[0].texts if t.get_text().startswith("0.")]
+    assert len(weights) == 2 and sum(weights) == pytest.approx(1.0, abs=0.01)
 
 
 def test_png_keeps_the_legend_colours_exact(tmp_path: Path) -> None:

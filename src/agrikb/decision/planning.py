@@ -22,7 +22,9 @@ STRIPS) cannot; docs/design.md gives the measurements.
 
 from __future__ import annotations
 
+import contextlib
 import re
+import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -385,7 +387,11 @@ def solve(compiled: Compiled, engine: str = ENGINE) -> list[PlannedStep] | None:
     backs: list[Callable[..., Any]] = []  # the compilations' ways back, from the original problem on
     if engine == "pyperplan":
         problem, backs = _strips(compiled)
-    with compiled.environment.factory.OneshotPlanner(name=engine) as planner:
+    # Fast Downward's driver writes its translator's output (output.sas) into the working directory:
+    # two planners started in one directory (robots of a fleet on one machine) would read each
+    # other's problems. Each solve runs in a directory of its own.
+    with tempfile.TemporaryDirectory(prefix="agrikb-plan-") as scratch, contextlib.chdir(scratch), \
+            compiled.environment.factory.OneshotPlanner(name=engine) as planner:
         result = planner.solve(problem)
     if result.status.name not in SOLVED:
         return None

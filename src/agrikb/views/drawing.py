@@ -47,6 +47,7 @@ CATEGORY_STYLE = {  # node colour and marker per kind of object
     "other": ("#17becf", "^"),
 }
 ROUTE_COLOUR, BLOCKED_COLOUR = "#000000", "#d62728"
+HYPOTHESIS_COLOUR = "#b15928"  # an undecided detection and its candidates
 PART_COLOUR, CONNECTION_COLOUR, PHYSICAL_COLOUR = "#7f7f7f", "#8c564b", "#000000"
 
 
@@ -145,6 +146,25 @@ class Belief:
     vector: np.ndarray
     origin: str
     step: int | None  # the query step that wrote it; None for prior knowledge
+    covariance: np.ndarray | None = None  # of the value, world axes, m^2
+
+
+#: How many standard deviations a belief's drawn uncertainty spans.
+SIGMAS = 2.0
+
+
+def ellipsoid_rings(centre: np.ndarray, covariance: np.ndarray, sigmas: float = SIGMAS,
+                    points: int = 48) -> list[np.ndarray]:
+    """Three rings (``points`` x 3 arrays) outlining the ellipsoid of ``covariance`` at ``sigmas``
+    standard deviations around ``centre``: one in each plane of two of its principal axes."""
+    values, vectors = np.linalg.eigh((covariance + covariance.T) / 2)
+    radii = sigmas * np.sqrt(np.clip(values, 0.0, None))
+    t = np.linspace(0.0, 2 * np.pi, points)
+    rings = []
+    for i, j in ((0, 1), (1, 2), (0, 2)):
+        ring = (np.outer(np.cos(t), vectors[:, i] * radii[i]) + np.outer(np.sin(t), vectors[:, j] * radii[j]))
+        rings.append(centre + ring)
+    return rings
 
 
 def crossing_point(d: Disturbance, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
@@ -183,7 +203,8 @@ def beliefs(world: WorldModel, simulator: Simulator, steps: Sequence[Step]) -> l
         oldest = world.values(rel.source, rel.target)[-1]
         anchor = simulator.start if rel.source == simulator.robot else simulator.positions.get(rel.source)
         if oldest.origin == "nominal" and oldest.vector is not None and anchor is not None:
-            out.append(Belief(rel.source, rel.target, np.array(anchor), oldest.vector, "nominal", None))
+            out.append(Belief(rel.source, rel.target, np.array(anchor), oldest.vector, "nominal", None,
+                              world.covariance_of(oldest.iri)))
     here = simulator.start.copy()
     moves = iter(simulator.moves)
     for s in steps:
@@ -192,10 +213,75 @@ def beliefs(world: WorldModel, simulator: Simulator, steps: Sequence[Step]) -> l
             if move is not None and move.success:
                 here = move.end.copy()
         if s.query == "C" and s.conclusion == "successful" and s.relation and s.vector is not None:
-            out.append(Belief(*s.relation, here.copy(), np.array(s.vector), "measured", s.step))
+            out.append(Belief(*s.relation, here.copy(), np.array(s.vector), "measured", s.step,
+                              np.array(s.covariance) if s.covariance is not None else None))
             if s.derived:
                 source, target = s.derived["relation"]
-                out.append(Belief(source, target, here.copy(), np.array(s.derived["vector"]), "derived", s.step))
+                cov = s.derived.get("covariance")
+                out.append(Belief(source, target, here.copy(), np.array(s.derived["vector"]), "derived", s.step,
+                                  np.array(cov) if cov is not None else None))
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Discovery:
+    """An object a scan made: where the robot believed it was when it found it (drawn from where the
+    robot truly stood), and the step."""
+
+    name: str
+    position: np.ndarray
+    covariance: np.ndarray | None
+    step: int
+
+
+@dataclass(frozen=True, eq=False)
+class OpenHypothesis:
+    """An ambiguous detection still undecided: where it was seen (its target's true position plus
+    its offset from the believed target) and its candidates with their weights."""
+
+    position: np.ndarray
+    candidates: tuple[tuple[str, float], ...]
+
+
+def discoveries(world: WorldModel, simulator: Simulator, steps: Sequence[Step]) -> list[Discovery]:
+    """The objects the run's scans made, each where its first (measured) value put it."""
+    out = []
+    here = simulator.start.copy()
+    moves = iter(simulator.moves)
+    for s in steps:
+        if s.query == "E":
+            move = next(moves, None)
+            if move is not None and move.success:
+                here = move.end.copy()
+        for name in (s.scan or {}).get("created", []):
+            first = world.values(simulator.robot, name)[-1] if world.has_object(name) else None
+            if first is not None and first.vector is not None:
+                out.append(Discovery(name, here + first.vector, world.covariance_of(first.iri), s.step))
+    return out
+
+
+def open_hypotheses(world: WorldModel, simulator: Simulator) -> list[OpenHypothesis]:
+    """Every ambiguous detection no later one has decided, with its weighted candidates."""
+    from rdflib import Literal
+
+    from ..kb.namespace import AGK
+    from ..kb.world import PROVENANCE
+
+    prov = world.graph(PROVENANCE)
+    by_detection: dict[Any, list[tuple[str, float]]] = {}
+    for h in world.hypotheses():
+        by_detection.setdefault(h.detection, []).append((h.candidate, h.weight))
+    out = []
+    for det, candidates in sorted(by_detection.items()):
+        target = prov.value(det, AGK.relativeTo)
+        parts = [prov.value(det, p) for p in (AGK.offsetX, AGK.offsetY, AGK.offsetZ)]
+        if target is None or not all(isinstance(p, Literal) for p in parts):
+            continue
+        anchor = simulator.positions.get(world.name(target))
+        if anchor is None:
+            continue
+        offset = np.array([float(p) for p in parts if isinstance(p, Literal)])
+        out.append(OpenHypothesis(anchor + offset, tuple(candidates)))
     return out
 
 
@@ -270,6 +356,29 @@ def scene_figure(world: WorldModel, simulator: Simulator, steps: Sequence[Step],
         mid = start + (0.55, 0.3, 0.75)[shifts % 3] * b.vector  # labels of parallel arrows apart
         when = f", step {b.step}" if b.step is not None else ""
         ax.text(*mid, f"{b.source}→{b.target}{when}", fontsize=7, color=colour)
+        if b.covariance is not None:  # where the target may be, at 2 sigma, around the arrow's tip
+            for ring in ellipsoid_rings(start + b.vector, b.covariance):
+                ax.plot(*ring.T, color=colour, linewidth=0.7, alpha=0.7, gid="uncertainty")
+
+    found = discoveries(world, simulator, steps)
+    for made in found:
+        ax.scatter(*made.position, color="white", marker="D", s=60, depthshade=False, edgecolors=ORIGIN_COLOURS.get(
+            "measured", "#333333"), linewidths=1.5, gid="discovered")
+        ax.text(*(made.position + [nudge, -nudge, -nudge]), f"{made.name} (found, step {made.step})", fontsize=8,
+                color=ORIGIN_COLOURS.get("measured", "#333333"))
+        if made.covariance is not None:
+            for ring in ellipsoid_rings(made.position, made.covariance):
+                ax.plot(*ring.T, color=ORIGIN_COLOURS.get("measured", "#333333"), linewidth=0.7, alpha=0.7,
+                        gid="uncertainty")
+    pending = open_hypotheses(world, simulator)
+    for h in pending:
+        ax.scatter(*h.position, color=HYPOTHESIS_COLOUR, marker="o", s=50, depthshade=False, gid="hypothesis")
+        for name, weight in h.candidates:
+            other = simulator.positions.get(name)
+            if other is not None:
+                ax.plot(*np.column_stack([h.position, other]), color=HYPOTHESIS_COLOUR, linewidth=1,
+                        linestyle=":", gid="hypothesis")
+                ax.text(*((h.position + other) / 2), f"{weight:.2f}", fontsize=7, color=HYPOTHESIS_COLOUR)
 
     waypoints = simulator.route()
     for leg in legs:
@@ -317,6 +426,14 @@ def scene_figure(world: WorldModel, simulator: Simulator, steps: Sequence[Step],
         handles.append(Line2D([], [], color=BLOCKED_COLOUR, linewidth=2.2, linestyle="--", marker="X",
                               label="blocked motion, stopped at ×"))
     handles += [Line2D([], [], color=c, linewidth=2, label=f"{o} relation value") for o, c in ORIGIN_COLOURS.items()]
+    if any(b.covariance is not None for b in believed):
+        handles.append(Line2D([], [], color="#555555", linewidth=0.7, label=f"its uncertainty ({SIGMAS:g} sigma)"))
+    if found:
+        handles.append(Line2D([], [], color="white", marker="D", markeredgecolor=ORIGIN_COLOURS.get("measured"),
+                              linestyle="", label="object a scan found"))
+    if pending:
+        handles.append(Line2D([], [], color=HYPOTHESIS_COLOUR, marker="o", linestyle=":",
+                              label="undecided detection: its candidates (weight)"))
     handles += [Patch(facecolor=colours[kind_names(d)], edgecolor=colours[kind_names(d)], alpha=0.5,
                       label=f"{kind_names(d)}:\n  {d.name}") for d in simulator.disturbances]
     cats = sorted({category(world, n) for n in simulator.positions if world.has_object(n)} | {"robot"})

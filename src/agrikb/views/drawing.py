@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import importlib
 import io
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -191,6 +191,18 @@ def route(simulator: Simulator, steps: Sequence[Step]) -> list[Leg]:
     return legs
 
 
+def standing(simulator: Simulator, steps: Sequence[Step]) -> Iterator[tuple[Step, np.ndarray]]:
+    """Each step with where the robot truly stood during it (after the motions of the steps before)."""
+    here = simulator.start.copy()
+    moves = iter(simulator.moves)
+    for s in steps:
+        if s.query == "E":
+            move = next(moves, None)
+            if move is not None and move.success:
+                here = move.end.copy()
+        yield s, here.copy()
+
+
 def beliefs(world: WorldModel, simulator: Simulator, steps: Sequence[Step]) -> list[Belief]:
     """The relation values that informed the run: the prior (nominal) value of every topographic
     relation, from its source's true starting position, and every value a detection measured or
@@ -205,20 +217,14 @@ def beliefs(world: WorldModel, simulator: Simulator, steps: Sequence[Step]) -> l
         if oldest.origin == "nominal" and oldest.vector is not None and anchor is not None:
             out.append(Belief(rel.source, rel.target, np.array(anchor), oldest.vector, "nominal", None,
                               world.covariance_of(oldest.iri)))
-    here = simulator.start.copy()
-    moves = iter(simulator.moves)
-    for s in steps:
-        if s.query == "E":
-            move = next(moves, None)
-            if move is not None and move.success:
-                here = move.end.copy()
+    for s, here in standing(simulator, steps):
         if s.query == "C" and s.conclusion == "successful" and s.relation and s.vector is not None:
-            out.append(Belief(*s.relation, here.copy(), np.array(s.vector), "measured", s.step,
+            out.append(Belief(*s.relation, here, np.array(s.vector), "measured", s.step,
                               np.array(s.covariance) if s.covariance is not None else None))
             if s.derived:
                 source, target = s.derived["relation"]
                 cov = s.derived.get("covariance")
-                out.append(Belief(source, target, here.copy(), np.array(s.derived["vector"]), "derived", s.step,
+                out.append(Belief(source, target, here, np.array(s.derived["vector"]), "derived", s.step,
                                   np.array(cov) if cov is not None else None))
     return out
 
@@ -246,13 +252,7 @@ class OpenHypothesis:
 def discoveries(world: WorldModel, simulator: Simulator, steps: Sequence[Step]) -> list[Discovery]:
     """The objects the run's scans made, each where its first (measured) value put it."""
     out = []
-    here = simulator.start.copy()
-    moves = iter(simulator.moves)
-    for s in steps:
-        if s.query == "E":
-            move = next(moves, None)
-            if move is not None and move.success:
-                here = move.end.copy()
+    for s, here in standing(simulator, steps):
         for name in (s.scan or {}).get("created", []):
             first = world.values(simulator.robot, name)[-1] if world.has_object(name) else None
             if first is not None and first.vector is not None:

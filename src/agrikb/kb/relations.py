@@ -132,5 +132,5 @@ def current_triples(relation: URIRef, vector: Sequence[float] | np.ndarray, cova
 
     return [*((relation, p, Literal(float(c), datatype=XSD.double)) for p, c in zip((AGK.x, AGK.y, AGK.z), v,
                                                                                   strict=True)),
-            (relation, AGK.distance, double(float(np.linalg.norm(v)))),
+            (relation, AGK.distance, double(math.hypot(*(float(c) for c in v)))),  # inf past the largest double
             (relation, AGK.currentSigma, double(uncertainty.sigma_of(covariance)))]

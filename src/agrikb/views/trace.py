@@ -40,6 +40,8 @@ def table(result: Result, explain: bool = False) -> str:
     verdict = {True: "expectations met", False: "EXPECTATIONS NOT MET", None: "no expectations"}[result.met]
     if result.mode != s.mode and (s.expect or {}).get("steps"):
         verdict += f" (outcome and values; its steps are expected of {s.mode} mode, not compared)"
-    lines.append(f"outcome: {result.run.outcome} ({result.run.reason}); {len(rows)} steps; {verdict}")
+    truth = "" if result.truth_outcome is None else f"; in truth: {result.truth_outcome}"
+    lines.append(f"outcome: {result.run.outcome} ({result.run.reason}){truth}; {len(rows)} steps; {verdict}")
     lines += [f"  - {m}" for m in result.mismatches]
+    lines += [f"  - truly: {m}" for m in result.truth_mismatches]
     return "\n".join(lines)

@@ -415,20 +415,28 @@ class QueryMachine:
                 self.world.connect(a, b, origin=Measured(execution))
             text = f"write topographic relation {self.robot} - {obj}: {format_vector(measured)} (measured)"
             text += _fusion_text(seen)
-            derived = None
             current = seen.relation.value
             facts = [seen.estimate, *([current] if current is not None and current != seen.estimate else [])]
             fusion = _fusion_json(seen)
-            if obj != target and self.world.relation(self.robot, target) is None:
-                d = self.world.derive(self.robot, target, execution=execution)
-                assert d.vector is not None
-                derived = {"relation": [self.robot, target], "vector": _vec(d.vector), "covariance": _cov(d.covariance)}
-                text += f"; derive {self.robot} - {target}: {format_vector(d.vector)} (derived)"
-                facts += [d.value] if d.value is not None else []
+            derived, said = self._derive_target(obj, target, execution, facts)
+            text += said
             self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, relation=(self.robot, obj),
                          vector=_vec(measured), covariance=_cov(self.world.covariance_of(seen.estimate)),
                          derived=derived, fusion=fusion, text=text, facts=facts)
         return Query.A
+
+    def _derive_target(self, obj: str, target: str, execution: URIRef,
+                       facts: list[URIRef]) -> tuple[dict[str, Any] | None, str]:
+        """After ``obj`` was located for the action on ``target``: if the robot-target relation is
+        still unknown, derive it (adding its value to ``facts``); the JSON and the words for it."""
+        if obj == target or self.world.relation(self.robot, target) is not None:
+            return None, ""
+        d = self.world.derive(self.robot, target, execution=execution)
+        assert d.vector is not None
+        if d.value is not None:
+            facts.append(d.value)
+        return ({"relation": [self.robot, target], "vector": _vec(d.vector), "covariance": _cov(d.covariance)},
+                f"; derive {self.robot} - {target}: {format_vector(d.vector)} (derived)")
 
     def _scan(self, skill: Skill, obj: str, target: str) -> Query | Finished:
         """C for a scan: point the camera where ``obj`` is believed to be, take every detection in,
@@ -466,12 +474,8 @@ class QueryMachine:
                              reasons=[why], text=f"{text}; {why}", derived=None, facts=facts, scan=scan_json)
                 return Query.D
             seen = found.observation
-            derived = None
-            if obj != target and self.world.relation(self.robot, target) is None:
-                d = self.world.derive(self.robot, target, execution=execution)
-                assert d.vector is not None
-                derived = {"relation": [self.robot, target], "vector": _vec(d.vector), "covariance": _cov(d.covariance)}
-                text += f"; derive {self.robot} - {target}: {format_vector(d.vector)} (derived)"
+            derived, said = self._derive_target(obj, target, execution, facts)
+            text += said
             self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, relation=(self.robot, obj),
                          vector=_vec(found.vector), covariance=_cov(found.covariance), derived=derived,
                          fusion=_fusion_json(seen), text=text + _fusion_text(seen), facts=facts, scan=scan_json)

@@ -48,6 +48,7 @@ from ..errors import IntegrityError
 from . import uncertainty
 from .namespace import AGK
 from .provenance import Derived, Measured, invalidation_triples
+from .relations import compose
 from .terms import Triple, as_literal
 from .topology import least_chains
 from .world import ASSERTED, ONTOLOGY, PROVENANCE, Observation, WorldModel
@@ -240,8 +241,7 @@ def robot_belief(world: WorldModel, robot: str, target: str) -> tuple[np.ndarray
     chain = world.least_uncertain_path(robot, target)
     if not chain:
         return None
-    return (sum((r.vector for r in chain if r.vector is not None), np.zeros(3)),
-            sum((r.covariance for r in chain if r.covariance is not None), np.zeros((3, 3))))
+    return compose(chain)
 
 
 def candidates(world: WorldModel, robot: str, target: str, settings: ScanSettings,

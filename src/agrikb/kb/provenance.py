@@ -88,6 +88,16 @@ ORIGIN_NAME = {AGK.NominalValue: OriginKind.NOMINAL, AGK.MeasuredValue: OriginKi
                AGK.DerivedValue: OriginKind.DERIVED}
 
 
+def origin_kind(origin: Origin) -> OriginKind:
+    """Which of the three origins ``origin`` is."""
+    return ORIGIN_NAME[ORIGIN_CLASS[type(origin)]]
+
+
+def origin_class(kind: OriginKind) -> URIRef:
+    """The class of values of origin ``kind`` (``agk:NominalValue``, ...)."""
+    return next(c for c, k in ORIGIN_NAME.items() if k == kind)
+
+
 def _time(t: datetime) -> Literal:
     return Literal(t.isoformat(), datatype=XSD.dateTime)
 

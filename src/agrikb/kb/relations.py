@@ -117,6 +117,18 @@ def format_vector(v: Sequence[float] | np.ndarray) -> str:
     return "[" + ", ".join(repr(round(float(c), 9) + 0.0) for c in v) + "]"
 
 
+def compose(chain: Sequence[Relation]) -> tuple[np.ndarray, np.ndarray]:
+    """The vector and covariance of a chain of topographic relations (each oriented along the
+    way): the sums of theirs, the values taken as independent; :class:`IntegrityError` for a hop
+    without a vector."""
+    total, covariance = np.zeros(3), np.zeros((3, 3))
+    for r in chain:
+        if r.vector is None or r.covariance is None:
+            raise IntegrityError(f"topographic relation {r.source} -> {r.target} has no vector")
+        total, covariance = total + r.vector, covariance + r.covariance
+    return total, covariance
+
+
 #: What a relation carries of its current value: its vector, length and sigma (see :func:`current_triples`).
 CURRENT_TERMS = (AGK.x, AGK.y, AGK.z, AGK.distance, AGK.currentSigma)
 

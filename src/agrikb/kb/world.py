@@ -41,6 +41,7 @@ from .relations import (
     Relation,
     RelationKind,
     as_vector,
+    compose,
     current_triples,
     format_vector,
     kind_class,
@@ -468,8 +469,8 @@ class WorldModel:
         ``agk:priorSigma``, isotropic."""
         prior = self._priors.get(origin)
         if prior is None:
-            cls = next(c for c, k in provenance.ORIGIN_NAME.items() if k == origin)
-            prior = self._priors[origin] = uncertainty.isotropic(uncertainty.prior_sigma(self.graph(ONTOLOGY), cls))
+            prior = self._priors[origin] = uncertainty.isotropic(uncertainty.prior_sigma(
+                self.graph(ONTOLOGY), provenance.origin_class(origin)))
         return prior.copy()
 
     def age_of(self, value: URIRef) -> float:
@@ -603,7 +604,7 @@ class WorldModel:
             else:
                 rel, reverse = existing.iri, existing.stored_reversed
             value = self.record_value(rel, -vec if reverse else vec, origin, cov)
-        kind = provenance.ORIGIN_NAME[provenance.ORIGIN_CLASS[type(origin)]]
+        kind = provenance.origin_kind(origin)
         return Relation(iri=rel, kind=RelationKind.TOPOGRAPHIC, source=source, target=target, vector=vec.copy(),
                         model=existing.model if existing is not None else None, origin=kind, value=value,
                         stored_reversed=reverse,
@@ -622,10 +623,8 @@ class WorldModel:
             removed: list[Triple] = []
             added: list[Triple] = []
             if vector is not None:
-                removed += [t for t in g.triples((relation, None, None)) if t[1] in CURRENT_TERMS]
-                added += current_triples(relation, vector, covariance if covariance is not None else
-                                         self.prior_covariance(provenance.ORIGIN_NAME[provenance.ORIGIN_CLASS[
-                                             type(origin)]]))
+                removed, added = self._current_change(relation, vector, covariance if covariance is not None
+                                                      else self.prior_covariance(provenance.origin_kind(origin)))
             revision = 1
             prov = self.graph(PROVENANCE)
             if previous is not None:
@@ -655,7 +654,7 @@ class WorldModel:
         belief (the estimate is recorded either way) and an ``agk:ValueConflict`` records both.
         One transaction."""
         vec = as_vector(vector, f"vector of {source!r} -> {target!r}")
-        kind = provenance.ORIGIN_NAME[provenance.ORIGIN_CLASS[type(origin)]]
+        kind = provenance.origin_kind(origin)
         cov = (self.prior_covariance(kind) if covariance is None
                else uncertainty.as_covariance(covariance, f"covariance of {source!r} -> {target!r}"))
         if self.iri(source) == self.iri(target):
@@ -679,9 +678,9 @@ class WorldModel:
                     sources=(belief.value, estimate), method="fusion", execution=execution, robot=robot), fused_cov,
                     belief)
                 return Observation(rel, estimate, Fusion.FUSED, distance2)
-            old_class = provenance.ORIGIN_CLASS[type(origin)] if belief.origin is None else next(
-                c for c, k in provenance.ORIGIN_NAME.items() if k == belief.origin)
-            won = policy.keeps_new(old_class, provenance.ORIGIN_CLASS[type(origin)])
+            new_class = provenance.origin_class(kind)
+            old_class = new_class if belief.origin is None else provenance.origin_class(belief.origin)
+            won = policy.keeps_new(old_class, new_class)
             if won:
                 rel = self._write_relation(source, target, vec, origin, cov, belief)
                 assert rel.value is not None
@@ -766,9 +765,17 @@ class WorldModel:
         """Make ``vector`` the relation's only ``agk:x``, ``agk:y``, ``agk:z``, with its length
         (``agk:distance``) and the sigma of ``covariance`` (``agk:currentSigma``) beside it, for the
         conditions on reach and accuracy to read."""
+        removed, added = self._current_change(relation, vector, covariance)
+        self._unwrite(ASSERTED, removed)
+        self._write(ASSERTED, added)
+
+    def _current_change(self, relation: URIRef, vector: np.ndarray, covariance: np.ndarray
+                        ) -> tuple[list[Triple], list[Triple]]:
+        """What giving ``relation`` the current ``vector`` and ``covariance`` removes and adds of
+        what it states of its current value (:data:`~agrikb.kb.relations.CURRENT_TERMS`)."""
         g = self.graph(ASSERTED)
-        self._unwrite(ASSERTED, [t for t in g.triples((relation, None, None)) if t[1] in CURRENT_TERMS])
-        self._write(ASSERTED, current_triples(relation, vector, covariance))
+        return ([t for t in g.triples((relation, None, None)) if t[1] in CURRENT_TERMS],
+                current_triples(relation, vector, covariance))
 
     def _remove_twins(self, repair: Repair) -> None:
         g = self.graph(ASSERTED)
@@ -880,11 +887,7 @@ class WorldModel:
         chain = self.least_uncertain_path(source, target)
         if not chain:
             raise IntegrityError(f"no chain of topographic relations joins {source!r} and {target!r}")
-        total, covariance = np.zeros(3), np.zeros((3, 3))
-        for r in chain:
-            if r.vector is None or r.covariance is None:
-                raise IntegrityError(f"topographic relation {r.source} -> {r.target} has no vector")
-            total, covariance = total + r.vector, covariance + r.covariance
+        total, covariance = compose(chain)
         method = "composition"
         shortest = self.path(source, target)
         if [r.iri for r in shortest] != [r.iri for r in chain]:

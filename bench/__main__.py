@@ -33,6 +33,10 @@ reach as null), and measures, as medians:
   beside it), associated and absorbed (``agrikb.kb.association.absorb_scan``: candidates within two
   hops of the stem, the joint assignment, observations, new objects, integrity) with its
   inference; ``scan_max_ms`` the worst of them.
+* ``plan_ms``: one plan for the thesis' task as planner mode asks for it (``planning.plan``: the
+  task's neighbourhood, the abstract state over it, the problem, Fast Downward's process);
+  ``plan_max_ms`` the worst of them; ``plan_query_max_ms`` the slowest of the planner's queries
+  (``plan_*`` in ``queries``).
 * ``retract_ms``: one removal absorbed with its inference: a generated truss cut from its peduncle
   (``world.disconnect``, as the harvest's cut), then ``world.ensure_inferred()`` (delete and
   rederive; the reference recomputes owlrl's closure, timed once); measured after the queries.
@@ -80,12 +84,14 @@ TARGETS = (("ready_s", 30.0, "ready to decide <= 30 s"), ("peak_mib", 4096.0, "p
            ("step_ms", 5.0, "query-machine step <= 5 ms"), ("absorb_ms", 20.0, "detection absorbed <= 20 ms"),
            ("step_vs_10", 2.0, "step within 2x of 10 plants"), ("scenarios_s", 1.0, "thesis suite < 1 s"),
            ("scan_ms", 20.0, "scan of 20 detections absorbed <= 20 ms"),
-           ("least_path_ms", 5.0, "derivation's choice among paths <= 5 ms"))
+           ("least_path_ms", 5.0, "derivation's choice among paths <= 5 ms"),
+           ("plan_ms", 500.0, "a plan, planner process included, <= 0.5 s"),
+           ("plan_query_max_ms", 50.0, "each planning query <= 50 ms"))
 RATIO_FIGURES = ("ready_s", "check_ms", "hop_ms", "path_ms", "least_path_ms", "step_ms", "absorb_ms", "retract_ms")
 DICT_FIGURES = ("check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms")
 # The figures every result has, null where they were not measured.
 NULL_FIGURES = ("triples", "ready_s", "load_s", "infer_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "least_path_ms",
-                "derive_ms", "scan_ms", "scan_max_ms",
+                "derive_ms", "scan_ms", "scan_max_ms", "plan_ms", "plan_max_ms", "plan_query_max_ms",
                 "store_floor_s", "step_ms", "steps", "absorb_ms", "retract_ms", *(f"dict_{f}" for f in DICT_FIGURES),
                 *(f"reference_{f}" for f in (*RATIO_FIGURES, "derive_ms", "steps")))
 
@@ -174,6 +180,8 @@ def add_ratios(result: dict[str, Any], base: dict[str, Any] | None) -> None:
     result["step_vs_reference"] = ratio(result["step_same_scenarios_ms"], result.get("reference_step_ms"))
     result["ready_vs_floor"] = ratio(result.get("ready_s"), result.get("store_floor_s"))
     result["least_path_vs_path"] = ratio(result.get("least_path_ms"), result.get("path_ms"))
+    planner = [q["ms"] for q in result.get("queries") or [] if q["query"].startswith("plan_")]
+    result["plan_query_max_ms"] = max(planner) if planner else None
     for f in RATIO_FIGURES:
         result[f"{f.rsplit('_', 1)[0]}_vs_10"] = ratio(result.get(f), base.get(f)) if base else None
 
@@ -241,9 +249,10 @@ def report(data: dict[str, Any]) -> str:
              f"pyoxigraph {m['versions']['pyoxigraph']}, rdflib {m['versions']['rdflib']}"]
     parts.append(table(
         ["plants", "triples", "ready s", "floor s", "peak MiB", "check ms", "hop ms", "path ms", "step ms", "absorb ms",
-         "scan ms", "scan max", "cut ms", "steps", "error"],
+         "scan ms", "scan max", "plan ms", "plan q ms", "cut ms", "steps", "error"],
         [[r["plants"], r["triples"], r["ready_s"], r["store_floor_s"], r["peak_mib"], r["check_ms"], r["hop_ms"],
-          r["path_ms"], r["step_ms"], r["absorb_ms"], r["scan_ms"], r["scan_max_ms"], r["retract_ms"], r.get("steps"),
+          r["path_ms"], r["step_ms"], r["absorb_ms"], r["scan_ms"], r["scan_max_ms"], r["plan_ms"],
+          r["plan_query_max_ms"], r["retract_ms"], r.get("steps"),
           r["error"] or ""] for r in rs],
         "\nfigures (medians; ratios below are figure / baseline, under 1 is faster)"))
     parts.append(table(

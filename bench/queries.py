@@ -4,8 +4,9 @@ Each query runs as agrikb runs it, ``agrikb.kb.sparql.run(world.store, name, bin
 inferred world, with the bindings the code gives it (world.py, machine.py, effects.py, planning.py)
 aimed at the thesis' objects in the middle of a greenhouse of generated plants. A query whose cost
 grows with the greenhouse shows as a ratio to its 10-plant figure above 1 (``python -m bench``
-reports it); the queries of the decision loop should stay near 1, those of the planner's abstract
-state (``plan_*``) read the whole greenhouse by design.
+reports it); the queries of the decision loop should stay near 1, and so should those of the
+planner's abstract state (``plan_*``): they are asked, as the planner asks them, of the task's
+neighbourhood (``agrikb.decision.planning.neighbourhood``), not of the greenhouse.
 
 The reasoner's own queries (``rule_*.rq``) run inside the reasoner, on its tables; ``absorb_ms``
 measures them. Standalone: ``python -m bench.queries --plants N`` prints this table for one world.
@@ -27,6 +28,7 @@ from rdflib import Literal
 from rdflib.term import Node
 
 from agrikb import WorldModel
+from agrikb.decision import planning
 from agrikb.kb import sparql
 from agrikb.kb.namespace import AGK
 from agrikb.skills.library import SkillLibrary
@@ -59,6 +61,19 @@ def _robot(w: WorldModel) -> dict[str, Node]:
     return {"robot": w.iri("robot")}
 
 
+def task_goals(w: WorldModel, library: SkillLibrary) -> tuple[planning.Domain, list[planning.Goal]]:
+    """The planning domain of ``library`` and the goals of the world's (first) task."""
+    domain = planning.Domain(library)
+    row = next(iter(sparql.run(w.store, "tasks")))
+    return domain, planning.task_goals(w, library, domain, row.task, w.name(row.object), row.desired)
+
+
+def _scope(w: WorldModel) -> dict[str, list[Node]]:
+    """The objects of the planning problem of the world's task, as the planner gives them."""
+    domain, goals = task_goals(w, SkillLibrary.load())
+    return {"scope": [w.iri(n) for n in sorted(planning.neighbourhood(w, domain, goals))]}
+
+
 QUERIES: tuple[Query, ...] = (
     # The decision loop (world.py, machine.py, effects.py).
     Query("relation_between", "a=stem b=peduncle kind=topographic",
@@ -78,16 +93,20 @@ QUERIES: tuple[Query, ...] = (
     Query("tasks", "", lambda w: {}),
     Query("task_invariants", "task=reach the truss", lambda w: {"task": _task(w)}),
     Query("failures", "robot=robot", _robot),
-    # The planner's abstract state (planning.py: every predicate is bound with robot, and class).
-    Query("plan_applicable", "robot=robot", _robot),
-    Query("plan_attached", "robot=robot", _robot),
-    Query("plan_connected", "robot=robot", _robot),
-    Query("plan_failures", "robot=robot", _robot),
-    Query("plan_held", "robot=robot", _robot),
-    Query("plan_instances", "robot=robot class=Stem", lambda w: {"robot": w.iri("robot"), "class": AGK.Stem}),
-    Query("plan_recent_failures", "robot=robot", _robot),
+    # The planner's abstract state (planning.py: every predicate is bound with robot, and class, and
+    # restricted to the task's neighbourhood, which plan_neighbours finds hop by hop).
+    Query("plan_neighbours", "frontier=[truss] excluded=[robot]", lambda w: {},
+          lambda w: {"frontier": [w.iri("truss")], "excluded": [w.iri("robot")]}),
+    Query("plan_applicable", "robot=robot scope", _robot, _scope),
+    Query("plan_attached", "robot=robot scope", _robot, _scope),
+    Query("plan_connected", "robot=robot scope", _robot, _scope),
+    Query("plan_failures", "robot=robot scope", _robot, _scope),
+    Query("plan_held", "robot=robot scope", _robot, _scope),
+    Query("plan_instances", "robot=robot class=Stem scope", lambda w: {"robot": w.iri("robot"), "class": AGK.Stem},
+          _scope),
+    Query("plan_recent_failures", "robot=robot scope", _robot, _scope),
     Query("plan_robot_at", "robot=robot", _robot),
-    Query("plan_robot_locates", "robot=robot", _robot),
+    Query("plan_robot_locates", "robot=robot scope", _robot, _scope),
     # Repair (`agrikb repair`): every relation of the world, looking for doubles.
     Query("doubled_values", "", lambda w: {}),
     Query("doubled_relations", "", lambda w: {}),

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from agrikb import Measured, WorldModel
+from agrikb.decision import planning
 from agrikb.kb.association import Detection, ScanSettings, absorb_scan
 from agrikb.kb.namespace import AGK
 from agrikb.kb.uncertainty import isotropic
@@ -186,6 +187,16 @@ def scans(world: WorldModel, figures: Figures, prefix: str, plants: int, repeat:
     figures.put(**{f"{prefix}scan_ms": statistics.median(times), f"{prefix}scan_max_ms": max(times)})
 
 
+def plans(world: WorldModel, library: SkillLibrary, figures: Figures, prefix: str, repeat: int) -> None:
+    """Plans for the world's task (the thesis' truss), as planner mode asks for them: its
+    neighbourhood, the abstract state, the problem, and Fast Downward's process; the median and
+    the worst of ``repeat`` after one warm-up."""
+    domain, goals = queries.task_goals(world, library)
+    times = [seconds(lambda: planning.plan(world, library, goals, domain=domain)) * 1000
+             for _ in range(max(1, repeat) + 1)][1:]
+    figures.put(**{f"{prefix}plan_ms": statistics.median(times), f"{prefix}plan_max_ms": max(times)})
+
+
 def cut(world: WorldModel, truss: str) -> None:
     """One truss cut from its peduncle, as the harvest's cut writes it, then its inference (what the
     attachment entailed, the truss and its tomatoes being part of the plant, is retracted)."""
@@ -334,6 +345,8 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
         floor_figures(floor, figures, n, args.repeat)
         figures.put(queries=queries.measure(world, args.repeat))
         say(n, f"queries: {len(figures['queries'])} measured")
+        plans(world, library, figures, "", args.repeat)
+        say(n, f"plan {figures['plan_ms']:.0f} ms (worst {figures['plan_max_ms']:.0f} ms)")
         scans(world, figures, "", n, args.repeat)
         say(n, f"scan of {SCAN_DETECTIONS} {figures['scan_ms']:.2f} ms (worst {figures['scan_max_ms']:.2f} ms)")
         cuts(world, figures, "", n, args.repeat)

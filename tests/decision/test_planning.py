@@ -405,3 +405,51 @@ def test_the_planner_leaves_the_working_directory_alone(tmp_path: Path, monkeypa
     result = run_scenario(sc, prepare(sc))
     assert result.met is True, result.mismatches
     assert [p.name for p in tmp_path.iterdir()] == ["output.sas"]
+
+
+def _harvest_in_greenhouse(tmp_path: Path, plants: int) -> tuple[WorldModel, SkillLibrary, list[planning.Goal]]:
+    """harvest-1's world with ``plants`` generated plants beside it, on the greenhouse and ground."""
+    from agrikb.sim.generate import generate
+
+    world = WorldModel()
+    for name in ("thesis-prior.ttl", "thesis-plant.ttl", "cutter.ttl", "harvest-task.ttl"):
+        world.load(WORLDS / name)
+    world.load(generate(tmp_path / "plants.ttl", plants, seed=3, progress=False, header=False))
+    library = SkillLibrary.load()
+    library.attach(world)
+    return world, library, _goals(world, library, "harvest the truss")
+
+
+def test_the_planning_problem_holds_the_task_neighbourhood_not_the_greenhouse(tmp_path: Path) -> None:
+    world, library, goals = _harvest_in_greenhouse(tmp_path, 3)
+    domain = planning.Domain(library)
+    scope = planning.neighbourhood(world, domain, goals)
+    # The truss, what it hangs from and what stands on or hangs from that (three hops), the box and
+    # what it stands on (one hop), the robot and its parts.
+    assert {"truss", "peduncle", "stem", "pot", "wire", "box", "ground", "robot", "gripper", "cutter",
+            "camera"} <= scope
+    assert not any(n.endswith(("-p0", "-p1", "-p2")) or "-p0-" in n or "-p1-" in n or "-p2-" in n for n in scope)
+    compiled = planning.compile_problem(world, library, goals, domain=domain)
+    assert compiled.scope == scope
+    assert set(compiled.objects.values()) - set(domain.schemas) == scope | {planning.ELSEWHERE}
+    assert all(a in scope or a == planning.ELSEWHERE for atom in compiled.facts for a, kind in
+               zip(atom.args, domain.predicates[atom.predicate].types, strict=True) if kind == "thing")
+
+
+def test_a_plan_from_the_neighbourhood_is_the_plan_from_the_whole_world_model(tmp_path: Path) -> None:
+    world, library, goals = _harvest_in_greenhouse(tmp_path, 2)
+    domain = planning.Domain(library)
+    near = planning.solve(planning.compile_problem(world, library, goals, domain=domain))
+    whole = planning.solve(planning.compile_problem(world, library, goals, domain=domain, whole=True))
+    assert near is not None and whole is not None
+    assert [(str(s), s.place) for s in near] == [(str(s), s.place) for s in whole] == [
+        ("look truss", "elsewhere"), ("move truss", "elsewhere"), ("grasp truss", "truss"), ("cut truss", "truss"),
+        ("move box", "truss"), ("place box", "box")]
+
+
+def test_the_neighbourhood_depth_is_one_whole_number_of_data(tmp_path: Path) -> None:
+    extra = tmp_path / "depth.ttl"
+    extra.write_text("@prefix plan: <https://w3id.org/agrikb/planning#> .\nplan:Neighbourhood plan:depth 5 .\n",
+                     encoding="utf-8")
+    with pytest.raises(IntegrityError, match=r"plan:Neighbourhood plan:depth has 2 values \(3, 5\); give one"):
+        planning.Domain(SkillLibrary.load([extra]))

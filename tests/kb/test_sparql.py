@@ -103,6 +103,15 @@ CALLS = [
     ("plans_from", {"object": "truss"}, {"excluded": []}),
     ("sensors", {"robot": "robot", "class": AGK.Camera}, {}),
     ("tasks", {}, {}),
+    # The planner's, restricted to a neighbourhood ($scope) and walked hop by hop ($frontier).
+    ("plan_neighbours", {}, {"frontier": ["truss"], "excluded": ["robot"]}),
+    ("plan_neighbours", {}, {"frontier": ["peduncle", "stem"], "excluded": ["robot", "truss"]}),
+    ("plan_applicable", {"robot": "robot"}, {"scope": ["truss", "stem", "robot"]}),
+    ("plan_applicable", {"robot": "robot"}, {}),
+    ("plan_connected", {"robot": "robot"}, {"scope": ["stem", "peduncle"]}),
+    ("plan_robot_locates", {"robot": "robot"}, {"scope": ["origin"]}),
+    ("plan_robot_at", {"robot": "robot"}, {}),
+    ("plan_instances", {"robot": "robot", "class": AGK.Stem}, {"scope": ["stem", "truss"]}),
 ]
 
 
@@ -113,7 +122,7 @@ def test_packaged_query_means_the_same_on_rdflib_and_oxigraph(world: WorldModel,
     bound = {k: v if isinstance(v, URIRef | Literal) else obj(world, v) for k, v in bindings.items()}
     sets = {k: [obj(world, v) for v in vs] for k, vs in values.items()}
     text = sparql.packaged(name)
-    if rendering.EXCLUDE_MARK.search(text):
+    if rendering.SET_MARK.search(text):
         text = rendering.with_values(text, sets)
     assert type(reference) is MemoryStore  # rdflib's engine, not Oxigraph's behind rdflib's API
     mine = reference.query(text, bound)

@@ -25,11 +25,11 @@ from __future__ import annotations
 import contextlib
 import re
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from rdflib import RDF, RDFS, Namespace, URIRef
+from rdflib import RDF, RDFS, Graph, Namespace, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import SH
 from rdflib.term import Identifier, Node
@@ -132,6 +132,21 @@ class Proposal:
 # ----------------------------------------------------------------- the domain, from data
 
 
+def _whole_number(g: Graph, prop: URIRef, default: int) -> int:
+    """``plan:Neighbourhood``'s one value of ``prop``: a whole number of 0 or more (``default`` if none)."""
+    what = f"plan:Neighbourhood {prop.n3(g.namespace_manager)}"
+    values = sorted(g.objects(PLAN.Neighbourhood, prop), key=str)
+    if len(values) > 1:
+        raise IntegrityError(f"{what} has {len(values)} values ({', '.join(str(v) for v in values)}); give one")
+    try:
+        n = int(as_literal(values[0], what)) if values else default
+    except ValueError:
+        raise IntegrityError(f"{what} must be a whole number, got {values[0]}") from None
+    if n < 0:
+        raise IntegrityError(f"{what} must be 0 or more, got {n}")
+    return n
+
+
 def _where(iri: URIRef) -> str:
     return f"planning data of {iri}"
 
@@ -157,6 +172,15 @@ class Domain:
         rule = g.value(PLAN.AnySkill, PLAN.holds)
         self.any_skill = parse(str(rule), _where(PLAN.AnySkill)) if rule is not None else TRUE
         self.schemas = {s.name: self._schema(s) for s in library.skills.values()}
+        self.depth = _whole_number(g, PLAN.depth, 3)
+        self.invariant_depth = _whole_number(g, PLAN.invariantDepth, 1)
+
+    def constants(self, f: Formula) -> set[str]:
+        """The objects a formula names (arguments of type thing that are no variables)."""
+        if isinstance(f, Op):
+            return set().union(*(self.constants(p) for p in f.parts))
+        pred = self.predicates[f.predicate]
+        return {a for a, t in zip(f.args, pred.types, strict=True) if t == "thing" and not a.startswith("?")}
 
     def shape_formula(self, shape: URIRef, role: str = "holds", seen: tuple[URIRef, ...] = ()) -> Formula:
         """What a condition shape means for the planner: its own ``plan:holds`` (``plan:brings``),
@@ -231,15 +255,47 @@ def task_goals(world: WorldModel, library: SkillLibrary, domain: Domain, task: U
     return goals
 
 
-def state(world: WorldModel, library: SkillLibrary, domain: Domain, robot: str) -> set[Atom]:
-    """The abstract state: every true atom, with object and skill names as arguments."""
+def neighbourhood(world: WorldModel, domain: Domain, goals: Sequence[Goal], robot: str = "robot") -> set[str]:
+    """The objects a planning problem for ``goals`` holds (by name): those within ``domain.depth``
+    hops of the focus of a desired state (the task object) and ``domain.invariant_depth`` hops of an
+    invariant's, over connections and topographic relations, either way (the robot not walked
+    through); the objects the goals and the skills' conditions name; the robot and its parts, and
+    where the robot is. Each hop is one query over the frontier, never a walk over the greenhouse."""
+    me = world.iri(robot)
+    scope = {robot, *(g.focus for g in goals), *world.parts(robot)}
+    for g in goals:
+        scope |= domain.constants(g.formula)
+    for schema in domain.schemas.values():
+        scope |= domain.constants(schema.pre) | set().union(*(domain.constants(a) for a, _ in schema.effects))
+    scope.discard(ELSEWHERE)
+    scope |= {world.name(r.a) for r in world.select("plan_robot_at", {"robot": me})}
+    for depth, seeds in ((domain.depth, {g.focus for g in goals if not g.invariant}),
+                         (domain.invariant_depth, {g.focus for g in goals if g.invariant})):
+        frontier, seen = set(seeds), set(seeds)
+        for _ in range(depth):
+            if not frontier:
+                break
+            rows = world.select("plan_neighbours", values={"frontier": [world.iri(n) for n in sorted(frontier)],
+                                                           "excluded": [me]})
+            frontier = {str(r.name) for r in rows} - seen
+            seen |= frontier
+        scope |= seen
+    return scope
+
+
+def state(world: WorldModel, library: SkillLibrary, domain: Domain, robot: str,
+          scope: Iterable[str] | None = None) -> set[Atom]:
+    """The abstract state: every true atom, with object and skill names as arguments; with a
+    ``scope`` (object names, see :func:`neighbourhood`), only the atoms about those objects."""
     facts: set[Atom] = set()
     me = world.iri(robot)
+    scope = None if scope is None else frozenset(scope)
+    values = None if scope is None else {"scope": [world.iri(n) for n in sorted(scope)]}
     for pred in domain.predicates.values():
         bindings = {"robot": me}
         if pred.cls is not None:
             bindings["class"] = pred.cls
-        for row in world.select(pred.query, bindings):
+        for row in world.select(pred.query, bindings, values):
             args = []
             for kind, col in zip(pred.types, ("a", "b", "c"), strict=False):
                 term: Identifier | None = row[col]  # None: unbound
@@ -249,7 +305,9 @@ def state(world: WorldModel, library: SkillLibrary, domain: Domain, robot: str) 
                     args.append(library.skill(term).name)
                 else:
                     args.append(world.name(term))
-            facts.add(Atom(pred.name, tuple(args)))
+            if scope is None or all(a in scope or a == ELSEWHERE
+                                    for a, kind in zip(args, pred.types, strict=False) if kind == "thing"):
+                facts.add(Atom(pred.name, tuple(args)))
         if pred.name == "at" and not any(a.predicate == "at" for a in facts):
             facts.add(Atom("at", (ELSEWHERE,)))
     return facts
@@ -289,16 +347,23 @@ class Compiled:
     goals: list[Goal]
     objects: dict[str, str]  # PDDL object name -> object or skill name
     actions: dict[str, Schema]  # PDDL action name -> schema
+    scope: frozenset[str] | None = None  # the objects of the problem (None: every object of the world model)
 
 
 def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Goal], robot: str = "robot",
-                    domain: Domain | None = None, facts: set[Atom] | None = None, name: str = "agrikb") -> Compiled:
-    """The planning problem of reaching ``goals`` from the world model as it is now."""
+                    domain: Domain | None = None, facts: set[Atom] | None = None, name: str = "agrikb", *,
+                    scope: Iterable[str] | None = None, whole: bool = False) -> Compiled:
+    """The planning problem of reaching ``goals`` from the world model as it is now, over the
+    objects of ``scope`` (by default the goals' :func:`neighbourhood`; ``whole``: every object of
+    the world model)."""
     from unified_planning.model import Fluent, InstantaneousAction, Object, Problem, Variable
     from unified_planning.model.metrics import MinimizeActionCosts
 
     domain = domain or Domain(library)
-    facts = state(world, library, domain, robot) if facts is None else facts
+    if scope is None and not whole:
+        scope = neighbourhood(world, domain, goals, robot)
+    held = None if scope is None else frozenset(scope)
+    facts = state(world, library, domain, robot, held) if facts is None else facts
     env = environment()
     em, tm = env.expression_manager, env.type_manager
     names = _Names()
@@ -313,7 +378,7 @@ def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Go
     things: dict[str, object] = {}
     skills: dict[str, object] = {}
     back: dict[str, str] = {}
-    for obj in [*world.objects(), ELSEWHERE]:
+    for obj in [*(world.objects() if held is None else sorted(held)), ELSEWHERE]:
         o = Object(names(obj), types["thing"], environment=env)
         things[obj] = o
         back[o.name] = obj
@@ -365,7 +430,7 @@ def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Go
     for g in goals:
         problem.add_goal(closed(g.formula))
     problem.add_quality_metric(MinimizeActionCosts(costs, environment=env))
-    return Compiled(problem, env, domain, facts, list(goals), back, actions)
+    return Compiled(problem, env, domain, facts, list(goals), back, actions, held)
 
 
 def environment() -> Environment:
@@ -441,8 +506,8 @@ def plan(world: WorldModel, library: SkillLibrary, goals: Sequence[Goal], robot:
     compiled = compile_problem(world, library, goals, robot, domain)
     steps = solve(compiled, engine)
     if steps is None:
-        unreachable = [g for g in goals if solve(compile_problem(world, library, [g], robot, domain,
-                                                                  compiled.facts), engine) is None]
+        unreachable = [g for g in goals if solve(compile_problem(
+            world, library, [g], robot, domain, compiled.facts, scope=compiled.scope), engine) is None]
         reasons = [f"cannot be reached: {g.label}" for g in unreachable] or [
             "each condition can be reached alone, but not all of them together"]
         reasons += _missing_equipment(world, library, robot)
@@ -580,5 +645,5 @@ def _failure_iri(robot: str, n: int) -> URIRef:
 
 
 __all__ = ["PLAN", "ELSEWHERE", "ENGINE", "Domain", "Goal", "PlannedStep", "Proposal", "Compiled", "Failure",
-           "task_goals", "state", "compile_problem", "solve", "map_back", "plan", "explain_plan", "failures",
-           "record_failure"]
+           "task_goals", "neighbourhood", "state", "compile_problem", "solve", "map_back", "plan", "explain_plan",
+           "failures", "record_failure"]

@@ -6,8 +6,11 @@ Three ways, for three kinds of parameter:
   which means what rdflib's initial bindings mean (any query);
 * :func:`inline`: each bound variable replaced by its term, as a driver prepares a statement, so
   that the engine plans with constants (agrikb's own queries, which never project a bound variable);
-* :func:`with_values`: a set of IRIs (the objects passed) as a ``FILTER (?x NOT IN (...))`` line in
-  place of a ``# ?x NOT IN $set`` comment.
+* :func:`with_values`: a set of IRIs in place of a comment line that says how the query uses it:
+  ``# ?x NOT IN $set`` becomes ``FILTER (?x NOT IN (...))`` (the objects passed; no filter without
+  the set), ``# ?x IN $set`` becomes ``FILTER (?x IN (...))`` and ``# VALUES ?x $set`` an inline
+  data block ``VALUES ?x { ... }`` that binds ``?x`` to each IRI before the rest is matched (a
+  scope: the line goes, and the query is unrestricted, only when no set of that name is given).
 
 Only IRIs without the characters an IRI may not hold (RDF 1.1 Concepts, section 3.2) and
 literals escaped by rdflib are rendered; anything else raises :class:`~agrikb.errors.InputError`.
@@ -31,7 +34,8 @@ from rdflib.term import Node
 
 from ..errors import InputError
 
-EXCLUDE_MARK = re.compile(r"#\s*\?(\w+)\s+NOT\s+IN\s+\$(\w+)\s*$", re.MULTILINE)
+#: Every line that takes a set: ``# ?x NOT IN $set``, ``# ?x IN $set`` or ``# VALUES ?x $set``.
+SET_MARK = re.compile(r"#\s*(?:\?(\w+)\s+(NOT\s+IN|IN)|(VALUES)\s+\?(\w+))\s+\$(\w+)\s*$", re.MULTILINE)
 _SAFE_IRI = re.compile(r'^[^\s<>"{}|\\^`]+$')
 _TOKEN = re.compile(r'''"""(?:[^"\\]|\\.|"(?!""))*"""|\'\'\'(?:[^'\\]|\\.|'(?!''))*\'\'\''''
                     r'''|"(?:[^"\\\n]|\\.)*"|'(?:[^'\\\n]|\\.)*'|<[^<>"{}|^`\\\s]*>|#[^\n]*|[?$](\w+)''')
@@ -90,12 +94,34 @@ def render_iri(term: Node) -> str:
 
 
 def with_values(text: str, values: Mapping[str, Iterable[Node]]) -> str:
-    """Replace each ``# ?var NOT IN $set`` line by a filter over the IRIs given for ``set``."""
+    """Replace each line that takes a set (see the module's description) by what it says, over the
+    IRIs given for that set.
 
+    >>> q = "SELECT ?a WHERE {\\n  # VALUES ?a $scope\\n  ?a <urn:p> ?b .\\n  # ?b IN $scope\\n}"
+    >>> print(with_values(q, {"scope": [URIRef("urn:x"), URIRef("urn:y")]}))
+    SELECT ?a WHERE {
+      VALUES ?a { <urn:x> <urn:y> }
+      ?a <urn:p> ?b .
+      FILTER (?b IN (<urn:x>, <urn:y>))
+    }
+    >>> print(with_values(q, {}))
+    SELECT ?a WHERE {
+    <BLANKLINE>
+      ?a <urn:p> ?b .
+    <BLANKLINE>
+    }
+    """
     def fill(m: re.Match[str]) -> str:
-        var, name = m.group(1), m.group(2)
-        terms = ", ".join(render_iri(t) for t in values.get(name, ()))
-        # No filter for an empty set: Oxigraph 0.5 takes "NOT IN ()" for false, the spec for true.
-        return f"FILTER (?{var} NOT IN ({terms}))" if terms else ""
+        var = m.group(1) or m.group(4)
+        how = "VALUES" if m.group(3) else " ".join(m.group(2).upper().split())
+        given = values.get(m.group(5))
+        if given is None:
+            return ""  # no set: no filter, no scope
+        terms = [render_iri(t) for t in given]
+        if not terms:  # Oxigraph 0.5 takes "NOT IN ()" for false, the spec for true; rdflib fails on "VALUES ?x { }"
+            return "" if how == "NOT IN" else "FILTER (false)"
+        if how == "VALUES":
+            return f"VALUES ?{var} {{ {' '.join(terms)} }}"
+        return f"FILTER (?{var} {how} ({', '.join(terms)}))"
 
-    return EXCLUDE_MARK.sub(fill, text)
+    return SET_MARK.sub(fill, text)

@@ -2,8 +2,8 @@
 
 Queries are ``.rq`` files under ``agrikb/queries``. Parameters are bound, never pasted as names:
 scalar parameters through the engine's initial bindings (on Oxigraph, a leading ``VALUES`` row
-rendered from checked RDF terms), sets of IRIs (the objects passed) through a
-``FILTER (?x NOT IN (...))`` line in place of a ``# ?x NOT IN $set`` comment; see
+rendered from checked RDF terms), sets of IRIs through the comment lines that say where they go
+(``# ?x NOT IN $set``, ``# ?x IN $set``, ``# VALUES ?x $scope``); see
 :mod:`agrikb.kb.rendering`, which checks each term so that none can close a list or alter a query.
 """
 
@@ -20,7 +20,7 @@ from rdflib.term import Node
 
 from ..errors import AgrikbError, InputError
 from ..resources import query_text
-from .rendering import EXCLUDE_MARK, with_values
+from .rendering import SET_MARK, with_values
 from .store import Store
 
 
@@ -67,7 +67,7 @@ def run(store: Store, name: str, bindings: Mapping[str, Node] | None = None,
         values: Mapping[str, Iterable[Node]] | None = None) -> Result:
     """Run the packaged query ``name`` with scalar ``bindings`` and IRI-set ``values``."""
     text = packaged(name)
-    if EXCLUDE_MARK.search(text):
+    if SET_MARK.search(text):
         text = with_values(text, values or {})
     return store.query(text, dict(bindings or {}), prepared=True)
 

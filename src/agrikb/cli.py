@@ -360,10 +360,86 @@ def cmd_repair(args: argparse.Namespace) -> int:
 def cmd_generate(args: argparse.Namespace) -> int:
     from .sim.generate import generate
 
+    if args.campaign is not None:
+        return _generate_campaign(args)
+    if args.plants is None:
+        raise InputError("give --plants N (a greenhouse) or --campaign FILE (a campaign's row)")
     if args.plants < 0:
         raise InputError(f"--plants must be 0 or more, got {args.plants}")
     path = generate(args.out, args.plants, args.seed, progress=not args.quiet)
     print(f"{args.plants} plants written to {path}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _generate_campaign(args: argparse.Namespace) -> int:
+    from .output import atomic_text
+    from .sim.campaign import campaign_path, generate_row, load_campaign
+
+    if args.plants is not None:
+        raise InputError("--plants and --campaign do not go together: a campaign file gives its plants")
+    campaign = load_campaign(campaign_path(args.campaign))
+    out = Path(args.out)
+    if not out.is_dir():
+        raise InputError(f"--out {out}: with --campaign, a directory that exists (the survey and the truth go there)")
+    row = generate_row(campaign)
+    prior, truth = out / f"{campaign.name}-survey.ttl", out / f"{campaign.name}-truth.json"
+    with atomic_text(prior) as f:
+        f.write(row.prior)
+    with atomic_text(truth) as f:
+        f.write(json.dumps(row.truth(), indent=1) + "\n")
+    print(f"{len(row.trusses)} trusses on {campaign.plants} plants: the robot's survey in {prior}, "
+          f"the truth in {truth}", file=sys.stderr)
+    return EXIT_OK
+
+
+def cmd_campaign_run(args: argparse.Namespace) -> int:
+    from .sim.campaign import Policy, campaign_path, load_campaign, run_campaign
+
+    campaign = load_campaign(campaign_path(args.file))
+    try:
+        policies = [Policy(p) for p in (args.policy or [p.value for p in Policy])]
+    except ValueError as e:
+        raise InputError(f"--policy: {e}; known: {', '.join(p.value for p in Policy)}") from None
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        from .sim.campaign import generate_row
+
+        bar = tqdm(total=len(generate_row(campaign).trusses) * len(policies), unit="truss", file=sys.stderr)
+    def tell(policy: Policy, truss: str) -> None:
+        if bar is not None:
+            bar.set_description(str(policy))
+            bar.update()
+
+    try:
+        result = run_campaign(campaign, policies, progress=tell)
+    finally:
+        if bar is not None:
+            bar.close()
+    doc = result.to_json()
+    if args.json:
+        print(json.dumps(doc))
+        return EXIT_OK
+    print(f"campaign {campaign.name} (seed {campaign.seed}): {doc['trusses']} trusses")
+    print(f"{'policy':8} {'harvested':>9} {'of':>4} {'sim s/truss':>11} {'step ms':>8} {'p95 ms':>8} {'triples':>8}"
+          "  given up")
+    for name, p in doc["policies"].items():
+        given = ", ".join(f"{k} {v}" for k, v in p["given_up"].items()) or "-"
+        cells = [p["sim_s_per_truss"], p["step_ms_median"], p["step_ms_p95"]]
+        sim_s, median, p95 = ("-" if c is None else f"{c:.1f}" for c in cells)
+        triples = "-" if p["triples_end"] is None else f"{p['triples_end']:,}"
+        print(f"{name:8} {p['harvested']:9d} {p['harvestable']:4d} {sim_s:>11} {median:>8} {p95:>8} {triples:>8}"
+              f"  {given}")
+    return EXIT_OK
+
+
+def cmd_campaign_list(args: argparse.Namespace) -> int:
+    from .sim.campaign import load_campaign, packaged_campaigns
+
+    for path in packaged_campaigns():
+        c = load_campaign(path)
+        print(f"{path.stem:12} {c.plants:4d} plants  {c.title}")
     return EXIT_OK
 
 
@@ -469,12 +545,27 @@ def build_parser() -> argparse.ArgumentParser:
                         "one again (the newest)", epilog=EPILOG, parents=[store, dataset])
     rp.set_defaults(func=cmd_repair)
 
-    g = sub.add_parser("generate", help="write a synthetic greenhouse (Turtle) for benchmarks", epilog=EPILOG)
-    g.add_argument("--plants", type=int, required=True)
+    g = sub.add_parser("generate", help="write a synthetic greenhouse (Turtle) for benchmarks, or a campaign's row",
+                       epilog=EPILOG)
+    g.add_argument("--plants", type=int)
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--out", required=True, metavar="FILE")
+    g.add_argument("--campaign", metavar="FILE", help="a campaign file: write the robot's survey of its row "
+                                                      "(Turtle) and the truth (JSON) into the directory --out")
+    g.add_argument("--out", required=True, metavar="FILE", help="the file (with --campaign: the directory)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=cmd_generate)
+
+    cp = sub.add_parser("campaign", help="harvest campaigns over a greenhouse row", epilog=EPILOG)
+    csub = cp.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    cr = csub.add_parser("run", help="run a campaign's policies on its row and compare them", epilog=EPILOG)
+    cr.add_argument("file", metavar="FILE", help="a campaign file, or the name of a packaged one")
+    cr.add_argument("--json", action="store_true", help="one JSON object: every policy's figures")
+    cr.add_argument("--policy", action="append", metavar="NAME",
+                    help="thesis, planner, fixed or oracle; repeatable (default: all four)")
+    cr.add_argument("--quiet", action="store_true", help="no progress bar")
+    cr.set_defaults(func=cmd_campaign_run)
+    cl = csub.add_parser("list", help="list the packaged campaigns")
+    cl.set_defaults(func=cmd_campaign_list)
 
     dr = sub.add_parser("draw", help="draw the world graph as SVG or PNG (needs the plot extra)", epilog=EPILOG,
                         parents=on_world)

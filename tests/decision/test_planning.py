@@ -79,13 +79,22 @@ def test_plan_a_comes_from_the_planner(reach) -> None:
     assert proposal.cost == 3
 
 
-def test_plan_b_comes_from_the_planner_after_a_blocked_move(reach) -> None:
+def test_after_a_blocked_move_the_planner_goes_through_a_derived_object_then_plan_b(reach) -> None:
     world, library, goals = reach
     world.set_relation("robot", "stem", [2, 4, 0], Measured(world.record_execution(SKILL.look, "stem", "robot")))
     world.derive("robot", "truss")
     _fail(world, library, "move", "truss")
+    # No detection skill applies to the peduncle, but robot-stem and stem-peduncle are known: the
+    # machine derives robot-peduncle (plan:derive), and a free move there costs less than plan B.
     proposal = planning.plan(world, library, goals)
-    assert [str(s) for s in proposal.steps] == ["move stem", "shake peduncle", "follow peduncle", "move truss"]
+    assert [str(s) for s in proposal.steps] == ["derive peduncle", "move peduncle", "move truss"]
+    assert [s.place for s in proposal.steps] == ["elsewhere", "elsewhere", "peduncle"]
+    assert [str(s) for s in proposal.actions] == ["move peduncle", "move truss"]
+    assert any("derive peduncle from elsewhere (cost 0)" in r and "(relates stem peduncle) now" in r
+               for r in proposal.reasons)
+    _fail(world, library, "move", "peduncle")  # leaves in front of the peduncle, too
+    proposal = planning.plan(world, library, goals)  # locating the peduncle needs no shake either
+    assert [str(s) for s in proposal.steps] == ["move stem", "derive peduncle", "follow peduncle", "move truss"]
     assert [str(s) for s in proposal.actions] == _plan_in_file("B")
     assert [s.place for s in proposal.steps] == ["elsewhere", "stem", "stem", "peduncle"]
 
@@ -164,19 +173,24 @@ def test_planner_mode_reaches_the_truss_in_the_thesis_scenarios(planner_runs, na
 def test_scenario_4_takes_plan_a_again_because_its_preconditions_hold(planner_runs) -> None:
     steps = planner_runs["planner-4"].run.steps
     plans = [(s.step, s.plan) for s in steps if s.query == "G"]
-    assert plans == [(1, "move truss"), (12, "move stem, follow peduncle, move truss"), (20, "move truss")]
-    why = " ".join(steps[19].reasons)
+    assert plans == [(1, "move truss"), (12, "move peduncle, move truss"),
+                     (19, "move stem, follow peduncle, move truss"), (24, "move truss")]
+    why = " ".join(steps[23].reasons)
     assert "move truss from stem" in why and "(locates truss) now" in why and "[1.0, -1.0, 3.5]" in why
     assert "move on truss failed" in why and "the robot has moved since" in why
-    assert "follow on peduncle failed" in why
-    assert [f for f in steps[19].facts if "failure" in str(f)] == [ID[f"failure/robot/{i}"] for i in (1, 2, 3)]
+    assert "move on peduncle failed" in why and "follow on peduncle failed" in why
+    assert [f for f in steps[23].facts if "failure" in str(f)] == [ID[f"failure/robot/{i}"] for i in (1, 2, 3, 4)]
 
 
 def test_thesis_files_in_planner_mode_meet_outcome_and_values() -> None:
     sc = load_scenario(SCENARIOS / S3)
     res = run_scenario(sc, prepare(sc, planner=True))
-    assert res.mode == "planner" and res.run.outcome == "success" and res.met is True
-    assert len(res.run.steps) == 21, "not the thesis' 23: its step expectations are not held against it"
+    assert res.mode == "planner" and res.run.outcome == "success"
+    assert len(res.run.steps) == 20, "not the thesis' 23: its step expectations are not held against it"
+    # The planner reaches the peduncle by derivation and a free move, not by the thesis' shake: the
+    # one value of the thesis file that its run does not have.
+    assert res.mismatches == ["relation robot - peduncle: no measured value [0.0, 0.0, 4.0] (has: [-1.0, 1.0, 0.5] "
+                              "derived, [0.0, 0.0, 0.0] measured, [2.0, 4.0, 4.0] derived)"]
 
 
 def test_thesis_mode_records_no_failures_and_keeps_its_trace() -> None:
@@ -221,6 +235,7 @@ def test_harvest_past_the_thesis_disturbances(planner_runs) -> None:
     assert res.run.outcome == "success" and res.met is True, res.mismatches
     assert [s.plan for s in res.run.steps if s.query == "G"] == [
         "move truss, grasp truss, cut truss, move box, place box",
+        "move peduncle, move truss, grasp truss, cut truss, move box, place box",
         "move stem, follow peduncle, move truss, grasp truss, cut truss, move box, place box",
         "move truss, grasp truss, cut truss, move box, place box"]
 
@@ -372,7 +387,7 @@ def test_the_abstract_state_is_the_same_on_the_rdflib_reference(planner_runs) ->
     assert not [a for a in facts[0] if a.predicate == "failed-recently"], "the robot moved after every failure"
     assert {a for a in facts[0] if a.predicate == "blocked"} == {
         Atom("blocked", ("look", "truss", "elsewhere")), Atom("blocked", ("move", "truss", "elsewhere")),
-        Atom("blocked", ("follow", "peduncle", "stem"))}
+        Atom("blocked", ("move", "peduncle", "elsewhere")), Atom("blocked", ("follow", "peduncle", "stem"))}
     assert Atom("at", ("truss",)) in facts[0]
 
 

@@ -146,7 +146,7 @@ def test_an_ambiguous_detection_keeps_hypotheses_until_a_second_viewpoint_decide
     w = result.world
     assert result.met and result.truth_outcome == "success"
     assert dict(seen)[3] == 2, "after the first scan: two hypotheses, nothing committed"
-    assert w.hypotheses() == [] and dict(seen)[10] == 2 and dict(seen)[11] == 0
+    assert w.hypotheses() == [] and dict(seen)[9] == 2 and dict(seen)[10] == 0
     rows = list(w.query(
         "PREFIX agk: <https://w3id.org/agrikb/ontology#> SELECT ?r ?old ?o (COUNT(?by) AS ?n) WHERE { GRAPH ?g { "
         "?r a agk:Resolution ; agk:resolves ?old ; agk:associatedWith ?o ; agk:decidedBy ?by } } GROUP BY ?r ?old ?o"))

@@ -13,7 +13,7 @@ from rdflib import BNode, Literal, URIRef, Variable
 
 from agrikb.errors import InputError
 from agrikb.kb import rendering, sparql
-from agrikb.kb.namespace import AGK
+from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.store import MemoryStore
 from agrikb.kb.world import WorldModel
 from agrikb.resources import data_dir
@@ -101,6 +101,8 @@ CALLS = [
     ("detection_skills", {"object": "truss", "robot": "robot"}, {"excluded": []}),
     ("plans_from", {"object": "stem"}, {}),
     ("plans_from", {"object": "truss"}, {"excluded": []}),
+    ("plans_from", {"object": "stem", "task": ID["reach-truss"]}, {"excluded": []}),
+    ("plans", {"task": ID["reach-truss"]}, {}),
     ("sensors", {"robot": "robot", "class": AGK.Camera}, {}),
     ("tasks", {}, {}),
     # The planner's, restricted to a neighbourhood ($scope) and walked hop by hop ($frontier).

@@ -18,6 +18,7 @@ a step limit ends a loop in failure.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -69,12 +70,25 @@ class RunOutcome(StrEnum):
     FAILED = "failed"
 
 
+class Cause(StrEnum):
+    """Why a run failed, as a kind (its reason says it in words)."""
+
+    INITIAL_STATE = "initial state"  #: the task's initial state did not hold
+    NOT_LOCATED = "not located"  #: an object could not be located, and nothing else was tried
+    ACTION_FAILED = "action failed"  #: an action failed, and nothing else was tried
+    NO_PLAN = "no plan"  #: no plan (left) reaches the desired state
+    INVARIANT = "invariant"  #: an invariant of the task did not hold
+    INCOMPLETE = "incomplete"  #: the plan ran through, and the desired state does not hold
+    STEP_LIMIT = "step limit"  #: the machine ran out of steps
+
+
 @dataclass(frozen=True)
 class Finished:
-    """The machine stopped: how, and why, in words."""
+    """The machine stopped: how, and why, in words (and, for a failure, its kind)."""
 
     outcome: RunOutcome
     reason: str
+    cause: Cause | None = None
 
 
 @dataclass
@@ -174,6 +188,7 @@ class Run:
     outcome: RunOutcome
     reason: str
     steps: list[Step]
+    cause: Cause | None = None  #: the kind of failure (None for a success)
 
 
 def _vec(v: np.ndarray | None) -> list[float] | None:
@@ -212,7 +227,7 @@ class QueryMachine:
 
     def __init__(self, world: WorldModel, library: SkillLibrary, executor: Executor, task: str | None = None,
                  *, robot: str = "robot", max_steps: int = 100, tick: Callable[[], None] | None = None,
-                 planner: bool = False, engine: str = planning.ENGINE) -> None:
+                 planner: bool = False, engine: str = planning.ENGINE, alternatives: bool = True) -> None:
         if max_steps < 1:
             raise IntegrityError(f"max_steps must be at least 1, got {max_steps}")
         self.world, self.library, self.executor = world, library, executor
@@ -224,7 +239,7 @@ class QueryMachine:
         self.observers: list[Callable[[Step], None]] = []
         library.attach(world)
         self.task = self._task(task)
-        for row in world.select("plans"):  # every plan must name known skills and objects
+        for row in world.select("plans", {"task": self.task.iri}):  # each must name known skills and objects
             self.load_plan(as_iri(row.plan, "a plan"))
         self.steps: list[Step] = []
         # The machine's state: the plan, its current action, the object of interest, the objects passed.
@@ -241,6 +256,11 @@ class QueryMachine:
         self._detection: Skill | None = None
         # Planner mode: plans come from the planner, failures are recorded, and a failure replans.
         self.planner, self.engine = planner, engine
+        #: Whether a failure leads on to the alternatives (a related object, a connected object, a
+        #: new plan); without, the run fails at the first one, as a fixed sequence of skills would.
+        self.alternatives = alternatives
+        if planner and not alternatives:
+            raise IntegrityError("planner mode is the alternatives: it cannot run without them")
         self.domain = planning.Domain(library) if planner else None
         self.proposals: list[planning.Proposal] = []
         self._learned = True  # something was recorded since the last plan
@@ -250,7 +270,8 @@ class QueryMachine:
     def _task(self, label: str | None) -> Task:
         rows = list(self.world.select("tasks"))
         if label is not None:
-            rows = [r for r in rows if str(r.label) == label or r.task == URIRef(label)]
+            iri = URIRef(label) if ":" in label and not re.search(r'[\s<>"{}|\\^`]', label) else None  # a task IRI
+            rows = [r for r in rows if str(r.label) == label or (iri is not None and r.task == iri)]
         if not rows:
             known = ", ".join(str(r.label) for r in self.world.select("tasks")) or "none"
             raise UnknownTermError(f"unknown task {label!r}; tasks in the world model: {known}")
@@ -312,19 +333,21 @@ class QueryMachine:
             report = self.library.check_shape(self.world, t.initial, t.object)
             if not report:
                 return Run(RunOutcome.FAILED, f"the task's initial state does not hold: {'; '.join(report.failures)}",
-                           [])
+                           [], Cause.INITIAL_STATE)
         state: Query | Finished = Query.A
         if self.planner:
             state = Query.G
             broken = self._broken_invariants()
             if broken:
-                return Run(RunOutcome.FAILED, f"the task's invariant does not hold at the start: {broken}", [])
+                return Run(RunOutcome.FAILED, f"the task's invariant does not hold at the start: {broken}", [],
+                           Cause.INVARIANT)
         else:
             plan_iri = t.plan
             if plan_iri is None:
-                rows = list(self.world.select("plans_from", {"object": self.world.iri(t.object)}))
+                rows = list(self.world.select("plans_from", {"object": self.world.iri(t.object), "task": t.iri}))
                 if not rows:
-                    return Run(RunOutcome.FAILED, f"no plan starts at {t.object} and the task names none", [])
+                    return Run(RunOutcome.FAILED, f"no plan starts at {t.object} and the task names none", [],
+                               Cause.NO_PLAN)
                 plan_iri = as_iri(rows[0].plan, "a plan")
             self.plan = self.load_plan(plan_iri)
             self.index = 0
@@ -335,10 +358,10 @@ class QueryMachine:
         }
         while isinstance(state, Query):
             if len(self.steps) >= self.max_steps:
-                return Run(RunOutcome.FAILED, f"step limit of {self.max_steps} reached", self.steps)
+                return Run(RunOutcome.FAILED, f"step limit of {self.max_steps} reached", self.steps, Cause.STEP_LIMIT)
             self.world.refresh()  # on a shared store: what other robots wrote; one view per step
             state = steps[state]()
-        return Run(state.outcome, state.reason, self.steps)
+        return Run(state.outcome, state.reason, self.steps, state.cause)
 
     # ----------------------------------------------------------------- query steps
 
@@ -425,7 +448,18 @@ class QueryMachine:
                          derived=derived, fusion=fusion, text=text, facts=facts)
         return Query.A
 
-    def _derive_target(self, obj: str, target: str, execution: URIRef,
+    def _derive_known(self, obj: str) -> Query:
+        """C without a detection: the robot locates ``obj`` already, and ``obj`` is related to what
+        the action needs, so the robot-target relation follows from what is known: derive it."""
+        target = self.action.target
+        with self.world.transaction():
+            facts: list[URIRef] = []
+            derived, said = self._derive_target(obj, target, None, facts)
+        self._record(Query.C, Conclusion.SUCCESSFUL, object=obj, relation=(self.robot, obj), derived=derived,
+                     facts=facts, text=f"the robot locates {obj} already{said}")
+        return Query.A
+
+    def _derive_target(self, obj: str, target: str, execution: URIRef | None,
                        facts: list[URIRef]) -> tuple[dict[str, Any] | None, str]:
         """After ``obj`` was located for the action on ``target``: if the robot-target relation is
         still unknown, derive it (adding its value to ``facts``); the JSON and the words for it."""
@@ -483,6 +517,9 @@ class QueryMachine:
 
     def d_related_object(self) -> Query | Finished:
         """D: one hop over topographic relations to an object not passed."""
+        if not self.alternatives:
+            return Finished(RunOutcome.FAILED, f"{self.interest} is not located, and the fixed sequence has no "
+                                               "alternative", Cause.NOT_LOCATED)
         found = self.world.neighbours(self.interest, "topographic", excluding=[*self.passed, self.robot])
         if found:
             here, self.interest = self.interest, found[0]
@@ -491,6 +528,8 @@ class QueryMachine:
             self._record(Query.D, Conclusion.YES, object=self.interest, relation=(here, self.interest),
                          text=f"read topographic relation {here} - {self.interest}",
                          facts=[hop.value] if hop is not None and hop.value is not None else [])
+            if self.world.relation(self.robot, self.interest) is not None:
+                return self._derive_known(self.interest)
             return Query.B
         self._record(Query.D, Conclusion.NO, object=self.interest,
                      text=f"read topographic relations of {self.interest}: none to an object not passed")
@@ -524,6 +563,10 @@ class QueryMachine:
                 self.failed_plans.add(self._running.iri)
                 if self.planner:
                     return Query.G
+                if not self.alternatives:
+                    return Finished(RunOutcome.FAILED, f"{act.skill.name} {act.target} failed ({outcome.reason}), "
+                                                       "and the fixed sequence has no alternative",
+                                    Cause.ACTION_FAILED)
                 self._start_f()
                 return Query.F
             written = effects.apply(self.world, self.library, act.skill, act.target, self.robot, execution,
@@ -541,7 +584,8 @@ class QueryMachine:
         broken = self._broken_invariants()
         if broken:
             return Finished(RunOutcome.FAILED,
-                            f"the task's invariant no longer holds after {act.skill.name} {act.target}: {broken}")
+                            f"the task's invariant no longer holds after {act.skill.name} {act.target}: {broken}",
+                            Cause.INVARIANT)
         self.index += 1
         if self.index < len(self._running.actions):
             return Query.A
@@ -564,7 +608,8 @@ class QueryMachine:
         report = self.library.check_shape(self.world, t.desired, t.object)
         if report:
             return Finished(RunOutcome.SUCCESS, f"{t.name}: the desired state holds")
-        return Finished(RunOutcome.FAILED, f"plan {self._running.name} completed but {'; '.join(report.failures)}")
+        return Finished(RunOutcome.FAILED, f"plan {self._running.name} completed but {'; '.join(report.failures)}",
+                        Cause.INCOMPLETE)
 
     def _start_f(self) -> None:
         self.f_from = self._running.start
@@ -588,7 +633,7 @@ class QueryMachine:
                      text=f"read topological relations around {self.f_from}: no object left to try")
         failed = ", ".join(sorted(self._plan_name(p) for p in self.failed_plans))
         return Finished(RunOutcome.FAILED, f"no other plan starts at an object connected to {self.f_from} "
-                                           f"(plans that failed: {failed}); the task needs replanning")
+                                           f"(plans that failed: {failed}); the task needs replanning", Cause.NO_PLAN)
 
     def _plan_name(self, iri: URIRef) -> str:
         return str(self.world.graph(ASSERTED).value(iri, RDFS.label) or iri)
@@ -599,7 +644,7 @@ class QueryMachine:
         if self.planner:
             return self._replan()
         obj = self.f_found[-1]
-        rows = list(self.world.select("plans_from", {"object": self.world.iri(obj)},
+        rows = list(self.world.select("plans_from", {"object": self.world.iri(obj), "task": self.task.iri},
                                       values={"excluded": sorted(self.failed_plans)}))
         if rows:
             self.plan = self.load_plan(as_iri(rows[0].plan, "a plan"))
@@ -629,7 +674,8 @@ class QueryMachine:
             self._record(Query.G, Conclusion.NO, text="no plan: nothing was learned since the last plan failed",
                          reasons=["the planner would propose the plan that just failed"])
             return Finished(RunOutcome.FAILED,
-                            f"plan {self._running.name} failed and nothing new was recorded to plan around")
+                            f"plan {self._running.name} failed and nothing new was recorded to plan around",
+                            Cause.NO_PLAN)
         proposal = planning.plan(self.world, self.library, self.goals(), self.robot, self.engine, self.domain)
         self.proposals.append(proposal)
         self._learned = False
@@ -637,7 +683,7 @@ class QueryMachine:
             unreachable = "; ".join(g.label for g in proposal.unreachable) or "the conditions together"
             self._record(Query.G, Conclusion.NO, reasons=proposal.reasons, facts=proposal.facts,
                          text=f"plan from the planner: none; cannot reach {unreachable}")
-            return Finished(RunOutcome.FAILED, f"{self.task.name}: no plan reaches {unreachable}")
+            return Finished(RunOutcome.FAILED, f"{self.task.name}: no plan reaches {unreachable}", Cause.NO_PLAN)
         n = len(self.proposals)
         actions = tuple(Action(s.skill, s.target) for s in proposal.actions)
         self.plan = Plan(ID[f"plan/{quote(self.task.name, safe='')}/{n}"], proposal.name, actions)

@@ -172,6 +172,11 @@ class Domain:
         rule = g.value(PLAN.AnySkill, PLAN.holds)
         self.any_skill = parse(str(rule), _where(PLAN.AnySkill)) if rule is not None else TRUE
         self.schemas = {s.name: self._schema(s) for s in library.skills.values()}
+        for rule in sorted(iris(g.subjects(RDF.type, PLAN.Rule), "a planning rule")):
+            schema = self._rule(rule)
+            if schema.skill.name in self.schemas:
+                raise IntegrityError(f"planning rule {schema.skill.name}: a skill has that name")
+            self.schemas[schema.skill.name] = schema
         self.depth = _whole_number(g, PLAN.depth, 3)
         self.invariant_depth = _whole_number(g, PLAN.invariantDepth, 1)
 
@@ -211,20 +216,41 @@ class Domain:
         if len(pred.types) != len(f.args):
             raise IntegrityError(f"{_where(shape)}: {f} needs {len(pred.types)} arguments")
 
+    def _rule(self, rule: URIRef) -> Schema:
+        """A ``plan:Rule``: what the query machine derives by itself, as a planning action with its
+        own ``plan:holds`` and ``plan:brings`` (no skill's conditions, no :data:`PLAN.AnySkill`), run
+        from wherever the robot is."""
+        g = self.library.graph
+        label, holds, brings = g.value(rule, RDFS.label), g.value(rule, PLAN.holds), g.value(rule, PLAN.brings)
+        if label is None or holds is None or brings is None:
+            raise IntegrityError(f"planning rule {rule}: needs an rdfs:label, plan:holds and plan:brings")
+        pre = parse(str(holds), _where(rule))
+        post = parse(str(brings), _where(rule))
+        self._check(pre, rule)
+        self._check(post, rule)
+        skill = Skill(iri=rule, name=str(label), kind=SkillKind.DERIVATION, applies_to=(), obtains=frozenset(),
+                      sensor=None, anchor=None, blocked_by=(), precondition=rule, postcondition=None,
+                      description=str(g.value(rule, RDFS.comment) or ""))
+        return self._compose(skill, conjunction([Atom("at", ("?from",)), pre]), post, rule)
+
     def _schema(self, skill: Skill) -> Schema:
         pre = conjunction([substitute(self.any_skill, {"?skill": skill.name}), self.shape_formula(skill.precondition)])
         post = self.shape_formula(skill.postcondition, "brings") if skill.postcondition is not None else TRUE
+        return self._compose(skill, pre, post, skill.iri)
+
+    def _compose(self, skill: Skill, pre: Formula, post: Formula, node: URIRef) -> Schema:
+        what = "rule" if skill.kind == SkillKind.DERIVATION else "skill"
         effects = tuple(literals(post, f"postcondition of {skill.name}"))
         extra = [v for v in variables(pre) + [v for a, _ in effects for v in a.args if v.startswith("?")]
                  if v not in ("?target", "?from")]
         params = ("?target", "?from", *dict.fromkeys(extra))
-        cost = self.library.graph.value(skill.iri, PLAN.cost)
+        cost = self.library.graph.value(node, PLAN.cost)
         try:
-            value = int(as_literal(cost, f"skill {skill.name}: plan:cost")) if cost is not None else 1
+            value = int(as_literal(cost, f"{what} {skill.name}: plan:cost")) if cost is not None else 1
         except ValueError:
-            raise IntegrityError(f"skill {skill.name}: plan:cost must be a whole number, got {cost}") from None
+            raise IntegrityError(f"{what} {skill.name}: plan:cost must be a whole number, got {cost}") from None
         if value < 0:
-            raise IntegrityError(f"skill {skill.name}: plan:cost must not be negative, got {value}")
+            raise IntegrityError(f"{what} {skill.name}: plan:cost must not be negative, got {value}")
         return Schema(skill, params, pre, effects, value)
 
 

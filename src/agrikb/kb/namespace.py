@@ -129,6 +129,7 @@ class AGK(DefinedNamespace):
     maxHypotheses: URIRef
     model: URIRef
     motionNoise: URIRef
+    duration: URIRef
     name: URIRef
     noise: URIRef
     obtains: URIRef

@@ -9,6 +9,7 @@ seeded Gaussian noise; actions move the robot.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -140,6 +141,15 @@ class Simulator:
             raise IntegrityError(f"the seed must be an integer of 0 or more, got {self.seed!r}")
         self._rng = np.random.default_rng(self.seed)
         self.start = self.positions[self.robot].copy()
+
+    def fork(self) -> Simulator:
+        """An independent copy of the true state as it is now (positions, what is held and
+        connected; the same disturbances and classes), with no record of moves or scans: to try a
+        sequence of skills without changing this one."""
+        twin = dataclasses.replace(self, positions=dict(self.positions), held=set(self.held),
+                                   connections=set(self.connections))
+        twin.start = self.positions[self.robot].copy()
+        return twin
 
     def route(self) -> list[np.ndarray]:
         """The robot's true positions: where it started, then after each successful move."""

@@ -39,10 +39,13 @@ SKILL = Namespace("https://w3id.org/agrikb/skills#")
 
 
 class SkillKind(StrEnum):
-    """What a skill does: a detection measures, an action changes the world."""
+    """What a skill does: a detection measures, an action changes the world; a derivation is what
+    the query machine concludes from relations it knows (a rule of the planner's, ``plan:Rule``,
+    that no executor runs)."""
 
     DETECTION = "detection"
     ACTION = "action"
+    DERIVATION = "derivation"
 
 
 class Condition(StrEnum):
@@ -79,6 +82,8 @@ class Skill:
     #: its detections are associated, and the cone it sees.
     scan: ScanSettings | None = None
     field_of_view: FieldOfView | None = None
+    #: How long one execution takes, in seconds (``agk:duration``); None: not declared.
+    duration: float | None = None
 
 
 @dataclass(frozen=True)
@@ -172,7 +177,20 @@ class SkillLibrary:
                      postcondition=optional_iri(post, f"skill {name}: agk:postcondition"),
                      description=str(g.value(iri, RDFS.comment) or ""),
                      noise=self._noise(iri, name), motion_noise=self._model(iri, AGK.motionNoise, name),
-                     scan=scan, field_of_view=view)
+                     scan=scan, field_of_view=view, duration=self._duration(iri, str(name)))
+
+    def _duration(self, iri: URIRef, name: str) -> float | None:
+        found = self.graph.value(iri, AGK.duration)
+        if found is None:
+            return None
+        try:
+            seconds = float(found) if isinstance(found, Literal) else math.nan
+        except (TypeError, ValueError):
+            seconds = math.nan
+        if not (math.isfinite(seconds) and seconds >= 0):
+            raise IntegrityError(f"skill {name}: agk:duration must be a finite number of seconds of 0 or more, "
+                                 f"got {found!r}")
+        return seconds
 
     def _scan(self, iri: URIRef, name: str) -> tuple[ScanSettings | None, FieldOfView | None]:
         """A scan skill's association settings and field of view; nothing for another skill."""

@@ -1,0 +1,621 @@
+"""Harvest campaigns: a generated greenhouse row, the truth the simulator holds of it and the survey
+the robot starts from, harvested truss by truss by several policies on the same seed.
+
+A campaign file (TOML, ``scenarios/campaigns/``) gives the row (plants, trusses per plant, spacing),
+the rates of the disturbances of the thesis' scenarios (leaves that hide a truss, another plant's
+stem in front of it, a plant intertwined with the stem), the error of the survey, the sensor's
+noise and tolerance, the hand-made plans of thesis mode (templates over the truss, its peduncle,
+its stem and its box) and a step limit per truss. :func:`generate_row` draws the row from the seed;
+:func:`run_campaign` runs the policies of :class:`Policy` on it, each on a fresh world model and
+simulator, and measures what each harvested, gave up (and why), and how long it took.
+
+The layout, in the world frame (metres): the row runs along y, a plant every ``spacing``; each
+stem stands in a pot on the ground at x = 0, its trusses hang from their peduncles on the aisle
+side (+x), and each plant has a harvest box on the ground in the aisle in front of it
+(x = :data:`BOX_X`). The robot's end effector starts in the aisle before the first plant. A
+disturbance is a parallelogram, as in the thesis' scenarios: leaves or a stem in front of a truss
+stand where the line from the plant's box to the truss crosses the plane just in front of it (a
+robot coming from the aisle meets them; one at the stem, the peduncle or a truss beside it does
+not); an intertwined plant crosses the stem below its lowest peduncle, in the way of a motion
+along the stem.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+import tomllib
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta
+from enum import StrEnum
+from heapq import heappop, heappush
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rdflib import URIRef
+
+from ..decision.machine import QueryMachine, Run, Step
+from ..errors import AgrikbError, InputError, UnknownTermError
+from ..kb.namespace import AGK
+from ..kb.store import WORLD_GRAPHS
+from ..kb.world import WorldModel
+from ..resources import data_dir
+from ..skills.library import Skill, SkillKind, SkillLibrary
+from .simulation import Disturbance, Simulator
+
+BOX_X = 0.6  #: where the boxes stand, across the aisle from the stems (m)
+START = (0.8, -0.5, 1.0)  #: where the robot's end effector starts
+STEM_HEIGHT = 0.2  #: the stem's point above its pot: where the robot looks at it and moves to
+ROLES = ("truss", "peduncle", "stem", "box")  #: what a plan template's targets stand for
+PREFIXES = ("@prefix agk:  <https://w3id.org/agrikb/ontology#> .\n"
+            "@prefix skill: <https://w3id.org/agrikb/skills#> .\n"
+            "@prefix task:  <https://w3id.org/agrikb/tasks#> .\n"
+            "@prefix rdfs:  <http://www.w3.org/2000/01/rdf-schema#> .\n"
+            "@prefix xsd:   <http://www.w3.org/2001/XMLSchema#> .\n"
+            "@prefix :      <https://w3id.org/agrikb/id/> .\n")
+RATES = ("visual_occlusion", "spatial_occlusion", "intertwined")
+
+
+class Policy(StrEnum):
+    """Who decides, in a campaign."""
+
+    THESIS = "thesis"  #: the query machine with the hand-made plans of each truss
+    PLANNER = "planner"  #: the query machine with plans from the planner
+    FIXED = "fixed"  #: the first hand-made plan as a fixed sequence: a failure ends the truss
+    ORACLE = "oracle"  #: a search over the simulator's truth: what could have been harvested
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A campaign file, checked."""
+
+    path: Path
+    name: str
+    title: str
+    seed: int
+    plants: int
+    trusses: tuple[int, int]  #: the fewest and the most trusses per plant
+    spacing: float
+    rates: dict[str, float]
+    prior_error: float  #: the survey's standard deviation on each surveyed vector (m)
+    noise: float  #: the sensor's standard deviation on each detection (m)
+    tolerance: float  #: how close the robot must truly be to grasp, cut or place (m)
+    max_steps: int  #: the query machine's step limit for one truss
+    plans: dict[str, tuple[tuple[str, str], ...]]  #: label -> (skill, role) in order
+    skills: tuple[Path, ...] = ()
+
+
+def _fail(path: Path, msg: str) -> InputError:
+    return InputError(f"{path}: {msg}")
+
+
+def _number(path: Path, where: str, value: Any, *, low: float = 0.0, high: float = math.inf,
+            whole: bool = False) -> float:
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if ok and whole:
+        ok = isinstance(value, int)
+    if not ok or not low <= value <= high:
+        kind = "a whole number" if whole else "a number"
+        span = f"from {low:g} to {high:g}" if math.isfinite(high) else f"of {low:g} or more"
+        raise _fail(path, f"{where} must be {kind} {span}, got {value!r}")
+    return float(value)
+
+
+def _table(path: Path, where: str, value: Any, allowed: set[str]) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise _fail(path, f"{where} must be a table")
+    unknown = sorted(set(value) - allowed)
+    if unknown:
+        raise _fail(path, f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(allowed))})")
+    return value
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read and check a campaign file: one clear :class:`InputError` naming the file and the key
+    for anything wrong, a skill no skill file defines included."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise _fail(path, f"cannot read: {e.strerror or e}") from None
+    except UnicodeDecodeError:
+        raise _fail(path, "not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as e:
+        raise _fail(path, f"not TOML: {e}") from None
+    top = _table(path, "the campaign", raw, {"name", "title", "seed", "plants", "trusses_per_plant", "spacing",
+                                             "max_steps", "skills", "rates", "prior", "sensor", "plans"})
+    name = top.get("name")
+    if not isinstance(name, str) or not name.strip():
+        raise _fail(path, "name must be a non-empty string")
+    plants = int(_number(path, "plants", top.get("plants"), low=1, whole=True))
+    lo_hi = top.get("trusses_per_plant", [3, 5])
+    if not (isinstance(lo_hi, list) and len(lo_hi) == 2):
+        raise _fail(path, f"trusses_per_plant must be [fewest, most], got {lo_hi!r}")
+    lo, hi = (int(_number(path, "trusses_per_plant", v, low=1, high=8, whole=True)) for v in lo_hi)
+    if lo > hi:
+        raise _fail(path, f"trusses_per_plant: the fewest ({lo}) is more than the most ({hi})")
+    rates_table = _table(path, "[rates]", top.get("rates", {}), set(RATES))
+    rates = {k: _number(path, f"rates.{k}", rates_table.get(k, 0.0), high=1.0) for k in RATES}
+    prior = _table(path, "[prior]", top.get("prior", {}), {"error"})
+    sensor = _table(path, "[sensor]", top.get("sensor", {}), {"noise", "tolerance"})
+    skills = top.get("skills", [])
+    if not (isinstance(skills, list) and all(isinstance(s, str) for s in skills)):
+        raise _fail(path, "skills must be a list of skill files")
+    skill_files = tuple((path.parent / s).resolve() for s in skills)
+    plans_table = top.get("plans")
+    if not isinstance(plans_table, dict) or not plans_table:
+        raise _fail(path, "[plans] must give at least one plan (label = [\"skill role\", ...])")
+    try:
+        library = SkillLibrary.load(skill_files)
+    except AgrikbError as e:
+        raise _fail(path, f"skills: {e}") from None
+    plans: dict[str, tuple[tuple[str, str], ...]] = {}
+    for label, steps in plans_table.items():
+        if not (isinstance(steps, list) and steps and all(isinstance(s, str) for s in steps)):
+            raise _fail(path, f"plans.{label} must be a non-empty list of \"skill role\" strings")
+        out = []
+        for text in steps:
+            parts = text.split()
+            if len(parts) != 2 or parts[1] not in ROLES:
+                raise _fail(path, f"plans.{label}: {text!r} must be a skill and one of {', '.join(ROLES)}")
+            try:
+                skill = library.skill(parts[0])
+            except UnknownTermError as e:
+                raise _fail(path, f"plans.{label}: {e}") from None
+            if skill.kind != SkillKind.ACTION:
+                raise _fail(path, f"plans.{label}: {skill.name} is a detection skill; a plan runs actions")
+            out.append((skill.name, parts[1]))
+        plans[label] = tuple(out)
+    undated = sorted(s.name for s in library.skills.values() if s.duration is None)
+    if undated:
+        raise _fail(path, f"skill {undated[0]} has no agk:duration: a campaign's time is the skills' durations")
+    return Campaign(path, name.strip(), str(top.get("title", name)), int(_number(path, "seed", top.get("seed", 0),
+                                                                              whole=True)),
+                    plants, (lo, hi), _number(path, "spacing", top.get("spacing", 0.5), low=0.2, high=5.0),
+                    rates, _number(path, "prior.error", prior.get("error", 0.0), high=1.0),
+                    _number(path, "sensor.noise", sensor.get("noise", 0.0), high=1.0),
+                    _number(path, "sensor.tolerance", sensor.get("tolerance", 0.01), low=1e-6, high=1.0),
+                    int(_number(path, "max_steps", top.get("max_steps", 80), low=1, whole=True)), plans,
+                    skill_files)
+
+
+# ----------------------------------------------------------------- the row
+
+
+@dataclass(frozen=True)
+class Truss:
+    """One truss of the row, with the objects its plans and tasks name."""
+
+    name: str
+    plant: int
+    peduncle: str
+    stem: str
+    box: str
+
+    @property
+    def task(self) -> str:
+        return f"harvest {self.name}"
+
+    def role(self, role: str) -> str:
+        return {"truss": self.name, "peduncle": self.peduncle, "stem": self.stem, "box": self.box}[role]
+
+
+@dataclass
+class Row:
+    """A generated row: the survey the robot starts from (Turtle), and the truth."""
+
+    campaign: Campaign
+    prior: str
+    positions: dict[str, np.ndarray]
+    connections: list[tuple[str, str]]
+    disturbances: list[Disturbance]
+    trusses: list[Truss]
+    classes: dict[str, frozenset[URIRef]] = field(default_factory=dict)
+
+    def truth(self) -> dict[str, Any]:
+        """The truth as plain data: positions, connections and disturbances (what the simulator
+        knows and the robot does not), the trusses and the objects their tasks name."""
+        return {"campaign": self.campaign.name, "seed": self.campaign.seed,
+                "positions": {k: [round(float(c), 6) for c in v] for k, v in sorted(self.positions.items())},
+                "connections": [list(c) for c in self.connections],
+                "disturbances": [{"name": d.name, "kinds": sorted(str(k).rsplit("#", 1)[-1] for k in d.kinds),
+                                  "p0": d.p0.round(6).tolist(), "u": d.u.round(6).tolist(),
+                                  "v": d.v.round(6).tolist()} for d in self.disturbances],
+                "trusses": [{"name": t.name, "plant": t.plant, "peduncle": t.peduncle, "stem": t.stem, "box": t.box}
+                            for t in self.trusses]}
+
+    def simulator(self) -> Simulator:
+        """A fresh simulator of the row's truth."""
+        return Simulator.build({k: v.tolist() for k, v in self.positions.items()}, disturbances=self.disturbances,
+                               connections=self.connections, seed=self.campaign.seed, noise=self.campaign.noise,
+                               tolerance=self.campaign.tolerance, classes=self.classes)
+
+
+def _vec(v: np.ndarray) -> str:
+    return f"agk:x {v[0]:.4f} ; agk:y {v[1]:.4f} ; agk:z {v[2]:.4f}"
+
+
+def _occluder(name: str, kinds: Iterable[URIRef], box: np.ndarray, truss: np.ndarray) -> Disturbance:
+    """Leaves or a stem just in front of ``truss``, where the line from its box meets them."""
+    plane_x = truss[0] + 0.05
+    f = (plane_x - truss[0]) / (box[0] - truss[0])
+    c = truss + f * (box - truss)
+    return Disturbance(name, frozenset(kinds), np.array([plane_x, c[1] - 0.1, c[2] - 0.08]),
+                       np.array([0.0, 0.2, 0.0]), np.array([0.0, 0.0, 0.16]))
+
+
+def generate_row(campaign: Campaign) -> Row:
+    """The row of ``campaign``, drawn from its seed: the same campaign gives the same row."""
+    rng = np.random.default_rng(campaign.seed)
+    err = campaign.prior_error
+    sigma = f' ; agk:sigma "{err:.6g}"^^xsd:double' if err > 0 else ""
+
+    def surveyed(v: np.ndarray) -> np.ndarray:
+        return v + (rng.normal(0.0, err, 3) if err > 0 else 0.0)
+
+    start = np.array(START)
+    positions: dict[str, np.ndarray] = {"origin": np.zeros(3), "ground": np.zeros(3), "robot": start.copy()}
+    lines = [PREFIXES,
+             ':greenhouse a agk:Greenhouse ; agk:name "greenhouse" .\n',
+             ':ground a agk:Ground ; agk:name "ground" ; agk:partOf :greenhouse .\n',
+             ':origin a agk:Origin ; agk:name "origin" .\n',
+             ':robot a agk:Robot ; agk:name "robot" .\n']
+    for part, cls in (("gripper", "Gripper"), ("cutter", "Cutter"), ("camera", "Camera"), ("encoders", "JointEncoder"),
+                      ("wrist-sensor", "ForceTorqueSensor")):
+        lines.append(f':{part} a agk:{cls} ; agk:name "{part}" ; agk:partOf :robot .\n')
+    lines.append(f":origin--robot a agk:TopographicRelation ; agk:source :origin ; agk:target :robot ; "
+                 f"{_vec(start)} .\n")
+    connections: list[tuple[str, str]] = []
+    disturbances: list[Disturbance] = []
+    trusses: list[Truss] = []
+    kinds = {"leaves": (AGK.VisualOcclusion,), "stem": (AGK.SpatialOcclusion,), "intertwined": (AGK.StemObstruction,)}
+    for i in range(campaign.plants):
+        p = f"p{i}"
+        plant, stem, pot, box = f"plant-{p}", f"stem-{p}", f"pot-{p}", f"box-{p}"
+        y = i * campaign.spacing
+        positions[pot] = np.array([0.0, y, 0.0])
+        positions[stem] = np.array([0.0, y, STEM_HEIGHT])
+        positions[box] = np.array([BOX_X, y, 0.1])
+        lines += [f':{plant} a agk:Plant ; agk:name "{plant}" ; agk:partOf :greenhouse .\n',
+                  f':{stem} a agk:Stem ; agk:name "{stem}" ; agk:partOf :{plant} ; agk:connects :{pot} .\n',
+                  f':{pot} a agk:Pot ; agk:name "{pot}" ; agk:connects :ground .\n',
+                  f':{box} a agk:Box ; agk:name "{box}" ; agk:connects :ground .\n',
+                  f":origin--{stem} a agk:TopographicRelation ; agk:source :origin ; agk:target :{stem} ; "
+                  f"{_vec(surveyed(positions[stem]))}{sigma} .\n",
+                  f":robot--{box} a agk:TopographicRelation ; agk:source :robot ; agk:target :{box} ; "
+                  f"{_vec(surveyed(positions[box] - start))}{sigma} .\n"]
+        connections += [(stem, pot), (pot, "ground"), (box, "ground")]
+        n = int(rng.integers(campaign.trusses[0], campaign.trusses[1] + 1))
+        lowest = math.inf
+        for k in range(n):
+            ped, truss = f"peduncle-{p}-{k}", f"truss-{p}-{k}"
+            hop = np.array([rng.normal(0, 0.02), rng.normal(0, 0.02), 0.5 + 0.4 * k + rng.normal(0, 0.03)])
+            hang = np.array([0.08 + rng.normal(0, 0.01), -0.08 + rng.normal(0, 0.01), -0.04])
+            positions[ped] = positions[stem] + hop
+            positions[truss] = positions[ped] + hang
+            lowest = min(lowest, float(hop[2]))
+            lines += [f':{ped} a agk:Peduncle ; agk:name "{ped}" ; agk:attachedTo :{stem} ; agk:partOf :{plant} .\n',
+                      f':{truss} a agk:Truss ; agk:name "{truss}" ; agk:attachedTo :{ped} ; agk:partOf :{plant} .\n',
+                      f":{stem}--{ped} a agk:TopographicRelation ; agk:source :{stem} ; agk:target :{ped} ; "
+                      f"{_vec(surveyed(hop))}{sigma} .\n",
+                      f":{ped}--{truss} a agk:TopographicRelation ; agk:source :{ped} ; agk:target :{truss} ; "
+                      f"{_vec(surveyed(hang))}{sigma} .\n"]
+            connections += [(stem, ped), (ped, truss)]
+            t = Truss(truss, i, ped, stem, box)
+            trusses.append(t)
+            lines.append(_task(t, campaign))
+            for what in ("leaves", "stem"):
+                if rng.random() < campaign.rates["visual_occlusion" if what == "leaves" else "spatial_occlusion"]:
+                    words = "leaves in front of" if what == "leaves" else "another plant's stem in front of"
+                    disturbances.append(_occluder(f"{words} {truss}", kinds[what], positions[box], positions[truss]))
+        if n and rng.random() < campaign.rates["intertwined"]:
+            z = positions[stem][2] + lowest / 2
+            disturbances.append(Disturbance(f"a plant intertwined with {stem}", frozenset(kinds["intertwined"]),
+                                            np.array([-0.06, y - 0.06, z]), np.array([0.12, 0.0, 0.0]),
+                                            np.array([0.0, 0.12, 0.0])))
+    return Row(campaign, "".join(lines), positions, connections, disturbances, trusses)
+
+
+def _task(t: Truss, campaign: Campaign) -> str:
+    """The truss' harvest task and its hand-made plans, in Turtle."""
+    iri = f":harvest-{t.name}"
+    out = [f'{iri} a agk:Task ; rdfs:label "{t.task}" ; agk:taskObject :{t.name} ;\n'
+           f"    agk:initialState task:HarvestInitial ; agk:desiredState task:HarvestDesired ;\n"
+           f"    agk:invariant [ a agk:TaskCondition ; agk:conditionShape task:StaysOnGround ; "
+           f"agk:conditionFocus :{t.box} ]"]
+    for n, (label, steps) in enumerate(campaign.plans.items()):
+        plan = f":plan-{t.name}-{n}"
+        if n == 0:
+            out.append(f" ;\n    agk:initialPlan {plan}")
+        actions = " ".join(f"[ a agk:Action ; agk:skill skill:{s} ; agk:actionTarget :{t.role(r)} ]" for s, r in steps)
+        out.append(f" .\n{plan} a agk:Plan ; rdfs:label \"{label} {t.name}\" ; agk:planFor {iri} ;\n"
+                   f"    agk:actions ( {actions} )")
+    return "".join(out) + " .\n"
+
+
+# ----------------------------------------------------------------- running the policies
+
+
+@dataclass
+class TrussOutcome:
+    """What became of one truss under one policy."""
+
+    truss: str
+    harvested: bool
+    reason: str | None  #: why it was given up (a :class:`Cause`, or what the truth says)
+    sim_s: float  #: simulated seconds spent on it
+    steps: int
+    finished_s: float  #: the campaign's simulated time when it was done with
+
+
+@dataclass
+class PolicyResult:
+    """One policy's campaign, measured."""
+
+    policy: Policy
+    outcomes: list[TrussOutcome]
+    step_ms: list[float]
+    wrong_object_actions: int
+    duplicates: int
+    triples_end: int | None
+
+    @property
+    def harvested(self) -> int:
+        return sum(1 for o in self.outcomes if o.harvested)
+
+    def given_up(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for o in self.outcomes:
+            if not o.harvested:
+                key = o.reason or "unknown"
+                out[key] = out.get(key, 0) + 1
+        return dict(sorted(out.items()))
+
+    def to_json(self, ripe: int, harvestable: int) -> dict[str, Any]:
+        """The contract's policy object (DESIGN.md, "Contracts")."""
+        sim = sum(o.sim_s for o in self.outcomes)
+        steps = sorted(self.step_ms)
+        return {"ripe": ripe, "harvestable": harvestable, "harvested": self.harvested, "given_up": self.given_up(),
+                "wrong_object_actions": self.wrong_object_actions, "duplicates": self.duplicates,
+                "sim_s_per_truss": round(sim / self.harvested, 3) if self.harvested else None,
+                "step_ms_median": round(statistics.median(steps), 3) if steps else None,
+                "step_ms_p95": round(_percentile(steps, 0.95), 3) if steps else None,
+                "triples_end": self.triples_end}
+
+
+def _percentile(sorted_values: Sequence[float], q: float) -> float:
+    """The ``q`` quantile by the nearest rank (the worst of the best ``q`` share)."""
+    k = max(0, math.ceil(q * len(sorted_values)) - 1)
+    return float(sorted_values[k])
+
+
+@dataclass
+class CampaignResult:
+    """Every policy of one campaign, on one row."""
+
+    campaign: Campaign
+    row: Row
+    results: dict[Policy, PolicyResult]
+
+    @property
+    def harvestable(self) -> int | None:
+        oracle = self.results.get(Policy.ORACLE)
+        return oracle.harvested if oracle is not None else None
+
+    def to_json(self) -> dict[str, Any]:
+        """``{"campaign", "seed", "trusses", "policies": {POLICY: P}}`` (DESIGN.md, "Contracts")."""
+        ripe = len(self.row.trusses)
+        harvestable = self.harvestable
+        return {"campaign": self.campaign.name, "seed": self.campaign.seed, "trusses": ripe,
+                "policies": {str(p): r.to_json(ripe, harvestable if harvestable is not None else ripe)
+                             for p, r in self.results.items()}}
+
+
+class CampaignClock:
+    """The campaign's simulated time: each executed skill adds its duration."""
+
+    def __init__(self, start: datetime = datetime(2026, 6, 1, 6, 0, tzinfo=UTC)) -> None:
+        self.start = self.now = start
+
+    def __call__(self) -> datetime:
+        return self.now
+
+    def advance(self, seconds: float) -> None:
+        self.now += timedelta(seconds=seconds)
+
+    @property
+    def elapsed(self) -> float:
+        return (self.now - self.start).total_seconds()
+
+
+def _executed(step: Step, library: SkillLibrary) -> Skill | None:
+    """The skill a step ran (a detection in C, an action in E), if it ran one."""
+    if step.query in ("C", "E") and step.skill is not None:
+        return library.skill(step.skill)
+    return None
+
+
+def _wrong_object(sim: Simulator, trusses: set[str]) -> int:
+    """Grasps and cuts the robot ran where another truss truly was, and not its target."""
+    out = 0
+    for m in sim.moves:
+        if m.skill not in ("grasp", "cut"):
+            continue
+        near = {n for n in trusses if float(np.max(np.abs(sim.positions[n] - m.start))) <= sim.tolerance
+                and n != m.target}
+        out += bool(near) and float(np.max(np.abs(sim.where(m.target) - m.start))) > sim.tolerance
+    return out
+
+
+def _world(row: Row, library: SkillLibrary, clock: CampaignClock) -> WorldModel:
+    world = WorldModel(clock=clock)
+    try:
+        world.load(f"{row.campaign.name} (generated row)", data=row.prior)
+    except AgrikbError as e:
+        raise type(e)(f"{row.campaign.path}: {e}") from None
+    library.attach(world)
+    return world
+
+
+def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
+                       progress: Callable[[str], None] | None = None) -> PolicyResult:
+    """The query machine harvests the row truss by truss, in row order, on one world model (what
+    it learns on one truss it keeps for the next): ``policy`` is thesis, planner or fixed."""
+    clock = CampaignClock()
+    world = _world(row, library, clock)
+    sim = row.simulator()
+    step_ms: list[float] = []
+    outcomes: list[TrussOutcome] = []
+    for t in row.trusses:
+        began = clock.elapsed
+        last = [time.perf_counter()]
+
+        def seen(step: Step, last: list[float] = last) -> None:
+            now = time.perf_counter()
+            step_ms.append((now - last[0]) * 1000)
+            last[0] = now
+            skill = _executed(step, library)
+            if skill is not None and skill.duration is not None:
+                clock.advance(skill.duration)
+
+        machine = QueryMachine(world, library, sim, t.task, max_steps=row.campaign.max_steps,
+                               planner=policy == Policy.PLANNER, alternatives=policy != Policy.FIXED)
+        machine.observers.append(seen)
+        run = machine.run()
+        harvested = frozenset((t.name, t.box)) in sim.connections and t.name not in sim.held
+        outcomes.append(TrussOutcome(t.name, harvested, None if harvested else _reason(run), clock.elapsed - began,
+                                     len(run.steps), clock.elapsed))
+        if progress is not None:
+            progress(t.name)
+    triples = sum(len(world.graph(g)) for g in WORLD_GRAPHS)
+    return PolicyResult(policy, outcomes, step_ms, _wrong_object(sim, {t.name for t in row.trusses}),
+                        _duplicates(world, row), triples)
+
+
+def _reason(run: Run) -> str:
+    if run.cause is not None:
+        return str(run.cause)
+    return "believed harvested" if run.outcome == "success" else "unknown"
+
+
+def _duplicates(world: WorldModel, row: Row) -> int:
+    """Trusses the world model holds that stand for no true truss of their own (created, not
+    surveyed: the truth knows them by another name)."""
+    true = {t.name for t in row.trusses}
+    return sum(1 for r in world.select("plan_instances", {"class": AGK.Truss}) if world.name(r.a) not in true)
+
+
+def oracle_sequence(sim: Simulator, library: SkillLibrary, t: Truss, max_states: int = 5000
+                    ) -> tuple[list[tuple[Skill, str]], float] | None:
+    """The quickest sequence of action skills (by their durations) that truly puts ``t`` in its box
+    from the simulator's state as it is, over the truss, its peduncle, its stem and its box; None
+    if there is none. Searched on forks of the simulator: ``sim`` is left as it is."""
+    targets = [t.name, t.peduncle, t.stem, t.box]
+    actions = [s for s in library.skills.values() if s.kind == SkillKind.ACTION]
+
+    def key(s: Simulator) -> tuple[Any, ...]:
+        return (tuple(s.at()), frozenset(s.held), frozenset(c for c in s.connections if t.name in c))
+
+    def applies(skill: Skill, s: Simulator, target: str) -> bool:
+        classes = s.classes.get(target, frozenset())
+        if not set(skill.applies_to) & classes:
+            return False
+        return skill.anchor is None or any(skill.anchor in s.classes.get(n, frozenset()) for n in s.at())
+
+    counter = 0
+    frontier: list[tuple[float, int, Simulator, list[tuple[Skill, str]]]] = [(0.0, 0, sim.fork(), [])]
+    seen: set[tuple[Any, ...]] = set()
+    while frontier and len(seen) < max_states:
+        cost, _, state, done = heappop(frontier)
+        k = key(state)
+        if k in seen:
+            continue
+        seen.add(k)
+        if frozenset((t.name, t.box)) in state.connections and not state.held:
+            return done, cost
+        for skill in actions:
+            for target in targets:
+                if not applies(skill, state, target):
+                    continue
+                nxt = state.fork()
+                moves = AGK.RobotAtTarget in skill.obtains
+                d = nxt.where(target) - nxt.where(nxt.robot) if moves else np.zeros(3)
+                if not nxt.act(skill, target, d).success or key(nxt) in seen:
+                    continue
+                counter += 1
+                heappush(frontier, (cost + (skill.duration or 0.0), counter, nxt, [*done, (skill, target)]))
+    return None
+
+
+def run_oracle(row: Row, library: SkillLibrary, progress: Callable[[str], None] | None = None) -> PolicyResult:
+    """The upper bound: for each truss in row order, the quickest sequence of skills that truly
+    harvests it (:func:`oracle_sequence`), run on the simulator; nothing is detected, planned or
+    believed, so no world model is kept."""
+    sim = row.simulator()
+    outcomes: list[TrussOutcome] = []
+    step_ms: list[float] = []
+    elapsed = 0.0
+    for t in row.trusses:
+        started = time.perf_counter()
+        found = oracle_sequence(sim, library, t)
+        step_ms.append((time.perf_counter() - started) * 1000)
+        spent = 0.0
+        if found is not None:
+            for skill, target in found[0]:
+                moves = AGK.RobotAtTarget in skill.obtains
+                d = sim.where(target) - sim.where(sim.robot) if moves else np.zeros(3)
+                outcome = sim.act(skill, target, d)
+                if not outcome.success:  # a fork of this very state said it would succeed
+                    raise AgrikbError(f"oracle: {skill.name} {target} failed on the simulator: {outcome.reason}")
+                spent += skill.duration or 0.0
+        elapsed += spent
+        harvested = found is not None
+        outcomes.append(TrussOutcome(t.name, harvested, None if harvested else "unreachable in truth", spent,
+                                     len(found[0]) if found else 0, elapsed))
+        if progress is not None:
+            progress(t.name)
+    return PolicyResult(Policy.ORACLE, outcomes, step_ms, _wrong_object(sim, {t.name for t in row.trusses}), 0, None)
+
+
+def run_campaign(campaign: Campaign, policies: Sequence[Policy] = tuple(Policy),
+                 progress: Callable[[Policy, str], None] | None = None) -> CampaignResult:
+    """Generate the row and run each policy on it, each from the same start."""
+    row = generate_row(campaign)
+    library = SkillLibrary.load(campaign.skills)
+    probe = _world(row, library, CampaignClock())
+    row.classes = {n: frozenset(probe.classes_of(n)) for n in row.positions if probe.has_object(n)}
+    probe.close()
+    results: dict[Policy, PolicyResult] = {}
+    for policy in policies:
+        tell = None if progress is None else (lambda name, p=policy: progress(p, name))
+        if policy == Policy.ORACLE:
+            results[policy] = run_oracle(row, library, tell)
+        else:
+            results[policy] = run_machine_policy(row, library, policy, tell)
+    return CampaignResult(campaign, row, results)
+
+
+def packaged_campaigns() -> list[Path]:
+    """The packaged campaign files, by name."""
+    root = data_dir("scenarios") / "campaigns"
+    return sorted((Path(str(f)) for f in root.iterdir() if f.name.endswith(".toml")), key=lambda p: p.name)
+
+
+def campaign_path(name: str | Path) -> Path:
+    """A campaign file by path, or a packaged one by its file name (with or without ``.toml``)."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    for p in packaged_campaigns():
+        if p.name in (str(name), f"{name}.toml"):
+            return p
+    known = ", ".join(p.stem for p in packaged_campaigns())
+    raise InputError(f"{name}: no such campaign file (packaged: {known})")
+
+
+__all__ = ["Policy", "Campaign", "Row", "Truss", "TrussOutcome", "PolicyResult", "CampaignResult", "CampaignClock",
+           "load_campaign", "generate_row", "run_machine_policy", "oracle_sequence", "run_oracle", "run_campaign",
+           "packaged_campaigns", "campaign_path"]

@@ -1,0 +1,204 @@
+"""Harvest campaigns: the generated row, the policies on it, their figures, and bad campaign files."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agrikb.cli import main
+from agrikb.decision.machine import QueryMachine
+from agrikb.errors import InputError
+from agrikb.kb.world import WorldModel
+from agrikb.sim.campaign import (
+    CampaignClock,
+    CampaignResult,
+    Policy,
+    campaign_path,
+    generate_row,
+    load_campaign,
+    oracle_sequence,
+    run_campaign,
+)
+from agrikb.skills.library import SkillLibrary
+
+SMALL = campaign_path("row-5")
+
+
+@pytest.fixture(scope="module")
+def small() -> CampaignResult:
+    return run_campaign(load_campaign(SMALL))
+
+
+def test_the_same_seed_gives_the_same_row() -> None:
+    campaign = load_campaign(SMALL)
+    a, b = generate_row(campaign), generate_row(campaign)
+    assert a.prior == b.prior and a.truth() == b.truth()
+    other = generate_row(dataclasses.replace(campaign, seed=campaign.seed + 1))
+    assert other.prior != a.prior
+
+
+def test_the_row_is_a_survey_the_world_model_loads_and_a_truth_it_does_not_see() -> None:
+    row = generate_row(load_campaign(SMALL))
+    world = WorldModel()
+    world.load("row-5 survey", data=row.prior)
+    assert len(row.trusses) == 13 and {t.plant for t in row.trusses} == set(range(5))
+    for t in row.trusses:  # every truss hangs from its peduncle on its plant's stem, its box before it
+        assert world.is_a(t.name, world.resolve_class("Truss")) and t.name in world.parts(f"plant-p{t.plant}")
+        assert [r.target for r in world.path(t.stem, t.name)] == [t.peduncle, t.name]
+        assert row.positions[t.box][0] > row.positions[t.name][0] > row.positions[t.stem][0], "the aisle side"
+    truth = row.truth()
+    assert len(truth["disturbances"]) == len(row.disturbances) > 0
+    assert {k for d in truth["disturbances"] for k in d["kinds"]} == {"VisualOcclusion", "SpatialOcclusion",
+                                                                     "StemObstruction"}
+    # What the robot is told is the survey: a few millimetres off the truth, never the truth itself.
+    surveyed = world.relation(row.trusses[0].stem, row.trusses[0].peduncle)
+    assert surveyed is not None and surveyed.vector is not None
+    true = row.positions[row.trusses[0].peduncle] - row.positions[row.trusses[0].stem]
+    assert 0 < float(np.max(np.abs(surveyed.vector - true))) < 0.02
+
+
+def test_the_small_campaign_gives_what_its_seed_must_give(small: CampaignResult) -> None:
+    doc = small.to_json()
+    assert (doc["campaign"], doc["seed"], doc["trusses"]) == ("row-5", 5, 13)
+    figures = {p: {k: v[k] for k in ("harvested", "harvestable", "given_up", "wrong_object_actions", "duplicates",
+                                     "sim_s_per_truss", "triples_end")}
+               for p, v in doc["policies"].items()}
+    assert figures == {
+        "thesis": {"harvested": 11, "harvestable": 13, "given_up": {"step limit": 2}, "wrong_object_actions": 0,
+                   "duplicates": 0, "sim_s_per_truss": 17.727, "triples_end": 17214},
+        "planner": {"harvested": 6, "harvestable": 13, "given_up": {"no plan": 7}, "wrong_object_actions": 0,
+                    "duplicates": 0, "sim_s_per_truss": 23.833, "triples_end": 12810},
+        "fixed": {"harvested": 8, "harvestable": 13, "given_up": {"action failed": 1, "not located": 4},
+                  "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 14.0, "triples_end": 9167},
+        "oracle": {"harvested": 13, "harvestable": 13, "given_up": {}, "wrong_object_actions": 0, "duplicates": 0,
+                   "sim_s_per_truss": 12.923, "triples_end": None},
+    }
+    for p in doc["policies"].values():  # wall time: measured, so only its shape is known
+        assert 0 < p["step_ms_median"] <= p["step_ms_p95"]
+        assert p["ripe"] == 13
+
+
+def test_the_oracle_never_does_worse_than_any_policy(small: CampaignResult) -> None:
+    oracle = small.results[Policy.ORACLE]
+    for policy, result in small.results.items():
+        assert result.harvested <= oracle.harvested, policy
+        spent = sum(o.sim_s for o in result.outcomes if o.harvested) / max(1, result.harvested)
+        assert spent >= sum(o.sim_s for o in oracle.outcomes) / oracle.harvested - 1e-9, policy
+
+
+def test_each_harvest_is_judged_on_the_truth(small: CampaignResult) -> None:
+    for policy, result in small.results.items():
+        done = [o for o in result.outcomes if o.harvested]
+        assert all(o.reason is None for o in done) and all(o.reason for o in result.outcomes if not o.harvested)
+        assert [o.finished_s for o in result.outcomes] == sorted(o.finished_s for o in result.outcomes), policy
+
+
+def test_the_fixed_sequence_stops_at_its_first_failure(small: CampaignResult) -> None:
+    fixed = small.results[Policy.FIXED]
+    assert set(fixed.given_up()) <= {"not located", "action failed"}
+    thesis = small.results[Policy.THESIS]
+    rescued = [t for t, f in zip(thesis.outcomes, fixed.outcomes, strict=True) if t.harvested and not f.harvested]
+    assert rescued, "the thesis' alternatives (a related object, a connected one) harvest what the sequence cannot"
+
+
+def test_the_oracle_goes_around_what_blocks_the_straight_way_and_leaves_the_simulator_alone() -> None:
+    campaign = load_campaign(SMALL)
+    row = generate_row(campaign)
+    library = SkillLibrary.load(campaign.skills)
+    world = WorldModel()
+    world.load("survey", data=row.prior)
+    row.classes = {n: frozenset(world.classes_of(n)) for n in row.positions if world.has_object(n)}
+    blocked = next(t for t in row.trusses if any(d.name == f"another plant's stem in front of {t.name}"
+                                                 for d in row.disturbances))
+    sim = row.simulator()
+    before = {k: v.copy() for k, v in sim.positions.items()}
+    found = oracle_sequence(sim, library, blocked)
+    assert found is not None
+    steps, seconds = found
+    # Another plant's stem stands on the line from the truss to its box, both ways: the quickest way
+    # in is by the peduncle, the way out with the truss by the stem.
+    assert blocked.name == "truss-p0-0"
+    assert [f"{s.name} {target}" for s, target in steps] == [
+        "move peduncle-p0-0", "move truss-p0-0", "grasp truss-p0-0", "cut truss-p0-0", "move stem-p0", "move box-p0",
+        "place box-p0"]
+    assert seconds == sum(s.duration or 0 for s, _ in steps) == 18.0
+    assert all(np.array_equal(before[k], v) for k, v in sim.positions.items()) and not sim.moves
+
+
+def test_a_plan_names_only_its_own_task() -> None:
+    """Thesis mode takes up a truss' hand-made plans, never those of the truss beside it."""
+    campaign = load_campaign(SMALL)
+    row = generate_row(campaign)
+    library = SkillLibrary.load(campaign.skills)
+    world = WorldModel(clock=CampaignClock())
+    world.load("survey", data=row.prior)
+    library.attach(world)
+    t = row.trusses[1]
+    machine = QueryMachine(world, library, row.simulator(), t.task)
+    rows = world.select("plans_from", {"object": world.iri(t.stem), "task": machine.task.iri})
+    assert [str(r.label) for r in rows] == [f"B {t.name}"]
+    assert len(world.select("plans_from", {"object": world.iri(t.stem)})) == sum(
+        1 for u in row.trusses if u.stem == t.stem)
+
+
+def test_campaign_run_prints_the_contract_json(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["campaign", "run", "row-5", "--json", "--policy", "fixed", "--policy", "oracle"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) == {"campaign", "seed", "trusses", "policies"} and list(doc["policies"]) == ["fixed", "oracle"]
+    assert set(doc["policies"]["fixed"]) == {"ripe", "harvestable", "harvested", "given_up", "wrong_object_actions",
+                                             "duplicates", "sim_s_per_truss", "step_ms_median", "step_ms_p95",
+                                             "triples_end"}
+    assert doc["policies"]["fixed"]["harvested"] == 8 and doc["policies"]["oracle"]["harvestable"] == 13
+
+
+def test_generate_writes_the_survey_and_the_truth(tmp_path: Path) -> None:
+    assert main(["generate", "--campaign", "row-5", "--out", str(tmp_path)]) == 0
+    survey, truth = tmp_path / "row-5-survey.ttl", tmp_path / "row-5-truth.json"
+    world = WorldModel()
+    world.load(survey)
+    data = json.loads(truth.read_text(encoding="utf-8"))
+    assert len(data["trusses"]) == 13 and all(world.has_object(t["name"]) for t in data["trusses"])
+    assert set(data["positions"]) >= {t["name"] for t in data["trusses"]}
+
+
+@pytest.mark.parametrize(("edit", "words"), [
+    (("visual_occlusion = 0.3", "visual_occlusion = 1.5"), "rates.visual_occlusion must be a number from 0 to 1"),
+    (("plants = 5", "plants = 0"), "plants must be a whole number of 1 or more, got 0"),
+    (('"move box"', '"carry box"'), "plans.A: unknown skill 'carry'"),
+    (('"grasp truss"', '"look truss"'), "plans.A: look is a detection skill"),
+    (('"cut truss"', '"cut tomato"'), "plans.A: 'cut tomato' must be a skill and one of truss, peduncle, stem, box"),
+    (("[prior]", "[priors]"), "the campaign: unknown key 'priors'"),
+    (("seed = 5", "seed = 5.5"), "seed must be a whole number of 0 or more"),
+])
+def test_a_bad_campaign_file_gets_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                       edit: tuple[str, str], words: str) -> None:
+    text = SMALL.read_text(encoding="utf-8")
+    assert edit[0] in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace(edit[0], edit[1], 1), encoding="utf-8")
+    with pytest.raises(InputError, match=str(bad)):
+        load_campaign(bad)
+    assert main(["campaign", "run", str(bad), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(bad) in err[0] and words in err[0], err
+
+
+def test_a_skill_without_a_duration_cannot_run_a_campaign(tmp_path: Path) -> None:
+    skill = tmp_path / "poke.ttl"
+    skill.write_text("""@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix cond: <https://w3id.org/agrikb/conditions#> .
+@prefix sh: <http://www.w3.org/ns/shacl#> .
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+@prefix ex: <https://example.org/> .
+ex:poke a agk:ActionSkill ; rdfs:label "poke" ; agk:appliesTo agk:Truss ; agk:precondition ex:poke-pre .
+ex:poke-pre a sh:NodeShape ; sh:node cond:KnownObject .
+""", encoding="utf-8")
+    bad = tmp_path / "c.toml"
+    bad.write_text(SMALL.read_text(encoding="utf-8").replace("max_steps = 80", 'max_steps = 80\nskills = ["poke.ttl"]'),
+                   encoding="utf-8")
+    with pytest.raises(InputError, match="skill poke has no agk:duration"):
+        load_campaign(bad)

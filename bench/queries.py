@@ -106,6 +106,7 @@ QUERIES: tuple[Query, ...] = (
     Query("plan_instances", "robot=robot class=Stem scope", lambda w: {"robot": w.iri("robot"), "class": AGK.Stem},
           _scope),
     Query("plan_recent_failures", "robot=robot scope", _robot, _scope),
+    Query("plan_relates", "robot=robot scope", _robot, _scope),
     Query("plan_robot_at", "robot=robot", _robot),
     Query("plan_robot_locates", "robot=robot scope", _robot, _scope),
     # Repair (`agrikb repair`): every relation of the world, looking for doubles.

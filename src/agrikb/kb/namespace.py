@@ -122,6 +122,7 @@ class AGK(DefinedNamespace):
     hypothesisOf: URIRef
     inFrame: URIRef
     initialPlan: URIRef
+    planFor: URIRef
     initialState: URIRef
     invariant: URIRef
     kept: URIRef

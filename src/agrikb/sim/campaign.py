@@ -450,10 +450,12 @@ def _wrong_object(sim: Simulator, trusses: set[str]) -> int:
     return out
 
 
-def _world(row: Row, library: SkillLibrary, clock: CampaignClock) -> WorldModel:
+def _world(row: Row, library: SkillLibrary, clock: CampaignClock, beside: Sequence[Path] = ()) -> WorldModel:
     world = WorldModel(clock=clock)
     try:
         world.load(f"{row.campaign.name} (generated row)", data=row.prior)
+        for path in beside:
+            world.load(path)
     except AgrikbError as e:
         raise type(e)(f"{row.campaign.path}: {e}") from None
     library.attach(world)
@@ -461,15 +463,18 @@ def _world(row: Row, library: SkillLibrary, clock: CampaignClock) -> WorldModel:
 
 
 def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
-                       progress: Callable[[str], None] | None = None) -> PolicyResult:
-    """The query machine harvests the row truss by truss, in row order, on one world model (what
-    it learns on one truss it keeps for the next): ``policy`` is thesis, planner or fixed."""
+                       progress: Callable[[str], None] | None = None, *, trusses: Sequence[Truss] | None = None,
+                       beside: Sequence[Path] = ()) -> PolicyResult:
+    """The query machine harvests the row truss by truss, in row order (or ``trusses``, in their
+    order), on one world model (what it learns on one truss it keeps for the next): ``policy`` is
+    thesis, planner or fixed. ``beside``: world files loaded with the row (the rest of a
+    greenhouse, say), which the simulator knows nothing of."""
     clock = CampaignClock()
-    world = _world(row, library, clock)
+    world = _world(row, library, clock, beside)
     sim = row.simulator()
     step_ms: list[float] = []
     outcomes: list[TrussOutcome] = []
-    for t in row.trusses:
+    for t in row.trusses if trusses is None else trusses:
         began = clock.elapsed
         last = [time.perf_counter()]
 
@@ -580,14 +585,20 @@ def run_oracle(row: Row, library: SkillLibrary, progress: Callable[[str], None] 
     return PolicyResult(Policy.ORACLE, outcomes, step_ms, _wrong_object(sim, {t.name for t in row.trusses}), 0, None)
 
 
-def run_campaign(campaign: Campaign, policies: Sequence[Policy] = tuple(Policy),
-                 progress: Callable[[Policy, str], None] | None = None) -> CampaignResult:
-    """Generate the row and run each policy on it, each from the same start."""
+def prepare_row(campaign: Campaign) -> tuple[Row, SkillLibrary]:
+    """The campaign's row, its simulator's classes known, and its skills."""
     row = generate_row(campaign)
     library = SkillLibrary.load(campaign.skills)
     probe = _world(row, library, CampaignClock())
     row.classes = {n: frozenset(probe.classes_of(n)) for n in row.positions if probe.has_object(n)}
     probe.close()
+    return row, library
+
+
+def run_campaign(campaign: Campaign, policies: Sequence[Policy] = tuple(Policy),
+                 progress: Callable[[Policy, str], None] | None = None) -> CampaignResult:
+    """Generate the row and run each policy on it, each from the same start."""
+    row, library = prepare_row(campaign)
     results: dict[Policy, PolicyResult] = {}
     for policy in policies:
         tell = None if progress is None else (lambda name, p=policy: progress(p, name))
@@ -617,5 +628,5 @@ def campaign_path(name: str | Path) -> Path:
 
 
 __all__ = ["Policy", "Campaign", "Row", "Truss", "TrussOutcome", "PolicyResult", "CampaignResult", "CampaignClock",
-           "load_campaign", "generate_row", "run_machine_policy", "oracle_sequence", "run_oracle", "run_campaign",
-           "packaged_campaigns", "campaign_path"]
+           "load_campaign", "generate_row", "prepare_row", "run_machine_policy", "oracle_sequence", "run_oracle",
+           "run_campaign", "packaged_campaigns", "campaign_path"]

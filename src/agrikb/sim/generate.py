@@ -58,32 +58,37 @@ def plant(i: int, rng: np.random.Generator) -> Iterator[str]:
         yield _rel(f"stem-{p}", name, np.array([rng.normal(0.1, 0.05), rng.normal(0, 0.05), 0.5 + 0.6 * leaf]))
 
 
-def write_greenhouse(out: TextIO, plants: int, seed: int = 0, *, progress: bool = True, header: bool = True) -> None:
-    """Write a greenhouse of ``plants`` plants as Turtle to ``out``.
+def write_greenhouse(out: TextIO, plants: int, seed: int = 0, *, progress: bool = True, header: bool = True,
+                     first: int = 0) -> None:
+    """Write a greenhouse of ``plants`` plants as Turtle to ``out``, numbered from ``first``.
 
     ``header`` (the default) starts with ``greenhouse-robot.ttl``: the greenhouse, the ground, the
     origin and the robot. Without it only the prefixes are written, for plants added to a world that
-    defines ``:greenhouse`` and ``:ground`` itself (the benchmarks add them to the thesis' worlds).
+    defines ``:greenhouse`` and ``:ground`` itself (the benchmarks add them to the thesis' worlds, and
+    to a campaign's row, numbered after its plants).
     """
     rng = np.random.default_rng(seed)
     if header:
         out.write((data_dir("scenarios") / "worlds" / "greenhouse-robot.ttl").read_text(encoding="utf-8"))
     else:
         out.write(PREFIXES)
-    for i in tqdm(range(plants), desc="plants", unit="plant", disable=not progress, file=None):
+    for i in tqdm(range(first, first + plants), desc="plants", unit="plant", disable=not progress, file=None):
         out.write("".join(plant(i, rng)))
 
 
-def generate(path: str | Path, plants: int, seed: int = 0, *, progress: bool = True, header: bool = True) -> Path:
-    """Write a greenhouse of ``plants`` plants to ``path`` (Turtle); returns the path. ``header``: as
-    :func:`write_greenhouse` has it."""
+def generate(path: str | Path, plants: int, seed: int = 0, *, progress: bool = True, header: bool = True,
+             first: int = 0) -> Path:
+    """Write a greenhouse of ``plants`` plants to ``path`` (Turtle); returns the path. ``header`` and
+    ``first``: as :func:`write_greenhouse` has them."""
     if plants < 0:
         raise InputError(f"plants must be 0 or more, got {plants}")
     if seed < 0:
         raise InputError(f"the seed must be 0 or more, got {seed}")
+    if first < 0:
+        raise InputError(f"the first plant's number must be 0 or more, got {first}")
     path = Path(path)
     with atomic_text(path) as f:  # an interrupted run leaves no truncated file
-        write_greenhouse(f, plants, seed, progress=progress, header=header)
+        write_greenhouse(f, plants, seed, progress=progress, header=header, first=first)
     return path
 
 

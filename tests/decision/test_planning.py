@@ -79,24 +79,28 @@ def test_plan_a_comes_from_the_planner(reach) -> None:
     assert proposal.cost == 3
 
 
-def test_after_a_blocked_move_the_planner_goes_through_a_derived_object_then_plan_b(reach) -> None:
+def test_after_a_blocked_move_the_planner_tries_another_way_then_a_derived_object(reach) -> None:
     world, library, goals = reach
     world.set_relation("robot", "stem", [2, 4, 0], Measured(world.record_execution(SKILL.look, "stem", "robot")))
     world.derive("robot", "truss")
     _fail(world, library, "move", "truss")
-    # No detection skill applies to the peduncle, but robot-stem and stem-peduncle are known: the
-    # machine derives robot-peduncle (plan:derive), and a free move there costs less than plan B.
+    # Not that move from where it failed; to the truss only from an object connected to it or after
+    # a motion of the plan: the stem is located, and from there the way may be free.
     proposal = planning.plan(world, library, goals)
-    assert [str(s) for s in proposal.steps] == ["derive peduncle", "move peduncle", "move truss"]
-    assert [s.place for s in proposal.steps] == ["elsewhere", "elsewhere", "peduncle"]
+    assert [(str(s), s.place) for s in proposal.steps] == [("move stem", "elsewhere"), ("move truss", "stem")]
+    assert any("(moved) by step 1 (move stem)" in r for r in proposal.reasons)
+    _fail(world, library, "move", "stem")
+    # No detection skill applies to the peduncle, but robot-stem and stem-peduncle are known: the
+    # machine derives robot-peduncle (plan:derive), and the peduncle is connected to the truss.
+    proposal = planning.plan(world, library, goals)
+    assert [(str(s), s.place) for s in proposal.steps] == [
+        ("derive peduncle", "elsewhere"), ("move peduncle", "elsewhere"), ("move truss", "peduncle")]
     assert [str(s) for s in proposal.actions] == ["move peduncle", "move truss"]
     assert any("derive peduncle from elsewhere (cost 0)" in r and "(relates stem peduncle) now" in r
                for r in proposal.reasons)
-    _fail(world, library, "move", "peduncle")  # leaves in front of the peduncle, too
-    proposal = planning.plan(world, library, goals)  # locating the peduncle needs no shake either
-    assert [str(s) for s in proposal.steps] == ["move stem", "derive peduncle", "follow peduncle", "move truss"]
-    assert [str(s) for s in proposal.actions] == _plan_in_file("B")
-    assert [s.place for s in proposal.steps] == ["elsewhere", "stem", "stem", "peduncle"]
+    _fail(world, library, "move", "peduncle")
+    proposal = planning.plan(world, library, goals)
+    assert not proposal.solved and [g.label for g in proposal.unreachable] == ["'the robot is at the object' (truss)"]
 
 
 def test_without_the_failure_the_same_state_gives_the_shorter_plan(reach) -> None:
@@ -170,27 +174,28 @@ def test_planner_mode_reaches_the_truss_in_the_thesis_scenarios(planner_runs, na
     assert res.run.steps[0].query == "G" and res.run.steps[0].plan == "move truss"
 
 
-def test_scenario_4_takes_plan_a_again_because_its_preconditions_hold(planner_runs) -> None:
+def test_scenario_4_goes_to_the_truss_from_the_stem_and_never_meets_the_intertwined_plant(planner_runs) -> None:
     steps = planner_runs["planner-4"].run.steps
     plans = [(s.step, s.plan) for s in steps if s.query == "G"]
-    assert plans == [(1, "move truss"), (12, "move peduncle, move truss"),
-                     (19, "move stem, follow peduncle, move truss"), (24, "move truss")]
-    why = " ".join(steps[23].reasons)
-    assert "move truss from stem" in why and "(locates truss) now" in why and "[1.0, -1.0, 3.5]" in why
-    assert "move on truss failed" in why and "the robot has moved since" in why
-    assert "move on peduncle failed" in why and "follow on peduncle failed" in why
-    assert [f for f in steps[23].facts if "failure" in str(f)] == [ID[f"failure/robot/{i}"] for i in (1, 2, 3, 4)]
+    assert plans == [(1, "move truss"), (12, "move stem, move truss")]
+    why = " ".join(steps[11].reasons)
+    assert "move truss from stem" in why and "(moved) by step 1 (move stem)" in why
+    assert "move on truss failed" in why and "the robot has not moved since" in why
+    assert not [s for s in steps if s.skill == "follow"], "the stem is never followed"
+    assert [f for f in steps[11].facts if "failure" in str(f)] == [ID[f"failure/robot/{i}"] for i in (1, 2)]
 
 
 def test_thesis_files_in_planner_mode_meet_outcome_and_values() -> None:
     sc = load_scenario(SCENARIOS / S3)
     res = run_scenario(sc, prepare(sc, planner=True))
     assert res.mode == "planner" and res.run.outcome == "success"
-    assert len(res.run.steps) == 20, "not the thesis' 23: its step expectations are not held against it"
-    # The planner reaches the peduncle by derivation and a free move, not by the thesis' shake: the
-    # one value of the thesis file that its run does not have.
-    assert res.mismatches == ["relation robot - peduncle: no measured value [0.0, 0.0, 4.0] (has: [-1.0, 1.0, 0.5] "
-                              "derived, [0.0, 0.0, 0.0] measured, [2.0, 4.0, 4.0] derived)"]
+    assert len(res.run.steps) == 16, "not the thesis' 23: its step expectations are not held against it"
+    # The planner goes to the stem and straight on to the truss: it never shakes the stem, so the
+    # thesis' measured robot-peduncle and its robot-truss derived along it are not in its run.
+    assert res.mismatches == [
+        "relation robot - peduncle: not in the world model",
+        "relation robot - truss: no derived value [1.0, -1.0, -0.5] (has: [0.0, 0.0, 0.0] measured, [1.0, -1.0, 3.5] "
+        "derived, [3.0, 3.0, 3.5] derived)"]
 
 
 def test_thesis_mode_records_no_failures_and_keeps_its_trace() -> None:
@@ -235,9 +240,7 @@ def test_harvest_past_the_thesis_disturbances(planner_runs) -> None:
     assert res.run.outcome == "success" and res.met is True, res.mismatches
     assert [s.plan for s in res.run.steps if s.query == "G"] == [
         "move truss, grasp truss, cut truss, move box, place box",
-        "move peduncle, move truss, grasp truss, cut truss, move box, place box",
-        "move stem, follow peduncle, move truss, grasp truss, cut truss, move box, place box",
-        "move truss, grasp truss, cut truss, move box, place box"]
+        "move box, move truss, grasp truss, cut truss, move box, place box"]
 
 
 def test_an_impossible_harvest_names_the_condition_and_the_missing_tool(planner_runs) -> None:
@@ -300,6 +303,7 @@ ex:pick-post a sh:NodeShape ; sh:node cond:HeldByRobot, cond:Detached .
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
+@pytest.mark.filterwarnings("ignore:We cannot establish whether Fast Downward:UserWarning")
 def test_pddl_export_reads_back_and_gives_the_same_plan(tmp_path: Path, capsys) -> None:
     scenario = SCENARIOS / "harvest-1-clean.toml"
     assert main(["pddl", "--scenario", str(scenario), "--out", str(tmp_path)]) == 0
@@ -386,8 +390,7 @@ def test_the_abstract_state_is_the_same_on_the_rdflib_reference(planner_runs) ->
     assert facts[0] == facts[1]
     assert not [a for a in facts[0] if a.predicate == "failed-recently"], "the robot moved after every failure"
     assert {a for a in facts[0] if a.predicate == "blocked"} == {
-        Atom("blocked", ("look", "truss", "elsewhere")), Atom("blocked", ("move", "truss", "elsewhere")),
-        Atom("blocked", ("move", "peduncle", "elsewhere")), Atom("blocked", ("follow", "peduncle", "stem"))}
+        Atom("blocked", ("look", "truss", "elsewhere")), Atom("blocked", ("move", "truss", "elsewhere"))}
     assert Atom("at", ("truss",)) in facts[0]
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import re
 import tempfile
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -63,7 +64,7 @@ class Predicate:
 
     name: str
     types: tuple[str, ...]  # "thing" or "skill", one per argument
-    query: str
+    query: str | None  # None: false of the world model as it is; only the plan's actions make it true
     cls: URIRef | None
 
 
@@ -76,6 +77,9 @@ class Schema:
     pre: Formula
     effects: tuple[tuple[Atom, bool], ...]
     cost: int
+    #: The variables of negated effects that the precondition does not bind: each such effect holds
+    #: for every object (``(not (at ?place))``: the robot is at no place it was at).
+    every: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -162,13 +166,13 @@ class Domain:
             name = str(p).removeprefix(str(PLAN))
             args = g.value(p, PLAN.arguments)
             query = g.value(p, PLAN.query)
-            if args is None or query is None:
-                raise IntegrityError(f"planning predicate {name}: needs plan:arguments and plan:query")
+            if args is None:
+                raise IntegrityError(f"planning predicate {name}: needs plan:arguments")
             types = tuple(_ARGUMENT_TYPES.get(t, "?") for t in Collection(g, args))
             if "?" in types:
                 raise IntegrityError(f"planning predicate {name}: arguments must be plan:Thing or plan:Skill")
             cls = optional_iri(g.value(p, PLAN["class"]), f"planning predicate {name}: plan:class")
-            self.predicates[name] = Predicate(name, types, str(query), cls)
+            self.predicates[name] = Predicate(name, types, None if query is None else str(query), cls)
         rule = g.value(PLAN.AnySkill, PLAN.holds)
         self.any_skill = parse(str(rule), _where(PLAN.AnySkill)) if rule is not None else TRUE
         self.schemas = {s.name: self._schema(s) for s in library.skills.values()}
@@ -241,8 +245,12 @@ class Domain:
     def _compose(self, skill: Skill, pre: Formula, post: Formula, node: URIRef) -> Schema:
         what = "rule" if skill.kind == SkillKind.DERIVATION else "skill"
         effects = tuple(literals(post, f"postcondition of {skill.name}"))
+        bound = set(variables(pre)) | {"?target", "?from"} | {v for a, positive in effects if positive
+                                                              for v in a.args if v.startswith("?")}
+        every = tuple(dict.fromkeys(v for a, positive in effects if not positive for v in a.args
+                                    if v.startswith("?") and v not in bound))
         extra = [v for v in variables(pre) + [v for a, _ in effects for v in a.args if v.startswith("?")]
-                 if v not in ("?target", "?from")]
+                 if v not in ("?target", "?from") and v not in every]
         params = ("?target", "?from", *dict.fromkeys(extra))
         cost = self.library.graph.value(node, PLAN.cost)
         try:
@@ -251,7 +259,7 @@ class Domain:
             raise IntegrityError(f"{what} {skill.name}: plan:cost must be a whole number, got {cost}") from None
         if value < 0:
             raise IntegrityError(f"{what} {skill.name}: plan:cost must not be negative, got {value}")
-        return Schema(skill, params, pre, effects, value)
+        return Schema(skill, params, pre, effects, value, every)
 
 
 # ----------------------------------------------------------------- the state, from the world model
@@ -318,6 +326,8 @@ def state(world: WorldModel, library: SkillLibrary, domain: Domain, robot: str,
     scope = None if scope is None else frozenset(scope)
     values = None if scope is None else {"scope": [world.iri(n) for n in sorted(scope)]}
     for pred in domain.predicates.values():
+        if pred.query is None:
+            continue
         bindings = {"robot": me}
         if pred.cls is not None:
             bindings["class"] = pred.cls
@@ -449,7 +459,9 @@ def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Go
         for inv in invariants:
             act.add_precondition(inv)
         for atom, value in schema.effects:
-            act.add_effect(expr(atom, scope), value)
+            every = [v for v in dict.fromkeys(atom.args) if v in schema.every]
+            quantified = {v: Variable(names(v[1:], "v"), types["thing"], environment=env) for v in every}
+            act.add_effect(expr(atom, {**scope, **quantified}), value, forall=list(quantified.values()))
         problem.add_action(act)
         costs[act] = em.Int(schema.cost)
         actions[act.name] = schema
@@ -482,7 +494,10 @@ def solve(compiled: Compiled, engine: str = ENGINE) -> list[PlannedStep] | None:
     # two planners started in one directory (robots of a fleet on one machine) would read each
     # other's problems. Each solve runs in a directory of its own.
     with tempfile.TemporaryDirectory(prefix="agrikb-plan-") as scratch, contextlib.chdir(scratch), \
-            compiled.environment.factory.OneshotPlanner(name=engine) as planner:
+            compiled.environment.factory.OneshotPlanner(name=engine) as planner, warnings.catch_warnings():
+        # unified-planning cannot tell whether the optimal configuration takes effects for every
+        # object (an unconditional forall, which Fast Downward's translator grounds): it does.
+        warnings.filterwarnings("ignore", message="We cannot establish whether Fast Downward", category=UserWarning)
         result = planner.solve(problem)
     if result.status.name not in SOLVED:
         return None
@@ -580,6 +595,9 @@ def explain_plan(world: WorldModel, compiled: Compiled, steps: Sequence[PlannedS
             if value:
                 facts.add(ground)
                 made[ground] = f"{i} ({step})"
+            elif any(a in schema.every for a in ground.args):  # for every object
+                facts -= {f for f in facts if f.predicate == ground.predicate and all(
+                    a in schema.every or a == b for a, b in zip(ground.args, f.args, strict=True))}
             else:
                 facts.discard(ground)
     lines += _failure_notes(world, compiled.domain.library, robot, compiled.facts)

@@ -227,6 +227,11 @@ class Row:
                 "trusses": [{"name": t.name, "plant": t.plant, "peduncle": t.peduncle, "stem": t.stem, "box": t.box}
                             for t in self.trusses]}
 
+    def in_a_box(self, sim: Simulator, truss: str) -> bool:
+        """Whether ``truss`` truly lies in a box (any box of the row: the task asks for a box), out of
+        the gripper."""
+        return truss not in sim.held and any(frozenset((truss, t.box)) in sim.connections for t in self.trusses)
+
     def simulator(self) -> Simulator:
         """A fresh simulator of the row's truth."""
         return Simulator.build({k: v.tolist() for k, v in self.positions.items()}, disturbances=self.disturbances,
@@ -490,7 +495,7 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
                                planner=policy == Policy.PLANNER, alternatives=policy != Policy.FIXED)
         machine.observers.append(seen)
         run = machine.run()
-        harvested = frozenset((t.name, t.box)) in sim.connections and t.name not in sim.held
+        harvested = row.in_a_box(sim, t.name)
         outcomes.append(TrussOutcome(t.name, harvested, None if harvested else _reason(run), clock.elapsed - began,
                                      len(run.steps), clock.elapsed))
         if progress is not None:

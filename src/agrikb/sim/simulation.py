@@ -287,6 +287,8 @@ class Simulator:
         here = AGK.RobotAtTarget not in skill.obtains and target not in self.at()
         if AGK.HoldsTarget in skill.obtains and here:
             return "the robot is not at it"
+        if AGK.HoldsTarget in skill.obtains and self.held - {target}:
+            return f"the gripper holds {', '.join(sorted(self.held - {target}))} already"
         if AGK.DetachesTarget in skill.obtains and target not in self.held and AGK.HoldsTarget not in skill.obtains:
             return "the robot does not hold it"
         if AGK.PlacesHeld in skill.obtains and (here or not self.held):

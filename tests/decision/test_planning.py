@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rdflib import RDF, Graph, Literal
+from rdflib import RDF, Graph, Literal, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import PROV
 
@@ -471,3 +471,57 @@ def test_the_neighbourhood_depth_is_one_whole_number_of_data(tmp_path: Path) -> 
                      encoding="utf-8")
     with pytest.raises(IntegrityError, match=r"plan:Neighbourhood plan:depth has 2 values \(3, 5\); give one"):
         planning.Domain(SkillLibrary.load([extra]))
+
+
+RIPENESS = """@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix plan: <https://w3id.org/agrikb/planning#> .
+@prefix skill: <https://w3id.org/agrikb/skills#> .
+@prefix sh: <http://www.w3.org/ns/shacl#> .
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+@prefix xsd: <http://www.w3.org/2001/XMLSchema#> .
+@prefix ex: <https://example.org/ripeness#> .
+
+# A planning predicate in the file's own namespace, with its query in place.
+ex:ripe a plan:Predicate ; plan:arguments ( plan:Thing ) ;
+    plan:select \"\"\"PREFIX ex: <https://example.org/ripeness#>
+SELECT ?a WHERE {
+  # VALUES ?a $scope
+  ?a ex:ripeness ?r . FILTER (?r >= 0.8)
+}\"\"\" .
+
+# Grasp only a ripe truss: a condition shape with its planning meaning, added to grasp's precondition.
+ex:Ripe a sh:NodeShape ; rdfs:label "the truss is ripe" ;
+    sh:property [ sh:path ex:ripeness ; sh:minInclusive 0.8 ; sh:minCount 1 ; sh:message "not ripe" ] ;
+    plan:holds "(ripe ?target)" .
+skill:grasp-pre sh:node ex:Ripe .
+"""
+
+
+def test_a_skill_file_declares_a_planning_predicate_in_its_own_namespace(tmp_path: Path) -> None:
+    extension = tmp_path / "ripeness.ttl"
+    extension.write_text(RIPENESS, encoding="utf-8")
+    library = SkillLibrary.load([extension])
+    domain = planning.Domain(library)
+    assert domain.predicates["ripe"].text is not None
+    world = WorldModel()
+    for name in ("thesis-prior.ttl", "thesis-plant.ttl", "cutter.ttl", "harvest-task.ttl"):
+        world.load(WORLDS / name)
+    library.attach(world)
+    goals = planning.task_goals(world, library, domain, next(iter(world.select("tasks"))).task, "truss",
+                                next(iter(world.select("tasks"))).desired)
+    unripe = planning.plan(world, library, goals, domain=domain)
+    assert not unripe.solved, "grasp needs a ripe truss, and nothing makes one ripe"
+    world.assert_facts([(world.iri("truss"), URIRef("https://example.org/ripeness#ripeness"), Literal(0.9))])
+    assert Atom("ripe", ("truss",)) in planning.state(world, library, domain, "robot")
+    ripe = planning.plan(world, library, goals, domain=domain)
+    assert [str(s) for s in ripe.actions] == ["move truss", "grasp truss", "cut truss", "move box", "place box"]
+    assert any("(ripe truss) now" in r for r in ripe.reasons)
+
+
+def test_two_planning_predicates_of_one_name_are_refused(tmp_path: Path) -> None:
+    extension = tmp_path / "twice.ttl"
+    extension.write_text("@prefix plan: <https://w3id.org/agrikb/planning#> .\n@prefix ex: <https://example.org/> .\n"
+                         'ex:at a plan:Predicate ; plan:arguments ( plan:Thing ) ; plan:select "SELECT ?a {}" .\n',
+                         encoding="utf-8")
+    with pytest.raises(IntegrityError, match="have one name, 'at'"):
+        planning.Domain(SkillLibrary.load([extension]))

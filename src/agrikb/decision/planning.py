@@ -36,7 +36,9 @@ from rdflib.namespace import SH
 from rdflib.term import Identifier, Node
 
 from ..errors import IntegrityError, UnknownTermError
+from ..kb import sparql
 from ..kb.namespace import AGK
+from ..kb.rendering import with_values
 from ..kb.terms import Triple, as_iri, as_literal, iris, optional_iri, sorted_terms
 from ..kb.world import WorldModel
 from ..skills.library import Skill, SkillKind, SkillLibrary
@@ -64,8 +66,9 @@ class Predicate:
 
     name: str
     types: tuple[str, ...]  # "thing" or "skill", one per argument
-    query: str | None  # None: false of the world model as it is; only the plan's actions make it true
+    query: str | None  # a packaged query's name; with neither it nor text, false of the world model as it is
     cls: URIRef | None
+    text: str | None = None  # the query itself (plan:select), for a predicate a skill file declares
 
 
 @dataclass(frozen=True)
@@ -136,6 +139,15 @@ class Proposal:
 # ----------------------------------------------------------------- the domain, from data
 
 
+def _local_name(iri: Node) -> str:
+    """What formulas call a planning predicate: its name in the planning namespace, or the local
+    name of an IRI in another (``ex:ripe``: ``ripe``)."""
+    text = str(iri)
+    if text.startswith(str(PLAN)):
+        return text.removeprefix(str(PLAN))
+    return re.split(r"[#/]", text)[-1]
+
+
 def _whole_number(g: Graph, prop: URIRef, default: int) -> int:
     """``plan:Neighbourhood``'s one value of ``prop``: a whole number of 0 or more (``default`` if none)."""
     what = f"plan:Neighbourhood {prop.n3(g.namespace_manager)}"
@@ -162,17 +174,31 @@ class Domain:
         self.library = library
         g = library.graph
         self.predicates: dict[str, Predicate] = {}
+        declared: dict[str, Node] = {}
         for p in sorted_terms(g.subjects(RDF.type, PLAN.Predicate)):
-            name = str(p).removeprefix(str(PLAN))
+            name = _local_name(p)
+            if name in declared:
+                raise IntegrityError(f"planning predicates {declared[name]} and {p} have one name, {name!r}: "
+                                     "formulas could not tell them apart")
+            declared[name] = p
+            if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]*", name):
+                raise IntegrityError(f"planning predicate {p}: its name {name!r} cannot stand in a formula (a letter, "
+                                     "then letters, digits, - or _)")
             args = g.value(p, PLAN.arguments)
-            query = g.value(p, PLAN.query)
+            query, select = g.value(p, PLAN.query), g.value(p, PLAN.select)
             if args is None:
                 raise IntegrityError(f"planning predicate {name}: needs plan:arguments")
+            if query is not None and select is not None:
+                raise IntegrityError(f"planning predicate {name}: plan:query (a packaged query) or plan:select "
+                                     "(the query itself), not both")
             types = tuple(_ARGUMENT_TYPES.get(t, "?") for t in Collection(g, args))
             if "?" in types:
                 raise IntegrityError(f"planning predicate {name}: arguments must be plan:Thing or plan:Skill")
             cls = optional_iri(g.value(p, PLAN["class"]), f"planning predicate {name}: plan:class")
-            self.predicates[name] = Predicate(name, types, None if query is None else str(query), cls)
+            if select is not None:
+                sparql.check_syntax(str(select), f"planning predicate {name}: plan:select")
+            self.predicates[name] = Predicate(name, types, None if query is None else str(query), cls,
+                                              None if select is None else str(select))
         rule = g.value(PLAN.AnySkill, PLAN.holds)
         self.any_skill = parse(str(rule), _where(PLAN.AnySkill)) if rule is not None else TRUE
         self.schemas = {s.name: self._schema(s) for s in library.skills.values()}
@@ -326,12 +352,19 @@ def state(world: WorldModel, library: SkillLibrary, domain: Domain, robot: str,
     scope = None if scope is None else frozenset(scope)
     values = None if scope is None else {"scope": [world.iri(n) for n in sorted(scope)]}
     for pred in domain.predicates.values():
-        if pred.query is None:
-            continue
+        if pred.query is None and pred.text is None:
+            continue  # only the plan's actions make it true
         bindings = {"robot": me}
         if pred.cls is not None:
             bindings["class"] = pred.cls
-        for row in world.select(pred.query, bindings, values):
+        if pred.text is not None:
+            text = with_values(pred.text, values or {})
+            rows = sparql.rows(world.query(text, {k: v for k, v in bindings.items() if f"?{k}" in text},
+                                           where=f"planning predicate {pred.name}"))
+        else:
+            assert pred.query is not None
+            rows = world.select(pred.query, bindings, values)
+        for row in rows:
             args = []
             for kind, col in zip(pred.types, ("a", "b", "c"), strict=False):
                 term: Identifier | None = row[col]  # None: unbound

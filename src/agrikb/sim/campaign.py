@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 import statistics
 import time
-import tomllib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
@@ -44,6 +43,7 @@ from ..kb.store import WORLD_GRAPHS
 from ..kb.world import WorldModel
 from ..resources import data_dir
 from ..skills.library import Skill, SkillKind, SkillLibrary
+from .scenario import check_keys, read_toml
 from .simulation import Disturbance, Simulator
 
 BOX_X = 0.6  #: where the boxes stand, across the aisle from the stems (m)
@@ -104,28 +104,12 @@ def _number(path: Path, where: str, value: Any, *, low: float = 0.0, high: float
     return float(value)
 
 
-def _table(path: Path, where: str, value: Any, allowed: set[str]) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise _fail(path, f"{where} must be a table")
-    unknown = sorted(set(value) - allowed)
-    if unknown:
-        raise _fail(path, f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(allowed))})")
-    return value
-
-
 def load_campaign(path: str | Path) -> Campaign:
     """Read and check a campaign file: one clear :class:`InputError` naming the file and the key
     for anything wrong, a skill no skill file defines included."""
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise _fail(path, f"cannot read: {e.strerror or e}") from None
-    except UnicodeDecodeError:
-        raise _fail(path, "not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as e:
-        raise _fail(path, f"not TOML: {e}") from None
-    top = _table(path, "the campaign", raw, {"name", "title", "seed", "plants", "trusses_per_plant", "spacing",
+    raw = read_toml(path, "campaign")
+    top = check_keys(path, "the campaign", raw, {"name", "title", "seed", "plants", "trusses_per_plant", "spacing",
                                              "max_steps", "skills", "rates", "prior", "sensor", "plans"})
     name = top.get("name")
     if not isinstance(name, str) or not name.strip():
@@ -137,10 +121,10 @@ def load_campaign(path: str | Path) -> Campaign:
     lo, hi = (int(_number(path, "trusses_per_plant", v, low=1, high=8, whole=True)) for v in lo_hi)
     if lo > hi:
         raise _fail(path, f"trusses_per_plant: the fewest ({lo}) is more than the most ({hi})")
-    rates_table = _table(path, "[rates]", top.get("rates", {}), set(RATES))
+    rates_table = check_keys(path, "[rates]", top.get("rates", {}), set(RATES))
     rates = {k: _number(path, f"rates.{k}", rates_table.get(k, 0.0), high=1.0) for k in RATES}
-    prior = _table(path, "[prior]", top.get("prior", {}), {"error"})
-    sensor = _table(path, "[sensor]", top.get("sensor", {}), {"noise", "tolerance"})
+    prior = check_keys(path, "[prior]", top.get("prior", {}), {"error"})
+    sensor = check_keys(path, "[sensor]", top.get("sensor", {}), {"noise", "tolerance"})
     skills = top.get("skills", [])
     if not (isinstance(skills, list) and all(isinstance(s, str) for s in skills)):
         raise _fail(path, "skills must be a list of skill files")

@@ -108,7 +108,24 @@ def _fail(path: Path, msg: str) -> InputError:
     return InputError(f"{path}: {msg}")
 
 
-def _check_keys(path: Path, where: str, table: Any, allowed: set[str]) -> dict[str, Any]:
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """The TOML file ``path`` (a ``what``: "scenario", "campaign") as a table; an :class:`InputError`
+    naming the file if it is missing, unreadable or not TOML."""
+    if not path.is_file():
+        raise InputError(f"{path}: no such {what} file")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise _fail(path, f"malformed TOML: {e}") from None
+    except RecursionError:
+        raise _fail(path, "malformed TOML: nested too deeply to read") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise _fail(path, f"cannot read: {e}") from None
+
+
+def check_keys(path: Path, where: str, table: Any, allowed: set[str]) -> dict[str, Any]:
+    """``table`` (``where`` in the file ``path``) as a table of no keys but ``allowed``; an
+    :class:`InputError` naming the file, the table and the first unknown key otherwise."""
     if not isinstance(table, dict):
         raise _fail(path, f"{where} must be a table")
     unknown = sorted(set(table) - allowed)
@@ -137,17 +154,8 @@ def _vector(path: Path, where: str, value: Any) -> list[float]:
 def load_scenario(path: str | Path) -> Scenario:
     """Read and check one scenario file; any problem is an :class:`InputError` naming the file."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such scenario file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as e:
-        raise _fail(path, f"malformed TOML: {e}") from None
-    except RecursionError:
-        raise _fail(path, "malformed TOML: nested too deeply to read") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise _fail(path, f"cannot read: {e}") from None
-    _check_keys(path, "the scenario", data, TOP_KEYS)
+    data = read_toml(path, "scenario")
+    check_keys(path, "the scenario", data, TOP_KEYS)
     base = path.parent
     worlds = [base / w for w in _str_list(path, "world", data.get("world", []))]
     if not worlds:
@@ -156,7 +164,7 @@ def load_scenario(path: str | Path) -> Scenario:
     for f in worlds + skills:
         if not f.is_file():
             raise _fail(path, f"{'world' if f in worlds else 'skill'} file {f}: no such file")
-    truth = _check_keys(path, "[truth]", data.get("truth", {}), TRUTH_KEYS)
+    truth = check_keys(path, "[truth]", data.get("truth", {}), TRUTH_KEYS)
     positions = truth.get("positions")
     if not isinstance(positions, dict) or not positions:
         raise _fail(path, "[truth] positions: give the true position of each object, e.g. robot = [1, 1, 3]")
@@ -194,7 +202,7 @@ def load_scenario(path: str | Path) -> Scenario:
         raise _fail(path, "disturbances must be an array of tables ([[disturbances]])")
     checked = []
     for i, d in enumerate(disturbances, 1):
-        d = _check_keys(path, f"disturbance {i}", d, DISTURBANCE_KEYS)
+        d = check_keys(path, f"disturbance {i}", d, DISTURBANCE_KEYS)
         for key in ("name", "kinds", "p0", "u", "v"):
             if key not in d:
                 raise _fail(path, f"disturbance {i}: missing {key!r}")
@@ -210,7 +218,7 @@ def load_scenario(path: str | Path) -> Scenario:
         checked.append({"name": d["name"], "kinds": kinds, **corners})
     expect = data.get("expect")
     if expect is not None:
-        expect = _check_keys(path, "[expect]", expect, EXPECT_KEYS)
+        expect = check_keys(path, "[expect]", expect, EXPECT_KEYS)
         for key in ("outcome", "truth_outcome"):
             if key in expect and expect[key] not in ("success", "failed"):
                 raise _fail(path, f"[expect] {key} must be \"success\" or \"failed\"")
@@ -223,7 +231,7 @@ def load_scenario(path: str | Path) -> Scenario:
         if not isinstance(rels, list):
             raise _fail(path, "[expect] relations must be an array of tables")
         for r in rels:
-            _check_keys(path, "[[expect.relations]]", r, RELATION_KEYS)
+            check_keys(path, "[[expect.relations]]", r, RELATION_KEYS)
             rel = _str_list(path, "[[expect.relations]] relation", r.get("relation"))
             if len(rel) != 2:
                 raise _fail(path, "[[expect.relations]] relation must be [source, target]")

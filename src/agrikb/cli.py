@@ -400,6 +400,12 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
         policies = [Policy(p) for p in (args.policy or [p.value for p in Policy])]
     except ValueError as e:
         raise InputError(f"--policy: {e}; known: {', '.join(p.value for p in Policy)}") from None
+    if args.report:  # a missing extra or an unusable directory is said before anything runs
+        from .views.drawing import require_plotting
+        from .views.report import report_dir
+
+        require_plotting()
+        report_dir(args.report)
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
@@ -418,6 +424,10 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     doc = result.to_json()
+    if args.report:
+        from .views.report import write_campaign_report
+
+        print(f"report written to {write_campaign_report(result, args.report)}", file=sys.stderr)
     if args.json:
         print(json.dumps(doc))
         return EXIT_OK
@@ -563,6 +573,8 @@ def build_parser() -> argparse.ArgumentParser:
     cr.add_argument("--policy", action="append", metavar="NAME",
                     help="thesis, planner, fixed or oracle; repeatable (default: all four)")
     cr.add_argument("--quiet", action="store_true", help="no progress bar")
+    cr.add_argument("--report", metavar="DIR", help="write DIR/index.html: the figures, a map of the row with what "
+                                                   "became of each truss, the harvest over time (needs the plot extra)")
     cr.set_defaults(func=cmd_campaign_run)
     cl = csub.add_parser("list", help="list the packaged campaigns")
     cl.set_defaults(func=cmd_campaign_list)

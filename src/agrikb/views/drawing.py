@@ -25,6 +25,7 @@ from ..errors import InputError, MissingExtraError
 from ..kb.namespace import AGK
 from ..kb.relations import format_vector
 from ..kb.world import ASSERTED, INFERRED, WorldModel
+from ..sim.campaign import CampaignResult
 from ..sim.simulation import Disturbance, Move, Simulator
 
 if TYPE_CHECKING:  # only for annotations; the libraries are imported lazily
@@ -626,6 +627,79 @@ def graph_figure(world: WorldModel, title: str = "") -> Figure:
     return fig
 
 
+# --------------------------------------------------------------------------- a campaign
+
+#: How the map marks what became of a truss: harvested, or given up (by the kind of failure).
+OUTCOME_COLOURS = {"harvested": "#2ca02c", "given up": "#d62728"}
+POLICY_COLOURS = ("#1f77b4", "#ff7f0e", "#7f7f7f", "#2ca02c", "#9467bd", "#8c564b")
+
+
+def campaign_map_figure(result: CampaignResult) -> Figure:
+    """The row seen from the aisle, one panel per policy: each plant's stem and its trusses at
+    their true heights, a truss green where the policy harvested it and red where it gave it up,
+    and what stood in the way (leaves, another stem, an intertwined plant) in their colours."""
+    row = result.row
+    panels = list(result.results.items())
+    fig = _figure(max(8.0, 0.22 * row.campaign.plants + 3), 1.7 * len(panels) + 0.8)
+    ys = [float(p[1]) for p in row.positions.values()]
+    for k, (policy, res) in enumerate(panels, 1):
+        ax = fig.add_subplot(len(panels), 1, k)
+        done = {o.truss: o for o in res.outcomes}
+        for t in row.trusses:
+            stem, truss = row.positions[t.stem], row.positions[t.name]
+            ax.plot([stem[1], stem[1]], [0, truss[2] + 0.1], color="#8c6d31", linewidth=1, zorder=1)
+            o = done.get(t.name)
+            colour = OUTCOME_COLOURS["harvested" if o is not None and o.harvested else "given up"]
+            ax.scatter([truss[1]], [truss[2]], color=colour, s=28, zorder=3, edgecolors="#333333", linewidths=0.4)
+        for d in row.disturbances:
+            kind = sorted(str(c).rsplit("#", 1)[-1] for c in d.kinds)[0]
+            corners = np.array([d.p0, d.p0 + d.u, d.p0 + d.u + d.v, d.p0 + d.v, d.p0])
+            ax.plot(corners[:, 1], corners[:, 2], color=KIND_COLOURS.get(kind, "#666666"), linewidth=1.5, zorder=2)
+        lost = res.given_up()
+        words = ", ".join(f"{n} {r}" for r, n in lost.items()) or "nothing given up"
+        ax.set_title(f"{policy}: {res.harvested} of {len(row.trusses)} harvested ({words})", fontsize=9, loc="left")
+        ax.set_xlim(min(ys) - 0.3, max(ys) + 0.3)
+        ax.set_ylabel("height (m)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig.axes[-1].set_xlabel("along the row (m)", fontsize=8)
+    handles = [_marker(c, label) for label, c in OUTCOME_COLOURS.items()]
+    handles += [_line(c, k) for k, c in KIND_COLOURS.items()]
+    fig.legend(handles=handles, loc="upper right", fontsize=7, ncol=len(handles))
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    return fig
+
+
+def _marker(colour: str, label: str) -> Any:
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], marker="o", linestyle="", color=colour, markeredgecolor="#333333", label=label)
+
+
+def _line(colour: str, label: str) -> Any:
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], color=colour, linewidth=1.5, label=label)
+
+
+def harvest_curve_figure(result: CampaignResult) -> Figure:
+    """Trusses harvested against simulated time, one line per policy."""
+    fig = _figure(8.0, 3.6)
+    ax = fig.add_subplot(1, 1, 1)
+    for k, (policy, res) in enumerate(result.results.items()):
+        times, counts, n = [0.0], [0], 0
+        for o in res.outcomes:
+            n += o.harvested
+            times.append(o.finished_s / 60)
+            counts.append(n)
+        ax.step(times, counts, where="post", color=POLICY_COLOURS[k % len(POLICY_COLOURS)], label=str(policy))
+    ax.set_xlabel("simulated time (min)", fontsize=8)
+    ax.set_ylabel("trusses harvested", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def draw_world(world: WorldModel, path: str | Path, title: str = "") -> Path:
     """Draw the world graph of ``world`` to ``path`` (.svg or .png)."""
     check_format(path)
@@ -634,4 +708,5 @@ def draw_world(world: WorldModel, path: str | Path, title: str = "") -> Path:
 
 __all__ = ["PLOT_EXTRA", "MissingExtraError", "require_plotting", "check_format", "save_figure", "Leg", "Belief",
            "route", "beliefs", "crossing_point", "scene_figure", "world_graph", "graph_figure", "draw_world",
-           "category"]
+           "category", "campaign_map_figure",
+           "harvest_curve_figure"]

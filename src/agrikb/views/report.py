@@ -16,9 +16,17 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from ..errors import InputError
+from ..sim.campaign import CampaignResult
 from ..sim.scenario import Result
 from ..version import VERSION
-from .drawing import graph_figure, require_plotting, save_figure, scene_figure
+from .drawing import (
+    campaign_map_figure,
+    graph_figure,
+    harvest_curve_figure,
+    require_plotting,
+    save_figure,
+    scene_figure,
+)
 from .explain import explain_lines
 
 VERDICT = {True: "expectations met", False: "expectations NOT met", None: "no expectations"}
@@ -137,18 +145,8 @@ def page(sections: Sequence[Section], title: str = "agrikb scenario report") -> 
     toc = "".join(f'<li><a href="#{_e(s.anchor)}">{_e(s.name)}</a>{": " + _e(s.title) if s.title else ""} '
                   f"({_e(s.outcome)}, {len(s.rows)} steps)</li>" for s in sections)
     body = "\n".join(_section_html(s) for s in sections)
-    return f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta http-equiv="Content-Security-Policy" content="default-src 'none'; img-src 'self'; style-src 'unsafe-inline'">
-<meta name="viewport" content="width=device-width, initial-scale=1">
-<title>{_e(title)}</title>
-<style>{STYLE}</style>
-</head>
-<body>
-<h1>{_e(title)}</h1>
-<p>{len(sections)} run{'s' if len(sections) != 1 else ''}, written by agrikb {_e(VERSION)} on {_e(now)}.</p>
+    runs = f"{len(sections)} run{'s' if len(sections) != 1 else ''}"
+    return _head(title) + f"""<p>{runs}, written by agrikb {_e(VERSION)} on {_e(now)}.</p>
 <nav><ul>{toc}</ul></nav>
 {body}
 </body>
@@ -178,4 +176,66 @@ def write_report(sections: Sequence[Section], directory: str | Path) -> Path:
     return index
 
 
-__all__ = ["Section", "section", "page", "write_report", "report_dir"]
+def _head(title: str) -> str:
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta http-equiv="Content-Security-Policy" content="default-src 'none'; img-src 'self'; style-src 'unsafe-inline'">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>{_e(title)}</title>
+<style>{STYLE}</style>
+</head>
+<body>
+<h1>{_e(title)}</h1>
+"""
+
+
+def campaign_page(result: CampaignResult, pictures: tuple[str, str]) -> str:
+    """The HTML page of a campaign: every policy's figures, the map of the row with what became of
+    each truss (``pictures[0]``), the harvest over simulated time (``pictures[1]``), and every truss
+    given up with the reason."""
+    doc = result.to_json()
+    now = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    c = result.campaign
+    out = [_head(f"agrikb campaign {c.name}"),
+           f"<p>{_e(c.title)}: {doc['trusses']} trusses on {c.plants} plants, seed {c.seed}; written by agrikb "
+           f"{_e(VERSION)} on {_e(now)}.</p>",
+           '<table class="trace"><tr><th>policy</th><th>harvested</th><th>harvestable</th><th>given up</th>'
+           "<th>sim s per truss</th><th>step ms (median)</th><th>step ms (p95)</th><th>triples at the end</th></tr>"]
+    for name, p in doc["policies"].items():
+        given = ", ".join(f"{k}: {v}" for k, v in p["given_up"].items()) or "none"
+        cells = [name, p["harvested"], p["harvestable"], given, p["sim_s_per_truss"], p["step_ms_median"],
+                 p["step_ms_p95"], p["triples_end"]]
+        out.append("<tr>" + "".join(f"<td>{_e('-' if v is None else v)}</td>" for v in cells) + "</tr>")
+    out.append("</table>")
+    out.append(f'<figure><img src="{_e(pictures[0])}" alt="the row, what became of each truss under each policy">'
+               "<figcaption>The row from the aisle: each truss at its true height, green where the policy harvested"
+               " it, red where it gave it up; the disturbances in their colours.</figcaption></figure>")
+    out.append(f'<figure><img src="{_e(pictures[1])}" alt="trusses harvested over simulated time">'
+               "<figcaption>Trusses harvested over simulated time (the skills' durations).</figcaption></figure>")
+    out.append("<h2>What was given up, and why</h2>")
+    for policy, res in result.results.items():
+        lost = [o for o in res.outcomes if not o.harvested]
+        items = "".join(f"<li>{_e(o.truss)}: {_e(o.reason)} ({o.steps} steps)</li>" for o in lost)
+        out.append(f"<h3>{_e(policy)}</h3>" + (f"<ul>{items}</ul>" if lost else "<p>nothing</p>"))
+    out.append("</body>\n</html>\n")
+    return "\n".join(out)
+
+
+def write_campaign_report(result: CampaignResult, directory: str | Path) -> Path:
+    """Write ``directory/index.html`` and its two pictures for a campaign's result."""
+    require_plotting()
+    directory = report_dir(directory)
+    pictures = (f"{result.campaign.name}-row.png", f"{result.campaign.name}-harvest.png")
+    save_figure(campaign_map_figure(result), directory / pictures[0])
+    save_figure(harvest_curve_figure(result), directory / pictures[1])
+    index = directory / "index.html"
+    try:
+        index.write_text(campaign_page(result, pictures), encoding="utf-8")
+    except OSError as e:
+        raise InputError(f"{index}: cannot write: {e.strerror or e}") from None
+    return index
+
+
+__all__ = ["Section", "section", "page", "write_report", "report_dir", "campaign_page", "write_campaign_report"]

@@ -69,9 +69,9 @@ def test_the_small_campaign_gives_what_its_seed_must_give(small: CampaignResult)
                for p, v in doc["policies"].items()}
     assert figures == {
         # Thesis mode cuts the first truss, cannot bring it out past the stem in front of it, and
-        # holds it to the end: every later truss runs out of steps with a full gripper.
-        "thesis": {"harvested": 0, "harvestable": 13, "given_up": {"step limit": 13}, "wrong_object_actions": 0,
-                   "duplicates": 0, "sim_s_per_truss": None, "triples_end": 96060},
+        # runs out of steps holding it: with a full gripper no other truss can be harvested.
+        "thesis": {"harvested": 0, "harvestable": 13, "given_up": {"gripper full": 12, "step limit": 1},
+                   "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": None, "triples_end": 4435},
         "planner": {"harvested": 13, "harvestable": 13, "given_up": {}, "wrong_object_actions": 0,
                     "duplicates": 0, "sim_s_per_truss": 16.769, "triples_end": 18590},
         "fixed": {"harvested": 8, "harvestable": 13, "given_up": {"action failed": 1, "not located": 4},

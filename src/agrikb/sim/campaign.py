@@ -42,6 +42,7 @@ from ..kb.namespace import AGK
 from ..kb.store import WORLD_GRAPHS
 from ..kb.world import WorldModel
 from ..resources import data_dir
+from ..skills.effects import held_objects
 from ..skills.library import Skill, SkillKind, SkillLibrary
 from .scenario import check_keys, read_toml
 from .simulation import Disturbance, Simulator
@@ -463,7 +464,15 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
     sim = row.simulator()
     step_ms: list[float] = []
     outcomes: list[TrussOutcome] = []
-    for t in row.trusses if trusses is None else trusses:
+    todo = list(row.trusses if trusses is None else trusses)
+    for n, t in enumerate(todo):
+        full = held_objects(world, "robot")
+        if full:  # a truss given up in the gripper: no other can be grasped, and nothing is retried forever
+            outcomes += [TrussOutcome(u.name, False, "gripper full", 0.0, 0, clock.elapsed) for u in todo[n:]]
+            if progress is not None:
+                for u in todo[n:]:
+                    progress(u.name)
+            break
         began = clock.elapsed
         last = [time.perf_counter()]
 

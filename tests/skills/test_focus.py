@@ -31,8 +31,8 @@ def judgements(world: WorldModel, library: SkillLibrary) -> tuple[list, list]:
             for name in world.objects():
                 focus = world.iri(name)
                 extract = focused_graph(world, library.graph, shape, focus)
-                # Only a SHACL-SPARQL condition that declares no agk:reads (place's "holds a cut-off
-                # organ") needs the whole world; reach and accuracy declare what they read.
+                # Only a SHACL-SPARQL condition that declares nothing it reads needs the whole world;
+                # reach, accuracy and place's "holds a cut-off organ" (agk:readsFrom) declare it.
                 assert (len(extract) < len(whole)) != unbounded(library, shape)
                 focused.append((skill.name, condition, name, validation.check(extract, library.graph, focus, shape)))
                 reference.append((skill.name, condition, name, validation.check(whole, library.graph, focus, shape)))
@@ -42,7 +42,8 @@ def judgements(world: WorldModel, library: SkillLibrary) -> tuple[list, list]:
 def unbounded(library: SkillLibrary, shape: object) -> bool:
     """Whether the shape reaches a SHACL-SPARQL constraint that declares no paths it reads."""
     reached = validation.reachable_shapes(library.graph, shape)
-    return any((c, AGK.reads, None) not in reached for c in reached.objects(None, SH.sparql))
+    return any((c, AGK.reads, None) not in reached and (c, AGK.readsFrom, None) not in reached
+               for c in reached.objects(None, SH.sparql))
 
 
 @pytest.mark.parametrize("name", RUNS)
@@ -65,6 +66,15 @@ def test_a_check_reads_a_handful_of_statements() -> None:
     move = lib.skill("move")
     extract = focused_graph(w, lib.graph, move.precondition, w.iri("truss"))
     assert 0 < len(extract) < len(validation_graph(w)) / 10
+
+
+def test_place_reads_what_the_end_effectors_hold_not_the_greenhouse() -> None:
+    machine = prepare(load_scenario(SCENARIOS / "harvest-1-clean.toml"))
+    run_scenario(load_scenario(SCENARIOS / "harvest-1-clean.toml"), machine)
+    w, lib = machine.world, machine.library
+    extract = focused_graph(w, lib.graph, lib.skill("place").precondition, w.iri("box"))
+    assert 0 < len(extract) < len(validation_graph(w)) / 10
+    assert (w.iri("gripper"), AGK.partOf, w.iri("robot")) in extract
 
 
 def test_a_check_on_reach_and_accuracy_reads_the_robot_target_relation_not_the_greenhouse() -> None:

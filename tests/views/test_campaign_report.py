@@ -3,9 +3,6 @@ that loads nothing from the network; opened in headless chromium where Debian's 
 
 from __future__ import annotations
 
-import os
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +11,7 @@ import pytest
 from agrikb.cli import main
 from agrikb.views import drawing
 
-from .test_report import CHROMIUM, image_colours
+from .test_report import CHROMIUM, image_colours, screenshot
 
 
 @pytest.fixture(scope="module")
@@ -61,12 +58,5 @@ def test_a_report_needs_a_directory_it_can_make(tmp_path: Path, capsys: pytest.C
 
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed (apt-get install chromium)")
 def test_the_campaign_page_in_headless_chromium(report: Path) -> None:
-    shot = report.parent / "screenshot.png"
-    with tempfile.TemporaryDirectory() as profile:
-        p = subprocess.run([str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                            "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                            "--disable-sync", f"--user-data-dir={profile}", f"--screenshot={shot}",
-                            "--window-size=1000,1400", (report / "index.html").resolve().as_uri()],
-                           capture_output=True, text=True, timeout=180, env={**os.environ, "HOME": profile})
-    assert shot.is_file(), p.stderr[-2000:]
+    shot = screenshot(report / "index.html", report.parent / "screenshot.png", (1000, 1400))
     assert _near(shot, drawing.OUTCOME_COLOURS["harvested"]) > 100, "the map was loaded, not a broken image"

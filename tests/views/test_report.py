@@ -120,6 +120,18 @@ def image_colours(path: Path) -> tuple[tuple[int, ...], int, float]:
     return rgb.shape, distinct, inked
 
 
+def screenshot(page: Path, shot: Path, size: tuple[int, int]) -> Path:
+    """``page`` as headless chromium shows it, written to ``shot`` (a fresh profile, nothing fetched)."""
+    with tempfile.TemporaryDirectory() as profile:
+        p = subprocess.run([str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                            "--no-first-run", "--disable-background-networking", "--disable-component-update",
+                            "--disable-sync", f"--user-data-dir={profile}", f"--screenshot={shot}",
+                            f"--window-size={size[0]},{size[1]}", page.resolve().as_uri()],
+                           capture_output=True, text=True, timeout=180, env={**os.environ, "HOME": profile})
+    assert shot.is_file(), p.stderr[-2000:]
+    return shot
+
+
 @pytest.fixture(scope="module")
 def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path, int, str, str]]:
     """Each thesis scenario run once with --report into its own directory: (dir, exit, stdout, stderr)."""
@@ -370,14 +382,7 @@ def test_without_the_plot_extra(tmp_path: Path, missing: str) -> None:
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed (apt-get install chromium)")
 def test_page_in_headless_chromium(reports: dict) -> None:
     d = reports["thesis-3"][0]
-    shot = d / "screenshot.png"
-    with tempfile.TemporaryDirectory() as profile:
-        p = subprocess.run([str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                            "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                            "--disable-sync", f"--user-data-dir={profile}", f"--screenshot={shot}",
-                            "--window-size=1200,2000", (d / "index.html").resolve().as_uri()],
-                           capture_output=True, text=True, timeout=180, env={**os.environ, "HOME": profile})
-    assert shot.is_file(), p.stderr[-2000:]
+    shot = screenshot(d / "index.html", d / "screenshot.png", (1200, 2000))
     shape, distinct, inked = image_colours(shot)
     assert shape[:2] == (2000, 1200)
     assert distinct > 100 and inked > 0.05, (distinct, inked)

@@ -320,7 +320,7 @@ def neighbourhood(world: WorldModel, domain: Domain, goals: Sequence[Goal], robo
     hops of the focus of a desired state (the task object) and ``domain.invariant_depth`` hops of an
     invariant's, over connections and topographic relations, either way (the robot not walked
     through); the objects the goals and the skills' conditions name; the robot and its parts, and
-    where the robot is. Each hop is one query over the frontier, never a walk over the greenhouse."""
+    where the robot is (:func:`places`). Each hop is one query over the frontier, never a walk over the greenhouse."""
     me = world.iri(robot)
     scope = {robot, *(g.focus for g in goals), *world.parts(robot)}
     for g in goals:
@@ -328,7 +328,7 @@ def neighbourhood(world: WorldModel, domain: Domain, goals: Sequence[Goal], robo
     for schema in domain.schemas.values():
         scope |= domain.constants(schema.pre) | set().union(*(domain.constants(a) for a, _ in schema.effects))
     scope.discard(ELSEWHERE)
-    scope |= {world.name(r.a) for r in world.select("plan_robot_at", {"robot": me})}
+    scope |= places(world, robot)
     for depth, seeds in ((domain.depth, {g.focus for g in goals if not g.invariant}),
                          (domain.invariant_depth, {g.focus for g in goals if g.invariant})):
         frontier, seen = set(seeds), set(seeds)
@@ -341,6 +341,15 @@ def neighbourhood(world: WorldModel, domain: Domain, goals: Sequence[Goal], robo
             seen |= frontier
         scope |= seen
     return scope
+
+
+def places(world: WorldModel, robot: str = "robot") -> set[str]:
+    """Where the robot is, for a planning problem: the objects it is at (``plan_robot_at``), but
+    those that lie in a box it is at too (a harvested truss): the box names that place already, and
+    every truss harvested into it would otherwise join every later problem."""
+    at = {world.name(r.a) for r in world.select("plan_robot_at", {"robot": world.iri(robot)})}
+    boxes = {a for a in at if world.is_a(a, AGK.Box)}
+    return {a for a in at if not any(world.relation(a, b, "topological") is not None for b in boxes - {a})}
 
 
 def state(world: WorldModel, library: SkillLibrary, domain: Domain, robot: str,
@@ -722,5 +731,6 @@ def _failure_iri(robot: str, n: int) -> URIRef:
 
 
 __all__ = ["PLAN", "ELSEWHERE", "ENGINE", "Domain", "Goal", "PlannedStep", "Proposal", "Compiled", "Failure",
-           "task_goals", "neighbourhood", "state", "compile_problem", "solve", "map_back", "plan", "explain_plan",
+           "task_goals", "neighbourhood", "places", "state", "compile_problem", "solve", "map_back", "plan",
+           "explain_plan",
            "failures", "record_failure"]

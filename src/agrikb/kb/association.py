@@ -47,6 +47,7 @@ from scipy.optimize import linear_sum_assignment
 from ..errors import IntegrityError
 from . import uncertainty
 from .namespace import AGK
+from .naming import next_unused
 from .provenance import Derived, Measured, invalidation_triples
 from .relations import compose
 from .terms import Triple, as_literal
@@ -292,17 +293,7 @@ def _free_name(world: WorldModel, cls: URIRef, taken: set[str]) -> str:
     """``truss-N`` for a new truss: the first N after the last in use (names are given in order, so
     the last is found by doubling, then halving: a few lookups however many were found before)."""
     stem = (cls.fragment or str(cls).rsplit("/", 1)[-1]).lower() or "object"
-
-    def used(n: int) -> bool:
-        return f"{stem}-{n}" in taken or world.has_object(f"{stem}-{n}")
-
-    low, high = 0, 1  # used(low) (or low is 0); the search ends at the first unused after it
-    while used(high):
-        low, high = high, high * 2
-    while high - low > 1:
-        mid = (low + high) // 2
-        low, high = (mid, high) if used(mid) else (low, mid)
-    return f"{stem}-{high}"
+    return f"{stem}-{next_unused(lambda n: f'{stem}-{n}' in taken or world.has_object(f'{stem}-{n}'))}"
 
 
 def _wholes(world: WorldModel, name: str) -> list[str]:

@@ -147,6 +147,8 @@ class AGK(DefinedNamespace):
     range: URIRef
     reach: URIRef
     reads: URIRef
+    readsFrom: URIRef
+    instancesOf: URIRef
     rejected: URIRef
     relativeTo: URIRef
     resolves: URIRef

@@ -66,6 +66,23 @@ def free_value_iri(relation: str, revision: int, writer: str | None, taken: Call
     return revision, iri
 
 
+def next_unused(used: Callable[[int], bool]) -> int:
+    """The first ``n`` of 1, 2, ... that is not ``used``, for numbers given out in order (each used
+    one's predecessors are used): found by doubling, then halving, so a few lookups however many
+    were given out before.
+
+    >>> next_unused(lambda n: n <= 5), next_unused(lambda n: False)
+    (6, 1)
+    """
+    low, high = 0, 1  # used(low) (or low is 0); the search ends at the first unused after it
+    while used(high):
+        low, high = high, high * 2
+    while high - low > 1:
+        mid = (low + high) // 2
+        low, high = (mid, high) if used(mid) else (low, mid)
+    return high
+
+
 def execution_iri(robot: str, n: int) -> URIRef:
     """The IRI of the ``n``-th skill execution of ``robot`` (an object name)."""
     return ID[f"execution/{quote(robot, safe='')}/{n}"]

@@ -160,15 +160,25 @@ def _visit(lookup: Lookup, shapes: Graph, shape: Node, nodes: set[Node], out: Gr
 
 def _read_along(lookup: Lookup, shapes: Graph, constraint: Node, nodes: set[Node], out: Graph) -> None:
     """What a SHACL-SPARQL ``constraint`` reads of ``nodes``: the triples along each SHACL path its
-    ``agk:reads`` declares (walked from the focus node) and the types of every node they reach. A
-    constraint that declares none could read anything: :class:`_Unbounded`."""
+    ``agk:reads`` declares (walked from the focus node), along those of each ``agk:readsFrom`` (walked
+    from every instance of its ``agk:instancesOf`` class), and the types of every node they reach. A
+    constraint that declares neither could read anything: :class:`_Unbounded`."""
     paths = list(shapes.objects(constraint, AGK.reads))
-    if not paths:
+    elsewhere = list(shapes.objects(constraint, AGK.readsFrom))
+    if not paths and not elsewhere:
         raise _Unbounded
     walked = Graph()
     for n in nodes:
         for path in paths:
             _walk(lookup, shapes, path, n, walked)
+    for origin in elsewhere:  # paths walked from every instance of a class, wherever the focus is
+        cls = shapes.value(origin, AGK.instancesOf)
+        if cls is None:
+            raise _Unbounded
+        for start, _, _ in lookup(None, RDF.type, cls):
+            walked.add((start, RDF.type, cls))
+            for path in shapes.objects(origin, AGK.reads):
+                _walk(lookup, shapes, path, start, walked)
     for t in walked:
         out.add(t)
     for node in {x for s, _, o in walked for x in (s, o) if not isinstance(x, Literal)}:

@@ -33,7 +33,7 @@ from . import integrity, provenance, sparql, uncertainty
 from .loading.files import ENTITY_LIMIT
 from .loading.loader import load_into
 from .namespace import AGK, GRAPH, ID
-from .naming import execution_iri, free_value_iri, name_from_iri, object_iri, relation_iri
+from .naming import execution_iri, free_value_iri, name_from_iri, next_unused, object_iri, relation_iri
 from .provenance import Clock, Derived, ExecutionOutcome, Measured, Nominal, Origin, OriginKind, utc_now
 from .reasoning import ClosureFunction, Reasoner, Retracting, as_reasoner, changes_schema, structural
 from .relations import (
@@ -964,9 +964,9 @@ class WorldModel:
         t, r = self.iri(target), self.iri(robot)
         tools = [self.iri(i) for i in instruments]
         prov_graph = self.graph(PROVENANCE)
-        n = 1 + sum(1 for a in prov_graph.subjects(PROV.wasAssociatedWith, r)
-                    if (a, RDF.type, AGK.SkillExecution) in prov_graph)
-        execution = execution_iri(robot, n)
+
+        execution = execution_iri(robot, next_unused(  # executions are numbered from 1 in order
+            lambda k: (execution_iri(robot, k), RDF.type, AGK.SkillExecution) in prov_graph))
         now = self.clock()
         self._write(PROVENANCE, provenance.execution_triples(execution, skill, t, r, tools, now, now, outcome))
         return execution

@@ -133,3 +133,21 @@ def test_expectations_that_are_not_met_say_where(tmp_path: Path) -> None:
     res = run_scenario(load_scenario(f))
     assert res.met is False
     assert res.mismatches[0].startswith("step 4: expected 'A no'")
+
+
+def test_without_alternatives_the_first_failure_ends_the_run_and_says_its_kind() -> None:
+    from agrikb.decision.machine import Cause
+    from agrikb.errors import IntegrityError
+    from agrikb.sim.scenario import load_scenario, prepare
+
+    scenario = load_scenario(Path(str(data_dir("scenarios"))) / "thesis-3-spatial-occlusion.toml")
+    m = prepare(scenario)
+    fixed = QueryMachine(m.world, m.library, m.executor, scenario.task, alternatives=False)
+    run = fixed.run()
+    # Thesis scenario 3 without its alternatives: leaves hide the truss, the look fails (step 3), and
+    # no related object (D) is tried.
+    assert run.outcome == "failed" and run.cause == Cause.NOT_LOCATED
+    assert [f"{s.query} {s.conclusion}" for s in run.steps] == ["A no", "B yes", "C failed"]
+    assert run.reason == "truss is not located, and the fixed sequence has no alternative"
+    with pytest.raises(IntegrityError, match="cannot run without alternatives"):
+        QueryMachine(m.world, m.library, m.executor, scenario.task, planner=True, alternatives=False)

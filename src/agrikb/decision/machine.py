@@ -260,7 +260,7 @@ class QueryMachine:
         #: new plan); without, the run fails at the first one, as a fixed sequence of skills would.
         self.alternatives = alternatives
         if planner and not alternatives:
-            raise IntegrityError("planner mode is the alternatives: it cannot run without them")
+            raise IntegrityError("planner mode replans after every failure: it cannot run without alternatives")
         self.domain = planning.Domain(library) if planner else None
         self.proposals: list[planning.Proposal] = []
         self._learned = True  # something was recorded since the last plan

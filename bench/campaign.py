@@ -32,6 +32,7 @@ from agrikb.sim.campaign import (
     PolicyResult,
     campaign_path,
     load_campaign,
+    percentile,
     prepare_row,
     run_campaign,
     run_machine_policy,
@@ -45,7 +46,7 @@ def say(text: str) -> None:
 
 def steps(result: PolicyResult) -> dict[str, float]:
     ms = sorted(result.step_ms)
-    return {"step_ms": statistics.median(ms), "step_p95_ms": ms[max(0, -(-95 * len(ms) // 100) - 1)],
+    return {"step_ms": statistics.median(ms), "step_p95_ms": percentile(ms, 0.95),
             "step_max_ms": ms[-1], "steps": len(ms), "harvested": result.harvested}
 
 

@@ -393,7 +393,7 @@ def _generate_campaign(args: argparse.Namespace) -> int:
 
 
 def cmd_campaign_run(args: argparse.Namespace) -> int:
-    from .sim.campaign import Policy, campaign_path, load_campaign, run_campaign
+    from .sim.campaign import Policy, campaign_path, load_campaign, prepare_row, run_campaign
 
     campaign = load_campaign(campaign_path(args.file))
     try:
@@ -406,20 +406,19 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
 
         require_plotting()
         report_dir(args.report)
+    prepared = prepare_row(campaign)
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
 
-        from .sim.campaign import generate_row
-
-        bar = tqdm(total=len(generate_row(campaign).trusses) * len(policies), unit="truss", file=sys.stderr)
+        bar = tqdm(total=len(prepared[0].trusses) * len(policies), unit="truss", file=sys.stderr)
     def tell(policy: Policy, truss: str) -> None:
         if bar is not None:
             bar.set_description(str(policy))
             bar.update()
 
     try:
-        result = run_campaign(campaign, policies, progress=tell)
+        result = run_campaign(campaign, policies, progress=tell, prepared=prepared)
     finally:
         if bar is not None:
             bar.close()

@@ -203,3 +203,21 @@ ex:poke-pre a sh:NodeShape ; sh:node cond:KnownObject .
                    encoding="utf-8")
     with pytest.raises(InputError, match="skill poke has no agk:duration"):
         load_campaign(bad)
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (["--campaign", "row-7"], "row-7: no such campaign file (packaged: row-5, row-50)"),
+    (["--campaign", "row-5", "--plants", "3"], "--plants and --campaign do not go together"),
+])
+def test_generate_refuses_a_bad_campaign_and_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                            args: list[str], words: str) -> None:
+    assert main(["generate", *args, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0], err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_generate_wants_a_directory_for_a_campaign(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    target = tmp_path / "row.ttl"
+    assert main(["generate", "--campaign", "row-5", "--out", str(target)]) == 2
+    assert "a directory that exists" in capsys.readouterr().err and not target.exists()

@@ -372,11 +372,11 @@ class PolicyResult:
                 "wrong_object_actions": self.wrong_object_actions, "duplicates": self.duplicates,
                 "sim_s_per_truss": round(sim / self.harvested, 3) if self.harvested else None,
                 "step_ms_median": round(statistics.median(steps), 3) if steps else None,
-                "step_ms_p95": round(_percentile(steps, 0.95), 3) if steps else None,
+                "step_ms_p95": round(percentile(steps, 0.95), 3) if steps else None,
                 "triples_end": self.triples_end}
 
 
-def _percentile(sorted_values: Sequence[float], q: float) -> float:
+def percentile(sorted_values: Sequence[float], q: float) -> float:
     """The ``q`` quantile by the nearest rank (the worst of the best ``q`` share)."""
     k = max(0, math.ceil(q * len(sorted_values)) - 1)
     return float(sorted_values[k])
@@ -594,9 +594,11 @@ def prepare_row(campaign: Campaign) -> tuple[Row, SkillLibrary]:
 
 
 def run_campaign(campaign: Campaign, policies: Sequence[Policy] = tuple(Policy),
-                 progress: Callable[[Policy, str], None] | None = None) -> CampaignResult:
-    """Generate the row and run each policy on it, each from the same start."""
-    row, library = prepare_row(campaign)
+                 progress: Callable[[Policy, str], None] | None = None, *,
+                 prepared: tuple[Row, SkillLibrary] | None = None) -> CampaignResult:
+    """Generate the row (or take the one :func:`prepare_row` gave, ``prepared``) and run each
+    policy on it, each from the same start."""
+    row, library = prepared if prepared is not None else prepare_row(campaign)
     results: dict[Policy, PolicyResult] = {}
     for policy in policies:
         tell = None if progress is None else (lambda name, p=policy: progress(p, name))
@@ -626,5 +628,5 @@ def campaign_path(name: str | Path) -> Path:
 
 
 __all__ = ["Policy", "Campaign", "Row", "Truss", "TrussOutcome", "PolicyResult", "CampaignResult", "CampaignClock",
-           "load_campaign", "generate_row", "prepare_row", "run_machine_policy", "oracle_sequence", "run_oracle",
-           "run_campaign", "packaged_campaigns", "campaign_path"]
+           "percentile", "load_campaign", "generate_row", "prepare_row", "run_machine_policy", "oracle_sequence",
+           "run_oracle", "run_campaign", "packaged_campaigns", "campaign_path"]

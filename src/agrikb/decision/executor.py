@@ -20,14 +20,16 @@ from ..skills.library import Skill
 @dataclass(frozen=True)
 class Outcome:
     """What one skill execution did: whether it succeeded and why not, for a detection the vector
-    it measured from the robot to the target and the connections it found, for a failure what
-    blocked it."""
+    it measured from the robot to the target (or the qualities it measured of the target) and the
+    connections it found, for a failure what blocked it."""
 
     success: bool
     reason: str = ""
     vector: np.ndarray | None = None
     connections: tuple[tuple[str, str], ...] = ()
     blocked_by: str | None = None
+    #: For a detection that measures qualities (``Skill.measures``): each quality and its value.
+    qualities: tuple[tuple[URIRef, float], ...] = ()
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ from rdflib.collection import Collection
 from ..errors import IntegrityError, UnknownTermError
 from ..kb import association
 from ..kb.namespace import AGK, ID
+from ..kb.naming import name_from_iri
 from ..kb.provenance import ExecutionOutcome, Measured
 from ..kb.relations import as_vector, format_vector
 from ..kb.terms import as_iri, optional_iri
@@ -80,6 +81,9 @@ class Cause(StrEnum):
     INVARIANT = "invariant"  #: an invariant of the task did not hold
     INCOMPLETE = "incomplete"  #: the plan ran through, and the desired state does not hold
     STEP_LIMIT = "step limit"  #: the machine ran out of steps
+    #: a quality of the target, as measured, fails a precondition, and no skill changes it (an
+    #: unripe truss)
+    UNFIT = "unfit"
 
 
 @dataclass(frozen=True)
@@ -108,6 +112,7 @@ class Step:
     derived: dict[str, Any] | None = None
     fusion: dict[str, Any] | None = None  # what became of a measurement against the belief
     scan: dict[str, Any] | None = None  # a scan's detections: how many, the objects created, ...
+    measured: dict[str, float] | None = None  # the qualities a detection measured, by property name
     reasons: list[str] = field(default_factory=list)
     facts: list[URIRef] = field(default_factory=list)  # the relation values and failures it used
 
@@ -130,6 +135,8 @@ class Step:
             out["fusion"] = self.fusion
         if self.scan is not None:
             out["scan"] = self.scan
+        if self.measured is not None:
+            out["measured"] = self.measured
         if self.reasons:
             out["reasons"] = self.reasons
         if self.facts:
@@ -386,18 +393,65 @@ class QueryMachine:
         self._record(Query.A, Conclusion.NO, skill=act.skill.name, object=act.target, relation=(self.robot, act.target),
                      vector=_vec(rel.vector) if rel else None, reasons=list(report.failures),
                      text=f"{reading}; {'; '.join(report.failures)}", facts=facts)
+        unfit = self._unfit(act)
+        if unfit:
+            return Finished(RunOutcome.FAILED, f"{act.skill.name} {act.target}: {'; '.join(unfit)} (as measured; no "
+                                               "skill changes it)", Cause.UNFIT)
         self.interest = act.target
         if act.target not in self.passed:
             self.passed.append(act.target)
         return Query.B
 
+    def _measured(self, prop: URIRef) -> bool:
+        """Whether some skill of the library measures the quality ``prop``."""
+        return any(m.quality == prop for s in self.library.skills.values() for m in s.measures)
+
+    def _unfit(self, act: Action) -> list[str]:
+        """The failures of the conditions of ``act``'s precondition on qualities of its target
+        that were measured: no detection can make them hold, and no skill changes a quality."""
+        out: list[str] = []
+        for prop, shapes in self.library.condition_properties(act.skill.precondition).items():
+            if not self._measured(prop) or self.world.quality(act.target, prop) is None:
+                continue
+            for shape in shapes:
+                out += self.library.check_shape(self.world, shape, act.target).failures
+        return out
+
+    def _measuring(self) -> list[Skill]:
+        """Detection skills that measure a quality the current action's precondition reads of the
+        object of interest (its target), which has no value of it yet, and that the robot can run."""
+        act = self.action
+        if self.interest != act.target:
+            return []
+        wanted = {p for p in self.library.condition_properties(act.skill.precondition)
+                  if self.world.quality(act.target, p) is None}
+        out = []
+        for skill in sorted(self.library.skills.values(), key=lambda s: s.name):
+            if (skill.name, self.interest) in self.tried or not {m.quality for m in skill.measures} & wanted:
+                continue
+            if not any(self.world.is_a(self.interest, c) for c in skill.applies_to):
+                continue
+            if skill.sensor is not None and not self._instruments(skill):
+                continue
+            out.append(skill)
+        return out
+
     def b_detection(self) -> Query | Finished:
-        """B: a detection skill that obtains robot-interest and whose preconditions hold?"""
+        """B: a detection skill that obtains robot-interest (or measures the quality of the
+        interest that the action's precondition reads) and whose preconditions hold?"""
+        reasons: list[str] = []
+        for skill in self._measuring():
+            report = self.library.check(self.world, skill, self.interest)
+            if report:
+                self._record(Query.B, Conclusion.YES, skill=skill.name, object=self.interest,
+                             text=f"detection skill for {self.interest}: {skill.name}")
+                self._detection = skill
+                return Query.C
+            reasons += [f"{skill.name}: {f}" for f in report.failures]
         tried = [s.iri for s in self.library.skills.values() if (s.name, self.interest) in self.tried]
         rows = self.world.select("detection_skills", {"object": self.world.iri(self.interest),
                                                      "robot": self.world.iri(self.robot)},
                                  values={"excluded": tried})
-        reasons = []
         for row in rows:
             skill = self.library.skill(row.skill)
             report = self.library.check(self.world, skill, self.interest)
@@ -420,6 +474,8 @@ class QueryMachine:
         self.tried.add((skill.name, obj))
         if skill.scan is not None:
             return self._scan(skill, obj, target)
+        if skill.measures:
+            return self._measure(skill, obj)
         outcome = self.executor.detect(skill, obj)
         with self.world.transaction():
             execution = self.world.record_execution(
@@ -446,6 +502,27 @@ class QueryMachine:
             self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, relation=(self.robot, obj),
                          vector=_vec(measured), covariance=_cov(self.world.covariance_of(seen.estimate)),
                          derived=derived, fusion=fusion, text=text, facts=facts)
+        return Query.A
+
+    def _measure(self, skill: Skill, obj: str) -> Query:
+        """C for a detection that measures qualities: write each value with its provenance."""
+        outcome = self.executor.detect(skill, obj)
+        with self.world.transaction():
+            execution = self.world.record_execution(
+                skill.iri, obj, self.robot, instruments=self._instruments(skill),
+                outcome=ExecutionOutcome.of(outcome.success))
+            if not outcome.success:
+                facts = [self._remember_failure(skill, obj, execution)] if self.planner else []
+                self._record(Query.C, Conclusion.FAILED, skill=skill.name, object=obj, reasons=[outcome.reason],
+                             facts=facts, text=f"measure {obj}: {outcome.reason}")
+                return Query.D
+            sigma = {m.quality: m.sigma for m in skill.measures}
+            values = [self.world.record_quality(obj, prop, value, Measured(execution), sigma=sigma.get(prop))
+                      for prop, value in outcome.qualities]
+            said = ", ".join(f"{name_from_iri(p)} {v:.3g}" for p, v in outcome.qualities)
+            self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, facts=values,
+                         measured={name_from_iri(p): round(float(v), 9) for p, v in outcome.qualities},
+                         text=f"write the measured {said} of {obj} (measured)")
         return Query.A
 
     def _derive_known(self, obj: str) -> Query:

@@ -264,9 +264,30 @@ class Domain:
         return self._compose(skill, conjunction([Atom("at", ("?from",)), pre]), post, rule)
 
     def _schema(self, skill: Skill) -> Schema:
-        pre = conjunction([substitute(self.any_skill, {"?skill": skill.name}), self.shape_formula(skill.precondition)])
+        pre = conjunction([substitute(self.any_skill, {"?skill": skill.name}), self.shape_formula(skill.precondition),
+                           *self._demands(skill.postcondition)])
         post = self.shape_formula(skill.postcondition, "brings") if skill.postcondition is not None else TRUE
         return self._compose(skill, pre, post, skill.iri)
+
+    def _demands(self, shape: URIRef | None) -> list[Formula]:
+        """What the conditions of a postcondition demand before the skill besides its precondition
+        (``plan:demands``: a motion to the target does not start at it)."""
+        out: list[Formula] = []
+        seen: set[Node] = set()
+        todo: list[Node] = [] if shape is None else [shape]
+        g = self.library.graph
+        while todo:
+            node = todo.pop()
+            if node in seen:
+                continue
+            seen.add(node)
+            own = g.value(node, PLAN.demands)
+            if own is not None and isinstance(node, URIRef):
+                f = parse(str(own), _where(node))
+                self._check(f, node)
+                out.append(f)
+            todo.extend(g.objects(node, SH.node))
+        return out
 
     def _compose(self, skill: Skill, pre: Formula, post: Formula, node: URIRef) -> Schema:
         what = "rule" if skill.kind == SkillKind.DERIVATION else "skill"
@@ -494,6 +515,8 @@ def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Go
     costs = {}
     actions: dict[str, Schema] = {}
     for sname, schema in domain.schemas.items():
+        if not schema.effects:  # changes nothing the planner sees (a measurement): never in a plan
+            continue
         act = InstantaneousAction(action_names[sname], _env=env,
                                   **{names(p[1:], "v"): types["thing"] for p in schema.params})
         scope = dict(zip(schema.params, act.parameters, strict=True))

@@ -45,6 +45,7 @@ class AGK(DefinedNamespace):
     Link: URIRef
     MaximumPressure: URIRef
     MeasuredValue: URIRef
+    MeasuresQuality: URIRef
     NominalValue: URIRef
     Origin: URIRef
     Peduncle: URIRef
@@ -57,6 +58,9 @@ class AGK(DefinedNamespace):
     PlantOrgan: URIRef
     Pot: URIRef
     PriorKnowledge: URIRef
+    Quality: URIRef
+    QualityProperty: URIRef
+    QualityValue: URIRef
     Relation: URIRef
     RelationValue: URIRef
     Resolution: URIRef
@@ -104,6 +108,7 @@ class AGK(DefinedNamespace):
     covZZ: URIRef
     currentSigma: URIRef
     currentValue: URIRef
+    currentQualityValue: URIRef
     decidedBy: URIRef
     desiredState: URIRef
     detectedClass: URIRef
@@ -128,6 +133,7 @@ class AGK(DefinedNamespace):
     kept: URIRef
     locates: URIRef
     maxHypotheses: URIRef
+    measures: URIRef
     model: URIRef
     motionNoise: URIRef
     duration: URIRef
@@ -144,6 +150,9 @@ class AGK(DefinedNamespace):
     precondition: URIRef
     preference: URIRef
     priorSigma: URIRef
+    quality: URIRef
+    qualityOf: URIRef
+    qualityProperty: URIRef
     range: URIRef
     reach: URIRef
     reads: URIRef
@@ -153,6 +162,7 @@ class AGK(DefinedNamespace):
     relativeTo: URIRef
     resolves: URIRef
     revision: URIRef
+    ripeness: URIRef
     scans: URIRef
     searchDepth: URIRef
     sigma: URIRef
@@ -167,6 +177,7 @@ class AGK(DefinedNamespace):
     usesSensor: URIRef
     usesTool: URIRef
     valueOf: URIRef
+    valueOfQuality: URIRef
     weight: URIRef
     x: URIRef
     y: URIRef

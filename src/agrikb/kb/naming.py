@@ -50,6 +50,16 @@ def relation_iri(kind: RelationKind, source: str, target: str) -> URIRef:
     return ID[f"relation/{kind.value}/{quote(source, safe='')}/{quote(target, safe='')}"]
 
 
+def quality_iri(name: str, prop: str) -> URIRef:
+    """The IRI of the quality ``prop`` (a property's IRI) of the object ``name``: what its values
+    are values of.
+
+    >>> str(quality_iri("truss 1", "https://w3id.org/agrikb/ontology#ripeness"))
+    'https://w3id.org/agrikb/id/quality/truss%201/ripeness'
+    """
+    return ID[f"quality/{quote(name, safe='')}/{quote(name_from_iri(prop), safe='')}"]
+
+
 def value_iri(relation: str, revision: int, writer: str | None = None) -> str:
     """The IRI of a relation's value of ``revision``, as ``writer`` (one of several robots on a
     shared store, or None) mints it."""

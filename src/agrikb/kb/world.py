@@ -33,7 +33,15 @@ from . import integrity, provenance, sparql, uncertainty
 from .loading.files import ENTITY_LIMIT
 from .loading.loader import load_into
 from .namespace import AGK, GRAPH, ID
-from .naming import execution_iri, free_value_iri, name_from_iri, next_unused, object_iri, relation_iri
+from .naming import (
+    execution_iri,
+    free_value_iri,
+    name_from_iri,
+    next_unused,
+    object_iri,
+    quality_iri,
+    relation_iri,
+)
 from .provenance import Clock, Derived, ExecutionOutcome, Measured, Nominal, Origin, OriginKind, utc_now
 from .reasoning import ClosureFunction, Reasoner, Retracting, as_reasoner, changes_schema, structural
 from .relations import (
@@ -945,6 +953,54 @@ class WorldModel:
                 before = rel.covariance if rel.covariance is not None else np.zeros((3, 3))
                 out.append(self.set_relation(name, other_name, rel.vector - d, origin, covariance=before + noise))
         return out
+
+    def record_quality(self, name: str, prop: URIRef, value: float, origin: Origin, *,
+                       sigma: float | None = None) -> URIRef:
+        """Give the object ``name`` a new current value of the measured quality ``prop`` (an
+        ``agk:QualityProperty`` of the ontology, such as ``agk:ripeness``), with ``sigma`` (its
+        standard deviation, in the property's unit) and its provenance, a revision of the current
+        one. The object then states the value directly (what conditions read); every value stays
+        in the provenance graph. Returns the value's IRI."""
+        if not self.is_a_quality(prop):
+            raise UnknownTermError(f"{prop} is not a quality the ontology declares (agk:QualityProperty)")
+        number = float(value)
+        if not np.isfinite(number) or (sigma is not None and not (np.isfinite(sigma) and sigma >= 0)):
+            raise IntegrityError(f"a value of {name_from_iri(prop)} of {name!r} must be a finite number with a "
+                                 f"finite sigma of 0 or more, got {value!r} (sigma {sigma!r})")
+        self._check_origin(origin)
+        obj = self.iri(name)
+        quality = quality_iri(name, str(prop))
+        g, prov = self.graph(ASSERTED), self.graph(PROVENANCE)
+        with self.transaction():
+            previous = optional_iri(g.value(quality, AGK.currentQualityValue), "a quality's current value")
+            removed: list[Triple] = [(obj, prop, o) for o in g.objects(obj, prop)]
+            added: list[Triple] = [(obj, prop, Literal(number, datatype=XSD.double))]
+            revision = 1
+            if previous is None:
+                added += [(quality, RDF.type, AGK.Quality), (quality, AGK.qualityOf, obj),
+                          (quality, AGK.qualityProperty, prop)]
+            else:
+                n = prov.value(previous, AGK.revision)
+                revision = int(as_literal(n, f"the revision of {previous}")) + 1 if n is not None else 2
+                removed.append((quality, AGK.currentQualityValue, previous))
+            revision, iri = free_value_iri(str(quality), revision, self.writer,
+                                           lambda v: (URIRef(v), None, None) in prov)
+            current = URIRef(iri)
+            if removed:
+                self._unwrite(ASSERTED, removed)
+            self._write(ASSERTED, [*added, (quality, AGK.currentQualityValue, current)])
+            self._write(PROVENANCE, provenance.quality_value_triples(
+                current, quality, revision, number, sigma, origin, previous, self.clock(), self.robot_of))
+        return current
+
+    def quality(self, name: str, prop: URIRef) -> float | None:
+        """The current value of the quality ``prop`` of ``name``; None if it was never measured."""
+        found = self.graph(ASSERTED).value(self.iri(name), prop)
+        return None if found is None else float(as_literal(found, f"the {name_from_iri(prop)} of {name!r}"))
+
+    def is_a_quality(self, prop: URIRef) -> bool:
+        """Whether the ontology declares ``prop`` a measured quality (``agk:QualityProperty``)."""
+        return (prop, RDF.type, AGK.QualityProperty) in self.graph(ONTOLOGY)
 
     def assert_facts(self, asserted: Iterable[Triple], provenance: Iterable[Triple] = ()) -> None:
         """Write statements of a kind the world model has no method for (a recorded failure, say),

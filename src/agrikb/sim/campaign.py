@@ -57,7 +57,10 @@ PREFIXES = ("@prefix agk:  <https://w3id.org/agrikb/ontology#> .\n"
             "@prefix rdfs:  <http://www.w3.org/2000/01/rdf-schema#> .\n"
             "@prefix xsd:   <http://www.w3.org/2001/XMLSchema#> .\n"
             "@prefix :      <https://w3id.org/agrikb/id/> .\n")
-RATES = ("visual_occlusion", "spatial_occlusion", "intertwined")
+RATES = ("visual_occlusion", "spatial_occlusion", "intertwined", "ripe")
+DEFAULT_RATES = {"ripe": 1.0}  #: a rate the campaign file leaves out is 0, but for these
+RIPE = (0.85, 1.0)  #: the true ripeness of a ripe truss is drawn uniformly from this range
+UNRIPE = (0.3, 0.7)  #: and that of an unripe one from this
 
 
 class Policy(StrEnum):
@@ -123,7 +126,7 @@ def load_campaign(path: str | Path) -> Campaign:
     if lo > hi:
         raise _fail(path, f"trusses_per_plant: the fewest ({lo}) is more than the most ({hi})")
     rates_table = check_keys(path, "[rates]", top.get("rates", {}), set(RATES))
-    rates = {k: _number(path, f"rates.{k}", rates_table.get(k, 0.0), high=1.0) for k in RATES}
+    rates = {k: _number(path, f"rates.{k}", rates_table.get(k, DEFAULT_RATES.get(k, 0.0)), high=1.0) for k in RATES}
     prior = check_keys(path, "[prior]", top.get("prior", {}), {"error"})
     sensor = check_keys(path, "[sensor]", top.get("sensor", {}), {"noise", "tolerance"})
     skills = top.get("skills", [])
@@ -179,6 +182,8 @@ class Truss:
     peduncle: str
     stem: str
     box: str
+    ripe: bool = True  #: the truth (the survey knows neither): whether it is to be harvested,
+    ripeness: float = 1.0  #: and its ripeness, drawn from :data:`RIPE` or :data:`UNRIPE`
 
     @property
     def task(self) -> str:
@@ -209,8 +214,8 @@ class Row:
                 "disturbances": [{"name": d.name, "kinds": sorted(str(k).rsplit("#", 1)[-1] for k in d.kinds),
                                   "p0": d.p0.round(6).tolist(), "u": d.u.round(6).tolist(),
                                   "v": d.v.round(6).tolist()} for d in self.disturbances],
-                "trusses": [{"name": t.name, "plant": t.plant, "peduncle": t.peduncle, "stem": t.stem, "box": t.box}
-                            for t in self.trusses]}
+                "trusses": [{"name": t.name, "plant": t.plant, "peduncle": t.peduncle, "stem": t.stem, "box": t.box,
+                             "ripe": t.ripe, "ripeness": round(t.ripeness, 6)} for t in self.trusses]}
 
     def in_a_box(self, sim: Simulator, truss: str) -> bool:
         """Whether ``truss`` truly lies in a box (any box of the row: the task asks for a box), out of
@@ -221,7 +226,8 @@ class Row:
         """A fresh simulator of the row's truth."""
         return Simulator.build({k: v.tolist() for k, v in self.positions.items()}, disturbances=self.disturbances,
                                connections=self.connections, seed=self.campaign.seed, noise=self.campaign.noise,
-                               tolerance=self.campaign.tolerance, classes=self.classes)
+                               tolerance=self.campaign.tolerance, classes=self.classes,
+                               qualities={t.name: {AGK.ripeness: t.ripeness} for t in self.trusses})
 
 
 def _vec(v: np.ndarray) -> str:
@@ -240,6 +246,7 @@ def _occluder(name: str, kinds: Iterable[URIRef], box: np.ndarray, truss: np.nda
 def generate_row(campaign: Campaign) -> Row:
     """The row of ``campaign``, drawn from its seed: the same campaign gives the same row."""
     rng = np.random.default_rng(campaign.seed)
+    ripening = np.random.default_rng([campaign.seed, 1])  # its own stream: the layout does not depend on it
     err = campaign.prior_error
     sigma = f' ; agk:sigma "{err:.6g}"^^xsd:double' if err > 0 else ""
 
@@ -294,7 +301,8 @@ def generate_row(campaign: Campaign) -> Row:
                       f":{ped}--{truss} a agk:TopographicRelation ; agk:source :{ped} ; agk:target :{truss} ; "
                       f"{_vec(surveyed(hang))}{sigma} .\n"]
             connections += [(stem, ped), (ped, truss)]
-            t = Truss(truss, i, ped, stem, box)
+            span = RIPE if ripening.random() < campaign.rates["ripe"] else UNRIPE
+            t = Truss(truss, i, ped, stem, box, span is RIPE, float(ripening.uniform(*span)))
             trusses.append(t)
             lines.append(_task(t, campaign))
             for what in ("leaves", "stem"):
@@ -339,6 +347,7 @@ class TrussOutcome:
     sim_s: float  #: simulated seconds spent on it
     steps: int
     finished_s: float  #: the campaign's simulated time when it was done with
+    ripe: bool = True  #: whether it was truly ripe: an unripe truss is to be left, not harvested
 
 
 @dataclass
@@ -354,12 +363,19 @@ class PolicyResult:
 
     @property
     def harvested(self) -> int:
-        return sum(1 for o in self.outcomes if o.harvested)
+        """Ripe trusses put in a box."""
+        return sum(1 for o in self.outcomes if o.harvested and o.ripe)
+
+    @property
+    def unripe_harvested(self) -> int:
+        """Unripe trusses put in a box: a harvest that should not have been."""
+        return sum(1 for o in self.outcomes if o.harvested and not o.ripe)
 
     def given_up(self) -> dict[str, int]:
+        """The ripe trusses not harvested, by the reason they were given up."""
         out: dict[str, int] = {}
         for o in self.outcomes:
-            if not o.harvested:
+            if o.ripe and not o.harvested:
                 key = o.reason or "unknown"
                 out[key] = out.get(key, 0) + 1
         return dict(sorted(out.items()))
@@ -369,6 +385,7 @@ class PolicyResult:
         sim = sum(o.sim_s for o in self.outcomes)
         steps = sorted(self.step_ms)
         return {"ripe": ripe, "harvestable": harvestable, "harvested": self.harvested, "given_up": self.given_up(),
+                "unripe_harvested": self.unripe_harvested,
                 "wrong_object_actions": self.wrong_object_actions, "duplicates": self.duplicates,
                 "sim_s_per_truss": round(sim / self.harvested, 3) if self.harvested else None,
                 "step_ms_median": round(statistics.median(steps), 3) if steps else None,
@@ -397,9 +414,9 @@ class CampaignResult:
 
     def to_json(self) -> dict[str, Any]:
         """``{"campaign", "seed", "trusses", "policies": {POLICY: P}}`` (DESIGN.md, "Contracts")."""
-        ripe = len(self.row.trusses)
+        ripe = sum(1 for t in self.row.trusses if t.ripe)
         harvestable = self.harvestable
-        return {"campaign": self.campaign.name, "seed": self.campaign.seed, "trusses": ripe,
+        return {"campaign": self.campaign.name, "seed": self.campaign.seed, "trusses": len(self.row.trusses),
                 "policies": {str(p): r.to_json(ripe, harvestable if harvestable is not None else ripe)
                              for p, r in self.results.items()}}
 
@@ -468,7 +485,7 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
     for n, t in enumerate(todo):
         full = held_objects(world, "robot")
         if full:  # a truss given up in the gripper: no other can be grasped, and nothing is retried forever
-            outcomes += [TrussOutcome(u.name, False, "gripper full", 0.0, 0, clock.elapsed) for u in todo[n:]]
+            outcomes += [TrussOutcome(u.name, False, "gripper full", 0.0, 0, clock.elapsed, u.ripe) for u in todo[n:]]
             if progress is not None:
                 for u in todo[n:]:
                     progress(u.name)
@@ -490,7 +507,7 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
         run = machine.run()
         harvested = row.in_a_box(sim, t.name)
         outcomes.append(TrussOutcome(t.name, harvested, None if harvested else _reason(run), clock.elapsed - began,
-                                     len(run.steps), clock.elapsed))
+                                     len(run.steps), clock.elapsed, t.ripe))
         if progress is not None:
             progress(t.name)
     triples = sum(len(world.graph(g)) for g in WORLD_GRAPHS)
@@ -562,6 +579,11 @@ def run_oracle(row: Row, library: SkillLibrary, progress: Callable[[str], None] 
     step_ms: list[float] = []
     elapsed = 0.0
     for t in row.trusses:
+        if not t.ripe:  # the oracle knows: it leaves the truss
+            outcomes.append(TrussOutcome(t.name, False, "unripe", 0.0, 0, elapsed, False))
+            if progress is not None:
+                progress(t.name)
+            continue
         started = time.perf_counter()
         found = oracle_sequence(sim, library, t)
         step_ms.append((time.perf_counter() - started) * 1000)

@@ -29,7 +29,8 @@ from .simulation import Disturbance, Simulator
 TOP_KEYS = {"name", "title", "description", "world", "skills", "task", "robot", "max_steps", "truth",
             "disturbances", "expect", "mode"}
 MODES = ("thesis", "planner")
-TRUTH_KEYS = {"positions", "connections", "noise", "seed", "tolerance", "unknown", "miss_rate", "false_rate"}
+TRUTH_KEYS = {"positions", "connections", "noise", "seed", "tolerance", "unknown", "miss_rate", "false_rate",
+              "qualities"}
 #: ``[truth] noise = "model"``: the simulator draws each detection's noise from its skill's noise model.
 MODEL_NOISE = "model"
 DISTURBANCE_KEYS = {"name", "kinds", "p0", "u", "v"}
@@ -75,6 +76,8 @@ class Scenario:
     unknown: dict[str, str] = field(default_factory=dict)  # objects only the simulator knows: name -> class
     miss_rate: float = 0.0  # a scan misses an object in view with this probability
     false_rate: float = 0.0  # false detections per scan, on average
+    #: True measured qualities: object -> quality (an ontology term such as ``ripeness``) -> value.
+    qualities: dict[str, dict[str, float]] = field(default_factory=dict)
 
     @property
     def has_expectations(self) -> bool:
@@ -184,6 +187,16 @@ def load_scenario(path: str | Path) -> Scenario:
     for name in unknown:
         if name not in positions:
             raise _fail(path, f"[truth] unknown object {name!r} has no true position")
+    qualities = truth.get("qualities", {})
+    if not isinstance(qualities, dict) or not all(isinstance(v, dict) for v in qualities.values()):
+        raise _fail(path, "[truth] qualities must be a table of object = { quality = value }, e.g. "
+                          "truss = { ripeness = 0.9 }")
+    for name, table in qualities.items():
+        if name not in positions:
+            raise _fail(path, f"[truth] qualities of {name!r}: it has no true position")
+        for q, v in table.items():
+            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+                raise _fail(path, f"[truth] {q} of {name!r} must be a finite number, got {v!r}")
     rates = {}
     for key, top in (("miss_rate", 1.0), ("false_rate", None)):
         r = truth.get(key, 0.0)
@@ -254,7 +267,16 @@ def load_scenario(path: str | Path) -> Scenario:
                     positions=positions, connections=connections,
                     noise=noise if noise == MODEL_NOISE else float(noise), seed=seed,
                     disturbances=checked, expect=expect, mode=mode, tolerance=float(tolerance), unknown=dict(unknown),
-                    miss_rate=rates["miss_rate"], false_rate=rates["false_rate"])
+                    miss_rate=rates["miss_rate"], false_rate=rates["false_rate"],
+                    qualities={k: {q: float(v) for q, v in t.items()} for k, t in qualities.items()})
+
+
+def quality_term(world: WorldModel, name: str, where: str) -> URIRef:
+    """A measured quality by its local name (``ripeness``) or IRI, which the ontology must declare."""
+    iri = URIRef(name) if "://" in name else URIRef(str(AGK) + name.removeprefix("agk:"))
+    if not world.is_a_quality(iri):
+        raise UnknownTermError(f"{where}: unknown quality {name!r} (the ontology declares it an agk:QualityProperty)")
+    return iri
 
 
 def disturbance_kind(world: WorldModel, kind: str, where: str) -> URIRef:
@@ -324,7 +346,9 @@ def build(scenario: Scenario, clock: SimClock | None = None, store: str = "memor
                               connections=connections, seed=scenario.seed,
                               noise=0.0 if scenario.noise == MODEL_NOISE else float(scenario.noise),
                               noise_from_models=scenario.noise == MODEL_NOISE, tolerance=scenario.tolerance,
-                              classes=classes, miss_rate=scenario.miss_rate, false_rate=scenario.false_rate)
+                              classes=classes, miss_rate=scenario.miss_rate, false_rate=scenario.false_rate,
+                              qualities={n: {quality_term(world, q, f"{scenario.path}: [truth] qualities of {n!r}"): v
+                                             for q, v in t.items()} for n, t in scenario.qualities.items()})
     except AgrikbError as e:
         raise type(e)(f"{scenario.path}: {e}") from None
     return world, library, sim

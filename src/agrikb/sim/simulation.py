@@ -19,6 +19,7 @@ from rdflib import URIRef
 from ..decision.executor import Outcome, ScanOutcome, Sighting
 from ..errors import IntegrityError, UnknownTermError
 from ..kb.namespace import AGK
+from ..kb.naming import name_from_iri
 from ..kb.relations import as_vector
 from ..skills.library import FieldOfView, Skill
 
@@ -117,6 +118,9 @@ class Simulator:
     #: detections on average (Poisson), anywhere in its view (seeded).
     miss_rate: float = 0.0
     false_rate: float = 0.0
+    #: The true value of each measured quality of each object (object name -> property -> value):
+    #: what a detection that measures qualities reports, with its sigma as noise.
+    qualities: dict[str, dict[URIRef, float]] = field(default_factory=dict)
     #: Each scan: the true names of what it reported, in order (None: a false detection). Only the
     #: simulator knows them; the world model never sees this.
     scans: list[list[str | None]] = field(default_factory=list, init=False)
@@ -160,13 +164,15 @@ class Simulator:
               disturbances: Iterable[Disturbance] = (), connections: Iterable[Sequence[str]] = (),
               noise: float = 0.0, seed: int = 0, noise_from_models: bool = False,
               tolerance: float = 1e-3, classes: Mapping[str, Iterable[URIRef]] | None = None,
-              miss_rate: float = 0.0, false_rate: float = 0.0) -> Simulator:
+              miss_rate: float = 0.0, false_rate: float = 0.0,
+              qualities: Mapping[str, Mapping[URIRef, float]] | None = None) -> Simulator:
         """A simulator from plain data (positions as lists)."""
         pos = {k: np.asarray(v, dtype=float) for k, v in positions.items()}
         conns = {frozenset(c) for c in connections}
         return cls(pos, robot, list(disturbances), conns, noise, seed, noise_from_models=noise_from_models,
                    tolerance=tolerance, classes={k: frozenset(v) for k, v in (classes or {}).items()},
-                   miss_rate=miss_rate, false_rate=false_rate)
+                   miss_rate=miss_rate, false_rate=false_rate,
+                   qualities={k: dict(v) for k, v in (qualities or {}).items()})
 
     def where(self, name: str) -> np.ndarray:
         """The true position of an object."""
@@ -205,6 +211,14 @@ class Simulator:
         blocker = self._blocker(skill, robot, goal)
         if blocker is not None:
             return Outcome(False, f"{skill.name} of {target} blocked by {blocker.name}", blocked_by=blocker.name)
+        if skill.measures:
+            truth = self.qualities.get(target, {})
+            missing = [m.quality for m in skill.measures if m.quality not in truth]
+            if missing:
+                return Outcome(False, f"{skill.name}: {target} has no {name_from_iri(missing[0])} to measure")
+            return Outcome(True, qualities=tuple(
+                (m.quality, truth[m.quality] + (float(self._rng.normal(0.0, m.sigma)) if m.sigma > 0 else 0.0))
+                for m in skill.measures))
         connections: list[tuple[str, str]] = []
         if AGK.AnchorTargetConnection in skill.obtains:
             connections = [(here, target) for here in self.at() if frozenset((here, target)) in self.connections]

@@ -84,6 +84,17 @@ class Skill:
     field_of_view: FieldOfView | None = None
     #: How long one execution takes, in seconds (``agk:duration``); None: not declared.
     duration: float | None = None
+    #: The qualities this (detection) skill measures of its target (``agk:measures``).
+    measures: tuple[Measurement, ...] = ()
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One quality a detection skill measures (``agk:measures [ agk:quality P ; agk:sigma S ]``):
+    the property, and the standard deviation of one measurement in its unit."""
+
+    quality: URIRef
+    sigma: float
 
 
 @dataclass(frozen=True)
@@ -129,6 +140,7 @@ class SkillLibrary:
                                  f"endpoint: {str(query).strip()[:80]!r}")
         self.graph = graph
         self._reachable: dict[URIRef, Graph] = {}
+        self._properties: dict[URIRef, dict[URIRef, tuple[URIRef, ...]]] = {}
         self.skills: dict[str, Skill] = {}
         for iri in sorted(iris(set(graph.subjects(RDF.type, AGK.DetectionSkill)) |
                                set(graph.subjects(RDF.type, AGK.ActionSkill)), "a skill")):
@@ -177,7 +189,56 @@ class SkillLibrary:
                      postcondition=optional_iri(post, f"skill {name}: agk:postcondition"),
                      description=str(g.value(iri, RDFS.comment) or ""),
                      noise=self._noise(iri, name), motion_noise=self._model(iri, AGK.motionNoise, name),
-                     scan=scan, field_of_view=view, duration=self._duration(iri, str(name)))
+                     scan=scan, field_of_view=view, duration=self._duration(iri, str(name)),
+                     measures=self._measures(iri, str(name), kinds[0]))
+
+    def _measures(self, iri: URIRef, name: str, kind: SkillKind) -> tuple[Measurement, ...]:
+        g = self.graph
+        out: list[Measurement] = []
+        for node in g.objects(iri, AGK.measures):
+            quality = g.value(node, AGK.quality)
+            if not isinstance(quality, URIRef):
+                raise IntegrityError(f"skill {name}: agk:measures needs [ agk:quality <property> ; agk:sigma ... ], "
+                                     f"got no agk:quality")
+            found = g.value(node, AGK.sigma)
+            try:
+                sigma = float(found) if isinstance(found, Literal) else math.nan
+            except (TypeError, ValueError):
+                sigma = math.nan
+            if not (math.isfinite(sigma) and sigma >= 0):
+                raise IntegrityError(f"skill {name}: what it measures of {quality.n3(g.namespace_manager)} needs an "
+                                     f"agk:sigma, a finite number of 0 or more, got {found!r}")
+            out.append(Measurement(quality, sigma))
+        measuring = (iri, AGK.obtains, AGK.MeasuresQuality) in g
+        if out and (kind != SkillKind.DETECTION or not measuring):
+            raise IntegrityError(f"skill {name}: a skill that measures (agk:measures) is a detection skill that "
+                                 f"obtains agk:MeasuresQuality")
+        if measuring and not out:
+            raise IntegrityError(f"skill {name}: it obtains agk:MeasuresQuality but measures nothing (agk:measures)")
+        return tuple(sorted(out, key=lambda m: str(m.quality)))
+
+    def condition_properties(self, shape: URIRef) -> dict[URIRef, tuple[URIRef, ...]]:
+        """The properties a condition ``shape`` constrains by a property shape (``sh:property`` with
+        an IRI ``sh:path``), each with the node shapes (``shape`` itself or reached from it through
+        ``sh:node``) that constrain it: what a detection that measures one of them can settle."""
+        cached = self._properties.get(shape)
+        if cached is not None:
+            return cached
+        found: dict[URIRef, set[URIRef]] = {}
+        seen: set[Node] = set()
+        todo: list[Node] = [shape]
+        while todo:
+            node = todo.pop()
+            if node in seen:
+                continue
+            seen.add(node)
+            for prop in self.graph.objects(node, SH.property):
+                path = self.graph.value(prop, SH.path)
+                if isinstance(path, URIRef) and isinstance(node, URIRef):
+                    found.setdefault(path, set()).add(node)
+            todo.extend(self.graph.objects(node, SH.node))
+        out = self._properties[shape] = {p: tuple(sorted(shapes)) for p, shapes in sorted(found.items())}
+        return out
 
     def _duration(self, iri: URIRef, name: str) -> float | None:
         found = self.graph.value(iri, AGK.duration)
@@ -316,5 +377,5 @@ def check_integrity(world: WorldModel, focus: Sequence[str] = ()) -> Report:
     return integrity.check(world.store, [world.iri(n) for n in focus] if focus else None)
 
 
-__all__ = ["SKILL", "Condition", "FieldOfView", "Skill", "SkillKind", "SkillLibrary", "check_integrity",
+__all__ = ["SKILL", "Condition", "FieldOfView", "Measurement", "Skill", "SkillKind", "SkillLibrary", "check_integrity",
            "focused_graph", "integrity_shapes", "validation_graph"]

@@ -525,3 +525,35 @@ def test_two_planning_predicates_of_one_name_are_refused(tmp_path: Path) -> None
                          encoding="utf-8")
     with pytest.raises(IntegrityError, match="have one name, 'at'"):
         planning.Domain(SkillLibrary.load([extension]))
+
+
+# --------------------------------------------------------------------------- measured qualities
+
+
+def test_a_truss_is_harvested_once_measured_ripe_and_left_uncut_when_measured_unripe() -> None:
+    ripe = run_scenario(load_scenario(SCENARIOS / "harvest-4-ripe.toml"))
+    assert ripe.run.outcome == "success" and ripe.met is True, ripe.mismatches
+    measured = [s for s in ripe.run.steps if s.measured is not None]
+    assert [(s.query, s.skill, s.object) for s in measured] == [("C", "inspect", "truss")]
+    assert measured[0].measured is not None and measured[0].measured["ripeness"] >= 0.8
+    value = measured[0].facts[0]
+    assert ripe.world.graph(PROVENANCE).value(value, PROV.wasGeneratedBy) is not None, "the value cites its execution"
+    assert "measured" in measured[0].to_json()
+
+    unripe = run_scenario(load_scenario(SCENARIOS / "harvest-5-unripe.toml"))
+    assert unripe.met is True, unripe.mismatches
+    assert unripe.run.cause == "unfit" and "not ripe" in unripe.run.reason
+    assert not {s.query for s in unripe.run.steps} & {"D", "F"}, "nothing else is tried: no skill changes ripeness"
+    sim = unripe.simulator
+    assert sim is not None and frozenset(("truss", "peduncle")) in sim.connections and not sim.held, "left uncut"
+
+
+def test_the_planner_counts_on_an_unknown_ripeness_but_not_on_a_measured_unripe_one() -> None:
+    machine = prepare(load_scenario(SCENARIOS / "harvest-4-ripe.toml"))
+    world, library = machine.world, machine.library
+    unknown = planning.plan(world, library, machine.goals(), domain=machine.domain)
+    assert unknown.solved and "grasp truss" in [str(s) for s in unknown.actions]
+    execution = world.record_execution(SKILL.inspect, "truss", "robot", instruments=["camera"])
+    world.record_quality("truss", AGK.ripeness, 0.45, Measured(execution), sigma=0.03)
+    assert Atom("unripe", ("truss",)) in planning.state(world, library, machine.domain, "robot")
+    assert not planning.plan(world, library, machine.goals(), domain=machine.domain).solved

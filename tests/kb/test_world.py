@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 from rdflib import RDF, Literal, URIRef
+from rdflib.namespace import PROV
 
 from agrikb import (
     AgrikbError,
@@ -20,7 +21,7 @@ from agrikb import (
     WorldModel,
 )
 from agrikb.kb.namespace import AGK, ID
-from agrikb.kb.world import ASSERTED, INFERRED
+from agrikb.kb.world import ASSERTED, INFERRED, PROVENANCE
 
 from ..data import LOOK, PLANT, PRIOR
 
@@ -597,3 +598,33 @@ def test_awkward_names_cannot_be_taken_twice() -> None:
         with pytest.raises(IntegrityError):
             w.add_object(name, "Leaf")
     assert w.snapshot() == before
+
+
+# --------------------------------------------------------------------------- measured qualities
+
+
+def test_a_measured_quality_is_current_and_keeps_its_history_with_provenance(prior: WorldModel) -> None:
+    first = prior.record_execution(LOOK, "truss", "robot", instruments=["camera"])
+    v1 = prior.record_quality("truss", AGK.ripeness, 0.62, Measured(first), sigma=0.03)
+    second = prior.record_execution(LOOK, "truss", "robot", instruments=["camera"])
+    v2 = prior.record_quality("truss", AGK.ripeness, 0.91, Measured(second), sigma=0.03)
+    assert prior.quality("truss", AGK.ripeness) == pytest.approx(0.91)
+    assert list(prior.graph(ASSERTED).objects(prior.iri("truss"), AGK.ripeness)) == [Literal(0.91)], \
+        "one current value, stated on the truss itself (what conditions read)"
+    prov = prior.graph(PROVENANCE)
+    assert (v2, PROV.wasRevisionOf, v1) in prov and (v2, PROV.wasGeneratedBy, second) in prov
+    assert (v1, PROV.wasGeneratedBy, first) in prov and prov.value(v1, PROV.value) == Literal(0.62)
+    assert prov.value(v2, AGK.sigma) == Literal(0.03) and (v2, PROV.wasAttributedTo, prior.iri("robot")) in prov
+    assert prior.quality("stem", AGK.ripeness) is None, "never measured"
+    assert "agk:QualityValue" in prior.prov_document().serialize(format="provn")
+
+
+def test_a_quality_the_ontology_does_not_declare_is_refused_and_nothing_is_written(prior: WorldModel) -> None:
+    before = prior.snapshot()
+    execution = prior.record_execution(LOOK, "truss", "robot")
+    after_execution = prior.snapshot()
+    with pytest.raises(UnknownTermError, match="is not a quality the ontology declares"):
+        prior.record_quality("truss", AGK.reach, 0.5, Measured(execution))
+    with pytest.raises(IntegrityError, match="must be a finite number"):
+        prior.record_quality("truss", AGK.ripeness, math.nan, Measured(execution))
+    assert prior.snapshot() == after_execution != before

@@ -70,25 +70,41 @@ def test_the_small_campaign_gives_what_its_seed_must_give(small: CampaignResult)
     assert figures == {
         # Thesis mode cuts the first truss, cannot bring it out past the stem in front of it, and
         # runs out of steps holding it: with a full gripper no other truss can be harvested.
-        "thesis": {"harvested": 0, "harvestable": 13, "given_up": {"gripper full": 12, "step limit": 1},
-                   "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": None, "triples_end": 4435},
-        "planner": {"harvested": 13, "harvestable": 13, "given_up": {}, "wrong_object_actions": 0,
-                    "duplicates": 0, "sim_s_per_truss": 16.769, "triples_end": 18590},
-        "fixed": {"harvested": 8, "harvestable": 13, "given_up": {"action failed": 1, "not located": 4},
-                  "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 14.0, "triples_end": 9167},
-        "oracle": {"harvested": 13, "harvestable": 13, "given_up": {}, "wrong_object_actions": 0, "duplicates": 0,
-                   "sim_s_per_truss": 12.923, "triples_end": None},
+        "thesis": {"harvested": 0, "harvestable": 12, "given_up": {"gripper full": 11, "step limit": 1},
+                   "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": None, "triples_end": 4460},
+        "planner": {"harvested": 12, "harvestable": 12, "given_up": {}, "wrong_object_actions": 0,
+                    "duplicates": 0, "sim_s_per_truss": 17.458, "triples_end": 18383},
+        # The fixed sequence cannot bring truss-p2-0 out past the stem in front of it either: its
+        # gripper stays full from there on.
+        "fixed": {"harvested": 3, "harvestable": 12, "given_up": {"action failed": 2, "gripper full": 6,
+                                                                 "not located": 1},
+                  "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 20.5, "triples_end": 6153},
+        "oracle": {"harvested": 12, "harvestable": 12, "given_up": {}, "wrong_object_actions": 0, "duplicates": 0,
+                   "sim_s_per_truss": 13.0, "triples_end": None},
     }
     for p in doc["policies"].values():  # wall time: measured, so only its shape is known
         assert 0 < p["step_ms_median"] <= p["step_ms_p95"]
-        assert p["ripe"] == 13
+        assert p["ripe"] == 12 and p["unripe_harvested"] == 0
+
+
+def test_an_unripe_truss_is_measured_and_left_by_the_robot_and_skipped_by_the_oracle(small: CampaignResult) -> None:
+    unripe = [t for t in small.row.trusses if not t.ripe]
+    assert [t.name for t in unripe] == ["truss-p1-2"] and unripe[0].ripeness < 0.8
+    for policy, result in small.results.items():
+        outcome = next(o for o in result.outcomes if o.truss == "truss-p1-2")
+        assert not outcome.harvested and not outcome.ripe, policy
+        # The thesis mode's gripper is full from the first truss on: it never gets there.
+        expected = {Policy.ORACLE: "unripe", Policy.THESIS: "gripper full"}.get(policy, "unfit")
+        assert outcome.reason == expected, policy
+    assert "truss-p1-2" not in str(small.results[Policy.PLANNER].given_up()), "not given up: left, as it should be"
+    assert small.row.truth()["trusses"][5]["ripe"] is False
 
 
 def test_the_oracle_never_does_worse_than_any_policy(small: CampaignResult) -> None:
     oracle = small.results[Policy.ORACLE]
     for policy, result in small.results.items():
         assert result.harvested <= oracle.harvested, policy
-    assert [o.harvested for o in oracle.outcomes] == [True] * 13
+    assert [o.harvested for o in oracle.outcomes] == [t.ripe for t in small.row.trusses]
 
 
 def test_each_harvest_is_judged_on_the_truth(small: CampaignResult) -> None:
@@ -100,10 +116,10 @@ def test_each_harvest_is_judged_on_the_truth(small: CampaignResult) -> None:
 
 def test_the_fixed_sequence_stops_at_its_first_failure(small: CampaignResult) -> None:
     fixed = small.results[Policy.FIXED]
-    assert set(fixed.given_up()) <= {"not located", "action failed"}
+    assert set(fixed.given_up()) <= {"not located", "action failed", "gripper full"}
     planner = small.results[Policy.PLANNER]
     rescued = [p for p, f in zip(planner.outcomes, fixed.outcomes, strict=True) if p.harvested and not f.harvested]
-    assert len(rescued) == 5, "the planner's alternatives harvest what the sequence cannot"
+    assert len(rescued) == 9, "the planner's alternatives harvest what the sequence cannot"
 
 
 def test_the_oracle_goes_around_what_blocks_the_straight_way_and_leaves_the_simulator_alone() -> None:
@@ -150,10 +166,10 @@ def test_campaign_run_prints_the_contract_json(capsys: pytest.CaptureFixture[str
     assert main(["campaign", "run", "row-5", "--json", "--policy", "fixed", "--policy", "oracle"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert set(doc) == {"campaign", "seed", "trusses", "policies"} and list(doc["policies"]) == ["fixed", "oracle"]
-    assert set(doc["policies"]["fixed"]) == {"ripe", "harvestable", "harvested", "given_up", "wrong_object_actions",
-                                             "duplicates", "sim_s_per_truss", "step_ms_median", "step_ms_p95",
-                                             "triples_end"}
-    assert doc["policies"]["fixed"]["harvested"] == 8 and doc["policies"]["oracle"]["harvestable"] == 13
+    assert set(doc["policies"]["fixed"]) == {"ripe", "harvestable", "harvested", "given_up", "unripe_harvested",
+                                             "wrong_object_actions", "duplicates", "sim_s_per_truss",
+                                             "step_ms_median", "step_ms_p95", "triples_end"}
+    assert doc["policies"]["fixed"]["harvested"] == 3 and doc["policies"]["oracle"]["harvestable"] == 12
 
 
 def test_generate_writes_the_survey_and_the_truth(tmp_path: Path) -> None:
@@ -164,6 +180,14 @@ def test_generate_writes_the_survey_and_the_truth(tmp_path: Path) -> None:
     data = json.loads(truth.read_text(encoding="utf-8"))
     assert len(data["trusses"]) == 13 and all(world.has_object(t["name"]) for t in data["trusses"])
     assert set(data["positions"]) >= {t["name"] for t in data["trusses"]}
+
+
+def _small_text() -> str:
+    """The small campaign's file, its skill files named by absolute path (to be written elsewhere)."""
+    text = SMALL.read_text(encoding="utf-8")
+    extension = (SMALL.parent / "../extensions/ripeness.ttl").resolve()
+    assert '"../extensions/ripeness.ttl"' in text
+    return text.replace('"../extensions/ripeness.ttl"', json.dumps(str(extension)))
 
 
 @pytest.mark.parametrize(("edit", "words"), [
@@ -177,7 +201,7 @@ def test_generate_writes_the_survey_and_the_truth(tmp_path: Path) -> None:
 ])
 def test_a_bad_campaign_file_gets_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                                        edit: tuple[str, str], words: str) -> None:
-    text = SMALL.read_text(encoding="utf-8")
+    text = _small_text()
     assert edit[0] in text
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace(edit[0], edit[1], 1), encoding="utf-8")
@@ -199,8 +223,7 @@ ex:poke a agk:ActionSkill ; rdfs:label "poke" ; agk:appliesTo agk:Truss ; agk:pr
 ex:poke-pre a sh:NodeShape ; sh:node cond:KnownObject .
 """, encoding="utf-8")
     bad = tmp_path / "c.toml"
-    bad.write_text(SMALL.read_text(encoding="utf-8").replace("max_steps = 80", 'max_steps = 80\nskills = ["poke.ttl"]'),
-                   encoding="utf-8")
+    bad.write_text(_small_text().replace('skills = ["', 'skills = ["poke.ttl", "'), encoding="utf-8")
     with pytest.raises(InputError, match="skill poke has no agk:duration"):
         load_campaign(bad)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from rdflib import RDF
+from rdflib import RDF, URIRef
 from rdflib.namespace import SH
 
 from agrikb.errors import InputError, IntegrityError, UnknownTermError
@@ -127,3 +127,36 @@ def test_checks_do_not_change_the_world(library: SkillLibrary, world: WorldModel
     assert world.snapshot() == before
     assert set(library.graph) == shapes, "the shapes are as they were (a check aims them with sh:targetNode)"
     assert not list(library.graph.triples((None, SH.targetNode, None)))
+
+
+MEASURING = """@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix skill: <https://w3id.org/agrikb/skills#> .
+@prefix cond: <https://w3id.org/agrikb/conditions#> .
+@prefix sh: <http://www.w3.org/ns/shacl#> .
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+skill:weigh a agk:{kind} ; rdfs:label "weigh" ; agk:appliesTo agk:Truss ; {obtains}
+    agk:measures [ agk:quality agk:ripeness {sigma} ] ; agk:precondition skill:weigh-pre .
+skill:weigh-pre a sh:NodeShape ; sh:node cond:KnownObject .
+"""
+
+
+@pytest.mark.parametrize(("kind", "obtains", "sigma", "message"), [
+    ("DetectionSkill", "agk:obtains agk:MeasuresQuality ;", "", "needs an agk:sigma"),
+    ("DetectionSkill", "", "; agk:sigma 0.1", "obtains agk:MeasuresQuality"),
+    ("ActionSkill", "agk:obtains agk:MeasuresQuality ;", "; agk:sigma 0.1", "is a detection skill"),
+])
+def test_a_skill_that_measures_is_checked(tmp_path: Path, kind: str, obtains: str, sigma: str, message: str) -> None:
+    f = tmp_path / "weigh.ttl"
+    f.write_text(MEASURING.format(kind=kind, obtains=obtains, sigma=sigma), encoding="utf-8")
+    with pytest.raises(IntegrityError, match=message):
+        SkillLibrary.load([f])
+
+
+def test_a_skill_that_measures_names_its_quality_and_what_reads_it(tmp_path: Path) -> None:
+    f = tmp_path / "weigh.ttl"
+    f.write_text(MEASURING.format(kind="DetectionSkill", obtains="agk:obtains agk:MeasuresQuality ;",
+                                  sigma="; agk:sigma 0.1") + "skill:grasp-pre sh:node cond:Ripe .\n", encoding="utf-8")
+    library = SkillLibrary.load([f])
+    assert [(m.quality, m.sigma) for m in library.skill("weigh").measures] == [(AGK.ripeness, 0.1)]
+    reads = library.condition_properties(library.skill("grasp").precondition)
+    assert reads[AGK.ripeness] == (URIRef("https://w3id.org/agrikb/conditions#Ripe"),)

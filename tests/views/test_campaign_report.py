@@ -33,9 +33,12 @@ def _near(path: Path, colour: str) -> int:
 def test_the_page_has_every_policy_and_every_truss_given_up(report: Path) -> None:
     text = (report / "index.html").read_text(encoding="utf-8")
     assert "default-src 'none'" in text and "http://" not in text.replace("http://www.w3.org", "")
-    assert "<td>fixed</td><td>8</td><td>13</td><td>action failed: 1, not located: 4</td>" in text
-    assert "<td>oracle</td><td>13</td><td>13</td><td>none</td>" in text
-    assert text.count("<li>truss-") == 5 and "<li>truss-p0-0: action failed (5 steps)</li>" in text
+    assert ("<td>fixed</td><td>3</td><td>12</td><td>action failed: 2, gripper full: 6, not located: 1</td>"
+            in text)
+    assert "<td>oracle</td><td>12</td><td>12</td><td>none</td>" in text
+    assert text.count("<li>truss-") == 9 and "<li>truss-p0-0: action failed (5 steps)</li>" in text
+    assert "<p>left unripe: truss-p1-2 (unfit)</p>" in text, "the fixed sequence measured it and left it"
+    assert "<p>left unripe: truss-p1-2 (unripe)</p>" in text, "the oracle knew"
     for picture in ("row-5-row.png", "row-5-harvest.png"):
         assert f'src="{picture}"' in text and (report / picture).is_file()
 
@@ -45,6 +48,7 @@ def test_the_map_marks_harvested_and_given_up_trusses(report: Path) -> None:
     assert shape[1] >= 800 and distinct > 20 and inked > 0.02
     assert _near(report / "row-5-row.png", drawing.OUTCOME_COLOURS["harvested"]) > 200
     assert _near(report / "row-5-row.png", drawing.OUTCOME_COLOURS["given up"]) > 50
+    assert _near(report / "row-5-row.png", drawing.OUTCOME_COLOURS["unripe"]) > 20, "truss-p1-2, left"
     assert _near(report / "row-5-harvest.png", drawing.POLICY_COLOURS[1]) > 100, "the oracle's curve"
 
 

@@ -629,15 +629,17 @@ def graph_figure(world: WorldModel, title: str = "") -> Figure:
 
 # --------------------------------------------------------------------------- a campaign
 
-#: How the map marks what became of a truss: harvested, or given up (by the kind of failure).
-OUTCOME_COLOURS = {"harvested": "#2ca02c", "given up": "#d62728"}
+#: How the map marks what became of a truss: harvested, given up (a ripe truss), or an unripe one
+#: left on the plant.
+OUTCOME_COLOURS = {"harvested": "#2ca02c", "given up": "#d62728", "unripe": "#bcbd22"}
 POLICY_COLOURS = ("#1f77b4", "#ff7f0e", "#7f7f7f", "#2ca02c", "#9467bd", "#8c564b")
 
 
 def campaign_map_figure(result: CampaignResult) -> Figure:
     """The row seen from the aisle, one panel per policy: each plant's stem and its trusses at
-    their true heights, a truss green where the policy harvested it and red where it gave it up,
-    and what stood in the way (leaves, another stem, an intertwined plant) in their colours."""
+    their true heights, a truss green where the policy harvested it, red where it gave it up and
+    yellow-green where it was unripe (and not harvested), and what stood in the way (leaves,
+    another stem, an intertwined plant) in their colours."""
     row = result.row
     panels = list(result.results.items())
     fig = _figure(max(8.0, 0.22 * row.campaign.plants + 3), 1.7 * len(panels) + 0.8)
@@ -649,7 +651,8 @@ def campaign_map_figure(result: CampaignResult) -> Figure:
             stem, truss = row.positions[t.stem], row.positions[t.name]
             ax.plot([stem[1], stem[1]], [0, truss[2] + 0.1], color="#8c6d31", linewidth=1, zorder=1)
             o = done.get(t.name)
-            colour = OUTCOME_COLOURS["harvested" if o is not None and o.harvested else "given up"]
+            kind = "harvested" if o is not None and o.harvested else "given up" if t.ripe else "unripe"
+            colour = OUTCOME_COLOURS[kind]
             ax.scatter([truss[1]], [truss[2]], color=colour, s=28, zorder=3, edgecolors="#333333", linewidths=0.4)
         for d in row.disturbances:
             kind = sorted(str(c).rsplit("#", 1)[-1] for c in d.kinds)[0]
@@ -657,7 +660,8 @@ def campaign_map_figure(result: CampaignResult) -> Figure:
             ax.plot(corners[:, 1], corners[:, 2], color=KIND_COLOURS.get(kind, "#666666"), linewidth=1.5, zorder=2)
         lost = res.given_up()
         words = ", ".join(f"{n} {r}" for r, n in lost.items()) or "nothing given up"
-        ax.set_title(f"{policy}: {res.harvested} of {len(row.trusses)} harvested ({words})", fontsize=9, loc="left")
+        ripe = sum(1 for t in row.trusses if t.ripe)
+        ax.set_title(f"{policy}: {res.harvested} of {ripe} ripe harvested ({words})", fontsize=9, loc="left")
         ax.set_xlim(min(ys) - 0.3, max(ys) + 0.3)
         ax.set_ylabel("height (m)", fontsize=8)
         ax.tick_params(labelsize=7)

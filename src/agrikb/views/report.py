@@ -211,14 +211,19 @@ def campaign_page(result: CampaignResult, pictures: tuple[str, str]) -> str:
     out.append("</table>")
     out.append(f'<figure><img src="{_e(pictures[0])}" alt="the row, what became of each truss under each policy">'
                "<figcaption>The row from the aisle: each truss at its true height, green where the policy harvested"
-               " it, red where it gave it up; the disturbances in their colours.</figcaption></figure>")
+               " it, red where it gave it up, yellow-green where it was unripe and left; the disturbances in their"
+               " colours.</figcaption></figure>")
     out.append(f'<figure><img src="{_e(pictures[1])}" alt="trusses harvested over simulated time">'
                "<figcaption>Trusses harvested over simulated time (the skills' durations).</figcaption></figure>")
     out.append("<h2>What was given up, and why</h2>")
     for policy, res in result.results.items():
-        lost = [o for o in res.outcomes if not o.harvested]
+        lost = [o for o in res.outcomes if o.ripe and not o.harvested]
         items = "".join(f"<li>{_e(o.truss)}: {_e(o.reason)} ({o.steps} steps)</li>" for o in lost)
-        out.append(f"<h3>{_e(policy)}</h3>" + (f"<ul>{items}</ul>" if lost else "<p>nothing</p>"))
+        left = ", ".join(f"{o.truss} ({o.reason})" for o in res.outcomes if not o.ripe and not o.harvested)
+        wrong = ", ".join(o.truss for o in res.outcomes if not o.ripe and o.harvested)
+        out.append(f"<h3>{_e(policy)}</h3>" + (f"<ul>{items}</ul>" if lost else "<p>nothing</p>")
+                   + (f"<p>left unripe: {_e(left)}</p>" if left else "")
+                   + (f"<p>harvested unripe: {_e(wrong)}</p>" if wrong else ""))
     out.append("</body>\n</html>\n")
     return "\n".join(out)
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from agrikb.cli import main
+from agrikb.decision import planning
 from agrikb.decision.machine import QueryMachine
 from agrikb.errors import InputError
 from agrikb.kb.world import WorldModel
@@ -17,13 +18,15 @@ from agrikb.sim.campaign import (
     CampaignClock,
     CampaignResult,
     Policy,
+    Truss,
     campaign_path,
+    choose_next,
     generate_row,
     load_campaign,
     oracle_sequence,
     run_campaign,
 )
-from agrikb.skills.library import SkillLibrary
+from agrikb.skills.library import SKILL, SkillLibrary
 
 SMALL = campaign_path("row-5")
 
@@ -68,17 +71,15 @@ def test_the_small_campaign_gives_what_its_seed_must_give(small: CampaignResult)
                                      "sim_s_per_truss", "triples_end")}
                for p, v in doc["policies"].items()}
     assert figures == {
-        # Thesis mode cuts the first truss, cannot bring it out past the stem in front of it, and
-        # runs out of steps holding it: with a full gripper no other truss can be harvested.
-        "thesis": {"harvested": 0, "harvestable": 12, "given_up": {"gripper full": 11, "step limit": 1},
-                   "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": None, "triples_end": 4460},
+        # Thesis mode harvests the nearest truss, then cuts truss-p0-0, cannot bring it out past
+        # the stem in front of it, and runs out of steps holding it: with a full gripper no other
+        # truss can be harvested.
+        "thesis": {"harvested": 1, "harvestable": 12, "given_up": {"gripper full": 10, "step limit": 1},
+                   "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 39.0, "triples_end": 5017},
         "planner": {"harvested": 12, "harvestable": 12, "given_up": {}, "wrong_object_actions": 0,
-                    "duplicates": 0, "sim_s_per_truss": 17.458, "triples_end": 18383},
-        # The fixed sequence cannot bring truss-p2-0 out past the stem in front of it either: its
-        # gripper stays full from there on.
-        "fixed": {"harvested": 3, "harvestable": 12, "given_up": {"action failed": 2, "gripper full": 6,
-                                                                 "not located": 1},
-                  "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 20.5, "triples_end": 6153},
+                    "duplicates": 0, "sim_s_per_truss": 17.958, "triples_end": 18218},
+        "fixed": {"harvested": 7, "harvestable": 12, "given_up": {"action failed": 1, "not located": 4},
+                  "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 15.286, "triples_end": 8903},
         "oracle": {"harvested": 12, "harvestable": 12, "given_up": {}, "wrong_object_actions": 0, "duplicates": 0,
                    "sim_s_per_truss": 13.0, "triples_end": None},
     }
@@ -104,7 +105,7 @@ def test_the_oracle_never_does_worse_than_any_policy(small: CampaignResult) -> N
     oracle = small.results[Policy.ORACLE]
     for policy, result in small.results.items():
         assert result.harvested <= oracle.harvested, policy
-    assert [o.harvested for o in oracle.outcomes] == [t.ripe for t in small.row.trusses]
+    assert {o.truss: o.harvested for o in oracle.outcomes} == {t.name: t.ripe for t in small.row.trusses}
 
 
 def test_each_harvest_is_judged_on_the_truth(small: CampaignResult) -> None:
@@ -118,8 +119,9 @@ def test_the_fixed_sequence_stops_at_its_first_failure(small: CampaignResult) ->
     fixed = small.results[Policy.FIXED]
     assert set(fixed.given_up()) <= {"not located", "action failed", "gripper full"}
     planner = small.results[Policy.PLANNER]
-    rescued = [p for p, f in zip(planner.outcomes, fixed.outcomes, strict=True) if p.harvested and not f.harvested]
-    assert len(rescued) == 9, "the planner's alternatives harvest what the sequence cannot"
+    by_name = {o.truss: o for o in fixed.outcomes}
+    rescued = [p for p in planner.outcomes if p.harvested and not by_name[p.truss].harvested]
+    assert len(rescued) == 5, "the planner's alternatives harvest what the sequence cannot"
 
 
 def test_the_oracle_goes_around_what_blocks_the_straight_way_and_leaves_the_simulator_alone() -> None:
@@ -169,7 +171,7 @@ def test_campaign_run_prints_the_contract_json(capsys: pytest.CaptureFixture[str
     assert set(doc["policies"]["fixed"]) == {"ripe", "harvestable", "harvested", "given_up", "unripe_harvested",
                                              "wrong_object_actions", "duplicates", "sim_s_per_truss",
                                              "step_ms_median", "step_ms_p95", "triples_end"}
-    assert doc["policies"]["fixed"]["harvested"] == 3 and doc["policies"]["oracle"]["harvestable"] == 12
+    assert doc["policies"]["fixed"]["harvested"] == 7 and doc["policies"]["oracle"]["harvestable"] == 12
 
 
 def test_generate_writes_the_survey_and_the_truth(tmp_path: Path) -> None:
@@ -244,3 +246,43 @@ def test_generate_wants_a_directory_for_a_campaign(tmp_path: Path, capsys: pytes
     target = tmp_path / "row.ttl"
     assert main(["generate", "--campaign", "row-5", "--out", str(target)]) == 2
     assert "a directory that exists" in capsys.readouterr().err and not target.exists()
+
+
+def test_planner_mode_harvests_next_the_truss_with_the_cheapest_plan_among_the_nearest() -> None:
+    campaign = load_campaign(SMALL)
+    row = generate_row(campaign)
+    library = SkillLibrary.load(campaign.skills)
+    world = WorldModel(clock=CampaignClock())
+    world.load("survey", data=row.prior)
+    library.attach(world)
+    domain = planning.Domain(library)
+
+    def machine_for(t: Truss) -> QueryMachine:
+        return QueryMachine(world, library, row.simulator(), t.task, planner=True, domain=domain)
+
+    where = world.offsets("robot")
+    nearest, machine = choose_next(world, row.trusses, machine_for, 1)
+    assert nearest == min(row.trusses, key=lambda t: float(np.linalg.norm(where[t.name])))
+    assert machine.first_proposal is None, "the nearest by belief, nothing planned"
+    chosen, machine = choose_next(world, row.trusses, machine_for, 3)
+    assert chosen == nearest and machine.first_proposal is not None, "the same cost: the nearest"
+    # Once the way in to the nearest truss is known to be blocked, its plan goes round by the
+    # peduncle and costs more: a truss as near with the straight plan comes first.
+    execution = world.record_execution(SKILL.move, nearest.name, "robot")
+    planning.record_failure(world, library.skill("move"), nearest.name, "robot", execution)
+    chosen, machine = choose_next(world, row.trusses, machine_for, 3)
+    assert chosen != nearest and machine.first_proposal is not None
+    assert machine.first_proposal.cost < machine_for(nearest).propose().cost
+    run = machine.run()
+    assert run.steps[0].query == "G" and run.steps[0].plan == machine.first_proposal.name, "the plan it was chosen by"
+
+
+def test_the_nearest_truss_is_ranked_on_where_the_world_model_believes_things_are() -> None:
+    row = generate_row(load_campaign(SMALL))
+    world = WorldModel()
+    world.load("survey", data=row.prior)
+    where = world.offsets("robot")
+    for t in row.trusses:  # composed over the survey: a few millimetres off the truth
+        true = row.positions[t.name] - row.positions["robot"]
+        assert float(np.max(np.abs(where[t.name] - true))) < 0.02
+    assert np.array_equal(where["robot"], np.zeros(3)) and "origin" in where

@@ -234,7 +234,8 @@ class QueryMachine:
 
     def __init__(self, world: WorldModel, library: SkillLibrary, executor: Executor, task: str | None = None,
                  *, robot: str = "robot", max_steps: int = 100, tick: Callable[[], None] | None = None,
-                 planner: bool = False, engine: str = planning.ENGINE, alternatives: bool = True) -> None:
+                 planner: bool = False, engine: str = planning.ENGINE, alternatives: bool = True,
+                 domain: planning.Domain | None = None) -> None:
         if max_steps < 1:
             raise IntegrityError(f"max_steps must be at least 1, got {max_steps}")
         self.world, self.library, self.executor = world, library, executor
@@ -268,8 +269,11 @@ class QueryMachine:
         self.alternatives = alternatives
         if planner and not alternatives:
             raise IntegrityError("planner mode replans after every failure: it cannot run without alternatives")
-        self.domain = planning.Domain(library) if planner else None
+        self.domain = (domain or planning.Domain(library)) if planner else None
         self.proposals: list[planning.Proposal] = []
+        #: Planner mode: the first plan, if the caller already asked the planner for it on the world
+        #: model as it is (see :meth:`propose`); otherwise the first query step G asks.
+        self.first_proposal: planning.Proposal | None = None
         self._learned = True  # something was recorded since the last plan
 
     # ----------------------------------------------------------------- data
@@ -744,6 +748,10 @@ class QueryMachine:
         self._learned = True
         return planning.record_failure(self.world, skill, target, self.robot, execution)
 
+    def propose(self) -> planning.Proposal:
+        """Planner mode: a plan for the task from the world model as it is now (nothing recorded)."""
+        return planning.plan(self.world, self.library, self.goals(), self.robot, self.engine, self.domain)
+
     def _replan(self) -> Query | Finished:
         """G in planner mode: plan again from the world model, recorded failures included."""
         first = not self.proposals
@@ -753,7 +761,7 @@ class QueryMachine:
             return Finished(RunOutcome.FAILED,
                             f"plan {self._running.name} failed and nothing new was recorded to plan around",
                             Cause.NO_PLAN)
-        proposal = planning.plan(self.world, self.library, self.goals(), self.robot, self.engine, self.domain)
+        proposal = self.first_proposal if first and self.first_proposal is not None else self.propose()
         self.proposals.append(proposal)
         self._learned = False
         if not proposal.solved:

@@ -562,6 +562,31 @@ class WorldModel:
         chain = shortest_chain(source, target, lambda here: self.neighbours(here, "topographic"))
         return [self._stored(a, b) for a, b in zip(chain, chain[1:], strict=False)]
 
+    def offsets(self, origin: str) -> dict[str, np.ndarray]:
+        """Where each object joined to ``origin`` by topographic relations is believed to be from
+        it (metres, world axes): the current vectors composed along the fewest hops (ties broken
+        by name), as :meth:`path` would walk them; ``origin`` itself at zero. One query, whatever
+        the number of objects: for ranking many objects by distance, where :meth:`derive` or a
+        least uncertain path per object would cost a search each."""
+        self.iri(origin)
+        edges: dict[str, list[tuple[str, np.ndarray]]] = {}
+        for r in self.select("offsets"):
+            v = np.array([float(as_literal(c, "a relation's vector")) for c in (r.x, r.y, r.z)])
+            a, b = str(r.source), str(r.target)
+            edges.setdefault(a, []).append((b, v))
+            edges.setdefault(b, []).append((a, -v))
+        out = {origin: np.zeros(3)}
+        frontier = [origin]
+        while frontier:
+            nxt: list[str] = []
+            for here in frontier:
+                for there, v in sorted(edges.get(here, ()), key=lambda e: e[0]):
+                    if there not in out:
+                        out[there] = out[here] + v
+                        nxt.append(there)
+            frontier = sorted(nxt)
+        return out
+
     def inconsistencies(self, tolerance: float = 1e-6) -> list[Inconsistency]:
         """Topographic relations that disagree with another way round between the same objects:
         for each relation, the shortest chain that avoids it, if its composed vector differs by more

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from rdflib import URIRef
 
+from ..decision import planning
 from ..decision.machine import QueryMachine, Run, Step
 from ..errors import AgrikbError, InputError, UnknownTermError
 from ..kb.namespace import AGK
@@ -90,6 +91,9 @@ class Campaign:
     max_steps: int  #: the query machine's step limit for one truss
     plans: dict[str, tuple[tuple[str, str], ...]]  #: label -> (skill, role) in order
     skills: tuple[Path, ...] = ()
+    #: In planner mode, how many of the nearest trusses left (by belief) are planned for, the one
+    #: with the cheapest plan harvested next; 1: the nearest.
+    choose_among: int = 1
 
 
 def _fail(path: Path, msg: str) -> InputError:
@@ -114,7 +118,8 @@ def load_campaign(path: str | Path) -> Campaign:
     path = Path(path)
     raw = read_toml(path, "campaign")
     top = check_keys(path, "the campaign", raw, {"name", "title", "seed", "plants", "trusses_per_plant", "spacing",
-                                             "max_steps", "skills", "rates", "prior", "sensor", "plans"})
+                                             "max_steps", "skills", "rates", "prior", "sensor", "plans",
+                                             "choose_among"})
     name = top.get("name")
     if not isinstance(name, str) or not name.strip():
         raise _fail(path, "name must be a non-empty string")
@@ -167,7 +172,8 @@ def load_campaign(path: str | Path) -> Campaign:
                     _number(path, "sensor.noise", sensor.get("noise", 0.0), high=1.0),
                     _number(path, "sensor.tolerance", sensor.get("tolerance", 0.01), low=1e-6, high=1.0),
                     int(_number(path, "max_steps", top.get("max_steps", 80), low=1, whole=True)), plans,
-                    skill_files)
+                    skill_files, int(_number(path, "choose_among", top.get("choose_among", 1), low=1, high=50,
+                                             whole=True)))
 
 
 # ----------------------------------------------------------------- the row
@@ -472,26 +478,37 @@ def _world(row: Row, library: SkillLibrary, clock: CampaignClock, beside: Sequen
 def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
                        progress: Callable[[str], None] | None = None, *, trusses: Sequence[Truss] | None = None,
                        beside: Sequence[Path] = ()) -> PolicyResult:
-    """The query machine harvests the row truss by truss, in row order (or ``trusses``, in their
-    order), on one world model (what it learns on one truss it keeps for the next): ``policy`` is
-    thesis, planner or fixed. ``beside``: world files loaded with the row (the rest of a
-    greenhouse, say), which the simulator knows nothing of."""
+    """The query machine harvests the row (or ``trusses`` of it) truss by truss on one world
+    model (what it learns on one truss it keeps for the next): ``policy`` is thesis, planner or
+    fixed. The next truss is the nearest left, by belief; in planner mode the one with the
+    cheapest plan among the :attr:`Campaign.choose_among` nearest (the plan it was chosen by is
+    the plan it starts with, and the time spent choosing counts in its first decision step).
+    ``beside``: world files loaded with the row (the rest of a greenhouse, say), which the
+    simulator knows nothing of."""
     clock = CampaignClock()
     world = _world(row, library, clock, beside)
     sim = row.simulator()
     step_ms: list[float] = []
     outcomes: list[TrussOutcome] = []
     todo = list(row.trusses if trusses is None else trusses)
-    for n, t in enumerate(todo):
+    domain = planning.Domain(library) if policy == Policy.PLANNER else None
+
+    def machine_for(t: Truss) -> QueryMachine:
+        return QueryMachine(world, library, sim, t.task, max_steps=row.campaign.max_steps,
+                            planner=policy == Policy.PLANNER, alternatives=policy != Policy.FIXED, domain=domain)
+
+    while todo:
         full = held_objects(world, "robot")
         if full:  # a truss given up in the gripper: no other can be grasped, and nothing is retried forever
-            outcomes += [TrussOutcome(u.name, False, "gripper full", 0.0, 0, clock.elapsed, u.ripe) for u in todo[n:]]
+            outcomes += [TrussOutcome(u.name, False, "gripper full", 0.0, 0, clock.elapsed, u.ripe) for u in todo]
             if progress is not None:
-                for u in todo[n:]:
+                for u in todo:
                     progress(u.name)
             break
         began = clock.elapsed
         last = [time.perf_counter()]
+        t, machine = choose_next(world, todo, machine_for, row.campaign.choose_among if domain is not None else 1)
+        todo.remove(t)
 
         def seen(step: Step, last: list[float] = last) -> None:
             now = time.perf_counter()
@@ -501,8 +518,6 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
             if skill is not None and skill.duration is not None:
                 clock.advance(skill.duration)
 
-        machine = QueryMachine(world, library, sim, t.task, max_steps=row.campaign.max_steps,
-                               planner=policy == Policy.PLANNER, alternatives=policy != Policy.FIXED)
         machine.observers.append(seen)
         run = machine.run()
         harvested = row.in_a_box(sim, t.name)
@@ -513,6 +528,32 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
     triples = sum(len(world.graph(g)) for g in WORLD_GRAPHS)
     return PolicyResult(policy, outcomes, step_ms, _wrong_object(sim, {t.name for t in row.trusses}),
                         _duplicates(world, row), triples)
+
+
+def choose_next(world: WorldModel, todo: Sequence[Truss], machine_for: Callable[[Truss], QueryMachine],
+            among: int) -> tuple[Truss, QueryMachine]:
+    """The truss to harvest next and its machine: the nearest of ``todo`` from where the robot
+    believes it is (ties: the first), or of the ``among`` nearest the one whose plan is cheapest
+    (then the nearer), its plan kept as the machine's first."""
+    where = world.offsets("robot")
+
+    def distance(t: Truss) -> float:
+        v = where.get(t.name)
+        return float(np.linalg.norm(v)) if v is not None else math.inf
+
+    ranked = sorted(todo, key=distance)  # stable: ties keep the row's order
+    if among <= 1:
+        return ranked[0], machine_for(ranked[0])
+    best: tuple[tuple[int, int, int], Truss, QueryMachine] | None = None
+    for rank, t in enumerate(ranked[:among]):
+        machine = machine_for(t)
+        proposal = machine.propose()
+        machine.first_proposal = proposal
+        key = (0, proposal.cost, rank) if proposal.solved else (1, 0, rank)
+        if best is None or key < best[0]:
+            best = (key, t, machine)
+    assert best is not None
+    return best[1], best[2]
 
 
 def _reason(run: Run) -> str:
@@ -571,14 +612,18 @@ def oracle_sequence(sim: Simulator, library: SkillLibrary, t: Truss, max_states:
 
 
 def run_oracle(row: Row, library: SkillLibrary, progress: Callable[[str], None] | None = None) -> PolicyResult:
-    """The upper bound: for each truss in row order, the quickest sequence of skills that truly
-    harvests it (:func:`oracle_sequence`), run on the simulator; nothing is detected, planned or
-    believed, so no world model is kept."""
+    """The upper bound: truss by truss, the nearest left (in truth), the quickest sequence of skills
+    that truly harvests it (:func:`oracle_sequence`), run on the simulator; nothing is detected,
+    planned or believed, so no world model is kept."""
     sim = row.simulator()
     outcomes: list[TrussOutcome] = []
     step_ms: list[float] = []
     elapsed = 0.0
-    for t in row.trusses:
+    todo = list(row.trusses)
+    while todo:
+        here = sim.where(sim.robot)
+        t = min(todo, key=lambda u: float(np.linalg.norm(sim.where(u.name) - here)))
+        todo.remove(t)
         if not t.ripe:  # the oracle knows: it leaves the truss
             outcomes.append(TrussOutcome(t.name, False, "unripe", 0.0, 0, elapsed, False))
             if progress is not None:
@@ -650,5 +695,5 @@ def campaign_path(name: str | Path) -> Path:
 
 
 __all__ = ["Policy", "Campaign", "Row", "Truss", "TrussOutcome", "PolicyResult", "CampaignResult", "CampaignClock",
-           "percentile", "load_campaign", "generate_row", "prepare_row", "run_machine_policy", "oracle_sequence",
-           "run_oracle", "run_campaign", "packaged_campaigns", "campaign_path"]
+           "percentile", "load_campaign", "generate_row", "prepare_row", "run_machine_policy", "choose_next",
+           "oracle_sequence", "run_oracle", "run_campaign", "packaged_campaigns", "campaign_path"]

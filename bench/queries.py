@@ -109,6 +109,9 @@ QUERIES: tuple[Query, ...] = (
     Query("plan_relates", "robot=robot scope", _robot, _scope),
     Query("plan_robot_at", "robot=robot", _robot),
     Query("plan_robot_locates", "robot=robot scope", _robot, _scope),
+    Query("plan_unripe", "robot=robot scope", _robot, _scope),
+    # A campaign's next truss (WorldModel.offsets): every relation between the objects of the row.
+    Query("offsets", "within=the task's neighbourhood", lambda w: {}, lambda w: {"within": _scope(w)["scope"]}),
     # Repair (`agrikb repair`): every relation of the world, looking for doubles.
     Query("doubled_values", "", lambda w: {}),
     Query("doubled_relations", "", lambda w: {}),

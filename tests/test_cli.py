@@ -320,7 +320,8 @@ def suite() -> dict[str, dict]:
 
 def test_scenarios_run_packaged_suite(suite):
     assert {"thesis-1", "thesis-2", "thesis-3", "thesis-4", "rfid-clip", "nothing-works"} <= set(suite)
-    expected_failures = {n for n in suite if n in ("nothing-works", "out-of-reach") or n.endswith("-impossible")}
+    expected_failures = {n for n in suite if n in ("nothing-works", "out-of-reach") or n.endswith(("-impossible",
+                                                                                                 "-unripe"))}
     assert suite["nothing-works"]["outcome"] == "failed"
     assert all(suite[n]["outcome"] == "failed" for n in expected_failures)
     assert all(suite[n]["outcome"] == "success" for n in suite if n not in expected_failures)

@@ -286,3 +286,7 @@ def test_the_nearest_truss_is_ranked_on_where_the_world_model_believes_things_ar
         true = row.positions[t.name] - row.positions["robot"]
         assert float(np.max(np.abs(where[t.name] - true))) < 0.02
     assert np.array_equal(where["robot"], np.zeros(3)) and "origin" in where
+    t = row.trusses[0]
+    near = world.offsets("robot", within=["origin", t.stem, t.peduncle, t.name])
+    assert set(near) == {"robot", "origin", t.stem, t.peduncle, t.name}, "only relations between those"
+    assert np.allclose(near[t.name], where[t.name])

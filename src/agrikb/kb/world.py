@@ -562,15 +562,17 @@ class WorldModel:
         chain = shortest_chain(source, target, lambda here: self.neighbours(here, "topographic"))
         return [self._stored(a, b) for a, b in zip(chain, chain[1:], strict=False)]
 
-    def offsets(self, origin: str) -> dict[str, np.ndarray]:
+    def offsets(self, origin: str, within: Iterable[str] | None = None) -> dict[str, np.ndarray]:
         """Where each object joined to ``origin`` by topographic relations is believed to be from
         it (metres, world axes): the current vectors composed along the fewest hops (ties broken
-        by name), as :meth:`path` would walk them; ``origin`` itself at zero. One query, whatever
-        the number of objects: for ranking many objects by distance, where :meth:`derive` or a
-        least uncertain path per object would cost a search each."""
+        by name), as :meth:`path` would walk them; ``origin`` itself at zero. ``within``: walk only
+        the relations between these objects (``origin`` among them). One query, whatever the
+        number of objects: for ranking many objects by distance, where :meth:`derive` or a least
+        uncertain path per object would cost a search each."""
         self.iri(origin)
+        values = None if within is None else {"within": [self.iri(n) for n in {origin, *within}]}
         edges: dict[str, list[tuple[str, np.ndarray]]] = {}
-        for r in self.select("offsets"):
+        for r in self.select("offsets", values=values):
             v = np.array([float(as_literal(c, "a relation's vector")) for c in (r.x, r.y, r.z)])
             a, b = str(r.source), str(r.target)
             edges.setdefault(a, []).append((b, v))

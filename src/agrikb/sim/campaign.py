@@ -492,6 +492,7 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
     outcomes: list[TrussOutcome] = []
     todo = list(row.trusses if trusses is None else trusses)
     domain = planning.Domain(library) if policy == Policy.PLANNER else None
+    layout = [n for n in row.positions if world.has_object(n)]  # the row, not what lies beside it
 
     def machine_for(t: Truss) -> QueryMachine:
         return QueryMachine(world, library, sim, t.task, max_steps=row.campaign.max_steps,
@@ -507,7 +508,8 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
             break
         began = clock.elapsed
         last = [time.perf_counter()]
-        t, machine = choose_next(world, todo, machine_for, row.campaign.choose_among if domain is not None else 1)
+        t, machine = choose_next(world, todo, machine_for, row.campaign.choose_among if domain is not None else 1,
+                                 layout)
         todo.remove(t)
 
         def seen(step: Step, last: list[float] = last) -> None:
@@ -531,11 +533,12 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
 
 
 def choose_next(world: WorldModel, todo: Sequence[Truss], machine_for: Callable[[Truss], QueryMachine],
-            among: int) -> tuple[Truss, QueryMachine]:
+                among: int, layout: Iterable[str] | None = None) -> tuple[Truss, QueryMachine]:
     """The truss to harvest next and its machine: the nearest of ``todo`` from where the robot
     believes it is (ties: the first), or of the ``among`` nearest the one whose plan is cheapest
-    (then the nearer), its plan kept as the machine's first."""
-    where = world.offsets("robot")
+    (then the nearer), its plan kept as the machine's first. ``layout``: the objects whose
+    relations place the trusses (the row's; left out: the whole world model)."""
+    where = world.offsets("robot", within=layout)
 
     def distance(t: Truss) -> float:
         v = where.get(t.name)

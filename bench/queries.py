@@ -30,7 +30,7 @@ from rdflib.term import Node
 from agrikb import WorldModel
 from agrikb.decision import planning
 from agrikb.kb import sparql
-from agrikb.kb.namespace import AGK
+from agrikb.kb.namespace import AGK, GRAPH
 from agrikb.skills.library import SkillLibrary
 
 from .world import seconds
@@ -112,6 +112,9 @@ QUERIES: tuple[Query, ...] = (
     Query("plan_unripe", "robot=robot scope", _robot, _scope),
     # A campaign's next truss (WorldModel.offsets): every relation between the objects of the row.
     Query("offsets", "within=the task's neighbourhood", lambda w: {}, lambda w: {"within": _scope(w)["scope"]}),
+    # A campaign's world model size at the end (WorldModel.statements).
+    Query("statements", "graphs=asserted, inferred, provenance", lambda w: {},
+          lambda w: {"graphs": [GRAPH.asserted, GRAPH.inferred, GRAPH.provenance]}),
     # Repair (`agrikb repair`): every relation of the world, looking for doubles.
     Query("doubled_values", "", lambda w: {}),
     Query("doubled_relations", "", lambda w: {}),

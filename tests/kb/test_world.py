@@ -628,3 +628,12 @@ def test_a_quality_the_ontology_does_not_declare_is_refused_and_nothing_is_writt
     with pytest.raises(IntegrityError, match="must be a finite number"):
         prior.record_quality("truss", AGK.ripeness, math.nan, Measured(execution))
     assert prior.snapshot() == after_execution != before
+
+
+@pytest.mark.parametrize("spec", ["memory", "memory:rdflib"])
+def test_the_size_of_a_world_model_is_counted_by_its_store(spec: str) -> None:
+    w = WorldModel.open(spec)
+    w.load(PRIOR)
+    measure_robot_stem(w)
+    w.ensure_inferred()
+    assert w.statements() == sum(len(w.graph(g)) for g in (ASSERTED, INFERRED, PROVENANCE)) > 0

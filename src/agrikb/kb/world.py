@@ -331,6 +331,12 @@ class WorldModel:
             else:
                 self.note_asserted(removed=triples)  # a reasoner that cannot retract recomputes
 
+    def statements(self) -> int:
+        """How many statements the world model holds: asserted, inferred and provenance (not the
+        ontology), counted by the store."""
+        rows = self.select("statements", values={"graphs": list(WORLD_GRAPHS)})
+        return int(as_literal(rows[0].n, "a count")) if rows else 0
+
     def snapshot(self) -> dict[URIRef, frozenset[Triple]]:
         """The content of the world graphs, for comparing before and after."""
         return {g: frozenset(self.graph(g)) for g in WORLD_GRAPHS}

@@ -40,7 +40,6 @@ from ..decision import planning
 from ..decision.machine import QueryMachine, Run, Step
 from ..errors import AgrikbError, InputError, UnknownTermError
 from ..kb.namespace import AGK
-from ..kb.store import WORLD_GRAPHS
 from ..kb.world import WorldModel
 from ..resources import data_dir
 from ..skills.effects import held_objects
@@ -527,7 +526,7 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
                                      len(run.steps), clock.elapsed, t.ripe))
         if progress is not None:
             progress(t.name)
-    triples = sum(len(world.graph(g)) for g in WORLD_GRAPHS)
+    triples = world.statements()
     return PolicyResult(policy, outcomes, step_ms, _wrong_object(sim, {t.name for t in row.trusses}),
                         _duplicates(world, row), triples)
 

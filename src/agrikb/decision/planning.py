@@ -23,6 +23,7 @@ STRIPS) cannot; docs/design.md gives the measurements.
 from __future__ import annotations
 
 import contextlib
+import math
 import re
 import tempfile
 import warnings
@@ -30,6 +31,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from rdflib import RDF, RDFS, Graph, Namespace, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import SH
@@ -40,7 +42,7 @@ from ..kb import sparql
 from ..kb.namespace import AGK
 from ..kb.rendering import with_values
 from ..kb.terms import Triple, as_iri, as_literal, iris, optional_iri, sorted_terms
-from ..kb.world import WorldModel
+from ..kb.world import ASSERTED, WorldModel
 from ..skills.library import Skill, SkillKind, SkillLibrary
 from .formulas import TRUE, Atom, Formula, Op, conjunction, literals, parse, substitute, support, variables
 
@@ -69,6 +71,9 @@ class Predicate:
     query: str | None  # a packaged query's name; with neither it nor text, false of the world model as it is
     cls: URIRef | None
     text: str | None = None  # the query itself (plan:select), for a predicate a skill file declares
+    #: ``plan:withinDistance``: true of two objects believed no farther apart than the robot's
+    #: value of this property (``agk:reach``), the relations composed (``WorldModel.offsets``).
+    within: URIRef | None = None
 
 
 @dataclass(frozen=True)
@@ -186,19 +191,23 @@ class Domain:
                                      "then letters, digits, - or _)")
             args = g.value(p, PLAN.arguments)
             query, select = g.value(p, PLAN.query), g.value(p, PLAN.select)
+            within = optional_iri(g.value(p, PLAN.withinDistance), f"planning predicate {name}: plan:withinDistance")
             if args is None:
                 raise IntegrityError(f"planning predicate {name}: needs plan:arguments")
-            if query is not None and select is not None:
-                raise IntegrityError(f"planning predicate {name}: plan:query (a packaged query) or plan:select "
-                                     "(the query itself), not both")
+            if sum(x is not None for x in (query, select, within)) > 1:
+                raise IntegrityError(f"planning predicate {name}: plan:query (a packaged query), plan:select (the "
+                                     "query itself) or plan:withinDistance, one of them")
             types = tuple(_ARGUMENT_TYPES.get(t, "?") for t in Collection(g, args))
             if "?" in types:
                 raise IntegrityError(f"planning predicate {name}: arguments must be plan:Thing or plan:Skill")
+            if within is not None and types != ("thing", "thing"):
+                raise IntegrityError(f"planning predicate {name}: plan:withinDistance is about two things "
+                                     "(plan:arguments ( plan:Thing plan:Thing ))")
             cls = optional_iri(g.value(p, PLAN["class"]), f"planning predicate {name}: plan:class")
             if select is not None:
                 sparql.check_syntax(str(select), f"planning predicate {name}: plan:select")
             self.predicates[name] = Predicate(name, types, None if query is None else str(query), cls,
-                                              None if select is None else str(select))
+                                              None if select is None else str(select), within)
         rule = g.value(PLAN.AnySkill, PLAN.holds)
         self.any_skill = parse(str(rule), _where(PLAN.AnySkill)) if rule is not None else TRUE
         self.schemas = {s.name: self._schema(s) for s in library.skills.values()}
@@ -382,6 +391,9 @@ def state(world: WorldModel, library: SkillLibrary, domain: Domain, robot: str,
     scope = None if scope is None else frozenset(scope)
     values = None if scope is None else {"scope": [world.iri(n) for n in sorted(scope)]}
     for pred in domain.predicates.values():
+        if pred.within is not None:
+            facts |= _within_distance(world, pred, robot, scope)
+            continue
         if pred.query is None and pred.text is None:
             continue  # only the plan's actions make it true
         bindings = {"robot": me}
@@ -410,6 +422,19 @@ def state(world: WorldModel, library: SkillLibrary, domain: Domain, robot: str,
         if pred.name == "at" and not any(a.predicate == "at" for a in facts):
             facts.add(Atom("at", (ELSEWHERE,)))
     return facts
+
+
+def _within_distance(world: WorldModel, pred: Predicate, robot: str, scope: frozenset[str] | None) -> set[Atom]:
+    """The atoms of a ``plan:withinDistance`` predicate: every ordered pair of distinct objects
+    (of ``scope``) whose believed positions, composed from the robot's relations, lie no farther
+    apart than the robot's value of the property; a robot without one reaches any distance."""
+    assert pred.within is not None
+    found = world.graph(ASSERTED).value(world.iri(robot), pred.within)
+    limit = math.inf if found is None else float(as_literal(found, f"the robot's {pred.within}"))
+    where = world.offsets(robot, within=scope)
+    names = sorted(n for n in where if scope is None or n in scope)
+    return {Atom(pred.name, (a, b)) for a in names for b in names
+            if a != b and float(np.linalg.norm(where[a] - where[b])) <= limit}
 
 
 # ----------------------------------------------------------------- compiling to unified-planning
@@ -714,8 +739,6 @@ class Failure:
 
 def failures(world: WorldModel, library: SkillLibrary, robot: str) -> list[Failure]:
     """The robot's recorded failures, oldest first."""
-    from ..kb.world import ASSERTED
-
     out = []
     for r in world.select("failures", {"robot": world.iri(robot)}):
         places = tuple(sorted(world.name(p) for p in world.graph(ASSERTED).objects(r.failure, AGK.failedAt)))

@@ -46,6 +46,7 @@ class AGK(DefinedNamespace):
     MaximumPressure: URIRef
     MeasuredValue: URIRef
     MeasuresQuality: URIRef
+    MovesBase: URIRef
     NominalValue: URIRef
     Origin: URIRef
     Peduncle: URIRef

@@ -90,6 +90,9 @@ class Campaign:
     max_steps: int  #: the query machine's step limit for one truss
     plans: dict[str, tuple[tuple[str, str], ...]]  #: label -> (skill, role) in order
     skills: tuple[Path, ...] = ()
+    #: How far one motion of the robot's arm goes (metres; None: any distance): the survey's
+    #: ``agk:reach`` of the robot, and the simulator's.
+    reach: float | None = None
     #: In planner mode, how many of the nearest trusses left (by belief) are planned for, the one
     #: with the cheapest plan harvested next; 1: the nearest.
     choose_among: int = 1
@@ -118,7 +121,7 @@ def load_campaign(path: str | Path) -> Campaign:
     raw = read_toml(path, "campaign")
     top = check_keys(path, "the campaign", raw, {"name", "title", "seed", "plants", "trusses_per_plant", "spacing",
                                              "max_steps", "skills", "rates", "prior", "sensor", "plans",
-                                             "choose_among"})
+                                             "choose_among", "robot"})
     name = top.get("name")
     if not isinstance(name, str) or not name.strip():
         raise _fail(path, "name must be a non-empty string")
@@ -133,6 +136,8 @@ def load_campaign(path: str | Path) -> Campaign:
     rates = {k: _number(path, f"rates.{k}", rates_table.get(k, DEFAULT_RATES.get(k, 0.0)), high=1.0) for k in RATES}
     prior = check_keys(path, "[prior]", top.get("prior", {}), {"error"})
     sensor = check_keys(path, "[sensor]", top.get("sensor", {}), {"noise", "tolerance"})
+    robot = check_keys(path, "[robot]", top.get("robot", {}), {"reach"})
+    reach = _number(path, "robot.reach", robot["reach"], low=0.05, high=100.0) if "reach" in robot else None
     skills = top.get("skills", [])
     if not (isinstance(skills, list) and all(isinstance(s, str) for s in skills)):
         raise _fail(path, "skills must be a list of skill files")
@@ -171,8 +176,8 @@ def load_campaign(path: str | Path) -> Campaign:
                     _number(path, "sensor.noise", sensor.get("noise", 0.0), high=1.0),
                     _number(path, "sensor.tolerance", sensor.get("tolerance", 0.01), low=1e-6, high=1.0),
                     int(_number(path, "max_steps", top.get("max_steps", 80), low=1, whole=True)), plans,
-                    skill_files, int(_number(path, "choose_among", top.get("choose_among", 1), low=1, high=50,
-                                             whole=True)))
+                    skill_files, reach, int(_number(path, "choose_among", top.get("choose_among", 1), low=1,
+                                                    high=50, whole=True)))
 
 
 # ----------------------------------------------------------------- the row
@@ -232,7 +237,8 @@ class Row:
         return Simulator.build({k: v.tolist() for k, v in self.positions.items()}, disturbances=self.disturbances,
                                connections=self.connections, seed=self.campaign.seed, noise=self.campaign.noise,
                                tolerance=self.campaign.tolerance, classes=self.classes,
-                               qualities={t.name: {AGK.ripeness: t.ripeness} for t in self.trusses})
+                               qualities={t.name: {AGK.ripeness: t.ripeness} for t in self.trusses},
+                               reach=self.campaign.reach)
 
 
 def _vec(v: np.ndarray) -> str:
@@ -265,6 +271,8 @@ def generate_row(campaign: Campaign) -> Row:
              ':ground a agk:Ground ; agk:name "ground" ; agk:partOf :greenhouse .\n',
              ':origin a agk:Origin ; agk:name "origin" .\n',
              ':robot a agk:Robot ; agk:name "robot" .\n']
+    if campaign.reach is not None:
+        lines.append(f':robot agk:reach "{campaign.reach:g}"^^xsd:double .\n')
     for part, cls in (("gripper", "Gripper"), ("cutter", "Cutter"), ("camera", "Camera"), ("encoders", "JointEncoder"),
                       ("wrist-sensor", "ForceTorqueSensor")):
         lines.append(f':{part} a agk:{cls} ; agk:name "{part}" ; agk:partOf :robot .\n')

@@ -118,6 +118,9 @@ class Simulator:
     #: detections on average (Poisson), anywhere in its view (seeded).
     miss_rate: float = 0.0
     false_rate: float = 0.0
+    #: How far one motion of the arm goes at most (metres; None: any distance); a motion that
+    #: moves the base (``agk:MovesBase``) is not bounded by it.
+    reach: float | None = None
     #: The true value of each measured quality of each object (object name -> property -> value):
     #: what a detection that measures qualities reports, with its sigma as noise.
     qualities: dict[str, dict[URIRef, float]] = field(default_factory=dict)
@@ -141,6 +144,9 @@ class Simulator:
         if not (np.isfinite(self.false_rate) and self.false_rate >= 0):
             raise IntegrityError(f"the false detection rate must be a finite number of 0 or more, got "
                                  f"{self.false_rate!r}")
+        if self.reach is not None and (isinstance(self.reach, bool) or not isinstance(self.reach, int | float)
+                                       or not np.isfinite(self.reach) or self.reach <= 0):
+            raise IntegrityError(f"the reach must be a finite number of metres more than 0, got {self.reach!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise IntegrityError(f"the seed must be an integer of 0 or more, got {self.seed!r}")
         self._rng = np.random.default_rng(self.seed)
@@ -165,14 +171,15 @@ class Simulator:
               noise: float = 0.0, seed: int = 0, noise_from_models: bool = False,
               tolerance: float = 1e-3, classes: Mapping[str, Iterable[URIRef]] | None = None,
               miss_rate: float = 0.0, false_rate: float = 0.0,
-              qualities: Mapping[str, Mapping[URIRef, float]] | None = None) -> Simulator:
+              qualities: Mapping[str, Mapping[URIRef, float]] | None = None,
+              reach: float | None = None) -> Simulator:
         """A simulator from plain data (positions as lists)."""
         pos = {k: np.asarray(v, dtype=float) for k, v in positions.items()}
         conns = {frozenset(c) for c in connections}
         return cls(pos, robot, list(disturbances), conns, noise, seed, noise_from_models=noise_from_models,
                    tolerance=tolerance, classes={k: frozenset(v) for k, v in (classes or {}).items()},
                    miss_rate=miss_rate, false_rate=false_rate,
-                   qualities={k: dict(v) for k, v in (qualities or {}).items()})
+                   qualities={k: dict(v) for k, v in (qualities or {}).items()}, reach=reach)
 
     def where(self, name: str) -> np.ndarray:
         """The true position of an object."""
@@ -288,6 +295,11 @@ class Simulator:
                                blocker.name if blocker is not None else None))
         if blocker is not None:
             return Outcome(False, f"{skill.name} to {target} blocked by {blocker.name}", blocked_by=blocker.name)
+        length = float(np.linalg.norm(d))
+        if self.reach is not None and AGK.MovesBase not in skill.obtains and length > self.reach:
+            self.moves[-1] = dataclasses.replace(self.moves[-1], success=False)
+            return Outcome(False, f"{skill.name} to {target}: {length:.3f} m, beyond the arm's reach of "
+                                  f"{self.reach:g} m")
         problem = self._effects_refused(skill, target, d)
         if problem:
             return Outcome(False, f"{skill.name} of {target}: {problem}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,8 @@ import pytest
 from agrikb.cli import main
 from agrikb.decision import planning
 from agrikb.decision.machine import QueryMachine
-from agrikb.errors import InputError
+from agrikb.errors import InputError, IntegrityError
+from agrikb.kb.provenance import Measured
 from agrikb.kb.world import WorldModel
 from agrikb.sim.campaign import (
     CampaignClock,
@@ -71,15 +73,14 @@ def test_the_small_campaign_gives_what_its_seed_must_give(small: CampaignResult)
                                      "sim_s_per_truss", "triples_end")}
                for p, v in doc["policies"].items()}
     assert figures == {
-        # Thesis mode harvests the nearest truss, then cuts truss-p0-0, cannot bring it out past
-        # the stem in front of it, and runs out of steps holding it: with a full gripper no other
-        # truss can be harvested.
-        "thesis": {"harvested": 1, "harvestable": 12, "given_up": {"gripper full": 10, "step limit": 1},
-                   "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 39.0, "triples_end": 5017},
+        # Thesis mode runs out of steps on the two trusses behind another plant's stem; every plan
+        # starts with a drive to the plant's box, so it never leaves with a truss it cannot place.
+        "thesis": {"harvested": 10, "harvestable": 12, "given_up": {"step limit": 2},
+                   "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 22.95, "triples_end": 19615},
         "planner": {"harvested": 12, "harvestable": 12, "given_up": {}, "wrong_object_actions": 0,
-                    "duplicates": 0, "sim_s_per_truss": 17.958, "triples_end": 18218},
-        "fixed": {"harvested": 7, "harvestable": 12, "given_up": {"action failed": 1, "not located": 4},
-                  "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 15.286, "triples_end": 8903},
+                    "duplicates": 0, "sim_s_per_truss": 17.208, "triples_end": 16895},
+        "fixed": {"harvested": 6, "harvestable": 12, "given_up": {"action failed": 1, "not located": 5},
+                  "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 28.75, "triples_end": 11216},
         "oracle": {"harvested": 12, "harvestable": 12, "given_up": {}, "wrong_object_actions": 0, "duplicates": 0,
                    "sim_s_per_truss": 13.0, "triples_end": None},
     }
@@ -94,9 +95,7 @@ def test_an_unripe_truss_is_measured_and_left_by_the_robot_and_skipped_by_the_or
     for policy, result in small.results.items():
         outcome = next(o for o in result.outcomes if o.truss == "truss-p1-2")
         assert not outcome.harvested and not outcome.ripe, policy
-        # The thesis mode's gripper is full from the first truss on: it never gets there.
-        expected = {Policy.ORACLE: "unripe", Policy.THESIS: "gripper full"}.get(policy, "unfit")
-        assert outcome.reason == expected, policy
+        assert outcome.reason == ("unripe" if policy == Policy.ORACLE else "unfit"), policy
     assert "truss-p1-2" not in str(small.results[Policy.PLANNER].given_up()), "not given up: left, as it should be"
     assert small.row.truth()["trusses"][5]["ripe"] is False
 
@@ -121,7 +120,7 @@ def test_the_fixed_sequence_stops_at_its_first_failure(small: CampaignResult) ->
     planner = small.results[Policy.PLANNER]
     by_name = {o.truss: o for o in fixed.outcomes}
     rescued = [p for p in planner.outcomes if p.harvested and not by_name[p.truss].harvested]
-    assert len(rescued) == 5, "the planner's alternatives harvest what the sequence cannot"
+    assert len(rescued) == 6, "the planner's alternatives harvest what the sequence cannot"
 
 
 def test_the_oracle_goes_around_what_blocks_the_straight_way_and_leaves_the_simulator_alone() -> None:
@@ -139,12 +138,11 @@ def test_the_oracle_goes_around_what_blocks_the_straight_way_and_leaves_the_simu
     assert found is not None
     steps, seconds = found
     # Another plant's stem stands on the line from the truss to its box, both ways: the quickest way
-    # in is by the peduncle, the way out with the truss by the stem.
+    # in is by the peduncle, the way out with the truss a drive (the platform goes round it).
     assert blocked.name == "truss-p0-0"
     assert [f"{s.name} {target}" for s, target in steps] == [
-        "move peduncle-p0-0", "move truss-p0-0", "grasp truss-p0-0", "cut truss-p0-0", "move stem-p0", "move box-p0",
-        "place box-p0"]
-    assert seconds == sum(s.duration or 0 for s, _ in steps) == 18.0
+        "move peduncle-p0-0", "move truss-p0-0", "grasp truss-p0-0", "cut truss-p0-0", "drive box-p0", "place box-p0"]
+    assert seconds == sum(s.duration or 0 for s, _ in steps)
     assert all(np.array_equal(before[k], v) for k, v in sim.positions.items()) and not sim.moves
 
 
@@ -158,10 +156,10 @@ def test_a_plan_names_only_its_own_task() -> None:
     library.attach(world)
     t = row.trusses[1]
     machine = QueryMachine(world, library, row.simulator(), t.task)
-    rows = world.select("plans_from", {"object": world.iri(t.stem), "task": machine.task.iri})
-    assert [str(r.label) for r in rows] == [f"B {t.name}"]
-    assert len(world.select("plans_from", {"object": world.iri(t.stem)})) == sum(
-        1 for u in row.trusses if u.stem == t.stem)
+    rows = world.select("plans_from", {"object": world.iri(t.box), "task": machine.task.iri})
+    assert sorted(str(r.label) for r in rows) == [f"A {t.name}", f"B {t.name}"], "both start with the drive"
+    assert len(world.select("plans_from", {"object": world.iri(t.box)})) == 2 * sum(
+        1 for u in row.trusses if u.box == t.box)
 
 
 def test_campaign_run_prints_the_contract_json(capsys: pytest.CaptureFixture[str]) -> None:
@@ -171,7 +169,7 @@ def test_campaign_run_prints_the_contract_json(capsys: pytest.CaptureFixture[str
     assert set(doc["policies"]["fixed"]) == {"ripe", "harvestable", "harvested", "given_up", "unripe_harvested",
                                              "wrong_object_actions", "duplicates", "sim_s_per_truss",
                                              "step_ms_median", "step_ms_p95", "triples_end"}
-    assert doc["policies"]["fixed"]["harvested"] == 7 and doc["policies"]["oracle"]["harvestable"] == 12
+    assert doc["policies"]["fixed"]["harvested"] == 6 and doc["policies"]["oracle"]["harvestable"] == 12
 
 
 def test_generate_writes_the_survey_and_the_truth(tmp_path: Path) -> None:
@@ -187,9 +185,8 @@ def test_generate_writes_the_survey_and_the_truth(tmp_path: Path) -> None:
 def _small_text() -> str:
     """The small campaign's file, its skill files named by absolute path (to be written elsewhere)."""
     text = SMALL.read_text(encoding="utf-8")
-    extension = (SMALL.parent / "../extensions/ripeness.ttl").resolve()
-    assert '"../extensions/ripeness.ttl"' in text
-    return text.replace('"../extensions/ripeness.ttl"', json.dumps(str(extension)))
+    assert '"../extensions/' in text
+    return re.sub(r'"(\.\./extensions/[^"]+)"', lambda m: json.dumps(str((SMALL.parent / m[1]).resolve())), text)
 
 
 @pytest.mark.parametrize(("edit", "words"), [
@@ -200,6 +197,8 @@ def _small_text() -> str:
     (('"cut truss"', '"cut tomato"'), "plans.A: 'cut tomato' must be a skill and one of truss, peduncle, stem, box"),
     (("[prior]", "[priors]"), "the campaign: unknown key 'priors'"),
     (("seed = 5", "seed = 5.5"), "seed must be a whole number of 0 or more"),
+    (("reach = 2.0", "reach = -1"), "robot.reach must be a number from 0.05 to 100, got -1"),
+    (("choose_among = 3", "choose_among = 0"), "choose_among must be a whole number from 1 to 50"),
 ])
 def test_a_bad_campaign_file_gets_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                                        edit: tuple[str, str], words: str) -> None:
@@ -260,14 +259,17 @@ def test_planner_mode_harvests_next_the_truss_with_the_cheapest_plan_among_the_n
     def machine_for(t: Truss) -> QueryMachine:
         return QueryMachine(world, library, row.simulator(), t.task, planner=True, domain=domain)
 
+    # The robot stands at the first box (as a drive would have left it).
+    drove = world.record_execution(SKILL.drive, "box-p0", "robot")
+    world.set_relation("robot", "box-p0", [0.0, 0.0, 0.0], Measured(drove))
     where = world.offsets("robot")
     nearest, machine = choose_next(world, row.trusses, machine_for, 1)
     assert nearest == min(row.trusses, key=lambda t: float(np.linalg.norm(where[t.name])))
     assert machine.first_proposal is None, "the nearest by belief, nothing planned"
     chosen, machine = choose_next(world, row.trusses, machine_for, 3)
     assert chosen == nearest and machine.first_proposal is not None, "the same cost: the nearest"
-    # Once the way in to the nearest truss is known to be blocked, its plan goes round by the
-    # peduncle and costs more: a truss as near with the straight plan comes first.
+    # Once the way in to the nearest truss from the box is known to be blocked, its plan goes round
+    # and costs more: a truss as near with the straight plan comes first.
     execution = world.record_execution(SKILL.move, nearest.name, "robot")
     planning.record_failure(world, library.skill("move"), nearest.name, "robot", execution)
     chosen, machine = choose_next(world, row.trusses, machine_for, 3)
@@ -290,3 +292,51 @@ def test_the_nearest_truss_is_ranked_on_where_the_world_model_believes_things_ar
     near = world.offsets("robot", within=["origin", t.stem, t.peduncle, t.name])
     assert set(near) == {"robot", "origin", t.stem, t.peduncle, t.name}, "only relations between those"
     assert np.allclose(near[t.name], where[t.name])
+
+
+def test_the_planner_drives_where_the_arm_cannot_reach_and_moves_the_arm_where_it_can() -> None:
+    campaign = load_campaign(SMALL)
+    assert campaign.reach == 2.0
+    row = generate_row(campaign)
+    library = SkillLibrary.load(campaign.skills)
+    world = WorldModel(clock=CampaignClock())
+    world.load("survey", data=row.prior)
+    library.attach(world)
+    domain = planning.Domain(library)
+    far = next(t for t in row.trusses if t.plant == 4)
+    near = row.trusses[0]
+
+    def first_plan(t: Truss) -> list[str]:
+        machine = QueryMachine(world, library, row.simulator(), t.task, planner=True, domain=domain)
+        proposal = machine.propose()
+        assert proposal.solved, t.name
+        return [str(s) for s in proposal.actions]
+
+    # From the aisle, at no known object, the arm can go nowhere: the platform drives first, to a
+    # box from which the arm reaches the truss; from there on the arm alone.
+    plan = first_plan(far)
+    assert plan[0].startswith("drive box-p") and not any(s.startswith("drive") for s in plan[1:-1]), plan
+    box = plan[0].removeprefix("drive ")
+    where = world.offsets("robot")
+    assert float(np.linalg.norm(where[box] - where[far.name])) <= 2.0
+    assert float(np.linalg.norm(where[far.box] - where[near.name])) > 2.0, "the far box is beyond reach of the first"
+    # The planner's notion of near is the believed distance within the robot's reach.
+    scope = planning.neighbourhood(world, domain, QueryMachine(world, library, row.simulator(), far.task,
+                                                                planner=True, domain=domain).goals())
+    atoms = planning.state(world, library, domain, "robot", scope)
+    for a in scope:
+        for b in scope:
+            if a != b and a in where and b in where:
+                within = float(np.linalg.norm(where[a] - where[b])) <= 2.0
+                assert (planning.Atom("near", (a, b)) in atoms) == within, (a, b)
+
+
+def test_a_planning_predicate_within_a_distance_is_about_two_things(tmp_path: Path) -> None:
+    f = tmp_path / "p.ttl"
+    f.write_text("""@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix plan: <https://w3id.org/agrikb/planning#> .
+@prefix ex: <https://example.org/> .
+ex:close a plan:Predicate ; plan:arguments ( plan:Thing ) ; plan:withinDistance agk:reach .
+""", encoding="utf-8")
+    with pytest.raises(IntegrityError, match="plan:withinDistance is about two things"):
+        planning.Domain(SkillLibrary.load([f]))

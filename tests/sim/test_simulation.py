@@ -7,8 +7,11 @@ import pytest
 
 from agrikb.errors import AgrikbError
 from agrikb.kb.namespace import AGK
+from agrikb.resources import data_dir
 from agrikb.sim.simulation import Disturbance, Simulator
 from agrikb.skills.library import SkillLibrary
+
+DRIVE = data_dir("scenarios") / "extensions" / "drive.ttl"
 
 THESIS = {"origin": [0, 0, 0], "robot": [1, 1, 3], "stem": [3, 5, 3], "peduncle": [3, 5, 7], "truss": [4, 4, 6.5]}
 
@@ -81,3 +84,16 @@ def test_noise_is_seeded(library: SkillLibrary) -> None:
 def test_bad_truth_is_refused(bad: dict) -> None:
     with pytest.raises(AgrikbError):
         Simulator.build(bad)
+
+
+def test_the_arm_reaches_only_so_far_and_the_platform_anywhere() -> None:
+    extra = SkillLibrary.load([str(DRIVE)])
+    sim = Simulator.build({"robot": [0, 0, 1], "box": [0, 5, 0], "truss": [0.5, 5.5, 1.2]}, reach=2.0)
+    far = sim.act(extra.skill("move"), "truss", sim.where("truss") - sim.where("robot"))
+    assert not far.success and "beyond the arm's reach of 2 m" in far.reason
+    assert np.array_equal(sim.where("robot"), a(0, 0, 1)) and not sim.moves[-1].success, "nothing moved"
+    assert sim.act(extra.skill("drive"), "box", sim.where("box") - sim.where("robot")).success, "the platform"
+    near = sim.act(extra.skill("move"), "truss", sim.where("truss") - sim.where("robot"))
+    assert near.success and np.allclose(sim.where("robot"), sim.where("truss"))
+    with pytest.raises(AgrikbError, match="the reach must be a finite number"):
+        Simulator.build({"robot": [0, 0, 0]}, reach=0.0)

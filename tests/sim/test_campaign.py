@@ -20,6 +20,7 @@ from agrikb.sim.campaign import (
     CampaignClock,
     CampaignResult,
     Policy,
+    Row,
     Truss,
     campaign_path,
     choose_next,
@@ -36,6 +37,17 @@ SMALL = campaign_path("row-5")
 @pytest.fixture(scope="module")
 def small() -> CampaignResult:
     return run_campaign(load_campaign(SMALL))
+
+
+def _survey() -> tuple[Row, SkillLibrary, WorldModel]:
+    """The small campaign's row, its skills, and a world model of its survey with them beside it."""
+    campaign = load_campaign(SMALL)
+    row = generate_row(campaign)
+    library = SkillLibrary.load(campaign.skills)
+    world = WorldModel(clock=CampaignClock())
+    world.load("survey", data=row.prior)
+    library.attach(world)
+    return row, library, world
 
 
 def test_the_same_seed_gives_the_same_row() -> None:
@@ -148,12 +160,7 @@ def test_the_oracle_goes_around_what_blocks_the_straight_way_and_leaves_the_simu
 
 def test_a_plan_names_only_its_own_task() -> None:
     """Thesis mode takes up a truss' hand-made plans, never those of the truss beside it."""
-    campaign = load_campaign(SMALL)
-    row = generate_row(campaign)
-    library = SkillLibrary.load(campaign.skills)
-    world = WorldModel(clock=CampaignClock())
-    world.load("survey", data=row.prior)
-    library.attach(world)
+    row, library, world = _survey()
     t = row.trusses[1]
     machine = QueryMachine(world, library, row.simulator(), t.task)
     rows = world.select("plans_from", {"object": world.iri(t.box), "task": machine.task.iri})
@@ -248,12 +255,7 @@ def test_generate_wants_a_directory_for_a_campaign(tmp_path: Path, capsys: pytes
 
 
 def test_planner_mode_harvests_next_the_truss_with_the_cheapest_plan_among_the_nearest() -> None:
-    campaign = load_campaign(SMALL)
-    row = generate_row(campaign)
-    library = SkillLibrary.load(campaign.skills)
-    world = WorldModel(clock=CampaignClock())
-    world.load("survey", data=row.prior)
-    library.attach(world)
+    row, library, world = _survey()
     domain = planning.Domain(library)
 
     def machine_for(t: Truss) -> QueryMachine:
@@ -295,13 +297,8 @@ def test_the_nearest_truss_is_ranked_on_where_the_world_model_believes_things_ar
 
 
 def test_the_planner_drives_where_the_arm_cannot_reach_and_moves_the_arm_where_it_can() -> None:
-    campaign = load_campaign(SMALL)
-    assert campaign.reach == 2.0
-    row = generate_row(campaign)
-    library = SkillLibrary.load(campaign.skills)
-    world = WorldModel(clock=CampaignClock())
-    world.load("survey", data=row.prior)
-    library.attach(world)
+    row, library, world = _survey()
+    assert row.campaign.reach == 2.0
     domain = planning.Domain(library)
     far = next(t for t in row.trusses if t.plant == 4)
     near = row.trusses[0]

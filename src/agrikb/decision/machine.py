@@ -444,20 +444,11 @@ class QueryMachine:
         """B: a detection skill that obtains robot-interest (or measures the quality of the
         interest that the action's precondition reads) and whose preconditions hold?"""
         reasons: list[str] = []
-        for skill in self._measuring():
-            report = self.library.check(self.world, skill, self.interest)
-            if report:
-                self._record(Query.B, Conclusion.YES, skill=skill.name, object=self.interest,
-                             text=f"detection skill for {self.interest}: {skill.name}")
-                self._detection = skill
-                return Query.C
-            reasons += [f"{skill.name}: {f}" for f in report.failures]
         tried = [s.iri for s in self.library.skills.values() if (s.name, self.interest) in self.tried]
         rows = self.world.select("detection_skills", {"object": self.world.iri(self.interest),
                                                      "robot": self.world.iri(self.robot)},
                                  values={"excluded": tried})
-        for row in rows:
-            skill = self.library.skill(row.skill)
+        for skill in [*self._measuring(), *(self.library.skill(row.skill) for row in rows)]:
             report = self.library.check(self.world, skill, self.interest)
             if report:
                 self._record(Query.B, Conclusion.YES, skill=skill.name, object=self.interest,
@@ -482,11 +473,8 @@ class QueryMachine:
             return self._measure(skill, obj)
         outcome = self.executor.detect(skill, obj)
         with self.world.transaction():
-            execution = self.world.record_execution(
-                skill.iri, obj, self.robot, instruments=self._instruments(skill),
-                outcome=ExecutionOutcome.of(outcome.success))
+            execution, facts = self._executed(skill, obj, outcome.success)
             if not outcome.success:
-                facts = [self._remember_failure(skill, obj, execution)] if self.planner else []
                 self._record(Query.C, Conclusion.FAILED, skill=skill.name, object=obj, relation=(self.robot, obj),
                              reasons=[outcome.reason], facts=facts,
                              text=f"write topographic relation {self.robot} - {obj}: {outcome.reason}")
@@ -508,15 +496,19 @@ class QueryMachine:
                          derived=derived, fusion=fusion, text=text, facts=facts)
         return Query.A
 
+    def _executed(self, skill: Skill, obj: str, success: bool) -> tuple[URIRef, list[URIRef]]:
+        """Record a detection's execution on ``obj`` (in the caller's transaction): its IRI and, for
+        a failure in planner mode, the recorded failure (the facts its step cites)."""
+        execution = self.world.record_execution(skill.iri, obj, self.robot, instruments=self._instruments(skill),
+                                                outcome=ExecutionOutcome.of(success))
+        return execution, [self._remember_failure(skill, obj, execution)] if self.planner and not success else []
+
     def _measure(self, skill: Skill, obj: str) -> Query:
         """C for a detection that measures qualities: write each value with its provenance."""
         outcome = self.executor.detect(skill, obj)
         with self.world.transaction():
-            execution = self.world.record_execution(
-                skill.iri, obj, self.robot, instruments=self._instruments(skill),
-                outcome=ExecutionOutcome.of(outcome.success))
+            execution, facts = self._executed(skill, obj, outcome.success)
             if not outcome.success:
-                facts = [self._remember_failure(skill, obj, execution)] if self.planner else []
                 self._record(Query.C, Conclusion.FAILED, skill=skill.name, object=obj, reasons=[outcome.reason],
                              facts=facts, text=f"measure {obj}: {outcome.reason}")
                 return Query.D

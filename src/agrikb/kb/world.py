@@ -666,15 +666,9 @@ class WorldModel:
             if vector is not None:
                 removed, added = self._current_change(relation, vector, covariance if covariance is not None
                                                       else self.prior_covariance(provenance.origin_kind(origin)))
-            revision = 1
-            prov = self.graph(PROVENANCE)
             if previous is not None:
-                n = prov.value(previous, AGK.revision)
-                revision = int(as_literal(n, f"the revision of {previous}")) + 1 if n is not None else 2
                 removed.append((relation, AGK.currentValue, previous))
-            revision, iri = free_value_iri(str(relation), revision, self.writer,
-                                           lambda v: (URIRef(v), None, None) in prov)
-            value = URIRef(iri)
+            revision, value = self._next_value(relation, previous)
             if removed:
                 self._unwrite(ASSERTED, removed)
             self._write(ASSERTED, [*added, (relation, AGK.currentValue, value)])
@@ -682,6 +676,17 @@ class WorldModel:
                 value, relation, revision, vector, origin, previous, self.clock(), self.robot_of)
                 + (uncertainty.triples(value, covariance) if covariance is not None else []))
         return value
+
+    def _next_value(self, subject: URIRef, previous: URIRef | None) -> tuple[int, URIRef]:
+        """The revision and the IRI of the value of ``subject`` (a relation or a quality) that
+        follows ``previous`` (None: the first), as this world model's writer mints it."""
+        prov = self.graph(PROVENANCE)
+        revision = 1
+        if previous is not None:
+            n = prov.value(previous, AGK.revision)
+            revision = int(as_literal(n, f"the revision of {previous}")) + 1 if n is not None else 2
+        revision, iri = free_value_iri(str(subject), revision, self.writer, lambda v: (URIRef(v), None, None) in prov)
+        return revision, URIRef(iri)
 
     def observe(self, source: str, target: str, vector: Sequence[float] | np.ndarray, origin: Origin, *,
                 covariance: object | None = None) -> Observation:
@@ -1003,22 +1008,17 @@ class WorldModel:
         self._check_origin(origin)
         obj = self.iri(name)
         quality = quality_iri(name, str(prop))
-        g, prov = self.graph(ASSERTED), self.graph(PROVENANCE)
+        g = self.graph(ASSERTED)
         with self.transaction():
             previous = optional_iri(g.value(quality, AGK.currentQualityValue), "a quality's current value")
             removed: list[Triple] = [(obj, prop, o) for o in g.objects(obj, prop)]
             added: list[Triple] = [(obj, prop, Literal(number, datatype=XSD.double))]
-            revision = 1
             if previous is None:
                 added += [(quality, RDF.type, AGK.Quality), (quality, AGK.qualityOf, obj),
                           (quality, AGK.qualityProperty, prop)]
             else:
-                n = prov.value(previous, AGK.revision)
-                revision = int(as_literal(n, f"the revision of {previous}")) + 1 if n is not None else 2
                 removed.append((quality, AGK.currentQualityValue, previous))
-            revision, iri = free_value_iri(str(quality), revision, self.writer,
-                                           lambda v: (URIRef(v), None, None) in prov)
-            current = URIRef(iri)
+            revision, current = self._next_value(quality, previous)
             if removed:
                 self._unwrite(ASSERTED, removed)
             self._write(ASSERTED, [*added, (quality, AGK.currentQualityValue, current)])

@@ -123,6 +123,14 @@ class FieldOfView:
         return float(np.dot(axis, offset)) / (n * r) >= math.cos(math.radians(self.half_angle))
 
 
+def _number(found: Node | None) -> float:
+    """A literal's value as a float; NaN for anything else (no value, an IRI, a word)."""
+    try:
+        return float(found) if isinstance(found, Literal) else math.nan
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def packaged_shape_files() -> list[Traversable]:
     """The packaged condition, skill and task shapes (not the integrity shapes, which have targets)."""
     integrity = data_dir("shapes") / "integrity"
@@ -201,10 +209,7 @@ class SkillLibrary:
                 raise IntegrityError(f"skill {name}: agk:measures needs [ agk:quality <property> ; agk:sigma ... ], "
                                      f"got no agk:quality")
             found = g.value(node, AGK.sigma)
-            try:
-                sigma = float(found) if isinstance(found, Literal) else math.nan
-            except (TypeError, ValueError):
-                sigma = math.nan
+            sigma = _number(found)
             if not (math.isfinite(sigma) and sigma >= 0):
                 raise IntegrityError(f"skill {name}: what it measures of {quality.n3(g.namespace_manager)} needs an "
                                      f"agk:sigma, a finite number of 0 or more, got {found!r}")
@@ -244,10 +249,7 @@ class SkillLibrary:
         found = self.graph.value(iri, AGK.duration)
         if found is None:
             return None
-        try:
-            seconds = float(found) if isinstance(found, Literal) else math.nan
-        except (TypeError, ValueError):
-            seconds = math.nan
+        seconds = _number(found)
         if not (math.isfinite(seconds) and seconds >= 0):
             raise IntegrityError(f"skill {name}: agk:duration must be a finite number of seconds of 0 or more, "
                                  f"got {found!r}")

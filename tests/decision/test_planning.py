@@ -557,3 +557,22 @@ def test_the_planner_counts_on_an_unknown_ripeness_but_not_on_a_measured_unripe_
     world.record_quality("truss", AGK.ripeness, 0.45, Measured(execution), sigma=0.03)
     assert Atom("unripe", ("truss",)) in planning.state(world, library, machine.domain, "robot")
     assert not planning.plan(world, library, machine.goals(), domain=machine.domain).solved
+
+
+@pytest.mark.parametrize(("new", "words"), [
+    ("qualities = { truss = { sweetness = 0.9 } }", "[truth] qualities of 'truss': unknown quality 'sweetness'"),
+    ("qualities = { truss = { ripeness = \"ripe\" } }", "[truth] ripeness of 'truss' must be a finite number"),
+    ("qualities = { melon = { ripeness = 0.9 } }", "[truth] qualities of 'melon': it has no true position"),
+])
+def test_a_bad_true_quality_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str], new: str,
+                                                    words: str) -> None:
+    text = (SCENARIOS / "harvest-4-ripe.toml").read_text(encoding="utf-8")
+    old = "qualities = { truss = { ripeness = 0.93 } }"
+    assert old in text
+    text = text.replace(old, new, 1).replace('"worlds/', f'"{SCENARIOS}/worlds/').replace(
+        '"extensions/', f'"{SCENARIOS}/extensions/')
+    path = tmp_path / "bad.toml"
+    path.write_text(text, encoding="utf-8")
+    assert main(["scenarios", "run", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0] and str(path) in err[0], err

@@ -576,3 +576,31 @@ def test_a_bad_true_quality_is_one_line_and_exit_2(tmp_path: Path, capsys: pytes
     assert main(["scenarios", "run", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0] and str(path) in err[0], err
+
+
+def test_a_precondition_on_a_relation_to_another_object_is_no_quality_to_measure(tmp_path: Path,
+                                                                                 capsys: pytest.CaptureFixture[str]
+                                                                                 ) -> None:
+    """cut needs the truss attached (an IRI-valued property): query B looks for a skill that
+    measures nothing there, and the run goes on as the thesis' machine would."""
+    plan = tmp_path / "cut-plan.ttl"
+    plan.write_text("""@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix skill: <https://w3id.org/agrikb/skills#> .
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+@prefix : <https://w3id.org/agrikb/id/> .
+:harvest-truss agk:initialPlan :cut-only .
+:cut-only a agk:Plan ; rdfs:label "move and cut" ; agk:planFor :harvest-truss ;
+    agk:actions ( [ a agk:Action ; agk:skill skill:move ; agk:actionTarget :truss ]
+                  [ a agk:Action ; agk:skill skill:cut ; agk:actionTarget :truss ] ) .
+""", encoding="utf-8")
+    text = (SCENARIOS / "harvest-1-clean.toml").read_text(encoding="utf-8")
+    text = text.replace('mode = "planner"\n', "").replace('"worlds/harvest-task.ttl"]',
+                                                           f'"worlds/harvest-task.ttl", "{plan}"]')
+    text = text.replace('"worlds/', f'"{SCENARIOS}/worlds/')
+    text = text[:text.index("[expect]")]
+    scenario = tmp_path / "cut.toml"
+    scenario.write_text(text, encoding="utf-8")
+    res = run_scenario(load_scenario(scenario))
+    assert res.run.outcome == "failed" and res.run.cause == "no plan", res.run.reason
+    assert any(s.query == "A" and s.skill == "cut" and s.conclusion == "no" for s in res.run.steps)
+    assert main(["scenarios", "run", str(scenario)]) == 0

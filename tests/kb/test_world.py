@@ -630,6 +630,15 @@ def test_a_quality_the_ontology_does_not_declare_is_refused_and_nothing_is_writt
     assert prior.snapshot() == after_execution != before
 
 
+def test_a_quality_a_world_file_states_as_no_number_is_one_clear_error() -> None:
+    w = WorldModel()
+    w.load(PRIOR)
+    w.load("bad ripeness", data='@prefix agk: <https://w3id.org/agrikb/ontology#> . '
+                                '@prefix : <https://w3id.org/agrikb/id/> . :truss agk:ripeness "high" .')
+    with pytest.raises(IntegrityError, match="the ripeness of 'truss' is .*high.*, not a number"):
+        w.quality("truss", AGK.ripeness)
+
+
 @pytest.mark.parametrize("spec", ["memory", "memory:rdflib"])
 def test_the_size_of_a_world_model_is_counted_by_its_store(spec: str) -> None:
     w = WorldModel.open(spec)

@@ -108,7 +108,9 @@ def test_an_unripe_truss_is_measured_and_left_by_the_robot_and_skipped_by_the_or
         outcome = next(o for o in result.outcomes if o.truss == "truss-p1-2")
         assert not outcome.harvested and not outcome.ripe, policy
         assert outcome.reason == ("unripe" if policy == Policy.ORACLE else "unfit"), policy
-    assert "truss-p1-2" not in str(small.results[Policy.PLANNER].given_up()), "not given up: left, as it should be"
+    planner = small.results[Policy.PLANNER]
+    ripe = sum(1 for t in small.row.trusses if t.ripe)
+    assert sum(planner.given_up().values()) == ripe - planner.harvested == 0, "left, as it should be: not given up"
     assert small.row.truth()["trusses"][5]["ripe"] is False
 
 
@@ -278,7 +280,7 @@ def test_planner_mode_harvests_next_the_truss_with_the_cheapest_plan_among_the_n
     assert chosen != nearest and machine.first_proposal is not None
     assert machine.first_proposal.cost < machine_for(nearest).propose().cost
     run = machine.run()
-    assert run.steps[0].query == "G" and run.steps[0].plan == machine.first_proposal.name, "the plan it was chosen by"
+    assert run.steps[0].query == "G" and machine.proposals[0] is machine.first_proposal, "the plan it was chosen by"
 
 
 def test_the_nearest_truss_is_ranked_on_where_the_world_model_believes_things_are() -> None:

@@ -412,13 +412,16 @@ class QueryMachine:
 
     def _unfit(self, act: Action) -> list[str]:
         """The failures of the conditions of ``act``'s precondition on qualities of its target
-        that were measured: no detection can make them hold, and no skill changes a quality."""
+        that were measured: no detection can make them hold, and no skill changes a quality. A
+        condition on a quality is a node shape of its own that the precondition names (as
+        ``cond:Ripe``); one stated on the precondition itself is checked with the rest of it."""
         out: list[str] = []
         for prop, shapes in self.library.condition_properties(act.skill.precondition).items():
             if not self._measured(prop) or self.world.quality(act.target, prop) is None:
                 continue
             for shape in shapes:
-                out += self.library.check_shape(self.world, shape, act.target).failures
+                if shape != act.skill.precondition:
+                    out += self.library.check_shape(self.world, shape, act.target).failures
         return out
 
     def _measuring(self) -> list[Skill]:
@@ -428,7 +431,7 @@ class QueryMachine:
         if self.interest != act.target:
             return []
         wanted = {p for p in self.library.condition_properties(act.skill.precondition)
-                  if self.world.quality(act.target, p) is None}
+                  if self._measured(p) and self.world.quality(act.target, p) is None}
         out = []
         for skill in sorted(self.library.skills.values(), key=lambda s: s.name):
             if (skill.name, self.interest) in self.tried or not {m.quality for m in skill.measures} & wanted:

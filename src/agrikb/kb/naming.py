@@ -54,10 +54,10 @@ def quality_iri(name: str, prop: str) -> URIRef:
     """The IRI of the quality ``prop`` (a property's IRI) of the object ``name``: what its values
     are values of.
 
-    >>> str(quality_iri("truss 1", "https://w3id.org/agrikb/ontology#ripeness"))
-    'https://w3id.org/agrikb/id/quality/truss%201/ripeness'
+    >>> str(quality_iri("truss 1", "https://example.org/q#ripeness"))
+    'https://w3id.org/agrikb/id/quality/truss%201/https%3A%2F%2Fexample.org%2Fq%23ripeness'
     """
-    return ID[f"quality/{quote(name, safe='')}/{quote(name_from_iri(prop), safe='')}"]
+    return ID[f"quality/{quote(name, safe='')}/{quote(prop, safe='')}"]
 
 
 def value_iri(relation: str, revision: int, writer: str | None = None) -> str:

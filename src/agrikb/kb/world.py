@@ -997,8 +997,9 @@ class WorldModel:
         """Give the object ``name`` a new current value of the measured quality ``prop`` (an
         ``agk:QualityProperty`` of the ontology, such as ``agk:ripeness``), with ``sigma`` (its
         standard deviation, in the property's unit) and its provenance, a revision of the current
-        one. The object then states the value directly (what conditions read); every value stays
-        in the provenance graph. Returns the value's IRI."""
+        one. The object then states the value directly (what conditions read); every value
+        recorded so stays in the provenance graph (a value a world file stated directly, with no
+        record, is replaced). Returns the value's IRI."""
         if not self.is_a_quality(prop):
             raise UnknownTermError(f"{prop} is not a quality the ontology declares (agk:QualityProperty)")
         number = float(value)
@@ -1029,7 +1030,12 @@ class WorldModel:
     def quality(self, name: str, prop: URIRef) -> float | None:
         """The current value of the quality ``prop`` of ``name``; None if it was never measured."""
         found = self.graph(ASSERTED).value(self.iri(name), prop)
-        return None if found is None else float(as_literal(found, f"the {name_from_iri(prop)} of {name!r}"))
+        if found is None:
+            return None
+        try:
+            return float(as_literal(found, f"the {name_from_iri(prop)} of {name!r}"))
+        except ValueError:
+            raise IntegrityError(f"the {name_from_iri(prop)} of {name!r} is {found!r}, not a number") from None
 
     def is_a_quality(self, prop: URIRef) -> bool:
         """Whether the ontology declares ``prop`` a measured quality (``agk:QualityProperty``)."""

@@ -275,7 +275,7 @@ def quality_term(world: WorldModel, name: str, where: str) -> URIRef:
     """A measured quality by its local name (``ripeness``) or IRI, which the ontology must declare."""
     iri = URIRef(name) if "://" in name else URIRef(str(AGK) + name.removeprefix("agk:"))
     if not world.is_a_quality(iri):
-        raise UnknownTermError(f"{where}: unknown quality {name!r} (the ontology declares it an agk:QualityProperty)")
+        raise UnknownTermError(f"{where}: unknown quality {name!r} (the ontology declares no such agk:QualityProperty)")
     return iri
 
 
@@ -347,7 +347,7 @@ def build(scenario: Scenario, clock: SimClock | None = None, store: str = "memor
                               noise=0.0 if scenario.noise == MODEL_NOISE else float(scenario.noise),
                               noise_from_models=scenario.noise == MODEL_NOISE, tolerance=scenario.tolerance,
                               classes=classes, miss_rate=scenario.miss_rate, false_rate=scenario.false_rate,
-                              qualities={n: {quality_term(world, q, f"{scenario.path}: [truth] qualities of {n!r}"): v
+                              qualities={n: {quality_term(world, q, f"[truth] qualities of {n!r}"): v
                                              for q, v in t.items()} for n, t in scenario.qualities.items()})
     except AgrikbError as e:
         raise type(e)(f"{scenario.path}: {e}") from None

@@ -220,6 +220,9 @@ class SkillLibrary:
                                  f"obtains agk:MeasuresQuality")
         if measuring and not out:
             raise IntegrityError(f"skill {name}: it obtains agk:MeasuresQuality but measures nothing (agk:measures)")
+        if out and ((iri, AGK.obtains, AGK.RobotTargetRelation) in g or (iri, AGK.obtains, AGK.DiscoversObjects) in g):
+            raise IntegrityError(f"skill {name}: a skill that measures a quality does only that; locating the "
+                                 f"target or scanning is another skill's")
         return tuple(sorted(out, key=lambda m: str(m.quality)))
 
     def condition_properties(self, shape: URIRef) -> dict[URIRef, tuple[URIRef, ...]]:

@@ -22,6 +22,8 @@ from agrikb.resources import data_dir
 from agrikb.sim.scenario import load_scenario, prepare, run_scenario
 from agrikb.skills.library import SKILL, SkillLibrary
 
+from ..data import edited_scenario
+
 SCENARIOS = Path(str(data_dir("scenarios")))
 WORLDS = SCENARIOS / "worlds"
 S3 = "thesis-3-spatial-occlusion.toml"
@@ -566,13 +568,7 @@ def test_the_planner_counts_on_an_unknown_ripeness_but_not_on_a_measured_unripe_
 ])
 def test_a_bad_true_quality_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str], new: str,
                                                     words: str) -> None:
-    text = (SCENARIOS / "harvest-4-ripe.toml").read_text(encoding="utf-8")
-    old = "qualities = { truss = { ripeness = 0.93 } }"
-    assert old in text
-    text = text.replace(old, new, 1).replace('"worlds/', f'"{SCENARIOS}/worlds/').replace(
-        '"extensions/', f'"{SCENARIOS}/extensions/')
-    path = tmp_path / "bad.toml"
-    path.write_text(text, encoding="utf-8")
+    path = edited_scenario("harvest-4-ripe.toml", "qualities = { truss = { ripeness = 0.93 } }", new, tmp_path)
     assert main(["scenarios", "run", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0] and str(path) in err[0], err

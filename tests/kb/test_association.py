@@ -24,7 +24,7 @@ from agrikb.sim.scenario import load_scenario, prepare, run_scenario
 from agrikb.sim.simulation import Simulator
 from agrikb.skills import SkillLibrary
 
-from ..data import EXTENSIONS, SCENARIOS
+from ..data import EXTENSIONS, SCENARIOS, edited_scenario
 
 GATE = 11.345
 TRUSS = frozenset({AGK.Truss, AGK.PlantOrgan})
@@ -193,12 +193,7 @@ def test_a_scan_skill_that_makes_no_sense_is_refused_naming_the_term(tmp_path: P
 ])
 def test_bad_truth_about_unknown_objects_and_rates_is_one_line_and_exit_2(tmp_path: Path, capsys, old: str,
                                                                           new: str, words: str) -> None:
-    text = (SCENARIOS / "uncertainty-discovery.toml").read_text(encoding="utf-8")
-    assert old in text
-    text = text.replace(old, new, 1).replace('"worlds/', f'"{SCENARIOS}/worlds/').replace(
-        '"extensions/', f'"{SCENARIOS}/extensions/')
-    path = tmp_path / "bad.toml"
-    path.write_text(text, encoding="utf-8")
+    path = edited_scenario("uncertainty-discovery.toml", old, new, tmp_path)
     assert main(["scenarios", "run", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0] and str(path) in err[0]

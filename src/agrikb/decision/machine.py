@@ -406,10 +406,6 @@ class QueryMachine:
             self.passed.append(act.target)
         return Query.B
 
-    def _measured(self, prop: URIRef) -> bool:
-        """Whether some skill of the library measures the quality ``prop``."""
-        return any(m.quality == prop for s in self.library.skills.values() for m in s.measures)
-
     def _unfit(self, act: Action) -> list[str]:
         """The failures of the conditions of ``act``'s precondition on qualities of its target
         that were measured: no detection can make them hold, and no skill changes a quality. A
@@ -417,7 +413,7 @@ class QueryMachine:
         ``cond:Ripe``); one stated on the precondition itself is checked with the rest of it."""
         out: list[str] = []
         for prop, shapes in self.library.condition_properties(act.skill.precondition).items():
-            if not self._measured(prop) or self.world.quality(act.target, prop) is None:
+            if prop not in self.library.measured_qualities or self.world.quality(act.target, prop) is None:
                 continue
             for shape in shapes:
                 if shape != act.skill.precondition:
@@ -431,7 +427,7 @@ class QueryMachine:
         if self.interest != act.target:
             return []
         wanted = {p for p in self.library.condition_properties(act.skill.precondition)
-                  if self._measured(p) and self.world.quality(act.target, p) is None}
+                  if p in self.library.measured_qualities and self.world.quality(act.target, p) is None}
         out = []
         for skill in sorted(self.library.skills.values(), key=lambda s: s.name):
             if (skill.name, self.interest) in self.tried or not {m.quality for m in skill.measures} & wanted:

@@ -282,20 +282,12 @@ class Domain:
         """What the conditions of a postcondition demand before the skill besides its precondition
         (``plan:demands``: a motion to the target does not start at it)."""
         out: list[Formula] = []
-        seen: set[Node] = set()
-        todo: list[Node] = [] if shape is None else [shape]
-        g = self.library.graph
-        while todo:
-            node = todo.pop()
-            if node in seen:
-                continue
-            seen.add(node)
-            own = g.value(node, PLAN.demands)
-            if own is not None and isinstance(node, URIRef):
+        for node in [] if shape is None else self.library.named_shapes(shape):
+            own = self.library.graph.value(node, PLAN.demands)
+            if own is not None:
                 f = parse(str(own), _where(node))
                 self._check(f, node)
                 out.append(f)
-            todo.extend(g.objects(node, SH.node))
         return out
 
     def _compose(self, skill: Skill, pre: Formula, post: Formula, node: URIRef) -> Schema:

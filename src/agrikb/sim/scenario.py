@@ -271,9 +271,14 @@ def load_scenario(path: str | Path) -> Scenario:
                     qualities={k: {q: float(v) for q, v in t.items()} for k, t in qualities.items()})
 
 
+def _agrikb_term(name: str) -> URIRef:
+    """A term by its IRI, or by its local name in the agrikb ontology (``agk:`` optional)."""
+    return URIRef(name) if "://" in name else URIRef(str(AGK) + name.removeprefix("agk:"))
+
+
 def quality_term(world: WorldModel, name: str, where: str) -> URIRef:
     """A measured quality by its local name (``ripeness``) or IRI, which the ontology must declare."""
-    iri = URIRef(name) if "://" in name else URIRef(str(AGK) + name.removeprefix("agk:"))
+    iri = _agrikb_term(name)
     if not world.is_a_quality(iri):
         raise UnknownTermError(f"{where}: unknown quality {name!r} (the ontology declares no such agk:QualityProperty)")
     return iri
@@ -281,7 +286,7 @@ def quality_term(world: WorldModel, name: str, where: str) -> URIRef:
 
 def disturbance_kind(world: WorldModel, kind: str, where: str) -> URIRef:
     """A disturbance kind by its class name (``VisualOcclusion``) or IRI, which must be known."""
-    iri = URIRef(kind) if "://" in kind else URIRef(str(AGK) + kind.removeprefix("agk:"))
+    iri = _agrikb_term(kind)
     if not world.is_subclass(iri, AGK.Disturbance):
         raise UnknownTermError(f"{where}: unknown disturbance kind {kind!r}")
     return iri

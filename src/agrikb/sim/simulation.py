@@ -291,13 +291,13 @@ class Simulator:
         d = as_vector(displacement, f"displacement of {skill.name} to {target}")
         start = self.where(self.robot)
         blocker = self._blocker(skill, start, start + d)
-        self.moves.append(Move(skill.name, target, start.copy(), start + d, blocker is None,
+        length = float(np.linalg.norm(d))
+        too_far = self.reach is not None and AGK.MovesBase not in skill.obtains and length > self.reach
+        self.moves.append(Move(skill.name, target, start.copy(), start + d, blocker is None and not too_far,
                                blocker.name if blocker is not None else None))
         if blocker is not None:
             return Outcome(False, f"{skill.name} to {target} blocked by {blocker.name}", blocked_by=blocker.name)
-        length = float(np.linalg.norm(d))
-        if self.reach is not None and AGK.MovesBase not in skill.obtains and length > self.reach:
-            self.moves[-1] = dataclasses.replace(self.moves[-1], success=False)
+        if too_far:
             return Outcome(False, f"{skill.name} to {target}: {length:.3f} m, beyond the arm's reach of "
                                   f"{self.reach:g} m")
         problem = self._effects_refused(skill, target, d)

@@ -233,6 +233,18 @@ class SkillLibrary:
         if cached is not None:
             return cached
         found: dict[URIRef, set[URIRef]] = {}
+        for node in self.named_shapes(shape):
+            for prop in self.graph.objects(node, SH.property):
+                path = self.graph.value(prop, SH.path)
+                if isinstance(path, URIRef):
+                    found.setdefault(path, set()).add(node)
+        out = self._properties[shape] = {p: tuple(sorted(shapes)) for p, shapes in sorted(found.items())}
+        return out
+
+    def named_shapes(self, shape: URIRef) -> list[URIRef]:
+        """``shape`` and every named shape reached from it through ``sh:node``, once each, in
+        the order met (the conditions a skill's precondition or postcondition is made of)."""
+        out: list[URIRef] = []
         seen: set[Node] = set()
         todo: list[Node] = [shape]
         while todo:
@@ -240,13 +252,15 @@ class SkillLibrary:
             if node in seen:
                 continue
             seen.add(node)
-            for prop in self.graph.objects(node, SH.property):
-                path = self.graph.value(prop, SH.path)
-                if isinstance(path, URIRef) and isinstance(node, URIRef):
-                    found.setdefault(path, set()).add(node)
+            if isinstance(node, URIRef):
+                out.append(node)
             todo.extend(self.graph.objects(node, SH.node))
-        out = self._properties[shape] = {p: tuple(sorted(shapes)) for p, shapes in sorted(found.items())}
         return out
+
+    @property
+    def measured_qualities(self) -> frozenset[URIRef]:
+        """The qualities some skill of the library measures."""
+        return frozenset(m.quality for s in self.skills.values() for m in s.measures)
 
     def _duration(self, iri: URIRef, name: str) -> float | None:
         found = self.graph.value(iri, AGK.duration)

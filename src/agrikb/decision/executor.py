@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from rdflib import URIRef
@@ -67,4 +67,16 @@ class Executor(Protocol):
     def act(self, skill: Skill, target: str, displacement: Sequence[float] | np.ndarray) -> Outcome:
         """Run the action ``skill`` on ``target``; ``displacement`` is the motion the world model
         believes it needs (zero for an action that does not move the robot)."""
+        ...
+
+
+@runtime_checkable
+class LearnsNames(Protocol):
+    """An executor that keeps track of what it saw: told, after each scan, which object of the
+    world model each sighting was taken to be, it acts on those names from then on (a name the
+    world model made for a new object included)."""
+
+    def name_sightings(self, names: Sequence[str | None]) -> None:
+        """The world model's name for each sighting of the last scan, in the order they were
+        reported (None: left ambiguous, no name)."""
         ...

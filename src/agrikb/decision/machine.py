@@ -40,7 +40,7 @@ from ..kb.world import ASSERTED, Fusion, Observation, WorldModel
 from ..skills import effects
 from ..skills.library import Skill, SkillKind, SkillLibrary
 from . import planning
-from .executor import Executor
+from .executor import Executor, LearnsNames
 
 
 class Query(StrEnum):
@@ -567,6 +567,8 @@ class QueryMachine:
             report = association.absorb_scan(
                 self.world, self.robot, obj, [association.Detection(s.cls, s.vector, s.covariance)
                                               for s in outcome.sightings], execution, skill.scan)
+            if isinstance(self.executor, LearnsNames):
+                self.executor.name_sightings([d.name for d in report.detections])
             found = report.of(obj)
             text = f"scan around {obj}: {report.summary()}"
             scan_json = {"detections": len(report.detections), "created": list(report.created),

@@ -3,8 +3,9 @@
 A scan reports what it saw as :class:`Detection` records (a class, a vector from the robot and its
 covariance), never a name. :func:`absorb_scan` takes all detections of one scan at once:
 
-1. the candidates are the objects near the scan's target: within a few topographic hops of it
-   (``agk:searchDepth``), never a walk over the whole greenhouse; each gets a predicted
+1. the candidates are the objects near the scan's target: reached from it over topographic
+   relations, at most ``agk:searchDepth`` hops and only on through what the scan may see (its
+   field of view's range), never a walk over the whole greenhouse; each gets a predicted
    robot-object vector, the robot-target belief plus the least uncertain chain from the target,
    or the robot's own relation with it where that is surer;
 2. detections and candidates of a compatible class are assigned jointly, by an optimal assignment
@@ -171,22 +172,45 @@ def assign(detections: Sequence[Detection], candidates: Sequence[Candidate], gat
 
 
 @dataclass(frozen=True)
+class Attachment:
+    """What a scan infers of an object it makes new (``agk:infersAttachment``): one of class
+    ``part`` seen within ``within`` metres of an object of class ``organ`` (of the same scan, or
+    known) is attached to the nearest such object, and part of what that is part of."""
+
+    part: URIRef
+    organ: URIRef
+    within: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.within) and self.within > 0):
+            raise IntegrityError(f"agk:within must be a finite number of metres more than 0, got {self.within!r}")
+
+
+@dataclass(frozen=True)
 class ScanSettings:
     """What a scan skill's data says about association: the classes it reports, how far from its
     target candidates are sought, and how many hypotheses an ambiguous detection keeps."""
 
     classes: tuple[URIRef, ...]
-    depth: int = 2
+    #: At most this many topographic hops from the target (``agk:searchDepth``; None: as far as
+    #: the view reaches).
+    depth: int | None = 2
     max_hypotheses: int = 3
     #: How much dearer (squared Mahalanobis distance) the best assignment without a pairing must be
     #: for the pairing to count as decided (``agk:ambiguityMargin``).
     margin: float = 4.0
+    #: How far the scan sees (the field of view's range, metres; None: unbounded): the walk for
+    #: candidates goes on only from objects the robot may see, within the fusion gate.
+    reach: float | None = None
+    attachments: tuple[Attachment, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.classes:
             raise IntegrityError("a scan skill needs at least one agk:scans class")
-        if self.depth < 0:
+        if self.depth is not None and self.depth < 0:
             raise IntegrityError(f"agk:searchDepth must be 0 or more, got {self.depth}")
+        if self.reach is not None and not (math.isfinite(self.reach) and self.reach > 0):
+            raise IntegrityError(f"a scan's range must be a finite number of metres more than 0, got {self.reach!r}")
         if self.max_hypotheses < 1:
             raise IntegrityError(f"agk:maxHypotheses must be 1 or more, got {self.max_hypotheses}")
         if not (math.isfinite(self.margin) and self.margin >= 0):
@@ -246,12 +270,29 @@ def robot_belief(world: WorldModel, robot: str, target: str) -> tuple[np.ndarray
 
 
 def candidates(world: WorldModel, robot: str, target: str, settings: ScanSettings,
-               base: tuple[np.ndarray, np.ndarray]) -> list[Candidate]:
+               base: tuple[np.ndarray, np.ndarray], gate: float = 0.0) -> list[Candidate]:
     """The objects within ``settings.depth`` topographic hops of ``target`` (the robot not walked
     through), of a class the scan reports, each with the robot-object prediction: ``base`` (the
     robot-target belief) plus the least uncertain chain from the target, or the robot's own
-    relation with it where that is surer. Sorted by name."""
+    relation with it where that is surer. With ``settings.reach``, the walk goes on only from an
+    object the robot may see (predicted within the range, widened by ``gate``, a squared
+    Mahalanobis distance, times the prediction's sigma), and only such objects are candidates.
+    Sorted by name."""
     seen: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
+    reach, widen = settings.reach, math.sqrt(max(gate, 0.0))
+
+    def predicted(chain: list[str]) -> tuple[np.ndarray, np.ndarray]:
+        vec, cov = base[0].copy(), base[1].copy()
+        for a, b in zip(chain, chain[1:], strict=False):
+            v, c = seen[(a, b)]
+            vec, cov = vec + v, cov + c
+        return vec, cov
+
+    def visible(chain: list[str]) -> bool:
+        if reach is None:
+            return True
+        vec, cov = predicted(chain)
+        return float(np.linalg.norm(vec)) <= reach + widen * uncertainty.sigma_of(cov)
 
     def step(here: str) -> list[tuple[str, float]]:
         out = []
@@ -263,17 +304,14 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
             out.append((n, uncertainty.uncertainty(rel.covariance)))
         return out
 
-    chains = least_chains(target, step, max_hops=settings.depth)
+    chains = least_chains(target, step, max_hops=settings.depth, expand=visible if reach is not None else None)
     wanted = set(settings.classes)
     out = []
     for name, chain in sorted(chains.items()):
         classes = frozenset(world.classes_of(name))
-        if not classes & wanted:
+        if not classes & wanted or (name != target and not visible(chain)):
             continue
-        vec, cov = base[0].copy(), base[1].copy()
-        for a, b in zip(chain, chain[1:], strict=False):
-            v, c = seen[(a, b)]
-            vec, cov = vec + v, cov + c
+        vec, cov = predicted(chain)
         me, it = world.iri(robot), world.iri(name)
         asserted = world.graph(ASSERTED)
         knows = name != target and ((me, AGK.locates, it) in asserted or (it, AGK.locates, me) in asserted)
@@ -300,22 +338,53 @@ def _wholes(world: WorldModel, name: str) -> list[str]:
     return sorted(world.name(w) for w in world.graph(ASSERTED).objects(world.iri(name), AGK.partOf))
 
 
+def _anchors(detections: Sequence[Detection], decisions: Sequence[Decision], cands: Sequence[Candidate],
+             settings: ScanSettings) -> dict[int, tuple[int | None, str | None]]:
+    """For each detection to be made a new object that an attachment of ``settings`` applies to,
+    what it hangs from: the nearest detection of this scan (by index; not an ambiguous one) or
+    known candidate (by name) of the attachment's organ class within its distance."""
+    out: dict[int, tuple[int | None, str | None]] = {}
+    for i, (d, verdict) in enumerate(zip(detections, decisions, strict=True)):
+        if verdict.kind != Kind.NEW:
+            continue
+        for rule in settings.attachments:
+            if d.cls != rule.part:
+                continue
+            near: list[tuple[float, int, int | None, str | None]] = []
+            for j, (e, other) in enumerate(zip(detections, decisions, strict=True)):
+                if j != i and e.cls == rule.organ and other.kind != Kind.AMBIGUOUS:
+                    near.append((float(np.linalg.norm(e.vector - d.vector)), 0, j, None))
+            taken = {decisions[j].candidate for _, _, j, _ in near if j is not None}
+            near += [(float(np.linalg.norm(c.vector - d.vector)), 1, None, c.name) for k, c in enumerate(cands)
+                     if rule.organ in c.classes and k not in taken]
+            near = [n for n in near if n[0] <= rule.within]
+            if near:
+                _, _, j, name = min(near, key=lambda n: (n[0], n[1], n[2] or 0, n[3] or ""))
+                out[i] = (j, name)
+                break
+    return out
+
+
 def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence[Detection], execution: URIRef,
                 settings: ScanSettings) -> ScanReport:
     """Take the detections of one scan of ``target`` by ``robot`` (run as ``execution``) into the
     world model, in one transaction (see the module's description). A new object is a part of what
-    the target is a part of (its plant, say)."""
+    the target is a part of (its plant, say), unless an attachment of ``settings`` hangs it from
+    a known object: then it is attached to that and part of what that is part of (one made new
+    by the same scan: attached to it, part of what the target is part of)."""
     base = robot_belief(world, robot, target)
     rel = world.relation(robot, target)
     base_value = rel.value if rel is not None else None
     if base is None:
         raise IntegrityError(f"the robot does not know where {target!r} is: a scan of it cannot be associated")
     policy = uncertainty.fusion_policy([world.graph(ASSERTED), world.graph(ONTOLOGY)])
-    cands = candidates(world, robot, target, settings, base)
+    cands = candidates(world, robot, target, settings, base, policy.gate)
     decisions = assign(detections, cands, policy.gate, settings.max_hypotheses, settings.margin)
+    anchors = _anchors(detections, decisions, cands, settings)
     target_iri = world.iri(target)
     absorbed: list[Absorbed] = []
     created: list[str] = []
+    names: dict[int, str] = {}
     now = world.clock()
     with world.transaction():
         records: list[Triple] = []
@@ -346,7 +415,8 @@ def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence
                 continue
             if verdict.kind == Kind.NEW:
                 name = _free_name(world, d.cls, set(created))
-                wholes = _wholes(world, target)
+                known = anchors.get(i - 1, (None, None))[1]
+                wholes = _wholes(world, known if known is not None else target)
                 world.add_object(name, d.cls, part_of=wholes[0] if wholes else None)
                 created.append(name)
             else:
@@ -361,10 +431,23 @@ def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence
                     method=f"the detection less the robot-{target} belief", execution=execution,
                     robot=world.iri(robot)), covariance=offset_cov)
             records.append((iri, AGK.associatedWith, world.iri(name)))
+            names[i - 1] = name
             absorbed.append(Absorbed(iri, verdict.kind, d.vector, d.covariance, name, seen))
+        for i, (j, known) in sorted(anchors.items()):
+            organ = names[j] if j is not None else known
+            assert organ is not None
+            seen_by = [absorbed[i].observation, absorbed[j].observation if j is not None else None]
+            world.connect(names[i], organ, attached=True, origin=Derived(
+                sources=tuple(o.estimate for o in seen_by if o is not None),
+                method=f"seen nearest {organ}, within {_rule_distance(settings, detections[i].cls):g} m",
+                execution=execution, robot=world.iri(robot)))
         world.assert_facts([], records)
         resolved = _resolve(world, robot, absorbed, policy.gate, now)
     return ScanReport(tuple(absorbed), tuple(created), tuple(resolved))
+
+
+def _rule_distance(settings: ScanSettings, cls: URIRef) -> float:
+    return next(r.within for r in settings.attachments if r.part == cls)
 
 
 def _resolve(world: WorldModel, robot: str, absorbed: Sequence[Absorbed], gate: float,
@@ -415,5 +498,5 @@ def _resolve(world: WorldModel, robot: str, absorbed: Sequence[Absorbed], gate: 
     return out
 
 
-__all__ = ["Absorbed", "Candidate", "Decision", "Detection", "Kind", "ScanReport", "ScanSettings", "absorb_scan",
+__all__ = ["Absorbed", "Attachment", "Candidate", "Decision", "Detection", "Kind", "ScanReport", "ScanSettings", "absorb_scan",
            "assign", "candidates", "distances", "robot_belief"]

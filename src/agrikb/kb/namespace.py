@@ -107,15 +107,16 @@ class AGK(DefinedNamespace):
     covYY: URIRef
     covYZ: URIRef
     covZZ: URIRef
+    currentQualityValue: URIRef
     currentSigma: URIRef
     currentValue: URIRef
-    currentQualityValue: URIRef
     decidedBy: URIRef
     desiredState: URIRef
     detectedClass: URIRef
     distance: URIRef
     distance2: URIRef
     driftRate: URIRef
+    duration: URIRef
     executedSkill: URIRef
     executionTarget: URIRef
     failedAt: URIRef
@@ -127,9 +128,10 @@ class AGK(DefinedNamespace):
     hasPart: URIRef
     hypothesisOf: URIRef
     inFrame: URIRef
+    infersAttachment: URIRef
     initialPlan: URIRef
-    planFor: URIRef
     initialState: URIRef
+    instancesOf: URIRef
     invariant: URIRef
     kept: URIRef
     locates: URIRef
@@ -137,7 +139,6 @@ class AGK(DefinedNamespace):
     measures: URIRef
     model: URIRef
     motionNoise: URIRef
-    duration: URIRef
     name: URIRef
     noise: URIRef
     obtains: URIRef
@@ -145,8 +146,11 @@ class AGK(DefinedNamespace):
     offsetX: URIRef
     offsetY: URIRef
     offsetZ: URIRef
+    organClass: URIRef
     outcome: URIRef
+    partClass: URIRef
     partOf: URIRef
+    planFor: URIRef
     postcondition: URIRef
     precondition: URIRef
     preference: URIRef
@@ -158,7 +162,6 @@ class AGK(DefinedNamespace):
     reach: URIRef
     reads: URIRef
     readsFrom: URIRef
-    instancesOf: URIRef
     rejected: URIRef
     relativeTo: URIRef
     resolves: URIRef
@@ -180,6 +183,7 @@ class AGK(DefinedNamespace):
     valueOf: URIRef
     valueOfQuality: URIRef
     weight: URIRef
+    within: URIRef
     x: URIRef
     y: URIRef
     z: URIRef

@@ -89,10 +89,11 @@ def least_chain(source: N, target: N, step: Callable[[N], Iterable[tuple[N, floa
 
 
 def least_chains(source: N, step: Callable[[N], Iterable[tuple[N, float]]], *, max_hops: int | None = None,
-                 target: N | None = None) -> dict[N, list[N]]:
+                 target: N | None = None, expand: Callable[[list[N]], bool] | None = None) -> dict[N, list[N]]:
     """For every node within ``max_hops`` steps of ``source`` (any number: None), the chain from
     ``source`` to it as :func:`least_chain` chooses it (``source`` itself: ``[source]``); with a
-    ``target``, the search stops once it is reached."""
+    ``target``, the search stops once it is reached. ``expand``: whether to walk on from a node,
+    given its chain (a node it refuses is still reached; by default every node is walked from)."""
     best: dict[N, tuple[float, int, tuple[int, ...]]] = {source: (0.0, 0, ())}
     parent: dict[N, N] = {}
     done: dict[N, list[N]] = {}
@@ -109,6 +110,8 @@ def least_chains(source: N, step: Callable[[N], Iterable[tuple[N, float]]], *, m
         if here == target or (max_hops is not None and hops >= max_hops):
             if here == target:
                 break
+            continue
+        if expand is not None and here != source and not expand(done[here]):
             continue
         for rank, (nxt, c) in enumerate(step(here)):
             if nxt in done:

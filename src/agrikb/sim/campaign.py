@@ -40,7 +40,7 @@ from ..decision import planning
 from ..decision.machine import QueryMachine, Run, Step
 from ..errors import AgrikbError, InputError, UnknownTermError
 from ..kb.namespace import AGK
-from ..kb.world import WorldModel
+from ..kb.world import ASSERTED, WorldModel
 from ..resources import data_dir
 from ..skills.effects import held_objects
 from ..skills.library import Skill, SkillKind, SkillLibrary
@@ -57,8 +57,9 @@ PREFIXES = ("@prefix agk:  <https://w3id.org/agrikb/ontology#> .\n"
             "@prefix rdfs:  <http://www.w3.org/2000/01/rdf-schema#> .\n"
             "@prefix xsd:   <http://www.w3.org/2001/XMLSchema#> .\n"
             "@prefix :      <https://w3id.org/agrikb/id/> .\n")
-RATES = ("visual_occlusion", "spatial_occlusion", "intertwined", "ripe")
+RATES = ("visual_occlusion", "spatial_occlusion", "intertwined", "ripe", "missing")
 DEFAULT_RATES = {"ripe": 1.0}  #: a rate the campaign file leaves out is 0, but for these
+NEVER_SEEN = "never seen"  #: why a truss the survey left out was not harvested: no scan found it
 RIPE = (0.85, 1.0)  #: the true ripeness of a ripe truss is drawn uniformly from this range
 UNRIPE = (0.3, 0.7)  #: and that of an unripe one from this
 
@@ -96,6 +97,10 @@ class Campaign:
     #: In planner mode, how many of the nearest trusses left (by belief) are planned for, the one
     #: with the cheapest plan harvested next; 1: the nearest.
     choose_among: int = 1
+    #: A scan misses an object in view with this probability (``[sensor] miss``), and reports this
+    #: many false detections on average (``[sensor] false``).
+    miss_rate: float = 0.0
+    false_rate: float = 0.0
 
 
 def _fail(path: Path, msg: str) -> InputError:
@@ -135,7 +140,7 @@ def load_campaign(path: str | Path) -> Campaign:
     rates_table = check_keys(path, "[rates]", top.get("rates", {}), set(RATES))
     rates = {k: _number(path, f"rates.{k}", rates_table.get(k, DEFAULT_RATES.get(k, 0.0)), high=1.0) for k in RATES}
     prior = check_keys(path, "[prior]", top.get("prior", {}), {"error"})
-    sensor = check_keys(path, "[sensor]", top.get("sensor", {}), {"noise", "tolerance"})
+    sensor = check_keys(path, "[sensor]", top.get("sensor", {}), {"noise", "tolerance", "miss", "false"})
     robot = check_keys(path, "[robot]", top.get("robot", {}), {"reach"})
     reach = _number(path, "robot.reach", robot["reach"], low=0.05, high=100.0) if "reach" in robot else None
     skills = top.get("skills", [])
@@ -177,7 +182,9 @@ def load_campaign(path: str | Path) -> Campaign:
                     _number(path, "sensor.tolerance", sensor.get("tolerance", 0.01), low=1e-6, high=1.0),
                     int(_number(path, "max_steps", top.get("max_steps", 80), low=1, whole=True)), plans,
                     skill_files, reach, int(_number(path, "choose_among", top.get("choose_among", 1), low=1,
-                                                    high=50, whole=True)))
+                                                    high=50, whole=True)),
+                    _number(path, "sensor.miss", sensor.get("miss", 0.0), high=1.0),
+                    _number(path, "sensor.false", sensor.get("false", 0.0), high=100.0))
 
 
 # ----------------------------------------------------------------- the row
@@ -185,21 +192,23 @@ def load_campaign(path: str | Path) -> Campaign:
 
 @dataclass(frozen=True)
 class Truss:
-    """One truss of the row, with the objects its plans and tasks name."""
+    """One truss of the row, with the objects its plans and tasks name (by the world model's
+    names; for one the world model made of a scan, its peduncle may not be known)."""
 
     name: str
     plant: int
-    peduncle: str
+    peduncle: str | None
     stem: str
     box: str
     ripe: bool = True  #: the truth (the survey knows neither): whether it is to be harvested,
     ripeness: float = 1.0  #: and its ripeness, drawn from :data:`RIPE` or :data:`UNRIPE`
+    surveyed: bool = True  #: whether the survey lists it (and its peduncle), or only a scan finds it
 
     @property
     def task(self) -> str:
         return f"harvest {self.name}"
 
-    def role(self, role: str) -> str:
+    def role(self, role: str) -> str | None:
         return {"truss": self.name, "peduncle": self.peduncle, "stem": self.stem, "box": self.box}[role]
 
 
@@ -214,6 +223,8 @@ class Row:
     disturbances: list[Disturbance]
     trusses: list[Truss]
     classes: dict[str, frozenset[URIRef]] = field(default_factory=dict)
+    #: Each plant's stem and box, by the plant's name.
+    plants: dict[str, tuple[str, str]] = field(default_factory=dict)
 
     def truth(self) -> dict[str, Any]:
         """The truth as plain data: positions, connections and disturbances (what the simulator
@@ -225,7 +236,8 @@ class Row:
                                   "p0": d.p0.round(6).tolist(), "u": d.u.round(6).tolist(),
                                   "v": d.v.round(6).tolist()} for d in self.disturbances],
                 "trusses": [{"name": t.name, "plant": t.plant, "peduncle": t.peduncle, "stem": t.stem, "box": t.box,
-                             "ripe": t.ripe, "ripeness": round(t.ripeness, 6)} for t in self.trusses]}
+                             "ripe": t.ripe, "ripeness": round(t.ripeness, 6), "surveyed": t.surveyed}
+                            for t in self.trusses]}
 
     def in_a_box(self, sim: Simulator, truss: str) -> bool:
         """Whether ``truss`` truly lies in a box (any box of the row: the task asks for a box), out of
@@ -238,7 +250,8 @@ class Row:
                                connections=self.connections, seed=self.campaign.seed, noise=self.campaign.noise,
                                tolerance=self.campaign.tolerance, classes=self.classes,
                                qualities={t.name: {AGK.ripeness: t.ripeness} for t in self.trusses},
-                               reach=self.campaign.reach)
+                               reach=self.campaign.reach, miss_rate=self.campaign.miss_rate,
+                               false_rate=self.campaign.false_rate)
 
 
 def _vec(v: np.ndarray) -> str:
@@ -258,11 +271,12 @@ def generate_row(campaign: Campaign) -> Row:
     """The row of ``campaign``, drawn from its seed: the same campaign gives the same row."""
     rng = np.random.default_rng(campaign.seed)
     ripening = np.random.default_rng([campaign.seed, 1])  # its own stream: the layout does not depend on it
+    surveying = np.random.default_rng([campaign.seed, 2])  # and which trusses the survey misses
     err = campaign.prior_error
     sigma = f' ; agk:sigma "{err:.6g}"^^xsd:double' if err > 0 else ""
 
-    def surveyed(v: np.ndarray) -> np.ndarray:
-        return v + (rng.normal(0.0, err, 3) if err > 0 else 0.0)
+    def surveyed(v: np.ndarray, errors: np.random.Generator = rng) -> np.ndarray:
+        return v + (errors.normal(0.0, err, 3) if err > 0 else 0.0)
 
     start = np.array(START)
     positions: dict[str, np.ndarray] = {"origin": np.zeros(3), "ground": np.zeros(3), "robot": start.copy()}
@@ -282,6 +296,8 @@ def generate_row(campaign: Campaign) -> Row:
     disturbances: list[Disturbance] = []
     trusses: list[Truss] = []
     kinds = {"leaves": (AGK.VisualOcclusion,), "stem": (AGK.SpatialOcclusion,), "intertwined": (AGK.StemObstruction,)}
+    plants: dict[str, tuple[str, str]] = {}
+    before = "origin"  # the survey walks the row: each stem from the one before it, the first from the origin
     for i in range(campaign.plants):
         p = f"p{i}"
         plant, stem, pot, box = f"plant-{p}", f"stem-{p}", f"pot-{p}", f"box-{p}"
@@ -289,15 +305,19 @@ def generate_row(campaign: Campaign) -> Row:
         positions[pot] = np.array([0.0, y, 0.0])
         positions[stem] = np.array([0.0, y, STEM_HEIGHT])
         positions[box] = np.array([BOX_X, y, 0.1])
+        plants[plant] = (stem, box)
         lines += [f':{plant} a agk:Plant ; agk:name "{plant}" ; agk:partOf :greenhouse .\n',
                   f':{stem} a agk:Stem ; agk:name "{stem}" ; agk:partOf :{plant} ; agk:connects :{pot} .\n',
                   f':{pot} a agk:Pot ; agk:name "{pot}" ; agk:connects :ground .\n',
                   f':{box} a agk:Box ; agk:name "{box}" ; agk:connects :ground .\n',
-                  f":origin--{stem} a agk:TopographicRelation ; agk:source :origin ; agk:target :{stem} ; "
-                  f"{_vec(surveyed(positions[stem]))}{sigma} .\n",
+                  f":{before}--{stem} a agk:TopographicRelation ; agk:source :{before} ; agk:target :{stem} ; "
+                  f"{_vec(surveyed(positions[stem] - positions[before]))}{sigma} .\n",
                   f":robot--{box} a agk:TopographicRelation ; agk:source :robot ; agk:target :{box} ; "
-                  f"{_vec(surveyed(positions[box] - start))}{sigma} .\n"]
+                  f"{_vec(surveyed(positions[box] - start))}{sigma} .\n",
+                  f":{stem}--{box} a agk:TopographicRelation ; agk:source :{stem} ; agk:target :{box} ; "
+                  f"{_vec(surveyed(positions[box] - positions[stem], surveying))}{sigma} .\n"]
         connections += [(stem, pot), (pot, "ground"), (box, "ground")]
+        before = stem
         n = int(rng.integers(campaign.trusses[0], campaign.trusses[1] + 1))
         lowest = math.inf
         for k in range(n):
@@ -307,17 +327,19 @@ def generate_row(campaign: Campaign) -> Row:
             positions[ped] = positions[stem] + hop
             positions[truss] = positions[ped] + hang
             lowest = min(lowest, float(hop[2]))
-            lines += [f':{ped} a agk:Peduncle ; agk:name "{ped}" ; agk:attachedTo :{stem} ; agk:partOf :{plant} .\n',
+            listed = not surveying.random() < campaign.rates["missing"]
+            stated = [f':{ped} a agk:Peduncle ; agk:name "{ped}" ; agk:attachedTo :{stem} ; agk:partOf :{plant} .\n',
                       f':{truss} a agk:Truss ; agk:name "{truss}" ; agk:attachedTo :{ped} ; agk:partOf :{plant} .\n',
                       f":{stem}--{ped} a agk:TopographicRelation ; agk:source :{stem} ; agk:target :{ped} ; "
                       f"{_vec(surveyed(hop))}{sigma} .\n",
                       f":{ped}--{truss} a agk:TopographicRelation ; agk:source :{ped} ; agk:target :{truss} ; "
-                      f"{_vec(surveyed(hang))}{sigma} .\n"]
+                      f"{_vec(surveyed(hang))}{sigma} .\n"]  # drawn either way: the survey's error stays put
             connections += [(stem, ped), (ped, truss)]
             span = RIPE if ripening.random() < campaign.rates["ripe"] else UNRIPE
-            t = Truss(truss, i, ped, stem, box, span is RIPE, float(ripening.uniform(*span)))
+            t = Truss(truss, i, ped, stem, box, span is RIPE, float(ripening.uniform(*span)), listed)
             trusses.append(t)
-            lines.append(_task(t, campaign))
+            if listed:
+                lines += [*stated, _task(t, campaign)]
             for what in ("leaves", "stem"):
                 if rng.random() < campaign.rates["visual_occlusion" if what == "leaves" else "spatial_occlusion"]:
                     words = "leaves in front of" if what == "leaves" else "another plant's stem in front of"
@@ -327,7 +349,7 @@ def generate_row(campaign: Campaign) -> Row:
             disturbances.append(Disturbance(f"a plant intertwined with {stem}", frozenset(kinds["intertwined"]),
                                             np.array([-0.06, y - 0.06, z]), np.array([0.12, 0.0, 0.0]),
                                             np.array([0.0, 0.12, 0.0])))
-    return Row(campaign, "".join(lines), positions, connections, disturbances, trusses)
+    return Row(campaign, "".join(lines), positions, connections, disturbances, trusses, plants=plants)
 
 
 def _task(t: Truss, campaign: Campaign) -> str:
@@ -337,7 +359,9 @@ def _task(t: Truss, campaign: Campaign) -> str:
            f"    agk:initialState task:HarvestInitial ; agk:desiredState task:HarvestDesired ;\n"
            f"    agk:invariant [ a agk:TaskCondition ; agk:conditionShape task:StaysOnGround ; "
            f"agk:conditionFocus :{t.box} ]"]
-    for n, (label, steps) in enumerate(campaign.plans.items()):
+    complete = [(label, steps) for label, steps in campaign.plans.items()
+                if all(t.role(r) is not None for _, r in steps)]  # a plan over what is known of it
+    for n, (label, steps) in enumerate(complete):
         plan = f":plan-{t.name}-{n}"
         if n == 0:
             out.append(f" ;\n    agk:initialPlan {plan}")
@@ -361,6 +385,10 @@ class TrussOutcome:
     steps: int
     finished_s: float  #: the campaign's simulated time when it was done with
     ripe: bool = True  #: whether it was truly ripe: an unripe truss is to be left, not harvested
+    #: Whether the task was for a truss of its own: False for one the world model made of a false
+    #: detection, or of a truss it knew by another name (the time spent counts, the outcome not).
+    own: bool = True
+    surveyed: bool = True  #: whether the survey listed it (False: found by a scan, or never)
 
 
 @dataclass
@@ -373,22 +401,29 @@ class PolicyResult:
     wrong_object_actions: int
     duplicates: int
     triples_end: int | None
+    #: Trusses the world model made of false detections (it holds them, none is there).
+    phantoms: int = 0
 
     @property
     def harvested(self) -> int:
         """Ripe trusses put in a box."""
-        return sum(1 for o in self.outcomes if o.harvested and o.ripe)
+        return sum(1 for o in self.outcomes if o.own and o.harvested and o.ripe)
 
     @property
     def unripe_harvested(self) -> int:
         """Unripe trusses put in a box: a harvest that should not have been."""
-        return sum(1 for o in self.outcomes if o.harvested and not o.ripe)
+        return sum(1 for o in self.outcomes if o.own and o.harvested and not o.ripe)
+
+    @property
+    def discovered(self) -> int:
+        """Trusses the survey left out that a task was given for (a scan found them)."""
+        return sum(1 for o in self.outcomes if o.own and not o.surveyed and o.reason != NEVER_SEEN)
 
     def given_up(self) -> dict[str, int]:
         """The ripe trusses not harvested, by the reason they were given up."""
         out: dict[str, int] = {}
         for o in self.outcomes:
-            if o.ripe and not o.harvested:
+            if o.own and o.ripe and not o.harvested:
                 key = o.reason or "unknown"
                 out[key] = out.get(key, 0) + 1
         return dict(sorted(out.items()))
@@ -398,8 +433,9 @@ class PolicyResult:
         sim = sum(o.sim_s for o in self.outcomes)
         steps = sorted(self.step_ms)
         return {"ripe": ripe, "harvestable": harvestable, "harvested": self.harvested, "given_up": self.given_up(),
-                "unripe_harvested": self.unripe_harvested,
+                "unripe_harvested": self.unripe_harvested, "discovered": self.discovered,
                 "wrong_object_actions": self.wrong_object_actions, "duplicates": self.duplicates,
+                "phantoms": self.phantoms,
                 "sim_s_per_truss": round(sim / self.harvested, 3) if self.harvested else None,
                 "step_ms_median": round(statistics.median(steps), 3) if steps else None,
                 "step_ms_p95": round(percentile(steps, 0.95), 3) if steps else None,
@@ -430,7 +466,7 @@ class CampaignResult:
         ripe = sum(1 for t in self.row.trusses if t.ripe)
         harvestable = self.harvestable
         return {"campaign": self.campaign.name, "seed": self.campaign.seed, "trusses": len(self.row.trusses),
-                "policies": {str(p): r.to_json(ripe, harvestable if harvestable is not None else ripe)
+                "unsurveyed": sum(1 for t in self.row.trusses if not t.surveyed), "policies": {str(p): r.to_json(ripe, harvestable if harvestable is not None else ripe)
                              for p, r in self.results.items()}}
 
 
@@ -497,7 +533,7 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
     sim = row.simulator()
     step_ms: list[float] = []
     outcomes: list[TrussOutcome] = []
-    todo = list(row.trusses if trusses is None else trusses)
+    todo = [u for u in (row.trusses if trusses is None else trusses) if u.surveyed]
     domain = planning.Domain(library) if policy == Policy.PLANNER else None
     layout = [n for n in row.positions if world.has_object(n)]  # the row, not what lies beside it
 
@@ -505,10 +541,42 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
         return QueryMachine(world, library, sim, t.task, max_steps=row.campaign.max_steps,
                             planner=policy == Policy.PLANNER, alternatives=policy != Policy.FIXED, domain=domain)
 
+    truth = {u.name: u for u in row.trusses}
+    judged: set[str] = set()  # the true trusses an outcome of their own was given for
+    tasked = {u.name for u in row.trusses if u.surveyed}
+
+    def judge(u: Truss, run: Run | None, spent: float) -> TrussOutcome:
+        """The outcome of the task for ``u``, in truth: what it truly was, whether it is in a box."""
+        true = truth.get(sim.true_name(u.name))
+        own = true is not None and true.name not in judged
+        if true is None or not own:
+            return TrussOutcome(u.name, False, "not a truss of its own", spent, len(run.steps) if run else 0,
+                                clock.elapsed, False, own=False, surveyed=False)
+        judged.add(true.name)
+        if run is None:
+            return TrussOutcome(true.name, False, "gripper full", spent, 0, clock.elapsed, true.ripe,
+                                surveyed=true.surveyed)
+        harvested = row.in_a_box(sim, true.name)
+        return TrussOutcome(true.name, harvested, None if harvested else _reason(run), spent, len(run.steps),
+                            clock.elapsed, true.ripe, surveyed=true.surveyed)
+
+    def discover() -> list[Truss]:
+        """Tasks for the trusses the world model holds and has none for: what scans found."""
+        found = discovered_trusses(world, row, tasked)
+        if found:
+            tasked.update(u.name for u in found)
+            layout.extend(u.name for u in found)
+            try:
+                world.load(f"{row.campaign.name}: tasks for what scans found",
+                           data=PREFIXES + "".join(_task(u, row.campaign) for u in found))
+            except AgrikbError as e:
+                raise type(e)(f"{row.campaign.path}: the tasks for what scans found: {e}") from None
+        return found
+
     while todo:
         full = held_objects(world, "robot")
         if full:  # a truss given up in the gripper: no other can be grasped, and nothing is retried forever
-            outcomes += [TrussOutcome(u.name, False, "gripper full", 0.0, 0, clock.elapsed, u.ripe) for u in todo]
+            outcomes += [judge(u, None, 0.0) for u in todo]
             if progress is not None:
                 for u in todo:
                     progress(u.name)
@@ -529,14 +597,17 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
 
         machine.observers.append(seen)
         run = machine.run()
-        harvested = row.in_a_box(sim, t.name)
-        outcomes.append(TrussOutcome(t.name, harvested, None if harvested else _reason(run), clock.elapsed - began,
-                                     len(run.steps), clock.elapsed, t.ripe))
+        outcomes.append(judge(t, run, clock.elapsed - began))
         if progress is not None:
             progress(t.name)
+        todo += discover()
+    for u in row.trusses if trusses is None else ():  # what the survey left out and no scan found
+        if not u.surveyed and u.name not in judged:
+            outcomes.append(TrussOutcome(u.name, False, NEVER_SEEN, 0.0, 0, clock.elapsed, u.ripe, surveyed=False))
     triples = world.statements()
+    duplicates, phantoms = _doubles(world, sim, row)
     return PolicyResult(policy, outcomes, step_ms, _wrong_object(sim, {t.name for t in row.trusses}),
-                        _duplicates(world, row), triples)
+                        duplicates, triples, phantoms)
 
 
 def choose_next(world: WorldModel, todo: Sequence[Truss], machine_for: Callable[[Truss], QueryMachine],
@@ -572,11 +643,39 @@ def _reason(run: Run) -> str:
     return "believed harvested" if run.outcome == "success" else "unknown"
 
 
-def _duplicates(world: WorldModel, row: Row) -> int:
-    """Trusses the world model holds that stand for no true truss of their own (created, not
-    surveyed: the truth knows them by another name)."""
+def discovered_trusses(world: WorldModel, row: Row, tasked: Iterable[str]) -> list[Truss]:
+    """The trusses the world model holds that are not in ``tasked`` (made of scans), by name, each
+    with what its plans name: the peduncle it is believed attached to, its plant's stem and box.
+    A truss of no plant of the row is left out (there is no box for it)."""
+    asserted, known = world.graph(ASSERTED), set(tasked)
+    out = []
+    for r in world.select("plan_instances", {"class": AGK.Truss}):
+        name = world.name(r.a)
+        if name in known:
+            continue
+        plant = next((world.name(w) for w in sorted(asserted.objects(r.a, AGK.partOf)) if world.name(w) in row.plants),
+                     None)
+        if plant is None:
+            continue
+        peduncle = next((world.name(o) for o in sorted(asserted.objects(r.a, AGK.attachedTo))), None)
+        stem, box = row.plants[plant]
+        out.append(Truss(name, list(row.plants).index(plant), peduncle, stem, box, surveyed=False))
+    return sorted(out, key=lambda u: u.name)
+
+
+def _doubles(world: WorldModel, sim: Simulator, row: Row) -> tuple[int, int]:
+    """The trusses the world model holds twice (a second object for a truss it knew: the truth
+    knows them by one name) and those it made of false detections (nothing truly there)."""
     true = {t.name for t in row.trusses}
-    return sum(1 for r in world.select("plan_instances", {"class": AGK.Truss}) if world.name(r.a) not in true)
+    stands: dict[str, int] = {}
+    phantoms = 0
+    for r in world.select("plan_instances", {"class": AGK.Truss}):
+        it = sim.true_name(world.name(r.a))
+        if it in true:
+            stands[it] = stands.get(it, 0) + 1
+        else:
+            phantoms += 1
+    return sum(n - 1 for n in stands.values()), phantoms
 
 
 def oracle_sequence(sim: Simulator, library: SkillLibrary, t: Truss, max_states: int = 5000
@@ -665,6 +764,11 @@ def prepare_row(campaign: Campaign) -> tuple[Row, SkillLibrary]:
     row = generate_row(campaign)
     library = SkillLibrary.load(campaign.skills)
     probe = _world(row, library, CampaignClock())
+    for t in row.trusses:  # what the survey left out is still a truss on a peduncle, to the camera
+        if not t.surveyed:
+            probe.add_object(t.name, AGK.Truss)
+            if t.peduncle is not None:
+                probe.add_object(t.peduncle, AGK.Peduncle)
     row.classes = {n: frozenset(probe.classes_of(n)) for n in row.positions if probe.has_object(n)}
     probe.close()
     return row, library

@@ -127,6 +127,11 @@ class Simulator:
     #: Each scan: the true names of what it reported, in order (None: a false detection). Only the
     #: simulator knows them; the world model never sees this.
     scans: list[list[str | None]] = field(default_factory=list, init=False)
+    #: The world model's names for objects it made of a scan's sightings (see
+    #: :meth:`name_sightings`): what each truly is, None for a false detection.
+    aliases: dict[str, str | None] = field(default_factory=dict, init=False)
+    #: Sightings the world model took to be another object it knows: (its name, the true one).
+    mistaken: list[tuple[str, str | None]] = field(default_factory=list, init=False)
     moves: list[Move] = field(default_factory=list, init=False)  # every act(), in order
     start: np.ndarray = field(init=False, repr=False)  # where the robot stood before any move
 
@@ -159,7 +164,32 @@ class Simulator:
         twin = dataclasses.replace(self, positions=dict(self.positions), held=set(self.held),
                                    connections=set(self.connections))
         twin.start = self.positions[self.robot].copy()
+        twin.aliases = dict(self.aliases)
         return twin
+
+    def name_sightings(self, names: Sequence[str | None]) -> None:
+        """Learn the world model's names for the last scan's sightings (in the order reported): a
+        name the simulator does not know stands, from now on, for what was truly seen (the first
+        sighting it was made of); a known name given to something else is kept in
+        :attr:`mistaken`."""
+        if not self.scans:
+            raise IntegrityError("no scan was run: there are no sightings to name")
+        seen = self.scans[-1]
+        if len(names) != len(seen):
+            raise IntegrityError(f"the last scan reported {len(seen)} sightings, not {len(names)}")
+        for name, true in zip(names, seen, strict=True):
+            if name is None:
+                continue
+            if name in self.positions:
+                if name != true:
+                    self.mistaken.append((name, true))
+            else:
+                self.aliases.setdefault(name, true)
+
+    def true_name(self, name: str) -> str:
+        """What ``name`` truly is: itself, or what the world model made it of (a false detection
+        keeps its name, and nothing is there)."""
+        return self.aliases.get(name) or name
 
     def route(self) -> list[np.ndarray]:
         """The robot's true positions: where it started, then after each successful move."""
@@ -182,7 +212,8 @@ class Simulator:
                    qualities={k: dict(v) for k, v in (qualities or {}).items()}, reach=reach)
 
     def where(self, name: str) -> np.ndarray:
-        """The true position of an object."""
+        """The true position of an object (by a name the world model gave it too)."""
+        name = self.true_name(name)
         if name not in self.positions:
             raise UnknownTermError(f"the simulator has no true position for {name!r}")
         return self.positions[name]
@@ -213,7 +244,11 @@ class Simulator:
         """Run a detection skill on ``target``: the true robot-target vector, unless blocked.
 
         A skill that obtains an anchor-target connection (shake) also reports the true connection
-        between the object the robot is at and the target."""
+        between the object the robot is at and the target. A target that stands for a false
+        detection is not found."""
+        target = self.true_name(target)
+        if target not in self.positions:
+            return Outcome(False, f"{skill.name}: nothing is where {target} was seen")
         robot, goal = self.where(self.robot), self.where(target)
         blocker = self._blocker(skill, robot, goal)
         if blocker is not None:
@@ -289,6 +324,7 @@ class Simulator:
         motion is blocked, then bring about the other effects the skill obtains (hold, detach,
         place), each only if the true state allows it."""
         d = as_vector(displacement, f"displacement of {skill.name} to {target}")
+        target = self.true_name(target)
         start = self.where(self.robot)
         blocker = self._blocker(skill, start, start + d)
         length = float(np.linalg.norm(d))

@@ -23,7 +23,7 @@ from rdflib.term import Node
 
 from ..errors import InputError, IntegrityError, UnknownTermError
 from ..kb import integrity, validation
-from ..kb.association import ScanSettings
+from ..kb.association import Attachment, ScanSettings
 from ..kb.integrity import integrity_shapes
 from ..kb.loading.files import parse, read
 from ..kb.namespace import AGK, GRAPH
@@ -304,9 +304,19 @@ class SkillLibrary:
             raise IntegrityError(f"{where}: a scan needs agk:fieldOfView [ agk:range ... ; agk:halfAngle ... ]")
         try:
             view = FieldOfView(number(fov, AGK.range), number(fov, AGK.halfAngle))
-            settings = ScanSettings(tuple(sorted(iris(g.objects(iri, AGK.scans), f"{where}: agk:scans"))),
-                                    whole(AGK.searchDepth, 2), whole(AGK.maxHypotheses, 3),
-                                    number(iri, AGK.ambiguityMargin, 4.0))
+            depth = whole(AGK.searchDepth, 0) if g.value(iri, AGK.searchDepth) is not None else None
+            scanned = tuple(sorted(iris(g.objects(iri, AGK.scans), f"{where}: agk:scans")))
+            rules = []
+            for node in sorted(g.objects(iri, AGK.infersAttachment)):
+                part, organ = g.value(node, AGK.partClass), g.value(node, AGK.organClass)
+                for prop, cls in ((AGK.partClass, part), (AGK.organClass, organ)):
+                    if not isinstance(cls, URIRef) or cls not in scanned:
+                        raise IntegrityError(f"agk:infersAttachment: {prop.n3(g.namespace_manager)} must be a "
+                                             f"class the skill scans (agk:scans), got {cls!r}")
+                assert isinstance(part, URIRef) and isinstance(organ, URIRef)
+                rules.append(Attachment(part, organ, number(node, AGK.within)))
+            settings = ScanSettings(scanned, depth, whole(AGK.maxHypotheses, 3),
+                                    number(iri, AGK.ambiguityMargin, 4.0), view.range, tuple(rules))
         except IntegrityError as e:
             raise IntegrityError(f"{where}: {e}") if not str(e).startswith(where) else e from None
         return settings, view

@@ -40,7 +40,7 @@ from ..kb.world import ASSERTED, Fusion, Observation, WorldModel
 from ..skills import effects
 from ..skills.library import Skill, SkillKind, SkillLibrary
 from . import planning
-from .executor import Executor, LearnsNames
+from .executor import Executor, LearnsNames, ScanOutcome
 
 
 class Query(StrEnum):
@@ -466,10 +466,10 @@ class QueryMachine:
         skill, obj, target = self._detection, self.interest, self.action.target
         assert skill is not None
         self.tried.add((skill.name, obj))
-        if skill.scan is not None:
-            return self._scan(skill, obj, target)
         if skill.measures:
             return self._measure(skill, obj)
+        if skill.scan is not None:
+            return self._scan(skill, obj, target)
         outcome = self.executor.detect(skill, obj)
         with self.world.transaction():
             execution, facts = self._executed(skill, obj, outcome.success)
@@ -503,7 +503,8 @@ class QueryMachine:
         return execution, [self._remember_failure(skill, obj, execution)] if self.planner and not success else []
 
     def _measure(self, skill: Skill, obj: str) -> Query:
-        """C for a detection that measures qualities: write each value with its provenance."""
+        """C for a detection that measures qualities: write each value with its provenance. One
+        that scans as well (the same image) takes its detections in too, as a scan does."""
         outcome = self.executor.detect(skill, obj)
         with self.world.transaction():
             execution, facts = self._executed(skill, obj, outcome.success)
@@ -515,10 +516,32 @@ class QueryMachine:
             values = [self.world.record_quality(obj, prop, value, Measured(execution), sigma=sigma.get(prop))
                       for prop, value in outcome.qualities]
             said = ", ".join(f"{name_from_iri(p)} {v:.3g}" for p, v in outcome.qualities)
+            text = f"write the measured {said} of {obj} (measured)"
+            scan_json = None
+            belief = association.robot_belief(self.world, self.robot, obj) if skill.scan is not None else None
+            if belief is not None:
+                image = self.executor.scan(skill, obj, belief[0])
+                if image.success:
+                    report, scan_json = self._absorb(skill, obj, image, execution)
+                    text += f"; in the same image: {report.summary()}"
             self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, facts=values,
                          measured={name_from_iri(p): round(float(v), 9) for p, v in outcome.qualities},
-                         text=f"write the measured {said} of {obj} (measured)")
+                         text=text, scan=scan_json)
         return Query.A
+
+    def _absorb(self, skill: Skill, obj: str, outcome: ScanOutcome,
+                execution: URIRef) -> tuple[association.ScanReport, dict[str, Any]]:
+        """Take a scan's sightings into the world model (in the caller's transaction) and tell the
+        executor, if it keeps track, what each was taken to be; the report and its JSON."""
+        assert skill.scan is not None
+        report = association.absorb_scan(
+            self.world, self.robot, obj, [association.Detection(s.cls, s.vector, s.covariance)
+                                          for s in outcome.sightings], execution, skill.scan)
+        if isinstance(self.executor, LearnsNames):
+            self.executor.name_sightings([d.name for d in report.detections])
+        return report, {"detections": len(report.detections), "created": list(report.created),
+                        "ambiguous": sum(1 for d in report.detections if d.kind == association.Kind.AMBIGUOUS),
+                        "resolved": [name for _, name in report.resolved]}
 
     def _derive_known(self, obj: str) -> Query:
         """C without a detection: the robot locates ``obj`` already, and ``obj`` is related to what
@@ -564,16 +587,9 @@ class QueryMachine:
                 self._record(Query.C, Conclusion.FAILED, skill=skill.name, object=obj, relation=(self.robot, obj),
                              reasons=[outcome.reason], text=f"scan around {obj}: {outcome.reason}")
                 return Query.D
-            report = association.absorb_scan(
-                self.world, self.robot, obj, [association.Detection(s.cls, s.vector, s.covariance)
-                                              for s in outcome.sightings], execution, skill.scan)
-            if isinstance(self.executor, LearnsNames):
-                self.executor.name_sightings([d.name for d in report.detections])
+            report, scan_json = self._absorb(skill, obj, outcome, execution)
             found = report.of(obj)
             text = f"scan around {obj}: {report.summary()}"
-            scan_json = {"detections": len(report.detections), "created": list(report.created),
-                         "ambiguous": sum(1 for d in report.detections if d.kind == association.Kind.AMBIGUOUS),
-                         "resolved": [name for _, name in report.resolved]}
             facts = [d.observation.relation.value for d in report.detections
                      if d.observation is not None and d.observation.relation.value is not None]
             if found is None or found.observation is None:

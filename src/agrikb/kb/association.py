@@ -199,10 +199,13 @@ class ScanSettings:
     #: How much dearer (squared Mahalanobis distance) the best assignment without a pairing must be
     #: for the pairing to count as decided (``agk:ambiguityMargin``).
     margin: float = 4.0
-    #: How far the scan sees (the field of view's range, metres; None: unbounded): the walk for
-    #: candidates goes on only from objects the robot may see, within the fusion gate.
+    #: How far the scan sees (the field of view's range, metres; None: unbounded): only objects
+    #: the robot may see, within the fusion gate, are candidates.
     reach: float | None = None
     attachments: tuple[Attachment, ...] = ()
+    #: How far from the robot (metres) the walk for candidates goes on from an object, seen or not
+    #: (``agk:searchRadius``: past a stem below the trusses in view, say); None: the range.
+    radius: float | None = None
 
     def __post_init__(self) -> None:
         if not self.classes:
@@ -211,6 +214,8 @@ class ScanSettings:
             raise IntegrityError(f"agk:searchDepth must be 0 or more, got {self.depth}")
         if self.reach is not None and not (math.isfinite(self.reach) and self.reach > 0):
             raise IntegrityError(f"a scan's range must be a finite number of metres more than 0, got {self.reach!r}")
+        if self.radius is not None and not (math.isfinite(self.radius) and self.radius > 0):
+            raise IntegrityError(f"agk:searchRadius must be a finite number of metres more than 0, got {self.radius!r}")
         if self.max_hypotheses < 1:
             raise IntegrityError(f"agk:maxHypotheses must be 1 or more, got {self.max_hypotheses}")
         if not (math.isfinite(self.margin) and self.margin >= 0):
@@ -274,12 +279,13 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
     """The objects within ``settings.depth`` topographic hops of ``target`` (the robot not walked
     through), of a class the scan reports, each with the robot-object prediction: ``base`` (the
     robot-target belief) plus the least uncertain chain from the target, or the robot's own
-    relation with it where that is surer. With ``settings.reach``, the walk goes on only from an
-    object the robot may see (predicted within the range, widened by ``gate``, a squared
-    Mahalanobis distance, times the prediction's sigma), and only such objects are candidates.
-    Sorted by name."""
+    relation with it where that is surer. With ``settings.reach``, only objects the robot may see
+    are candidates (predicted within the range, widened by ``gate``, a squared Mahalanobis
+    distance, times the prediction's sigma), and the walk goes on only from objects predicted
+    within ``settings.radius`` (so widened; by default the range). Sorted by name."""
     seen: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
     reach, widen = settings.reach, math.sqrt(max(gate, 0.0))
+    radius = settings.radius if settings.radius is not None else reach
 
     def predicted(chain: list[str]) -> tuple[np.ndarray, np.ndarray]:
         vec, cov = base[0].copy(), base[1].copy()
@@ -288,11 +294,11 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
             vec, cov = vec + v, cov + c
         return vec, cov
 
-    def visible(chain: list[str]) -> bool:
-        if reach is None:
+    def within(chain: list[str], bound: float | None) -> bool:
+        if bound is None:
             return True
         vec, cov = predicted(chain)
-        return float(np.linalg.norm(vec)) <= reach + widen * uncertainty.sigma_of(cov)
+        return float(np.linalg.norm(vec)) <= bound + widen * uncertainty.sigma_of(cov)
 
     def step(here: str) -> list[tuple[str, float]]:
         out = []
@@ -304,12 +310,13 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
             out.append((n, uncertainty.uncertainty(rel.covariance)))
         return out
 
-    chains = least_chains(target, step, max_hops=settings.depth, expand=visible if reach is not None else None)
+    chains = least_chains(target, step, max_hops=settings.depth,
+                          expand=(lambda c: within(c, radius)) if radius is not None else None)
     wanted = set(settings.classes)
     out = []
     for name, chain in sorted(chains.items()):
         classes = frozenset(world.classes_of(name))
-        if not classes & wanted or (name != target and not visible(chain)):
+        if not classes & wanted or (name != target and not within(chain, reach)):
             continue
         vec, cov = predicted(chain)
         me, it = world.iri(robot), world.iri(name)

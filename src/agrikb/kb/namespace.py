@@ -169,6 +169,7 @@ class AGK(DefinedNamespace):
     ripeness: URIRef
     scans: URIRef
     searchDepth: URIRef
+    searchRadius: URIRef
     sigma: URIRef
     sigmaConstant: URIRef
     sigmaPerMetre: URIRef

@@ -328,10 +328,10 @@ def generate_row(campaign: Campaign) -> Row:
             positions[truss] = positions[ped] + hang
             lowest = min(lowest, float(hop[2]))
             listed = not surveying.random() < campaign.rates["missing"]
-            stated = [f':{ped} a agk:Peduncle ; agk:name "{ped}" ; agk:attachedTo :{stem} ; agk:partOf :{plant} .\n',
-                      f':{truss} a agk:Truss ; agk:name "{truss}" ; agk:attachedTo :{ped} ; agk:partOf :{plant} .\n',
+            lines += [f':{ped} a agk:Peduncle ; agk:name "{ped}" ; agk:attachedTo :{stem} ; agk:partOf :{plant} .\n',
                       f":{stem}--{ped} a agk:TopographicRelation ; agk:source :{stem} ; agk:target :{ped} ; "
-                      f"{_vec(surveyed(hop))}{sigma} .\n",
+                      f"{_vec(surveyed(hop))}{sigma} .\n"]
+            stated = [f':{truss} a agk:Truss ; agk:name "{truss}" ; agk:attachedTo :{ped} ; agk:partOf :{plant} .\n',
                       f":{ped}--{truss} a agk:TopographicRelation ; agk:source :{ped} ; agk:target :{truss} ; "
                       f"{_vec(surveyed(hang))}{sigma} .\n"]  # drawn either way: the survey's error stays put
             connections += [(stem, ped), (ped, truss)]
@@ -734,7 +734,7 @@ def run_oracle(row: Row, library: SkillLibrary, progress: Callable[[str], None] 
         t = min(todo, key=lambda u: float(np.linalg.norm(sim.where(u.name) - here)))
         todo.remove(t)
         if not t.ripe:  # the oracle knows: it leaves the truss
-            outcomes.append(TrussOutcome(t.name, False, "unripe", 0.0, 0, elapsed, False))
+            outcomes.append(TrussOutcome(t.name, False, "unripe", 0.0, 0, elapsed, False, surveyed=t.surveyed))
             if progress is not None:
                 progress(t.name)
             continue
@@ -753,7 +753,7 @@ def run_oracle(row: Row, library: SkillLibrary, progress: Callable[[str], None] 
         elapsed += spent
         harvested = found is not None
         outcomes.append(TrussOutcome(t.name, harvested, None if harvested else "unreachable in truth", spent,
-                                     len(found[0]) if found else 0, elapsed))
+                                     len(found[0]) if found else 0, elapsed, surveyed=t.surveyed))
         if progress is not None:
             progress(t.name)
     return PolicyResult(Policy.ORACLE, outcomes, step_ms, _wrong_object(sim, {t.name for t in row.trusses}), 0, None)
@@ -764,11 +764,9 @@ def prepare_row(campaign: Campaign) -> tuple[Row, SkillLibrary]:
     row = generate_row(campaign)
     library = SkillLibrary.load(campaign.skills)
     probe = _world(row, library, CampaignClock())
-    for t in row.trusses:  # what the survey left out is still a truss on a peduncle, to the camera
+    for t in row.trusses:  # what the survey left out is still a truss, to the camera
         if not t.surveyed:
             probe.add_object(t.name, AGK.Truss)
-            if t.peduncle is not None:
-                probe.add_object(t.peduncle, AGK.Peduncle)
     row.classes = {n: frozenset(probe.classes_of(n)) for n in row.positions if probe.has_object(n)}
     probe.close()
     return row, library

@@ -220,9 +220,9 @@ class SkillLibrary:
                                  f"obtains agk:MeasuresQuality")
         if measuring and not out:
             raise IntegrityError(f"skill {name}: it obtains agk:MeasuresQuality but measures nothing (agk:measures)")
-        if out and ((iri, AGK.obtains, AGK.RobotTargetRelation) in g or (iri, AGK.obtains, AGK.DiscoversObjects) in g):
-            raise IntegrityError(f"skill {name}: a skill that measures a quality does only that; locating the "
-                                 f"target or scanning is another skill's")
+        if out and (iri, AGK.obtains, AGK.RobotTargetRelation) in g:
+            raise IntegrityError(f"skill {name}: a skill that measures a quality does not locate its target; "
+                                 f"that is another skill's (it may scan as well: agk:DiscoversObjects)")
         return tuple(sorted(out, key=lambda m: str(m.quality)))
 
     def condition_properties(self, shape: URIRef) -> dict[URIRef, tuple[URIRef, ...]]:
@@ -315,8 +315,9 @@ class SkillLibrary:
                                              f"class the skill scans (agk:scans), got {cls!r}")
                 assert isinstance(part, URIRef) and isinstance(organ, URIRef)
                 rules.append(Attachment(part, organ, number(node, AGK.within)))
+            radius = number(iri, AGK.searchRadius) if g.value(iri, AGK.searchRadius) is not None else None
             settings = ScanSettings(scanned, depth, whole(AGK.maxHypotheses, 3),
-                                    number(iri, AGK.ambiguityMargin, 4.0), view.range, tuple(rules))
+                                    number(iri, AGK.ambiguityMargin, 4.0), view.range, tuple(rules), radius)
         except IntegrityError as e:
             raise IntegrityError(f"{where}: {e}") if not str(e).startswith(where) else e from None
         return settings, view

@@ -172,6 +172,13 @@ def test_a_scan_misses_and_invents_at_the_rates_the_scenario_gives(tmp_path: Pat
     ('agk:range "6.0"^^xsd:double', 'agk:range "-1"^^xsd:double', "agk:range must be a finite number"),
     ("agk:maxHypotheses 3 ;", "agk:maxHypotheses 0 ;", "agk:maxHypotheses must be 1 or more"),
     ("agk:searchDepth 2 ;", "agk:searchDepth 1.5 ;", "agk:searchDepth must be a whole number"),
+    ("agk:searchDepth 2 ;", "agk:searchRadius -1 ;", "agk:searchRadius must be a finite number of metres more than 0"),
+    ("agk:searchDepth 2 ;", "agk:infersAttachment [ agk:partClass agk:Stem ; agk:organClass agk:Peduncle ; "
+     "agk:within 0.2 ] ;", "agk:partClass must be a class the skill scans"),
+    ("agk:searchDepth 2 ;", "agk:infersAttachment [ agk:partClass agk:Truss ; agk:within 0.2 ] ;",
+     "agk:organClass must be a class the skill scans"),
+    ("agk:searchDepth 2 ;", "agk:infersAttachment [ agk:partClass agk:Truss ; agk:organClass agk:Peduncle ; "
+     "agk:within 0 ] ;", "agk:within must be a finite number of metres more than 0"),
 ])
 def test_a_scan_skill_that_makes_no_sense_is_refused_naming_the_term(tmp_path: Path, old: str, new: str,
                                                                        words: str) -> None:
@@ -207,3 +214,94 @@ def test_the_field_of_view_is_honoured() -> None:
     out = sim.scan(scan, "ahead", [1.0, 0, 0])
     assert out.success and len(out.sightings) == 1 and sim.scans == [["ahead"]]
     assert np.allclose(out.sightings[0].vector, [2, 0, 0]) and out.sightings[0].cls == AGK.Truss
+
+
+ROW = """@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix xsd: <http://www.w3.org/2001/XMLSchema#> .
+@prefix : <https://w3id.org/agrikb/id/> .
+:origin a agk:Origin ; agk:name "origin" .
+:robot a agk:Robot ; agk:name "robot" .
+:origin--robot a agk:TopographicRelation ; agk:source :origin ; agk:target :robot ; agk:x 0.3 ; agk:y 0.0 ; agk:z 1.7 ;
+    agk:sigma "0.002"^^xsd:double .
+"""
+
+
+def _row(plants: dict[str, float]) -> str:
+    """Plants along y (a stem at 0.2 m, one peduncle 1.5 m above it, its truss hanging from it), the
+    survey walking the row from the origin: each stem from the one before."""
+    out, before, y0 = [ROW], "origin", 0.0
+    for p, y in plants.items():
+        out.append(f':plant-{p} a agk:Plant ; agk:name "plant-{p}" .\n'
+                   f':stem-{p} a agk:Stem ; agk:name "stem-{p}" ; agk:partOf :plant-{p} .\n'
+                   f':peduncle-{p} a agk:Peduncle ; agk:name "peduncle-{p}" ; agk:attachedTo :stem-{p} ; '
+                   f'agk:partOf :plant-{p} .\n'
+                   f':truss-{p} a agk:Truss ; agk:name "truss-{p}" ; agk:attachedTo :peduncle-{p} ; '
+                   f'agk:partOf :plant-{p} .\n')
+        dy, dz = (y - y0, 0.2) if before == "origin" else (y - y0, 0.0)
+        for a, b, v in ((before, f"stem-{p}", (0, dy, dz)), (f"stem-{p}", f"peduncle-{p}", (0, 0, 1.5)),
+                        (f"peduncle-{p}", f"truss-{p}", (0.08, -0.08, -0.04))):
+            out.append(f":{a}--{b} a agk:TopographicRelation ; agk:source :{a} ; agk:target :{b} ; "
+                       f"agk:x {v[0]} ; agk:y {v[1]} ; agk:z {v[2]} ; agk:sigma \"0.002\"^^xsd:double .\n")
+        before, y0 = f"stem-{p}", y
+    return "".join(out)
+
+
+def _row_world(plants: dict[str, float]):
+    from agrikb.kb.world import WorldModel
+    world = WorldModel()
+    world.load("a row", data=_row(plants))
+    return world
+
+
+def _inspect_settings():
+    lib = SkillLibrary.load([EXTENSIONS / "ripeness.ttl", EXTENSIONS / "inspect-scans.ttl"])
+    scan = lib.skill("inspect").scan
+    assert scan is not None
+    return scan
+
+
+def test_a_scan_seeks_candidates_as_far_as_it_sees_through_what_it_does_not_see() -> None:
+    from dataclasses import replace
+
+    from agrikb.kb.association import candidates, robot_belief
+    world = _row_world({"a": 0.0, "b": 0.5, "c": 5.0})
+    settings = _inspect_settings()
+    assert settings.depth is None and settings.reach == 1.0 and settings.radius == 2.5
+    base = robot_belief(world, "robot", "truss-a")
+    assert base is not None
+    found = {c.name for c in candidates(world, "robot", "truss-a", settings, base, GATE)}
+    # The next plant's truss hangs within the camera's metre, reached through two stems 1.5 m
+    # below that it does not see; the plant 5 m on is not walked to, nor a stem a candidate.
+    assert found == {"truss-a", "peduncle-a", "truss-b", "peduncle-b"}
+    blinkered = replace(settings, radius=None)
+    assert {c.name for c in candidates(world, "robot", "truss-a", blinkered, base, GATE)} == {"truss-a", "peduncle-a"}
+
+
+def test_a_truss_nobody_knew_hangs_from_the_peduncle_seen_nearest_it() -> None:
+    from agrikb.kb.association import absorb_scan
+    from agrikb.kb.world import ASSERTED
+    world = _row_world({"a": 0.0, "b": 0.5})
+    settings = _inspect_settings()
+    robot = np.array([0.3, 0.0, 1.7])
+    truth = {"truss-a": [0.08, -0.08, 1.66], "peduncle-b": [0.0, 0.5, 1.7]}
+    new_near_b, new_alone = np.array([0.1, 0.42, 1.64]), np.array([0.3, 0.25, 1.3])
+    sightings = [Detection(AGK.Truss, np.array(truth["truss-a"]) - robot, isotropic(0.002)),
+                 Detection(AGK.Peduncle, np.array(truth["peduncle-b"]) - robot, isotropic(0.002)),
+                 Detection(AGK.Truss, new_near_b - robot, isotropic(0.002)),
+                 Detection(AGK.Truss, new_alone - robot, isotropic(0.002))]
+    execution = world.record_execution(AGK.Truss, "truss-a", "robot")
+    before = set(world.objects())
+    report = absorb_scan(world, "robot", "truss-a", sightings, execution, settings)
+    assert [d.kind for d in report.detections] == [Kind.ASSOCIATED, Kind.ASSOCIATED, Kind.NEW, Kind.NEW]
+    near, alone = report.created
+    assert set(world.objects()) - before == {near, alone}
+    asserted = world.graph(ASSERTED)
+    assert [world.name(o) for o in asserted.objects(world.iri(near), AGK.attachedTo)] == ["peduncle-b"]
+    assert [world.name(o) for o in asserted.objects(world.iri(near), AGK.partOf)] == ["plant-b"]
+    assert list(asserted.objects(world.iri(alone), AGK.attachedTo)) == [], "20 cm from no peduncle: hangs from none"
+    assert [world.name(o) for o in asserted.objects(world.iri(alone), AGK.partOf)] == ["plant-a"], "the target's plant"
+    (value,) = world.values(near, "peduncle-b", "topological")
+    assert value.origin == "derived"
+    assert report.detections[2].observation is not None
+    seen_it = report.detections[2].observation.estimate
+    assert (value.iri, PROV.wasDerivedFrom, seen_it) in world.graph(PROVENANCE), "derived from the sighting"

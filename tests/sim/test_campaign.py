@@ -63,10 +63,17 @@ def test_the_row_is_a_survey_the_world_model_loads_and_a_truth_it_does_not_see()
     world = WorldModel()
     world.load("row-5 survey", data=row.prior)
     assert len(row.trusses) == 13 and {t.plant for t in row.trusses} == set(range(5))
+    missed = [t.name for t in row.trusses if not t.surveyed]
+    assert missed == ["truss-p0-1", "truss-p1-0", "truss-p2-1"], "one in five, seeded"
     for t in row.trusses:  # every truss hangs from its peduncle on its plant's stem, its box before it
+        assert row.positions[t.box][0] > row.positions[t.name][0] > row.positions[t.stem][0], "the aisle side"
+        assert t.peduncle is not None and world.has_object(t.peduncle), "the survey lists every peduncle"
+        if not t.surveyed:
+            assert not world.has_object(t.name) and t.task not in {str(r.label) for r in world.select("tasks")}
+            continue
         assert world.is_a(t.name, world.resolve_class("Truss")) and t.name in world.parts(f"plant-p{t.plant}")
         assert [r.target for r in world.path(t.stem, t.name)] == [t.peduncle, t.name]
-        assert row.positions[t.box][0] > row.positions[t.name][0] > row.positions[t.stem][0], "the aisle side"
+    assert [t["surveyed"] for t in row.truth()["trusses"]].count(False) == 3
     truth = row.truth()
     assert len(truth["disturbances"]) == len(row.disturbances) > 0
     assert {k for d in truth["disturbances"] for k in d["kinds"]} == {"VisualOcclusion", "SpatialOcclusion",
@@ -80,25 +87,49 @@ def test_the_row_is_a_survey_the_world_model_loads_and_a_truth_it_does_not_see()
 
 def test_the_small_campaign_gives_what_its_seed_must_give(small: CampaignResult) -> None:
     doc = small.to_json()
-    assert (doc["campaign"], doc["seed"], doc["trusses"]) == ("row-5", 5, 13)
-    figures = {p: {k: v[k] for k in ("harvested", "harvestable", "given_up", "wrong_object_actions", "duplicates",
-                                     "sim_s_per_truss", "triples_end")}
+    assert (doc["campaign"], doc["seed"], doc["trusses"], doc["unsurveyed"]) == ("row-5", 5, 13, 3)
+    figures = {p: {k: v[k] for k in ("harvested", "harvestable", "given_up", "discovered", "wrong_object_actions",
+                                     "duplicates", "phantoms", "sim_s_per_truss", "triples_end")}
                for p, v in doc["policies"].items()}
     assert figures == {
         # Thesis mode runs out of steps on the two trusses behind another plant's stem; every plan
         # starts with a drive to the plant's box, so it never leaves with a truss it cannot place.
-        "thesis": {"harvested": 10, "harvestable": 12, "given_up": {"step limit": 2},
-                   "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 22.95, "triples_end": 19615},
-        "planner": {"harvested": 12, "harvestable": 12, "given_up": {}, "wrong_object_actions": 0,
-                    "duplicates": 0, "sim_s_per_truss": 17.208, "triples_end": 16895},
-        "fixed": {"harvested": 6, "harvestable": 12, "given_up": {"action failed": 1, "not located": 5},
-                  "wrong_object_actions": 0, "duplicates": 0, "sim_s_per_truss": 28.75, "triples_end": 11216},
-        "oracle": {"harvested": 12, "harvestable": 12, "given_up": {}, "wrong_object_actions": 0, "duplicates": 0,
-                   "sim_s_per_truss": 13.0, "triples_end": None},
+        # The three trusses the survey missed are found in the images that measure ripeness, and
+        # harvested; the false detections made trusses that no task could start on.
+        "thesis": {"harvested": 10, "harvestable": 12, "given_up": {"step limit": 2}, "discovered": 3,
+                   "wrong_object_actions": 0, "duplicates": 0, "phantoms": 2, "sim_s_per_truss": 21.55,
+                   "triples_end": 39063},
+        "planner": {"harvested": 12, "harvestable": 12, "given_up": {}, "discovered": 3, "wrong_object_actions": 0,
+                    "duplicates": 0, "phantoms": 3, "sim_s_per_truss": 16.708, "triples_end": 39622},
+        # The images taken in the canopy locate the trusses around past the leaves that hide them
+        # from the aisle, so the sequence meets a hidden truss only on the first plants it visits.
+        "fixed": {"harvested": 10, "harvestable": 12, "given_up": {"action failed": 2}, "discovered": 3,
+                  "wrong_object_actions": 0, "duplicates": 0, "phantoms": 2, "sim_s_per_truss": 21.55,
+                  "triples_end": 39063},
+        "oracle": {"harvested": 12, "harvestable": 12, "given_up": {}, "discovered": 3, "wrong_object_actions": 0,
+                   "duplicates": 0, "phantoms": 0, "sim_s_per_truss": 13.0, "triples_end": None},
     }
     for p in doc["policies"].values():  # wall time: measured, so only its shape is known
         assert 0 < p["step_ms_median"] <= p["step_ms_p95"]
         assert p["ripe"] == 12 and p["unripe_harvested"] == 0
+
+
+def test_what_the_survey_missed_is_found_by_the_camera_and_harvested_under_its_true_name(
+        small: CampaignResult) -> None:
+    missed = {t.name for t in small.row.trusses if not t.surveyed}
+    for policy in (Policy.PLANNER, Policy.THESIS):
+        result = small.results[policy]
+        found = {o.truss: o for o in result.outcomes if o.own and not o.surveyed}
+        assert set(found) == missed and all(o.harvested for o in found.values()), policy
+        extra = [o for o in result.outcomes if not o.own]
+        assert len(extra) == result.phantoms > 0 and all(not o.harvested for o in extra), "false detections"
+        assert all(o.truss not in {t.name for t in small.row.trusses} for o in extra)
+    # What no scan finds is lost as never seen: the survey without the inspection's scan.
+    campaign = load_campaign(SMALL)
+    blind = dataclasses.replace(campaign, skills=tuple(s for s in campaign.skills if s.name != "inspect-scans.ttl"))
+    result = run_campaign(blind, (Policy.FIXED,)).results[Policy.FIXED]
+    lost = {o.truss for o in result.outcomes if o.reason == "never seen"}
+    assert lost == missed and result.discovered == 0 and result.phantoms == 0
 
 
 def test_an_unripe_truss_is_measured_and_left_by_the_robot_and_skipped_by_the_oracle(small: CampaignResult) -> None:
@@ -134,7 +165,7 @@ def test_the_fixed_sequence_stops_at_its_first_failure(small: CampaignResult) ->
     planner = small.results[Policy.PLANNER]
     by_name = {o.truss: o for o in fixed.outcomes}
     rescued = [p for p in planner.outcomes if p.harvested and not by_name[p.truss].harvested]
-    assert len(rescued) == 6, "the planner's alternatives harvest what the sequence cannot"
+    assert len(rescued) == 2, "the planner's alternatives harvest what the sequence cannot"
 
 
 def test_the_oracle_goes_around_what_blocks_the_straight_way_and_leaves_the_simulator_alone() -> None:
@@ -163,22 +194,23 @@ def test_the_oracle_goes_around_what_blocks_the_straight_way_and_leaves_the_simu
 def test_a_plan_names_only_its_own_task() -> None:
     """Thesis mode takes up a truss' hand-made plans, never those of the truss beside it."""
     row, library, world = _survey()
-    t = row.trusses[1]
+    t = row.surveyed[1]
     machine = QueryMachine(world, library, row.simulator(), t.task)
     rows = world.select("plans_from", {"object": world.iri(t.box), "task": machine.task.iri})
     assert sorted(str(r.label) for r in rows) == [f"A {t.name}", f"B {t.name}"], "both start with the drive"
     assert len(world.select("plans_from", {"object": world.iri(t.box)})) == 2 * sum(
-        1 for u in row.trusses if u.box == t.box)
+        1 for u in row.surveyed if u.box == t.box)
 
 
 def test_campaign_run_prints_the_contract_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["campaign", "run", "row-5", "--json", "--policy", "fixed", "--policy", "oracle"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert set(doc) == {"campaign", "seed", "trusses", "policies"} and list(doc["policies"]) == ["fixed", "oracle"]
+    assert set(doc) == {"campaign", "seed", "trusses", "unsurveyed", "policies"}
+    assert list(doc["policies"]) == ["fixed", "oracle"]
     assert set(doc["policies"]["fixed"]) == {"ripe", "harvestable", "harvested", "given_up", "unripe_harvested",
-                                             "wrong_object_actions", "duplicates", "sim_s_per_truss",
-                                             "step_ms_median", "step_ms_p95", "triples_end"}
-    assert doc["policies"]["fixed"]["harvested"] == 6 and doc["policies"]["oracle"]["harvestable"] == 12
+                                             "discovered", "wrong_object_actions", "duplicates", "phantoms",
+                                             "sim_s_per_truss", "step_ms_median", "step_ms_p95", "triples_end"}
+    assert doc["policies"]["fixed"]["harvested"] == 10 and doc["policies"]["oracle"]["harvestable"] == 12
 
 
 def test_generate_writes_the_survey_and_the_truth(tmp_path: Path) -> None:
@@ -187,7 +219,7 @@ def test_generate_writes_the_survey_and_the_truth(tmp_path: Path) -> None:
     world = WorldModel()
     world.load(survey)
     data = json.loads(truth.read_text(encoding="utf-8"))
-    assert len(data["trusses"]) == 13 and all(world.has_object(t["name"]) for t in data["trusses"])
+    assert len(data["trusses"]) == 13 and all(world.has_object(t["name"]) == t["surveyed"] for t in data["trusses"])
     assert set(data["positions"]) >= {t["name"] for t in data["trusses"]}
 
 
@@ -208,6 +240,9 @@ def _small_text() -> str:
     (("seed = 5", "seed = 5.5"), "seed must be a whole number of 0 or more"),
     (("reach = 2.0", "reach = -1"), "robot.reach must be a number from 0.05 to 100, got -1"),
     (("choose_among = 3", "choose_among = 0"), "choose_among must be a whole number from 1 to 50"),
+    (("missing = 0.2", "missing = 1.2"), "rates.missing must be a number from 0 to 1, got 1.2"),
+    (("miss = 0.05", "miss = -0.1"), "sensor.miss must be a number from 0 to 1, got -0.1"),
+    (("false = 0.2", "false = true"), "sensor.false must be a number from 0 to 100, got True"),
 ])
 def test_a_bad_campaign_file_gets_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                                        edit: tuple[str, str], words: str) -> None:
@@ -267,16 +302,16 @@ def test_planner_mode_harvests_next_the_truss_with_the_cheapest_plan_among_the_n
     drove = world.record_execution(SKILL.drive, "box-p0", "robot")
     world.set_relation("robot", "box-p0", [0.0, 0.0, 0.0], Measured(drove))
     where = world.offsets("robot")
-    nearest, machine = choose_next(world, row.trusses, machine_for, 1)
-    assert nearest == min(row.trusses, key=lambda t: float(np.linalg.norm(where[t.name])))
+    nearest, machine = choose_next(world, row.surveyed, machine_for, 1)
+    assert nearest == min(row.surveyed, key=lambda t: float(np.linalg.norm(where[t.name])))
     assert machine.first_proposal is None, "the nearest by belief, nothing planned"
-    chosen, machine = choose_next(world, row.trusses, machine_for, 3)
+    chosen, machine = choose_next(world, row.surveyed, machine_for, 3)
     assert chosen == nearest and machine.first_proposal is not None, "the same cost: the nearest"
     # Once the way in to the nearest truss from the box is known to be blocked, its plan goes round
     # and costs more: a truss as near with the straight plan comes first.
     execution = world.record_execution(SKILL.move, nearest.name, "robot")
     planning.record_failure(world, library.skill("move"), nearest.name, "robot", execution)
-    chosen, machine = choose_next(world, row.trusses, machine_for, 3)
+    chosen, machine = choose_next(world, row.surveyed, machine_for, 3)
     assert chosen != nearest and machine.first_proposal is not None
     assert machine.first_proposal.cost < machine_for(nearest).propose().cost
     run = machine.run()
@@ -288,22 +323,22 @@ def test_the_nearest_truss_is_ranked_on_where_the_world_model_believes_things_ar
     world = WorldModel()
     world.load("survey", data=row.prior)
     where = world.offsets("robot")
-    for t in row.trusses:  # composed over the survey: a few millimetres off the truth
+    for t in row.surveyed:  # composed over the survey: a few millimetres off the truth
         true = row.positions[t.name] - row.positions["robot"]
         assert float(np.max(np.abs(where[t.name] - true))) < 0.02
     assert np.array_equal(where["robot"], np.zeros(3)) and "origin" in where
-    t = row.trusses[0]
+    t = row.surveyed[0]
     near = world.offsets("robot", within=["origin", t.stem, t.peduncle, t.name])
     assert set(near) == {"robot", "origin", t.stem, t.peduncle, t.name}, "only relations between those"
-    assert np.allclose(near[t.name], where[t.name])
+    assert float(np.max(np.abs(near[t.name] - where[t.name]))) < 0.02, "the same, the other way round the survey"
 
 
 def test_the_planner_drives_where_the_arm_cannot_reach_and_moves_the_arm_where_it_can() -> None:
     row, library, world = _survey()
     assert row.campaign.reach == 2.0
     domain = planning.Domain(library)
-    far = next(t for t in row.trusses if t.plant == 4)
-    near = row.trusses[0]
+    far = next(t for t in row.surveyed if t.plant == 4)
+    near = row.surveyed[0]
 
     def first_plan(t: Truss) -> list[str]:
         machine = QueryMachine(world, library, row.simulator(), t.task, planner=True, domain=domain)

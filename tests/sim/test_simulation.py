@@ -97,3 +97,28 @@ def test_the_arm_reaches_only_so_far_and_the_platform_anywhere() -> None:
     assert near.success and np.allclose(sim.where("robot"), sim.where("truss"))
     with pytest.raises(AgrikbError, match="the reach must be a finite number"):
         Simulator.build({"robot": [0, 0, 0]}, reach=0.0)
+
+
+def test_what_the_world_model_names_a_sighting_the_simulator_acts_on() -> None:
+    lib = SkillLibrary.load([data_dir("scenarios") / "extensions" / "scan.ttl"])
+    scan, move, grasp, look = (lib.skill(n) for n in ("scan", "move", "grasp", "look"))
+    sim = Simulator.build({"robot": [0, 0, 0], "truss": [1, 0, 0], "truss-b": [1, 0.3, 0]},
+                          classes={"truss": {AGK.Truss}, "truss-b": {AGK.Truss}}, false_rate=1.0, seed=0)
+    out = sim.scan(scan, "truss", [1.0, 0, 0])
+    true = sim.scans[-1]
+    assert None in true and {"truss", "truss-b"} <= set(true), "seeded: both trusses and a false detection"
+    with pytest.raises(AgrikbError, match="reported 3 sightings, not 1"):
+        sim.name_sightings(["truss"])
+    names = {"truss": "truss", "truss-b": "truss-1", None: "truss-2"}
+    sim.name_sightings([names[t] for t in true])
+    assert len(out.sightings) == len(true) and sim.aliases == {"truss-1": "truss-b", "truss-2": None}
+    assert sim.true_name("truss-1") == "truss-b" and sim.true_name("truss-2") == "truss-2"
+    sim.scan(scan, "truss", [1.0, 0, 0])
+    again = sim.scans[-1]
+    sim.name_sightings(["truss" if t is not None else None for t in again])
+    assert ("truss", "truss-b") in sim.mistaken and sim.aliases["truss-1"] == "truss-b", "a known name is kept"
+    assert np.array_equal(sim.where("truss-1"), a(1, 0.3, 0))
+    assert sim.detect(look, "truss-1").success
+    assert not sim.detect(look, "truss-2").success, "nothing is where a false detection was"
+    assert sim.act(move, "truss-1", a(1, 0.3, 0)).success and sim.act(grasp, "truss-1", a(0, 0, 0)).success
+    assert sim.held == {"truss-b"} and sim.moves[-1].target == "truss-b"

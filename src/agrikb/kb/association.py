@@ -422,7 +422,9 @@ def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence
                 continue
             if verdict.kind == Kind.NEW:
                 name = _free_name(world, d.cls, set(created))
-                known = anchors.get(i - 1, (None, None))[1]
+                j, known = anchors.get(i - 1, (None, None))
+                if j is not None and decisions[j].candidate is not None:
+                    known = cands[decisions[j].candidate].name  # hangs from what this scan saw again
                 wholes = _wholes(world, known if known is not None else target)
                 world.add_object(name, d.cls, part_of=wholes[0] if wholes else None)
                 created.append(name)

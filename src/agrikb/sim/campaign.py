@@ -226,6 +226,11 @@ class Row:
     #: Each plant's stem and box, by the plant's name.
     plants: dict[str, tuple[str, str]] = field(default_factory=dict)
 
+    @property
+    def surveyed(self) -> list[Truss]:
+        """The trusses the survey lists (each with its harvest task), in the row's order."""
+        return [t for t in self.trusses if t.surveyed]
+
     def truth(self) -> dict[str, Any]:
         """The truth as plain data: positions, connections and disturbances (what the simulator
         knows and the robot does not), the trusses and the objects their tasks name."""
@@ -533,7 +538,7 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
     sim = row.simulator()
     step_ms: list[float] = []
     outcomes: list[TrussOutcome] = []
-    todo = [u for u in (row.trusses if trusses is None else trusses) if u.surveyed]
+    todo = [u for u in (row.surveyed if trusses is None else trusses) if u.surveyed]
     domain = planning.Domain(library) if policy == Policy.PLANNER else None
     layout = [n for n in row.positions if world.has_object(n)]  # the row, not what lies beside it
 
@@ -543,7 +548,7 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
 
     truth = {u.name: u for u in row.trusses}
     judged: set[str] = set()  # the true trusses an outcome of their own was given for
-    tasked = {u.name for u in row.trusses if u.surveyed}
+    tasked = {u.name for u in row.surveyed}
 
     def judge(u: Truss, run: Run | None, spent: float) -> TrussOutcome:
         """The outcome of the task for ``u``, in truth: what it truly was, whether it is in a box."""
@@ -806,6 +811,6 @@ def campaign_path(name: str | Path) -> Path:
     raise InputError(f"{name}: no such campaign file (packaged: {known})")
 
 
-__all__ = ["Policy", "Campaign", "Row", "Truss", "TrussOutcome", "PolicyResult", "CampaignResult", "CampaignClock",
-           "percentile", "load_campaign", "generate_row", "prepare_row", "run_machine_policy", "choose_next",
+__all__ = ["NEVER_SEEN", "Policy", "Campaign", "Row", "Truss", "TrussOutcome", "PolicyResult", "CampaignResult", "CampaignClock",
+           "percentile", "load_campaign", "generate_row", "discovered_trusses", "prepare_row", "run_machine_policy", "choose_next",
            "oracle_sequence", "run_oracle", "run_campaign", "packaged_campaigns", "campaign_path"]

@@ -646,7 +646,7 @@ def campaign_map_figure(result: CampaignResult) -> Figure:
     ys = [float(p[1]) for p in row.positions.values()]
     for k, (policy, res) in enumerate(panels, 1):
         ax = fig.add_subplot(len(panels), 1, k)
-        done = {o.truss: o for o in res.outcomes}
+        done = {o.truss: o for o in res.outcomes if o.own}
         for t in row.trusses:
             stem, truss = row.positions[t.stem], row.positions[t.name]
             ax.plot([stem[1], stem[1]], [0, truss[2] + 0.1], color="#8c6d31", linewidth=1, zorder=1)

@@ -16,7 +16,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from ..errors import InputError
-from ..sim.campaign import CampaignResult
+from ..sim.campaign import NEVER_SEEN, CampaignResult
 from ..sim.scenario import Result
 from ..version import VERSION
 from .drawing import (
@@ -217,13 +217,19 @@ def campaign_page(result: CampaignResult, pictures: tuple[str, str]) -> str:
                "<figcaption>Trusses harvested over simulated time (the skills' durations).</figcaption></figure>")
     out.append("<h2>What was given up, and why</h2>")
     for policy, res in result.results.items():
-        lost = [o for o in res.outcomes if o.ripe and not o.harvested]
+        own = [o for o in res.outcomes if o.own]
+        lost = [o for o in own if o.ripe and not o.harvested]
         items = "".join(f"<li>{_e(o.truss)}: {_e(o.reason)} ({o.steps} steps)</li>" for o in lost)
-        left = ", ".join(f"{o.truss} ({o.reason})" for o in res.outcomes if not o.ripe and not o.harvested)
-        wrong = ", ".join(o.truss for o in res.outcomes if not o.ripe and o.harvested)
+        left = ", ".join(f"{o.truss} ({o.reason})" for o in own if not o.ripe and not o.harvested)
+        wrong = ", ".join(o.truss for o in own if not o.ripe and o.harvested)
+        found = ", ".join(o.truss for o in own if not o.surveyed and o.reason != NEVER_SEEN)
+        ghosts = ", ".join(o.truss for o in res.outcomes if not o.own)
         out.append(f"<h3>{_e(policy)}</h3>" + (f"<ul>{items}</ul>" if lost else "<p>nothing</p>")
                    + (f"<p>left unripe: {_e(left)}</p>" if left else "")
-                   + (f"<p>harvested unripe: {_e(wrong)}</p>" if wrong else ""))
+                   + (f"<p>harvested unripe: {_e(wrong)}</p>" if wrong else "")
+                   + (f"<p>found, not in the survey: {_e(found)}</p>" if found else "")
+                   + (f"<p>tasks for no truss of their own (false detections, or a truss known by another "
+                      f"name): {_e(ghosts)}</p>" if ghosts else ""))
     out.append("</body>\n</html>\n")
     return "\n".join(out)
 

@@ -361,13 +361,13 @@ def _anchors(detections: Sequence[Detection], decisions: Sequence[Decision], can
             for j, (e, other) in enumerate(zip(detections, decisions, strict=True)):
                 if j != i and e.cls == rule.organ and other.kind != Kind.AMBIGUOUS:
                     near.append((float(np.linalg.norm(e.vector - d.vector)), 0, j, None))
-            taken = {decisions[j].candidate for _, _, j, _ in near if j is not None}
+            taken = {decisions[n[2]].candidate for n in near if n[2] is not None}
             near += [(float(np.linalg.norm(c.vector - d.vector)), 1, None, c.name) for k, c in enumerate(cands)
                      if rule.organ in c.classes and k not in taken]
             near = [n for n in near if n[0] <= rule.within]
             if near:
-                _, _, j, name = min(near, key=lambda n: (n[0], n[1], n[2] or 0, n[3] or ""))
-                out[i] = (j, name)
+                _, _, at, name = min(near, key=lambda n: (n[0], n[1], n[2] or 0, n[3] or ""))
+                out[i] = (at, name)
                 break
     return out
 
@@ -422,9 +422,10 @@ def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence
                 continue
             if verdict.kind == Kind.NEW:
                 name = _free_name(world, d.cls, set(created))
-                j, known = anchors.get(i - 1, (None, None))
-                if j is not None and decisions[j].candidate is not None:
-                    known = cands[decisions[j].candidate].name  # hangs from what this scan saw again
+                at, known = anchors.get(i - 1, (None, None))
+                again = decisions[at].candidate if at is not None else None
+                if again is not None:
+                    known = cands[again].name  # hangs from what this scan saw again
                 wholes = _wholes(world, known if known is not None else target)
                 world.add_object(name, d.cls, part_of=wholes[0] if wholes else None)
                 created.append(name)
@@ -442,10 +443,10 @@ def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence
             records.append((iri, AGK.associatedWith, world.iri(name)))
             names[i - 1] = name
             absorbed.append(Absorbed(iri, verdict.kind, d.vector, d.covariance, name, seen))
-        for i, (j, known) in sorted(anchors.items()):
-            organ = names[j] if j is not None else known
+        for i, (at, known) in sorted(anchors.items()):
+            organ = names[at] if at is not None else known
             assert organ is not None
-            seen_by = [absorbed[i].observation, absorbed[j].observation if j is not None else None]
+            seen_by = [absorbed[i].observation, absorbed[at].observation if at is not None else None]
             world.connect(names[i], organ, attached=True, origin=Derived(
                 sources=tuple(o.estimate for o in seen_by if o is not None),
                 method=f"seen nearest {organ}, within {_rule_distance(settings, detections[i].cls):g} m",
@@ -507,5 +508,5 @@ def _resolve(world: WorldModel, robot: str, absorbed: Sequence[Absorbed], gate: 
     return out
 
 
-__all__ = ["Absorbed", "Attachment", "Candidate", "Decision", "Detection", "Kind", "ScanReport", "ScanSettings", "absorb_scan",
-           "assign", "candidates", "distances", "robot_belief"]
+__all__ = ["Absorbed", "Attachment", "Candidate", "Decision", "Detection", "Kind", "ScanReport", "ScanSettings",
+           "absorb_scan", "assign", "candidates", "distances", "robot_belief"]

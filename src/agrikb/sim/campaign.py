@@ -471,7 +471,8 @@ class CampaignResult:
         ripe = sum(1 for t in self.row.trusses if t.ripe)
         harvestable = self.harvestable
         return {"campaign": self.campaign.name, "seed": self.campaign.seed, "trusses": len(self.row.trusses),
-                "unsurveyed": sum(1 for t in self.row.trusses if not t.surveyed), "policies": {str(p): r.to_json(ripe, harvestable if harvestable is not None else ripe)
+                "unsurveyed": sum(1 for t in self.row.trusses if not t.surveyed),
+                "policies": {str(p): r.to_json(ripe, harvestable if harvestable is not None else ripe)
                              for p, r in self.results.items()}}
 
 
@@ -658,11 +659,11 @@ def discovered_trusses(world: WorldModel, row: Row, tasked: Iterable[str]) -> li
         name = world.name(r.a)
         if name in known:
             continue
-        plant = next((world.name(w) for w in sorted(asserted.objects(r.a, AGK.partOf)) if world.name(w) in row.plants),
-                     None)
+        plant = next((world.name(w) for w in sorted(asserted.objects(r.a, AGK.partOf), key=str)
+                      if world.name(w) in row.plants), None)
         if plant is None:
             continue
-        peduncle = next((world.name(o) for o in sorted(asserted.objects(r.a, AGK.attachedTo))), None)
+        peduncle = next((world.name(o) for o in sorted(asserted.objects(r.a, AGK.attachedTo), key=str)), None)
         stem, box = row.plants[plant]
         out.append(Truss(name, list(row.plants).index(plant), peduncle, stem, box, surveyed=False))
     return sorted(out, key=lambda u: u.name)
@@ -688,7 +689,7 @@ def oracle_sequence(sim: Simulator, library: SkillLibrary, t: Truss, max_states:
     """The quickest sequence of action skills (by their durations) that truly puts ``t`` in its box
     from the simulator's state as it is, over the truss, its peduncle, its stem and its box; None
     if there is none. Searched on forks of the simulator: ``sim`` is left as it is."""
-    targets = [t.name, t.peduncle, t.stem, t.box]
+    targets = [n for n in (t.name, t.peduncle, t.stem, t.box) if n is not None]
     actions = [s for s in library.skills.values() if s.kind == SkillKind.ACTION]
 
     def key(s: Simulator) -> tuple[Any, ...]:
@@ -811,6 +812,7 @@ def campaign_path(name: str | Path) -> Path:
     raise InputError(f"{name}: no such campaign file (packaged: {known})")
 
 
-__all__ = ["NEVER_SEEN", "Policy", "Campaign", "Row", "Truss", "TrussOutcome", "PolicyResult", "CampaignResult", "CampaignClock",
-           "percentile", "load_campaign", "generate_row", "discovered_trusses", "prepare_row", "run_machine_policy", "choose_next",
-           "oracle_sequence", "run_oracle", "run_campaign", "packaged_campaigns", "campaign_path"]
+__all__ = ["NEVER_SEEN", "Policy", "Campaign", "Row", "Truss", "TrussOutcome", "PolicyResult", "CampaignResult",
+           "CampaignClock", "percentile", "load_campaign", "generate_row", "discovered_trusses", "prepare_row",
+           "run_machine_policy", "choose_next", "oracle_sequence", "run_oracle", "run_campaign", "packaged_campaigns",
+           "campaign_path"]

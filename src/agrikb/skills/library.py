@@ -307,7 +307,7 @@ class SkillLibrary:
             depth = whole(AGK.searchDepth, 0) if g.value(iri, AGK.searchDepth) is not None else None
             scanned = tuple(sorted(iris(g.objects(iri, AGK.scans), f"{where}: agk:scans")))
             rules = []
-            for node in sorted(g.objects(iri, AGK.infersAttachment)):
+            for node in sorted(g.objects(iri, AGK.infersAttachment), key=str):
                 part, organ = g.value(node, AGK.partClass), g.value(node, AGK.organClass)
                 for prop, cls in ((AGK.partClass, part), (AGK.organClass, organ)):
                     if not isinstance(cls, URIRef) or cls not in scanned:

@@ -297,6 +297,28 @@ def test_shift_leaves_skipped_relations_alone(prior: WorldModel) -> None:
     close(prior.relation("robot", "stem"), [1.0, 4.0, 0.0])
 
 
+def test_a_motion_lets_go_of_what_it_leaves_far_behind_when_the_rest_still_places_it(prior: WorldModel) -> None:
+    measure_robot_stem(prior)
+    looked = prior.record_execution(LOOK, "truss", "robot", instruments=["camera"])
+    prior.set_relation("robot", "truss", [3.0, 3.0, 3.5], Measured(looked))
+    prior.add_object("crate", "Box")
+    prior.set_relation("robot", "crate", [9.0, 0.0, 0.0], Measured(looked))
+    seen = prior.relation("robot", "truss").value
+    moved = prior.record_execution(URIRef("https://w3id.org/agrikb/skills#move"), "stem", "robot")
+    out = prior.shift("robot", [1.0, 1.0, 1.0], execution=moved, keep_within=3.5)
+    # The stem ends 3.3 m off and is kept; the truss 3.8 m and goes, its place following from the
+    # stem's; the crate is far, but nothing else places it; the origin is the frame.
+    assert sorted(r.target for r in out) == ["crate", "origin", "stem"]
+    assert prior.relation("robot", "truss") is None and "truss" not in prior.neighbours("robot")
+    assert (prior.iri("robot"), AGK.locates, prior.iri("truss")) not in prior.graph(ASSERTED)
+    prov = prior.graph(PROVENANCE)
+    assert (seen, PROV.wasInvalidatedBy, moved) in prov and prov.value(seen, PROV.invalidatedAtTime) is not None
+    path = [r.target for r in prior.least_uncertain_path("robot", "truss")]
+    assert path[-1] == "truss" and len(path) >= 2, "still placed, by the rest"
+    with pytest.raises(UnknownTermError, match="no topographic relation between 'robot' and 'truss'"):
+        prior.let_go("robot", "truss")
+
+
 # --------------------------------------------------------------------------- neighbours, reachable
 
 

@@ -133,6 +133,7 @@ class AGK(DefinedNamespace):
     initialState: URIRef
     instancesOf: URIRef
     invariant: URIRef
+    keepsWithin: URIRef
     kept: URIRef
     locates: URIRef
     maxHypotheses: URIRef

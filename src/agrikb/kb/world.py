@@ -966,11 +966,17 @@ class WorldModel:
 
     def shift(self, name: str, displacement: Sequence[float] | np.ndarray, *,
               execution: URIRef | None = None, skip: Iterable[str] = (),
-              motion: object | None = None) -> list[Relation]:
+              motion: object | None = None, keep_within: float | None = None,
+              keep: Callable[[str], bool] | None = None) -> list[Relation]:
         """``name`` moved by ``displacement``: correct every topographic relation that touches it,
         in either direction (the ones named in ``skip`` excepted). Each new value is derived from the
         old one and the motion; its covariance is the old one plus ``motion``'s (the motion's own
-        noise: a 3x3 matrix in m^2, or one standard deviation in metres; none: an exact motion)."""
+        noise: a 3x3 matrix in m^2, or one standard deviation in metres; none: an exact motion).
+
+        ``keep_within`` (metres): a relation that would end longer than that is let go instead
+        (:meth:`let_go`), when the other object has a topographic relation besides, is not an
+        ``agk:Origin`` and is not one ``keep`` holds on to: where it is still follows from the rest
+        of the world model. Returns the relations shifted."""
         d = as_vector(displacement, f"displacement of {name!r}")
         noise = np.zeros((3, 3)) if motion is None else uncertainty.as_covariance(motion, f"motion of {name!r}")
         me = self.iri(name)
@@ -985,12 +991,35 @@ class WorldModel:
                     continue
                 rel = self.relation(name, other_name)
                 assert rel is not None and rel.vector is not None
+                if (keep_within is not None and float(np.linalg.norm(rel.vector - d)) > keep_within
+                        and not self.is_a(other_name, AGK.Origin) and not (keep is not None and keep(other_name))
+                        and self.neighbours(other_name, "topographic", excluding=[name])):
+                    self.let_go(name, other_name, execution=execution)
+                    continue
                 origin = Derived(sources=(rel.value,) if rel.value is not None else (),
                                  method=f"shifted by the displacement of {name}",
                                  execution=execution, robot=robot)
                 before = rel.covariance if rel.covariance is not None else np.zeros((3, 3))
                 out.append(self.set_relation(name, other_name, rel.vector - d, origin, covariance=before + noise))
         return out
+
+    def let_go(self, source: str, target: str, *, execution: URIRef | None = None) -> None:
+        """Remove the topographic relation between two objects (stored either way), its last value
+        invalidated (by ``execution``, if given) and kept in the provenance: the world model no
+        longer believes it directly."""
+        existing = self.relation(source, target)
+        if existing is None:
+            raise UnknownTermError(f"no topographic relation between {source!r} and {target!r}")
+        g = self.graph(ASSERTED)
+        ends = (g.value(existing.iri, AGK.source), g.value(existing.iri, AGK.target))
+        with self.transaction():
+            gone: list[Triple] = list(g.triples((existing.iri, None, None)))
+            if ends[0] is not None and ends[1] is not None:
+                gone.append((ends[0], AGK.locates, ends[1]))
+            self._unwrite(ASSERTED, gone)
+            if existing.value is not None:
+                self._write(PROVENANCE, provenance.invalidation_triples(existing.value, self.clock())
+                            + ([(existing.value, PROV.wasInvalidatedBy, execution)] if execution is not None else []))
 
     def record_quality(self, name: str, prop: URIRef, value: float, origin: Origin, *,
                        sigma: float | None = None) -> URIRef:

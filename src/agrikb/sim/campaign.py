@@ -101,6 +101,9 @@ class Campaign:
     #: many false detections on average (``[sensor] false``).
     miss_rate: float = 0.0
     false_rate: float = 0.0
+    #: How far from the robot the objects lie that it keeps its own relations to as it moves
+    #: (``[robot] keeps_within``, the survey's ``agk:keepsWithin``; None: all of them).
+    keeps_within: float | None = None
 
 
 def _fail(path: Path, msg: str) -> InputError:
@@ -141,8 +144,10 @@ def load_campaign(path: str | Path) -> Campaign:
     rates = {k: _number(path, f"rates.{k}", rates_table.get(k, DEFAULT_RATES.get(k, 0.0)), high=1.0) for k in RATES}
     prior = check_keys(path, "[prior]", top.get("prior", {}), {"error"})
     sensor = check_keys(path, "[sensor]", top.get("sensor", {}), {"noise", "tolerance", "miss", "false"})
-    robot = check_keys(path, "[robot]", top.get("robot", {}), {"reach"})
+    robot = check_keys(path, "[robot]", top.get("robot", {}), {"reach", "keeps_within"})
     reach = _number(path, "robot.reach", robot["reach"], low=0.05, high=100.0) if "reach" in robot else None
+    keeps = (_number(path, "robot.keeps_within", robot["keeps_within"], low=0.05, high=1000.0)
+             if "keeps_within" in robot else None)
     skills = top.get("skills", [])
     if not (isinstance(skills, list) and all(isinstance(s, str) for s in skills)):
         raise _fail(path, "skills must be a list of skill files")
@@ -184,7 +189,7 @@ def load_campaign(path: str | Path) -> Campaign:
                     skill_files, reach, int(_number(path, "choose_among", top.get("choose_among", 1), low=1,
                                                     high=50, whole=True)),
                     _number(path, "sensor.miss", sensor.get("miss", 0.0), high=1.0),
-                    _number(path, "sensor.false", sensor.get("false", 0.0), high=100.0))
+                    _number(path, "sensor.false", sensor.get("false", 0.0), high=100.0), keeps)
 
 
 # ----------------------------------------------------------------- the row
@@ -292,6 +297,8 @@ def generate_row(campaign: Campaign) -> Row:
              ':robot a agk:Robot ; agk:name "robot" .\n']
     if campaign.reach is not None:
         lines.append(f':robot agk:reach "{campaign.reach:g}"^^xsd:double .\n')
+    if campaign.keeps_within is not None:
+        lines.append(f':robot agk:keepsWithin "{campaign.keeps_within:g}"^^xsd:double .\n')
     for part, cls in (("gripper", "Gripper"), ("cutter", "Cutter"), ("camera", "Camera"), ("encoders", "JointEncoder"),
                       ("wrist-sensor", "ForceTorqueSensor")):
         lines.append(f':{part} a agk:{cls} ; agk:name "{part}" ; agk:partOf :robot .\n')

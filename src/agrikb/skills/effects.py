@@ -7,13 +7,17 @@ names it, with the execution as provenance. A new skill made of known kinds of c
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from rdflib import URIRef
 
+from ..errors import IntegrityError
 from ..kb.namespace import AGK
 from ..kb.provenance import Measured
-from ..kb.world import WorldModel
-from .library import Skill, SkillLibrary
+from ..kb.terms import as_literal
+from ..kb.world import ASSERTED, WorldModel
+from .library import Skill, SkillKind, SkillLibrary
 
 
 def held_objects(world: WorldModel, robot: str) -> list[str]:
@@ -30,6 +34,20 @@ def tool_of(world: WorldModel, library: SkillLibrary, skill: Skill, robot: str) 
     return str(rows[0].name) if rows else None
 
 
+def kept_within(world: WorldModel, robot: str) -> float | None:
+    """How far from ``robot`` the objects lie that it keeps its own relations to when it moves
+    (its ``agk:keepsWithin``, metres; beyond, it keeps them only to what no detection skill applies
+    to, which it could not find again); None: all of them."""
+    found = world.graph(ASSERTED).value(world.iri(robot), AGK.keepsWithin)
+    if found is None:
+        return None
+    value = float(as_literal(found, f"the agk:keepsWithin of {robot}"))
+    if not (math.isfinite(value) and value > 0):
+        raise IntegrityError(f"the agk:keepsWithin of {robot} must be a finite number of metres more than 0, "
+                             f"got {found!r}")
+    return value
+
+
 def apply(world: WorldModel, library: SkillLibrary, skill: Skill, target: str, robot: str, execution: URIRef,
           displacement: np.ndarray) -> list[str]:
     """Write the effects of ``skill`` on ``target``, run successfully in ``execution``; returns what
@@ -44,7 +62,11 @@ def apply(world: WorldModel, library: SkillLibrary, skill: Skill, target: str, r
         at = before.covariance if before is not None and before.covariance is not None else np.zeros((3, 3))
         at = at + (motion if motion is not None else np.zeros((3, 3)))
         held = held_objects(world, robot)
-        world.shift(robot, displacement, execution=execution, skip=[target, *held], motion=motion)
+        within = kept_within(world, robot)
+        sought = {c for d in library.skills.values() if d.kind == SkillKind.DETECTION for c in d.applies_to}
+        world.shift(robot, displacement, execution=execution, skip=[target, *held], motion=motion,
+                    keep_within=within, keep=None if within is None else (  # what no detection could find again
+                        lambda n: not any(world.is_a(n, c) for c in sought)))
         for h in held:  # it travels with the gripper
             world.shift(h, displacement, execution=execution, skip=[robot, *held], motion=motion)
         world.set_relation(robot, target, np.zeros(3), origin, covariance=at)

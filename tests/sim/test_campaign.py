@@ -98,14 +98,14 @@ def test_the_small_campaign_gives_what_its_seed_must_give(small: CampaignResult)
         # harvested; the false detections made trusses that no task could start on.
         "thesis": {"harvested": 10, "harvestable": 12, "given_up": {"step limit": 2}, "discovered": 3,
                    "wrong_object_actions": 0, "duplicates": 0, "phantoms": 2, "sim_s_per_truss": 21.55,
-                   "triples_end": 39063},
+                   "triples_end": 34882},
         "planner": {"harvested": 12, "harvestable": 12, "given_up": {}, "discovered": 3, "wrong_object_actions": 0,
-                    "duplicates": 0, "phantoms": 3, "sim_s_per_truss": 16.708, "triples_end": 39622},
+                    "duplicates": 0, "phantoms": 4, "sim_s_per_truss": 17.708, "triples_end": 37741},
         # The images taken in the canopy locate the trusses around past the leaves that hide them
         # from the aisle, so the sequence meets a hidden truss only on the first plants it visits.
         "fixed": {"harvested": 10, "harvestable": 12, "given_up": {"action failed": 2}, "discovered": 3,
                   "wrong_object_actions": 0, "duplicates": 0, "phantoms": 2, "sim_s_per_truss": 21.55,
-                  "triples_end": 39063},
+                  "triples_end": 34882},
         "oracle": {"harvested": 12, "harvestable": 12, "given_up": {}, "discovered": 3, "wrong_object_actions": 0,
                    "duplicates": 0, "phantoms": 0, "sim_s_per_truss": 13.0, "triples_end": None},
     }
@@ -241,6 +241,7 @@ def _small_text() -> str:
     (("reach = 2.0", "reach = -1"), "robot.reach must be a number from 0.05 to 100, got -1"),
     (("choose_among = 3", "choose_among = 0"), "choose_among must be a whole number from 1 to 50"),
     (("missing = 0.2", "missing = 1.2"), "rates.missing must be a number from 0 to 1, got 1.2"),
+    (("keeps_within = 2.0", "keeps_within = 0"), "robot.keeps_within must be a number from 0.05 to 1000, got 0"),
     (("miss = 0.05", "miss = -0.1"), "sensor.miss must be a number from 0 to 1, got -0.1"),
     (("false = 0.2", "false = true"), "sensor.false must be a number from 0 to 100, got True"),
 ])
@@ -374,3 +375,21 @@ ex:close a plan:Predicate ; plan:arguments ( plan:Thing ) ; plan:withinDistance 
 """, encoding="utf-8")
     with pytest.raises(IntegrityError, match="plan:withinDistance is about two things"):
         planning.Domain(SkillLibrary.load([f]))
+
+
+def test_a_drive_lets_go_of_what_the_robot_could_find_again_and_keeps_what_it_could_not() -> None:
+    from agrikb.skills.effects import apply, kept_within
+    row, library, world = _survey()
+    assert kept_within(world, "robot") == 2.0, "the survey states the campaign's keeps_within"
+    looked = world.record_execution(SKILL.look, "truss-p0-0", "robot")
+    first = [t.name for t in row.surveyed if t.plant == 0]
+    for name in first:
+        world.set_relation("robot", name, row.positions[name] - row.positions["robot"], Measured(looked))
+    drive = library.skill("drive")
+    execution = world.record_execution(drive.iri, "box-p4", "robot")
+    with world.transaction():
+        apply(world, library, drive, "box-p4", "robot", execution, row.positions["box-p4"] - row.positions["robot"])
+    kept = set(world.neighbours("robot"))
+    assert {f"box-p{i}" for i in range(5)} <= kept, "no detection finds a box: every box is kept, however far"
+    assert not kept & set(first), "the first plant's trusses lie over 2 m behind, and a look finds them again"
+    assert all(world.least_uncertain_path("robot", n) for n in first), "where they are follows from the survey"

@@ -277,7 +277,7 @@ def robot_belief(world: WorldModel, robot: str, target: str) -> tuple[np.ndarray
 def candidates(world: WorldModel, robot: str, target: str, settings: ScanSettings,
                base: tuple[np.ndarray, np.ndarray], gate: float = 0.0) -> list[Candidate]:
     """The objects within ``settings.depth`` topographic hops of ``target`` (the robot not walked
-    through), of a class the scan reports, each with the robot-object prediction: ``base`` (the
+    through, nor the origin), of a class the scan reports, each with the robot-object prediction: ``base`` (the
     robot-target belief) plus the least uncertain chain from the target, or the robot's own
     relation with it where that is surer. With ``settings.reach``, only objects the robot may see
     are candidates (predicted within the range, widened by ``gate``, a squared Mahalanobis
@@ -303,6 +303,8 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
     def step(here: str) -> list[tuple[str, float]]:
         out = []
         for n in world.neighbours(here, "topographic", excluding=[robot]):
+            if world.is_a(n, AGK.Origin):
+                continue  # the frame every survey hangs off: through it, the walk would be the greenhouse's
             rel = world.relation(here, n)
             if rel is None or rel.vector is None or rel.covariance is None:
                 continue

@@ -337,14 +337,20 @@ class QueryMachine:
 
     # ----------------------------------------------------------------- the run
 
+    def initial_failures(self) -> list[str]:
+        """What of the task's initial state does not hold (nothing: it may start)."""
+        t = self.task
+        if t.initial is None:
+            return []
+        return list(self.library.check_shape(self.world, t.initial, t.object).failures)
+
     def run(self) -> Run:
         """Run the machine until the task is done, fails, or the step limit is reached."""
         t = self.task
-        if t.initial is not None:
-            report = self.library.check_shape(self.world, t.initial, t.object)
-            if not report:
-                return Run(RunOutcome.FAILED, f"the task's initial state does not hold: {'; '.join(report.failures)}",
-                           [], Cause.INITIAL_STATE)
+        failures = self.initial_failures()
+        if failures:
+            return Run(RunOutcome.FAILED, f"the task's initial state does not hold: {'; '.join(failures)}",
+                       [], Cause.INITIAL_STATE)
         state: Query | Finished = Query.A
         if self.planner:
             state = Query.G

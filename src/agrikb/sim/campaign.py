@@ -627,7 +627,8 @@ def choose_next(world: WorldModel, todo: Sequence[Truss], machine_for: Callable[
                 among: int, layout: Iterable[str] | None = None) -> tuple[Truss, QueryMachine]:
     """The truss to harvest next and its machine: the nearest of ``todo`` from where the robot
     believes it is (ties: the first), or of the ``among`` nearest the one whose plan is cheapest
-    (then the nearer), its plan kept as the machine's first. ``layout``: the objects whose
+    (then the nearer), its plan kept as the machine's first; but the nearest of those whose task
+    cannot start (its initial state does not hold) before any is planned for. ``layout``: the objects whose
     relations place the trusses (the row's; left out: the whole world model)."""
     where = world.offsets("robot", within=layout)
 
@@ -641,6 +642,8 @@ def choose_next(world: WorldModel, todo: Sequence[Truss], machine_for: Callable[
     best: tuple[tuple[int, int, int], Truss, QueryMachine] | None = None
     for rank, t in enumerate(ranked[:among]):
         machine = machine_for(t)
+        if machine.initial_failures():  # a task that cannot start is settled at once, unplanned
+            return t, machine
         proposal = machine.propose()
         machine.first_proposal = proposal
         key = (0, proposal.cost, rank) if proposal.solved else (1, 0, rank)

@@ -106,7 +106,7 @@ def test_the_small_campaign_gives_what_its_seed_must_give(small: CampaignResult)
         "fixed": {"harvested": 10, "harvestable": 12, "given_up": {"action failed": 2}, "discovered": 3,
                   "wrong_object_actions": 0, "duplicates": 0, "phantoms": 2, "sim_s_per_truss": 21.55,
                   "triples_end": 34882},
-        "oracle": {"harvested": 12, "harvestable": 12, "given_up": {}, "discovered": 3, "wrong_object_actions": 0,
+        "oracle": {"harvested": 12, "harvestable": 12, "given_up": {}, "discovered": 0, "wrong_object_actions": 0,
                    "duplicates": 0, "phantoms": 0, "sim_s_per_truss": 13.0, "triples_end": None},
     }
     for p in doc["policies"].values():  # wall time: measured, so only its shape is known
@@ -122,7 +122,8 @@ def test_what_the_survey_missed_is_found_by_the_camera_and_harvested_under_its_t
         found = {o.truss: o for o in result.outcomes if o.own and not o.surveyed}
         assert set(found) == missed and all(o.harvested for o in found.values()), policy
         extra = [o for o in result.outcomes if not o.own]
-        assert len(extra) == result.phantoms > 0 and all(not o.harvested for o in extra), "false detections"
+        assert len(extra) == result.phantoms + result.duplicates > 0, "false detections"
+        assert all(not o.harvested and not o.ripe for o in extra)
         assert all(o.truss not in {t.name for t in small.row.trusses} for o in extra)
     # What no scan finds is lost as never seen: the survey without the inspection's scan.
     campaign = load_campaign(SMALL)

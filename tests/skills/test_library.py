@@ -145,7 +145,7 @@ skill:weigh-pre a sh:NodeShape ; sh:node cond:KnownObject .
     ("DetectionSkill", "", "; agk:sigma 0.1", "obtains agk:MeasuresQuality"),
     ("ActionSkill", "agk:obtains agk:MeasuresQuality ;", "; agk:sigma 0.1", "is a detection skill"),
     ("DetectionSkill", "agk:obtains agk:MeasuresQuality, agk:RobotTargetRelation ;", "; agk:sigma 0.1",
-     "does not locate its target"),
+     "does not obtain the robot-target relation"),
 ])
 def test_a_skill_that_measures_is_checked(tmp_path: Path, kind: str, obtains: str, sigma: str, message: str) -> None:
     f = tmp_path / "weigh.ttl"

@@ -37,7 +37,7 @@ def test_the_page_has_every_policy_and_every_truss_given_up(report: Path) -> Non
     assert "<td>oracle</td><td>12</td><td>12</td><td>none</td>" in text
     assert text.count("<li>truss-") == 2 and "<li>truss-p0-0: action failed (" in text
     assert "<p>found, not in the survey: truss-p1-0, truss-p2-1, truss-p0-1</p>" in text, "the fixed sequence"
-    assert "<p>found, not in the survey: truss-p0-1, truss-p1-0, truss-p2-1</p>" in text, "the oracle knew them"
+    assert text.count("<p>found, not in the survey:") == 1, "the oracle knew them: it found nothing"
     assert "<p>left unripe: truss-p1-2 (unfit)</p>" in text, "the fixed sequence measured it and left it"
     assert "<p>left unripe: truss-p1-2 (unripe)</p>" in text, "the oracle knew"
     for picture in ("row-5-row.png", "row-5-harvest.png"):

@@ -262,6 +262,7 @@ class QueryMachine:
         self.f_passed: list[str] = []
         self.f_found: list[str] = []
         self._detection: Skill | None = None
+        self._sighted: list[str | None] | None = None  # the last scan's names, for the executor
         # Planner mode: plans come from the planner, failures are recorded, and a failure replans.
         self.planner, self.engine = planner, engine
         #: Whether a failure leads on to the alternatives (a related object, a connected object, a
@@ -472,10 +473,12 @@ class QueryMachine:
         skill, obj, target = self._detection, self.interest, self.action.target
         assert skill is not None
         self.tried.add((skill.name, obj))
-        if skill.measures:
-            return self._measure(skill, obj)
-        if skill.scan is not None:
-            return self._scan(skill, obj, target)
+        if skill.measures or skill.scan is not None:
+            done = self._measure(skill, obj) if skill.measures else self._scan(skill, obj, target)
+            names, self._sighted = self._sighted, None
+            if names is not None and isinstance(self.executor, LearnsNames):  # once what it wrote is committed
+                self.executor.name_sightings(names)
+            return done
         outcome = self.executor.detect(skill, obj)
         with self.world.transaction():
             execution, facts = self._executed(skill, obj, outcome.success)
@@ -530,6 +533,8 @@ class QueryMachine:
                 if image.success:
                     report, scan_json = self._absorb(skill, obj, image, execution)
                     text += f"; in the same image: {report.summary()}"
+                    values += [d.observation.relation.value for d in report.detections
+                               if d.observation is not None and d.observation.relation.value is not None]
             self._record(Query.C, Conclusion.SUCCESSFUL, skill=skill.name, object=obj, facts=values,
                          measured={name_from_iri(p): round(float(v), 9) for p, v in outcome.qualities},
                          text=text, scan=scan_json)
@@ -537,14 +542,14 @@ class QueryMachine:
 
     def _absorb(self, skill: Skill, obj: str, outcome: ScanOutcome,
                 execution: URIRef) -> tuple[association.ScanReport, dict[str, Any]]:
-        """Take a scan's sightings into the world model (in the caller's transaction) and tell the
-        executor, if it keeps track, what each was taken to be; the report and its JSON."""
+        """Take a scan's sightings into the world model (in the caller's transaction), keeping what
+        each was taken to be for the executor, if it keeps track, once committed; the report and its
+        JSON."""
         assert skill.scan is not None
         report = association.absorb_scan(
             self.world, self.robot, obj, [association.Detection(s.cls, s.vector, s.covariance)
                                           for s in outcome.sightings], execution, skill.scan)
-        if isinstance(self.executor, LearnsNames):
-            self.executor.name_sightings([d.name for d in report.detections])
+        self._sighted = [d.name for d in report.detections]
         return report, {"detections": len(report.detections), "created": list(report.created),
                         "ambiguous": sum(1 for d in report.detections if d.kind == association.Kind.AMBIGUOUS),
                         "resolved": [name for _, name in report.resolved]}

@@ -4,8 +4,9 @@ A scan reports what it saw as :class:`Detection` records (a class, a vector from
 covariance), never a name. :func:`absorb_scan` takes all detections of one scan at once:
 
 1. the candidates are the objects near the scan's target: reached from it over topographic
-   relations, at most ``agk:searchDepth`` hops and only on through what the scan may see (its
-   field of view's range), never a walk over the whole greenhouse; each gets a predicted
+   relations, at most ``agk:searchDepth`` hops, on only through what lies within
+   ``agk:searchRadius`` of the robot, and kept only within the field of view's range (its cone is
+   not checked), never a walk over the whole greenhouse; each gets a predicted
    robot-object vector, the robot-target belief plus the least uncertain chain from the target,
    or the robot's own relation with it where that is surer;
 2. detections and candidates of a compatible class are assigned jointly, by an optimal assignment
@@ -194,7 +195,7 @@ class ScanSettings:
     classes: tuple[URIRef, ...]
     #: At most this many topographic hops from the target (``agk:searchDepth``; None: as far as
     #: the view reaches).
-    depth: int | None = 2
+    depth: int | None = None
     max_hypotheses: int = 3
     #: How much dearer (squared Mahalanobis distance) the best assignment without a pairing must be
     #: for the pairing to count as decided (``agk:ambiguityMargin``).
@@ -275,17 +276,19 @@ def robot_belief(world: WorldModel, robot: str, target: str) -> tuple[np.ndarray
 
 
 def candidates(world: WorldModel, robot: str, target: str, settings: ScanSettings,
-               base: tuple[np.ndarray, np.ndarray], gate: float = 0.0) -> list[Candidate]:
+               base: tuple[np.ndarray, np.ndarray], gate: float = 0.0, beyond: float = 0.0) -> list[Candidate]:
     """The objects within ``settings.depth`` topographic hops of ``target`` (the robot not walked
     through, nor the origin), of a class the scan reports, each with the robot-object prediction: ``base`` (the
     robot-target belief) plus the least uncertain chain from the target, or the robot's own
     relation with it where that is surer. With ``settings.reach``, only objects the robot may see
     are candidates (predicted within the range, widened by ``gate``, a squared Mahalanobis
     distance, times the prediction's sigma), and the walk goes on only from objects predicted
-    within ``settings.radius`` (so widened; by default the range). Sorted by name."""
+    within ``settings.radius`` (so widened; by default the range); ``beyond`` (metres) keeps objects
+    that much farther than the range as well. Sorted by name."""
     seen: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
-    reach, widen = settings.reach, math.sqrt(max(gate, 0.0))
-    radius = settings.radius if settings.radius is not None else reach
+    widen = math.sqrt(max(gate, 0.0))
+    radius = settings.radius if settings.radius is not None else settings.reach
+    reach = settings.reach + beyond if settings.reach is not None else None
 
     def predicted(chain: list[str]) -> tuple[np.ndarray, np.ndarray]:
         vec, cov = base[0].copy(), base[1].copy()
@@ -348,11 +351,12 @@ def _wholes(world: WorldModel, name: str) -> list[str]:
 
 
 def _anchors(detections: Sequence[Detection], decisions: Sequence[Decision], cands: Sequence[Candidate],
-             settings: ScanSettings) -> dict[int, tuple[int | None, str | None]]:
+             organs: Sequence[Candidate], settings: ScanSettings) -> dict[int, tuple[int | None, str | None, float]]:
     """For each detection to be made a new object that an attachment of ``settings`` applies to,
     what it hangs from: the nearest detection of this scan (by index; not an ambiguous one) or
-    known candidate (by name) of the attachment's organ class within its distance."""
-    out: dict[int, tuple[int | None, str | None]] = {}
+    known object of ``organs`` (by name) of the attachment's organ class within its distance; and
+    that distance."""
+    out: dict[int, tuple[int | None, str | None, float]] = {}
     for i, (d, verdict) in enumerate(zip(detections, decisions, strict=True)):
         if verdict.kind != Kind.NEW:
             continue
@@ -363,13 +367,14 @@ def _anchors(detections: Sequence[Detection], decisions: Sequence[Decision], can
             for j, (e, other) in enumerate(zip(detections, decisions, strict=True)):
                 if j != i and e.cls == rule.organ and other.kind != Kind.AMBIGUOUS:
                     near.append((float(np.linalg.norm(e.vector - d.vector)), 0, j, None))
-            taken = {decisions[n[2]].candidate for n in near if n[2] is not None}
-            near += [(float(np.linalg.norm(c.vector - d.vector)), 1, None, c.name) for k, c in enumerate(cands)
-                     if rule.organ in c.classes and k not in taken]
+            taken = {cands[k].name for n in near if n[2] is not None
+                     and (k := decisions[n[2]].candidate) is not None}
+            near += [(float(np.linalg.norm(c.vector - d.vector)), 1, None, c.name) for c in organs
+                     if rule.organ in c.classes and c.name not in taken]
             near = [n for n in near if n[0] <= rule.within]
             if near:
                 _, _, at, name = min(near, key=lambda n: (n[0], n[1], n[2] or 0, n[3] or ""))
-                out[i] = (at, name)
+                out[i] = (at, name, rule.within)
                 break
     return out
 
@@ -387,9 +392,16 @@ def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence
     if base is None:
         raise IntegrityError(f"the robot does not know where {target!r} is: a scan of it cannot be associated")
     policy = uncertainty.fusion_policy([world.graph(ASSERTED), world.graph(ONTOLOGY)])
-    cands = candidates(world, robot, target, settings, base, policy.gate)
+    beyond = max((r.within for r in settings.attachments), default=0.0)
+    wide = candidates(world, robot, target, settings, base, policy.gate, beyond)
+    if beyond > 0 and settings.reach is not None:  # what is seen, and the organs just beyond it
+        widen = math.sqrt(max(policy.gate, 0.0))
+        cands = [c for c in wide if c.name == target or float(np.linalg.norm(c.vector))
+                 <= settings.reach + widen * uncertainty.sigma_of(c.covariance)]
+    else:
+        cands = wide
     decisions = assign(detections, cands, policy.gate, settings.max_hypotheses, settings.margin)
-    anchors = _anchors(detections, decisions, cands, settings)
+    anchors = _anchors(detections, decisions, cands, wide, settings)
     target_iri = world.iri(target)
     absorbed: list[Absorbed] = []
     created: list[str] = []
@@ -424,7 +436,7 @@ def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence
                 continue
             if verdict.kind == Kind.NEW:
                 name = _free_name(world, d.cls, set(created))
-                at, known = anchors.get(i - 1, (None, None))
+                at, known, _ = anchors.get(i - 1, (None, None, 0.0))
                 again = decisions[at].candidate if at is not None else None
                 if again is not None:
                     known = cands[again].name  # hangs from what this scan saw again
@@ -445,21 +457,17 @@ def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence
             records.append((iri, AGK.associatedWith, world.iri(name)))
             names[i - 1] = name
             absorbed.append(Absorbed(iri, verdict.kind, d.vector, d.covariance, name, seen))
-        for i, (at, known) in sorted(anchors.items()):
+        for i, (at, known, distance) in sorted(anchors.items()):
             organ = names[at] if at is not None else known
             assert organ is not None
             seen_by = [absorbed[i].observation, absorbed[at].observation if at is not None else None]
             world.connect(names[i], organ, attached=True, origin=Derived(
                 sources=tuple(o.estimate for o in seen_by if o is not None),
-                method=f"seen nearest {organ}, within {_rule_distance(settings, detections[i].cls):g} m",
+                method=f"seen nearest {organ}, within {distance:g} m",
                 execution=execution, robot=world.iri(robot)))
         world.assert_facts([], records)
         resolved = _resolve(world, robot, absorbed, policy.gate, now)
     return ScanReport(tuple(absorbed), tuple(created), tuple(resolved))
-
-
-def _rule_distance(settings: ScanSettings, cls: URIRef) -> float:
-    return next(r.within for r in settings.attachments if r.part == cls)
 
 
 def _resolve(world: WorldModel, robot: str, absorbed: Sequence[Absorbed], gate: float,

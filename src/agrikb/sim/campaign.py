@@ -26,7 +26,7 @@ import math
 import statistics
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime, timedelta
 from enum import StrEnum
 from heapq import heappop, heappush
@@ -515,7 +515,8 @@ def _wrong_object(sim: Simulator, trusses: set[str]) -> int:
             continue
         near = {n for n in trusses if float(np.max(np.abs(sim.positions[n] - m.start))) <= sim.tolerance
                 and n != m.target}
-        out += bool(near) and float(np.max(np.abs(sim.where(m.target) - m.start))) > sim.tolerance
+        aimed = sim.positions.get(m.target)  # None: a false detection's object, where nothing is
+        out += bool(near) and (aimed is None or float(np.max(np.abs(aimed - m.start))) > sim.tolerance)
     return out
 
 
@@ -555,17 +556,23 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
                             planner=policy == Policy.PLANNER, alternatives=policy != Policy.FIXED, domain=domain)
 
     truth = {u.name: u for u in row.trusses}
-    judged: set[str] = set()  # the true trusses an outcome of their own was given for
+    judged: dict[str, int] = {}  # the true trusses an outcome of their own was given for: its index
     tasked = {u.name for u in row.surveyed}
 
     def judge(u: Truss, run: Run | None, spent: float) -> TrussOutcome:
         """The outcome of the task for ``u``, in truth: what it truly was, whether it is in a box."""
         true = truth.get(sim.true_name(u.name))
-        own = true is not None and true.name not in judged
-        if true is None or not own:
+        if true is not None and true.name in judged:  # known twice: the task that harvests it is its own
+            first = outcomes[judged[true.name]]
+            if first.harvested or run is None or not row.in_a_box(sim, true.name):
+                return TrussOutcome(u.name, False, "not a truss of its own", spent, len(run.steps) if run else 0,
+                                    clock.elapsed, False, own=False, surveyed=False)
+            outcomes[judged[true.name]] = replace(first, own=False, ripe=False, surveyed=False,
+                                                  reason="not a truss of its own")
+        if true is None:
             return TrussOutcome(u.name, False, "not a truss of its own", spent, len(run.steps) if run else 0,
                                 clock.elapsed, False, own=False, surveyed=False)
-        judged.add(true.name)
+        judged[true.name] = len(outcomes)
         if run is None:
             return TrussOutcome(true.name, False, "gripper full", spent, 0, clock.elapsed, true.ripe,
                                 surveyed=true.surveyed)
@@ -750,7 +757,7 @@ def run_oracle(row: Row, library: SkillLibrary, progress: Callable[[str], None] 
         t = min(todo, key=lambda u: float(np.linalg.norm(sim.where(u.name) - here)))
         todo.remove(t)
         if not t.ripe:  # the oracle knows: it leaves the truss
-            outcomes.append(TrussOutcome(t.name, False, "unripe", 0.0, 0, elapsed, False, surveyed=t.surveyed))
+            outcomes.append(TrussOutcome(t.name, False, "unripe", 0.0, 0, elapsed, False))
             if progress is not None:
                 progress(t.name)
             continue
@@ -769,7 +776,7 @@ def run_oracle(row: Row, library: SkillLibrary, progress: Callable[[str], None] 
         elapsed += spent
         harvested = found is not None
         outcomes.append(TrussOutcome(t.name, harvested, None if harvested else "unreachable in truth", spent,
-                                     len(found[0]) if found else 0, elapsed, surveyed=t.surveyed))
+                                     len(found[0]) if found else 0, elapsed))  # it knows every truss
         if progress is not None:
             progress(t.name)
     return PolicyResult(Policy.ORACLE, outcomes, step_ms, _wrong_object(sim, {t.name for t in row.trusses}), 0, None)

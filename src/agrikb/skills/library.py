@@ -221,8 +221,9 @@ class SkillLibrary:
         if measuring and not out:
             raise IntegrityError(f"skill {name}: it obtains agk:MeasuresQuality but measures nothing (agk:measures)")
         if out and (iri, AGK.obtains, AGK.RobotTargetRelation) in g:
-            raise IntegrityError(f"skill {name}: a skill that measures a quality does not locate its target; "
-                                 f"that is another skill's (it may scan as well: agk:DiscoversObjects)")
+            raise IntegrityError(f"skill {name}: a skill that measures a quality does not obtain the "
+                                 f"robot-target relation; that is another skill's (it may scan as well: "
+                                 f"agk:DiscoversObjects, and locate what the image shows)")
         return tuple(sorted(out, key=lambda m: str(m.quality)))
 
     def condition_properties(self, shape: URIRef) -> dict[URIRef, tuple[URIRef, ...]]:
@@ -307,7 +308,7 @@ class SkillLibrary:
             depth = whole(AGK.searchDepth, 0) if g.value(iri, AGK.searchDepth) is not None else None
             scanned = tuple(sorted(iris(g.objects(iri, AGK.scans), f"{where}: agk:scans")))
             rules = []
-            for node in sorted(g.objects(iri, AGK.infersAttachment), key=str):
+            for node in g.objects(iri, AGK.infersAttachment):
                 part, organ = g.value(node, AGK.partClass), g.value(node, AGK.organClass)
                 for prop, cls in ((AGK.partClass, part), (AGK.organClass, organ)):
                     if not isinstance(cls, URIRef) or cls not in scanned:
@@ -315,6 +316,7 @@ class SkillLibrary:
                                              f"class the skill scans (agk:scans), got {cls!r}")
                 assert isinstance(part, URIRef) and isinstance(organ, URIRef)
                 rules.append(Attachment(part, organ, number(node, AGK.within)))
+            rules.sort(key=lambda r: (str(r.part), str(r.organ), r.within))
             radius = number(iri, AGK.searchRadius) if g.value(iri, AGK.searchRadius) is not None else None
             settings = ScanSettings(scanned, depth, whole(AGK.maxHypotheses, 3),
                                     number(iri, AGK.ambiguityMargin, 4.0), view.range, tuple(rules), radius)

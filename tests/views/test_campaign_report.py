@@ -33,10 +33,10 @@ def _near(path: Path, colour: str) -> int:
 def test_the_page_has_every_policy_and_every_truss_given_up(report: Path) -> None:
     text = (report / "index.html").read_text(encoding="utf-8")
     assert "default-src 'none'" in text and "http://" not in text.replace("http://www.w3.org", "")
-    assert "<td>fixed</td><td>10</td><td>12</td><td>action failed: 2</td>" in text
+    assert "<td>fixed</td><td>8</td><td>12</td><td>action failed: 2, not located: 2</td>" in text
     assert "<td>oracle</td><td>12</td><td>12</td><td>none</td>" in text
-    assert text.count("<li>truss-") == 2 and "<li>truss-p0-0: action failed (" in text
-    assert "<p>found, not in the survey: truss-p1-0, truss-p2-1, truss-p0-1</p>" in text, "the fixed sequence"
+    assert text.count("<li>truss-") == 4 and "<li>truss-p0-0: action failed (" in text
+    assert "<p>found, not in the survey: truss-p1-1, truss-p2-0, truss-p2-1, truss-p3-0</p>" in text, "fixed"
     assert text.count("<p>found, not in the survey:") == 1, "the oracle knew them: it found nothing"
     assert "<p>left unripe: truss-p1-2 (unfit)</p>" in text, "the fixed sequence measured it and left it"
     assert "<p>left unripe: truss-p1-2 (unripe)</p>" in text, "the oracle knew"

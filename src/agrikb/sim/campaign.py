@@ -281,7 +281,8 @@ def generate_row(campaign: Campaign) -> Row:
     """The row of ``campaign``, drawn from its seed: the same campaign gives the same row."""
     rng = np.random.default_rng(campaign.seed)
     ripening = np.random.default_rng([campaign.seed, 1])  # its own stream: the layout does not depend on it
-    surveying = np.random.default_rng([campaign.seed, 2])  # and which trusses the survey misses
+    surveying = np.random.default_rng([campaign.seed, 2])  # and which trusses the survey misses,
+    boxes = np.random.default_rng([campaign.seed, 3])  # and the survey's error on each stem-box vector
     err = campaign.prior_error
     sigma = f' ; agk:sigma "{err:.6g}"^^xsd:double' if err > 0 else ""
 
@@ -327,7 +328,7 @@ def generate_row(campaign: Campaign) -> Row:
                   f":robot--{box} a agk:TopographicRelation ; agk:source :robot ; agk:target :{box} ; "
                   f"{_vec(surveyed(positions[box] - start))}{sigma} .\n",
                   f":{stem}--{box} a agk:TopographicRelation ; agk:source :{stem} ; agk:target :{box} ; "
-                  f"{_vec(surveyed(positions[box] - positions[stem], surveying))}{sigma} .\n"]
+                  f"{_vec(surveyed(positions[box] - positions[stem], boxes))}{sigma} .\n"]
         connections += [(stem, pot), (pot, "ground"), (box, "ground")]
         before = stem
         n = int(rng.integers(campaign.trusses[0], campaign.trusses[1] + 1))

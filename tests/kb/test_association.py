@@ -305,3 +305,31 @@ def test_a_truss_nobody_knew_hangs_from_the_peduncle_seen_nearest_it() -> None:
     assert report.detections[2].observation is not None
     seen_it = report.detections[2].observation.estimate
     assert (value.iri, PROV.wasDerivedFrom, seen_it) in world.graph(PROVENANCE), "derived from the sighting"
+    # Placed from what it hangs from, which stays when the truss the camera looked at is cut.
+    hangs = world.relation("peduncle-b", near)
+    assert hangs is not None and hangs.vector is not None
+    assert np.allclose(hangs.vector, new_near_b - np.array(truth["peduncle-b"]), atol=1e-9)
+    assert world.relation("truss-a", near) is None
+    assert world.relation("truss-a", alone) is not None, "hanging from nothing: placed from the target"
+
+
+def test_what_the_robot_located_itself_is_a_candidate_though_nothing_else_places_it() -> None:
+    """A truss known only by the robot's own sighting (its relations to the plant let go, say) is
+    still what the camera sees there: associated, not made twice."""
+    from agrikb.kb.association import absorb_scan, candidates, robot_belief
+    from agrikb.kb.provenance import Measured
+    world = _row_world({"a": 0.0})
+    settings = _inspect_settings()
+    robot = np.array([0.3, 0.0, 1.7])
+    lone = np.array([0.35, -0.3, 1.5])
+    first = world.record_execution(AGK.Truss, "truss-a", "robot")
+    world.add_object("truss-x", AGK.Truss)
+    world.observe("robot", "truss-x", lone - robot, Measured(first), covariance=isotropic(0.002))
+    base = robot_belief(world, "robot", "truss-a")
+    assert base is not None
+    assert "truss-x" in {c.name for c in candidates(world, "robot", "truss-a", settings, base, GATE)}
+    again = world.record_execution(AGK.Truss, "truss-a", "robot")
+    report = absorb_scan(world, "robot", "truss-a", [Detection(AGK.Truss, lone - robot, isotropic(0.002))],
+                         again, settings)
+    assert [(d.kind, d.name) for d in report.detections] == [(Kind.ASSOCIATED, "truss-x")]
+    assert report.created == ()

@@ -3,19 +3,20 @@
 A scan reports what it saw as :class:`Detection` records (a class, a vector from the robot and its
 covariance), never a name. :func:`absorb_scan` takes all detections of one scan at once:
 
-1. the candidates are the objects near the scan's target: reached from it over topographic
-   relations, at most ``agk:searchDepth`` hops, on only through what lies within
-   ``agk:searchRadius`` of the robot, and kept only within the field of view's range (its cone is
-   not checked), never a walk over the whole greenhouse; each gets a predicted
-   robot-object vector, the robot-target belief plus the least uncertain chain from the target,
-   or the robot's own relation with it where that is surer;
+1. the candidates are the objects near the scan's target or near what the robot has relations of
+   its own with: reached from them over topographic relations, at most ``agk:searchDepth`` hops,
+   on only through what lies within ``agk:searchRadius`` of the robot, and kept only within the
+   field of view's range (its cone is not checked), never a walk over the whole greenhouse; each
+   gets a predicted robot-object vector, the least uncertain chain from the robot, whose first
+   hop is the robot-target belief or one of the robot's own relations;
 2. detections and candidates of a compatible class are assigned jointly, by an optimal assignment
    (:func:`scipy.optimize.linear_sum_assignment`) on their squared Mahalanobis distances, within
    the fusion gate (:class:`~agrikb.kb.uncertainty.FusionPolicy`);
 3. a detection with one candidate within the gate, that no other detection gates either, is that
    object: its measurement is observed (fused with the belief, see
    :meth:`~agrikb.kb.world.WorldModel.observe`); one with none becomes a new object (a generated
-   name, its class, its measured relation); an ambiguous one (two candidates within the gate, or
+   name, its class, its measured relation, and where it is from the target, or from the organ an
+   ``agk:infersAttachment`` hangs it from); an ambiguous one (two candidates within the gate, or
    two detections for one candidate) keeps weighted hypotheses (``agk:maxHypotheses`` at most, the
    likeliest) and commits none;
 4. a detection associated now decides an earlier ambiguous detection that named the same object,
@@ -277,35 +278,38 @@ def robot_belief(world: WorldModel, robot: str, target: str) -> tuple[np.ndarray
 
 def candidates(world: WorldModel, robot: str, target: str, settings: ScanSettings,
                base: tuple[np.ndarray, np.ndarray], gate: float = 0.0, beyond: float = 0.0) -> list[Candidate]:
-    """The objects within ``settings.depth`` topographic hops of ``target`` (the robot not walked
-    through, nor the origin), of a class the scan reports, each with the robot-object prediction: ``base`` (the
-    robot-target belief) plus the least uncertain chain from the target, or the robot's own
-    relation with it where that is surer. With ``settings.reach``, only objects the robot may see
+    """The objects of a class the scan reports within ``settings.depth`` topographic hops of
+    ``target`` or of an object the robot has a relation of its own with (the origin never walked
+    through), each with its robot-object prediction: the least uncertain chain from the robot,
+    whose first hop is ``base`` (the robot-target belief, which is also the target's prediction)
+    or one of the robot's own relations. With ``settings.reach``, only objects the robot may see
     are candidates (predicted within the range, widened by ``gate``, a squared Mahalanobis
     distance, times the prediction's sigma), and the walk goes on only from objects predicted
-    within ``settings.radius`` (so widened; by default the range); ``beyond`` (metres) keeps objects
-    that much farther than the range as well. Sorted by name."""
-    seen: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
+    within ``settings.radius`` (so widened; by default the range); ``beyond`` (metres) keeps
+    objects that much farther than the range as well. Sorted by name."""
+    seen: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {(robot, target): base}
     widen = math.sqrt(max(gate, 0.0))
     radius = settings.radius if settings.radius is not None else settings.reach
     reach = settings.reach + beyond if settings.reach is not None else None
 
     def predicted(chain: list[str]) -> tuple[np.ndarray, np.ndarray]:
-        vec, cov = base[0].copy(), base[1].copy()
+        if chain[-1] == target:
+            return base
+        vec, cov = np.zeros(3), np.zeros((3, 3))
         for a, b in zip(chain, chain[1:], strict=False):
             v, c = seen[(a, b)]
             vec, cov = vec + v, cov + c
         return vec, cov
 
     def within(chain: list[str], bound: float | None) -> bool:
-        if bound is None:
+        if bound is None or chain[-1] == target:
             return True
         vec, cov = predicted(chain)
         return float(np.linalg.norm(vec)) <= bound + widen * uncertainty.sigma_of(cov)
 
     def step(here: str) -> list[tuple[str, float]]:
-        out = []
-        for n in world.neighbours(here, "topographic", excluding=[robot]):
+        out = [(target, uncertainty.uncertainty(base[1]))] if here == robot else []
+        for n in world.neighbours(here, "topographic", excluding=[robot] if here != robot else [target]):
             if world.is_a(n, AGK.Origin):
                 continue  # the frame every survey hangs off: through it, the walk would be the greenhouse's
             rel = world.relation(here, n)
@@ -315,22 +319,17 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
             out.append((n, uncertainty.uncertainty(rel.covariance)))
         return out
 
-    chains = least_chains(target, step, max_hops=settings.depth,
+    chains = least_chains(robot, step, max_hops=settings.depth + 1 if settings.depth is not None else None,
                           expand=(lambda c: within(c, radius)) if radius is not None else None)
     wanted = set(settings.classes)
     out = []
     for name, chain in sorted(chains.items()):
+        if name == robot:
+            continue
         classes = frozenset(world.classes_of(name))
-        if not classes & wanted or (name != target and not within(chain, reach)):
+        if not classes & wanted or not within(chain, reach):
             continue
         vec, cov = predicted(chain)
-        me, it = world.iri(robot), world.iri(name)
-        asserted = world.graph(ASSERTED)
-        knows = name != target and ((me, AGK.locates, it) in asserted or (it, AGK.locates, me) in asserted)
-        own = world.relation(robot, name) if knows else None
-        if own is not None and own.vector is not None and own.covariance is not None and (
-                uncertainty.uncertainty(own.covariance) < uncertainty.uncertainty(cov)):
-            vec, cov = own.vector, own.covariance
         out.append(Candidate(name, classes, vec, cov))
     return out
 
@@ -447,9 +446,10 @@ def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence
                 assert verdict.candidate is not None
                 name = cands[verdict.candidate].name
             seen = world.observe(robot, name, d.vector, Measured(execution), covariance=d.covariance)
-            if verdict.kind == Kind.NEW:
+            if verdict.kind == Kind.NEW and i - 1 not in anchors:
                 # Where it is from the target too (the measurement less the robot-target belief), so
-                # that the next scan near the target finds it among its candidates.
+                # that the next scan near the target finds it among its candidates (one that hangs
+                # from an organ is placed from the organ, below).
                 world.set_relation(target, name, offset, Derived(
                     sources=tuple(v for v in (seen.estimate, base_value) if v is not None),
                     method=f"the detection less the robot-{target} belief", execution=execution,
@@ -461,10 +461,22 @@ def absorb_scan(world: WorldModel, robot: str, target: str, detections: Sequence
             organ = names[at] if at is not None else known
             assert organ is not None
             seen_by = [absorbed[i].observation, absorbed[at].observation if at is not None else None]
+            sources = tuple(o.estimate for o in seen_by if o is not None)
             world.connect(names[i], organ, attached=True, origin=Derived(
-                sources=tuple(o.estimate for o in seen_by if o is not None),
-                method=f"seen nearest {organ}, within {distance:g} m",
+                sources=sources, method=f"seen nearest {organ}, within {distance:g} m",
                 execution=execution, robot=world.iri(robot)))
+            # Where it is from what it hangs from (which stays where it is when the target is
+            # harvested): the two sightings' difference, or the sighting less the organ's prediction.
+            d = detections[i]
+            if at is not None:
+                there, spread, said = detections[at].vector, detections[at].covariance, "the two sightings"
+            else:
+                known_organ = next(c for c in wide if c.name == organ)
+                there, spread = known_organ.vector, known_organ.covariance
+                said = f"the sighting less the robot-{organ} belief"
+            world.set_relation(organ, names[i], d.vector - there, Derived(
+                sources=sources, method=f"{said}: where it hangs from {organ}", execution=execution,
+                robot=world.iri(robot)), covariance=d.covariance + spread)
         world.assert_facts([], records)
         resolved = _resolve(world, robot, absorbed, policy.gate, now)
     return ScanReport(tuple(absorbed), tuple(created), tuple(resolved))

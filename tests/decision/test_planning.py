@@ -304,6 +304,31 @@ ex:pick-post a sh:NodeShape ; sh:node cond:HeldByRobot, cond:Detached .
 # --------------------------------------------------------------------------------------- PDDL
 
 
+def test_the_problem_as_fast_downward_is_given_it_is_unified_plannings_own(reach) -> None:
+    """Built with its fluents false unless set, a problem gives the solver the same PDDL, with a
+    goal action added as up-fast-downward adds it, and the same kind as unified-planning's own
+    class would: only the work of listing every false grounding is left out."""
+    from unified_planning.io import PDDLWriter
+    from unified_planning.model import Problem
+    from up_fast_downward.utils import introduce_artificial_goal_action
+
+    world, library, goals = reach
+    _fail(world, library, "look", "truss")  # a state with a failure in it, and a goal the look does not reach
+    problem = planning.compile_problem(world, library, goals).problem
+    assert type(problem) is not Problem
+    own = Problem.clone(problem)  # unified-planning's own class, the same content
+    assert type(own) is Problem
+    for ours, theirs in ((problem, own), (introduce_artificial_goal_action(problem)[0],
+                                          introduce_artificial_goal_action(own)[0])):
+        assert type(ours) is not Problem and type(theirs) is Problem
+        assert PDDLWriter(ours).get_problem() == PDDLWriter(theirs).get_problem()
+        assert PDDLWriter(ours).get_domain() == PDDLWriter(theirs).get_domain()
+        assert ours.kind == theirs.kind
+        assert "(:init" in PDDLWriter(ours).get_problem()
+    true = {str(f) for f, v in own.initial_values.items() if v.is_true()}
+    assert true == {str(f) for f in problem.initial_values} and true, "the true facts, all of them"
+
+
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
 @pytest.mark.filterwarnings("ignore:We cannot establish whether Fast Downward:UserWarning")
 def test_pddl_export_reads_back_and_gives_the_same_plan(tmp_path: Path, capsys) -> None:

@@ -23,6 +23,7 @@ STRIPS) cannot; docs/design.md gives the measurements.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import re
 import tempfile
@@ -488,7 +489,7 @@ def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Go
                               **{f"x{i}": types[t] for i, t in enumerate(p.types)})
                for p in domain.predicates.values()}
     action_names = {s: names(s, "a") for s in domain.schemas}
-    problem = Problem(names(name, "p"), environment=env)
+    problem = false_by_default(Problem)(names(name, "p"), environment=env)
     for f in fluents.values():
         problem.add_fluent(f, default_initial_value=False)
     things: dict[str, object] = {}
@@ -551,6 +552,42 @@ def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Go
         problem.add_goal(closed(g.formula))
     problem.add_quality_metric(MinimizeActionCosts(costs, environment=env))
     return Compiled(problem, env, domain, facts, list(goals), back, actions, held)
+
+
+@functools.cache
+def false_by_default(problem_class: type[Problem]) -> type[Problem]:
+    """``problem_class`` (unified-planning's ``Problem``) for problems whose every fluent is false
+    unless its initial value was set, once built:
+
+    - its ``initial_values`` are the values set, which are the true ones. unified-planning's own
+      property enumerates every grounding of every fluent to give the false ones too, and its PDDL
+      writer (which Fast Downward is given the problem through) reads it only to write the true ones:
+      at a neighbourhood of a few dozen objects that enumeration took most of a plan's time;
+    - its ``kind`` is worked out once, on first use, which must come once the problem is complete
+      (the solver and the writer ask for it several times, and each time it walks every expression);
+    - its clones (a solver's own copy, with a goal action added) are of this class too.
+
+    The PDDL written is the same (``tests/decision/test_planning.py`` compares them)."""
+
+    class FalseByDefault(problem_class):
+        _kind_once: Any = None
+
+        def clone(self) -> Any:
+            twin = super().clone()  # a new Problem: no kind worked out yet
+            twin.__class__ = type(self)
+            return twin
+
+        @property
+        def initial_values(self) -> Any:
+            return self.explicit_initial_values
+
+        @property
+        def kind(self) -> Any:
+            if self._kind_once is None:
+                self._kind_once = super().kind
+            return self._kind_once
+
+    return FalseByDefault
 
 
 def environment() -> Environment:

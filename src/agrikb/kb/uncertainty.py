@@ -28,7 +28,7 @@ The rules the world model applies:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,15 +101,21 @@ def as_stored(covariance: np.ndarray) -> np.ndarray:
 
 def read(graph: Graph, value: Node) -> np.ndarray | None:
     """The covariance ``graph`` gives ``value`` (its six components, or its ``agk:sigma``), if any."""
-    parts = [term for p, _, _ in COMPONENTS if (term := graph.value(value, p)) is not None]
+    return from_properties({p: list(graph.objects(value, p)) for p in (*(c for c, _, _ in COMPONENTS), AGK.sigma)},
+                           value)
+
+
+def from_properties(said: Mapping[Node, Sequence[Node]], value: Node) -> np.ndarray | None:
+    """:func:`read` from what was read of ``value`` already (each predicate with its objects)."""
+    parts = [found[0] for p, _, _ in COMPONENTS if (found := said.get(p))]
     if len(parts) == len(COMPONENTS):
         m = np.zeros((3, 3))
         for (_, i, j), lit in zip(COMPONENTS, parts, strict=True):
             m[i, j] = m[j, i] = _number(lit, f"the covariance of {value}")
         return m
-    sigma = graph.value(value, AGK.sigma)
-    if sigma is not None:
-        return isotropic(_number(sigma, f"the sigma of {value}"))
+    sigma = said.get(AGK.sigma)
+    if sigma:
+        return isotropic(_number(sigma[0], f"the sigma of {value}"))
     return None
 
 

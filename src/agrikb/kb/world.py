@@ -157,12 +157,31 @@ def _double(v: float) -> Literal:
 
 def _vector(g: Graph, node: Node) -> np.ndarray | None:
     """The ``agk:x``, ``agk:y``, ``agk:z`` of ``node`` in ``g`` as a vector; None unless all three are there."""
-    x, y, z = (g.value(node, p) for p in (AGK.x, AGK.y, AGK.z))
+    return _vector_of({p: list(g.objects(node, p)) for p in (AGK.x, AGK.y, AGK.z)}, node)
+
+
+def _first(said: dict[Node, list[Node]], p: URIRef) -> Node | None:
+    """The first object of ``p`` in what :meth:`WorldModel._properties` read (as ``Graph.value`` would)."""
+    found = said.get(p)
+    return found[0] if found else None
+
+
+def _vector_of(said: dict[Node, list[Node]], node: Node) -> np.ndarray | None:
+    """:func:`_vector` from what was read of ``node``."""
+    x, y, z = (_first(said, p) for p in (AGK.x, AGK.y, AGK.z))
     if x is None or y is None or z is None:
         return None
     if isinstance(x, Literal) and isinstance(y, Literal) and isinstance(z, Literal):
         return np.array([float(x), float(y), float(z)])
     raise IntegrityError(f"the components of {node} must be literals, got {x!r}, {y!r}, {z!r}")
+
+
+def _origin_of(record: dict[Node, list[Node]]) -> OriginKind | None:
+    """Which origin a value's record gives it (its class), if any."""
+    for t in record.get(RDF.type, ()):
+        if isinstance(t, URIRef) and t in provenance.ORIGIN_NAME:
+            return provenance.ORIGIN_NAME[t]
+    return None
 
 
 def _route(chain: Sequence[Relation]) -> str:
@@ -456,19 +475,30 @@ class WorldModel:
             raise NotInvertibleError(
                 f"the physical relation between {source!r} and {target!r} is stored from {target!r} "
                 f"to {source!r}; a physical model cannot be reversed")
-        g = self.graph(ASSERTED)
         rel = as_iri(row.relation, "a relation")
-        vector = _vector(g, rel)
+        said = self._properties(ASSERTED, rel)  # one read of the relation node, one of its value's
+        vector = _vector_of(said, rel)
         if vector is not None and reverse:
             vector = -vector
-        value = optional_iri(g.value(rel, AGK.currentValue), "a relation's current value")
-        origin = self._origin_name(value)
-        covariance = None
-        if vector is not None and value is not None:
-            covariance = self._aged(self.covariance_of(value, origin), value, (a, b))
+        value = optional_iri(_first(said, AGK.currentValue), "a relation's current value")
+        origin, covariance = None, None
+        if value is not None:
+            record = self._properties(PROVENANCE, value)
+            origin = _origin_of(record)
+            if vector is not None:
+                own = uncertainty.from_properties(record, value)
+                covariance = own if own is not None else self.prior_covariance(origin or OriginKind.NOMINAL)
+                covariance = self._aged(covariance, value, (a, b), _first(record, PROV.generatedAtTime))
         return Relation(iri=rel, kind=kind, source=source, target=target, vector=vector,
-                        model=optional_iri(g.value(rel, AGK.model), "a relation's model"),
+                        model=optional_iri(_first(said, AGK.model), "a relation's model"),
                         origin=origin, value=value, stored_reversed=reverse, covariance=covariance)
+
+    def _properties(self, graph: URIRef, subject: URIRef) -> dict[Node, list[Node]]:
+        """What ``graph`` says of ``subject``: each predicate with its objects, in one read."""
+        out: dict[Node, list[Node]] = {}
+        for _, p, o in self.store.triples([graph], (subject, None, None)):
+            out.setdefault(p, []).append(o)
+        return out
 
     def covariance_of(self, value: URIRef, origin: OriginKind | None = None) -> np.ndarray:
         """The covariance (world axes, m^2) of a topographic value: its own, or the prior its origin
@@ -487,10 +517,11 @@ class WorldModel:
                 self.graph(ONTOLOGY), provenance.origin_class(origin)))
         return prior.copy()
 
-    def age_of(self, value: URIRef) -> float:
-        """Hours since ``value`` was generated, by the world model's clock (0 for a value without a
-        time, or one from the future)."""
-        t = self.graph(PROVENANCE).value(value, PROV.generatedAtTime)
+    def age_of(self, value: URIRef, generated: Node | None = None) -> float:
+        """Hours since ``value`` was generated (its ``prov:generatedAtTime``, read unless given as
+        ``generated``), by the world model's clock (0 for a value without a time, or one from the
+        future)."""
+        t = self.graph(PROVENANCE).value(value, PROV.generatedAtTime) if generated is None else generated
         if not isinstance(t, Literal):
             return 0.0
         when = t.toPython()
@@ -523,17 +554,15 @@ class WorldModel:
         self._drift = None
         self._drift_of.clear()
 
-    def _aged(self, covariance: np.ndarray, value: URIRef, ends: tuple[URIRef, URIRef]) -> np.ndarray:
+    def _aged(self, covariance: np.ndarray, value: URIRef, ends: tuple[URIRef, URIRef],
+              generated: Node | None = None) -> np.ndarray:
         rate = sum(self.drift_rate(e) for e in ends)
-        return uncertainty.aged(covariance, self.age_of(value), rate) if rate else covariance
+        return uncertainty.aged(covariance, self.age_of(value, generated), rate) if rate else covariance
 
     def _origin_name(self, value: Node | None) -> OriginKind | None:
         if value is None:
             return None
-        for t in self.graph(PROVENANCE).objects(value, RDF.type):
-            if isinstance(t, URIRef) and t in provenance.ORIGIN_NAME:
-                return provenance.ORIGIN_NAME[t]
-        return None
+        return _origin_of({RDF.type: list(self.graph(PROVENANCE).objects(value, RDF.type))})
 
     def relations(self, kind: str = "topographic") -> list[Relation]:
         """Every relation of ``kind`` in the direction it is stored, sorted by source and target."""
@@ -1000,7 +1029,9 @@ class WorldModel:
                                  method=f"shifted by the displacement of {name}",
                                  execution=execution, robot=robot)
                 before = rel.covariance if rel.covariance is not None else np.zeros((3, 3))
-                out.append(self.set_relation(name, other_name, rel.vector - d, origin, covariance=before + noise))
+                self._check_origin(origin)
+                out.append(self._write_relation(name, other_name, rel.vector - d, origin, uncertainty.as_covariance(
+                    before + noise, f"covariance of {name!r} -> {other_name!r}"), rel))
         return out
 
     def let_go(self, source: str, target: str, *, execution: URIRef | None = None) -> None:

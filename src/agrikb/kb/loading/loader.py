@@ -102,7 +102,10 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
     asserted = world.graph(ASSERTED)
     known_classes = {c for gr in (world.graph(ONTOLOGY), asserted, g)
                      for c in gr.subjects(RDF.type, OWL.Class)} | set(g.subjects(RDFS.subClassOf))
-    objects: set[Node] = set(asserted.subjects(AGK.name))
+    # The world's objects this file names (what its relations and connections may join), not all of
+    # them: a few statements added to a greenhouse are checked in the time their own size takes.
+    mentioned = {t for triple in g for t in (triple[0], triple[2]) if isinstance(t, URIRef)}
+    objects: set[Node] = {t for t in mentioned if (t, AGK.name, None) in asserted}
     extra: list[Triple] = []
     names: dict[str, Node] = {}
     for s, cls in g.subject_objects(RDF.type):
@@ -156,13 +159,7 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
             rules.check_connection(label, a, str(prop), b, objects)
             connections.append((as_iri(a, f"{label}: an object"), as_iri(b, f"{label}: an object"), prop))
 
-    edges: dict[Node, set[Node]] = {}
-    for gr in (asserted, g):
-        for part, whole in gr.subject_objects(AGK.partOf):
-            edges.setdefault(part, set()).add(whole)
-        for whole, part in gr.subject_objects(AGK.hasPart):
-            edges.setdefault(part, set()).add(whole)
-    rules.check_part_cycles(label, edges)
+    rules.check_part_cycles(label, _part_edges(asserted, g))
 
     with world.transaction():
         world.assert_facts([*g, *extra])
@@ -181,6 +178,27 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
             an, bn = world.name(URIRef(a)), world.name(URIRef(b))
             if world.relation(an, bn, "topological") is None:
                 world.connect(an, bn, attached=prop == AGK.attachedTo, origin=source)
+
+
+def _part_edges(asserted: Graph, g: Graph) -> dict[Node, set[Node]]:
+    """Part to wholes: the file's part-whole statements and the world's above the wholes they name.
+    The world has no cycle, so any cycle goes through one of the file's and lies within these."""
+    edges: dict[Node, set[Node]] = {}
+    for part, whole in g.subject_objects(AGK.partOf):
+        edges.setdefault(part, set()).add(whole)
+    for whole, part in g.subject_objects(AGK.hasPart):
+        edges.setdefault(part, set()).add(whole)
+    todo, seen = [w for wholes in edges.values() for w in wholes], set()
+    while todo:
+        node = todo.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        above = [*asserted.objects(node, AGK.partOf), *asserted.subjects(AGK.hasPart, node)]
+        if above:
+            edges.setdefault(node, set()).update(above)
+            todo += above
+    return edges
 
 
 def _ends(world: LoadTarget, label: str, g: Graph, rel: Node, objects: set[Node],

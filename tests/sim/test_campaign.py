@@ -205,6 +205,24 @@ def test_a_plan_names_only_its_own_task() -> None:
         1 for u in row.surveyed if u.box == t.box)
 
 
+def test_the_greenhouse_around_the_row_changes_nothing_a_policy_counts(tmp_path: Path) -> None:
+    """Set among other plants (which the simulator knows nothing of), the row gives the same
+    outcomes, duplicates and phantoms: the greenhouse's trusses are neither discovered nor counted."""
+    from agrikb.sim.campaign import prepare_row, run_machine_policy
+    from agrikb.sim.generate import generate
+    campaign = load_campaign(SMALL)
+    row, library = prepare_row(campaign)
+    others = generate(tmp_path / "others.ttl", 3, seed=1, progress=False, header=False, first=campaign.plants)
+    chosen = row.surveyed[:3]
+    alone = run_machine_policy(row, library, Policy.THESIS, trusses=chosen)
+    among = run_machine_policy(row, library, Policy.THESIS, trusses=chosen, beside=[others])
+    assert [(o.truss, o.harvested, o.reason) for o in among.outcomes] == [
+        (o.truss, o.harvested, o.reason) for o in alone.outcomes]
+    assert (among.duplicates, among.phantoms, among.discovered) == (alone.duplicates, alone.phantoms,
+                                                                     alone.discovered)
+    assert among.triples_end > alone.triples_end, "the other plants are in the world model"
+
+
 def test_campaign_run_prints_the_contract_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["campaign", "run", "row-5", "--json", "--policy", "fixed", "--policy", "oracle"]) == 0
     doc = json.loads(capsys.readouterr().out)

@@ -673,7 +673,7 @@ def discovered_trusses(world: WorldModel, row: Row, tasked: Iterable[str]) -> li
     A truss of no plant of the row is left out (there is no box for it)."""
     asserted, known = world.graph(ASSERTED), set(tasked)
     out = []
-    for r in world.select("plan_instances", {"class": AGK.Truss}):
+    for r in _row_trusses(world, row):
         name = world.name(r.a)
         if name in known:
             continue
@@ -687,13 +687,22 @@ def discovered_trusses(world: WorldModel, row: Row, tasked: Iterable[str]) -> li
     return sorted(out, key=lambda u: u.name)
 
 
+def _row_trusses(world: WorldModel, row: Row) -> list[Any]:
+    """The rows of ``plan_instances`` for the trusses that are parts of a plant of the row (not of
+    the greenhouse around it)."""
+    asserted = world.graph(ASSERTED)
+    parts = sorted({p for plant in row.plants if world.has_object(plant)
+                    for p in asserted.subjects(AGK.partOf, world.iri(plant))}, key=str)
+    return world.select("plan_instances", {"class": AGK.Truss}, values={"scope": parts}) if parts else []
+
+
 def _doubles(world: WorldModel, sim: Simulator, row: Row) -> tuple[int, int]:
     """The trusses the world model holds twice (a second object for a truss it knew: the truth
     knows them by one name) and those it made of false detections (nothing truly there)."""
     true = {t.name for t in row.trusses}
     stands: dict[str, int] = {}
     phantoms = 0
-    for r in world.select("plan_instances", {"class": AGK.Truss}):
+    for r in _row_trusses(world, row):
         it = sim.true_name(world.name(r.a))
         if it in true:
             stands[it] = stands.get(it, 0) + 1

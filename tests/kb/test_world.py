@@ -333,6 +333,12 @@ def test_neighbours_in_either_direction_with_exclusions(prior: WorldModel) -> No
     # topological neighbours come from the connections (peduncle attached to stem, truss to peduncle)
     assert prior.neighbours("peduncle", "topological") == ["stem", "truss"]
     assert prior.neighbours("peduncle", "topological", excluding=["stem"]) == ["truss"]
+    # the next object steps D and F go to is the first of them, read alone
+    for name in prior.objects():
+        for kind in ("topographic", "topological"):
+            for excluding in ([], ["robot"], ["robot", "peduncle", "stem"]):
+                all_of = prior.neighbours(name, kind, excluding=excluding)
+                assert prior.first_neighbour(name, kind, excluding=excluding) == (all_of[0] if all_of else None)
 
 
 def test_neighbours_excluding_an_unknown_object_is_an_error(prior: WorldModel) -> None:

@@ -621,9 +621,9 @@ class QueryMachine:
         if not self.alternatives:
             return Finished(RunOutcome.FAILED, f"{self.interest} is not located, and the fixed sequence has no "
                                                "alternative", Cause.NOT_LOCATED)
-        found = self.world.neighbours(self.interest, "topographic", excluding=[*self.passed, self.robot])
-        if found:
-            here, self.interest = self.interest, found[0]
+        found = self.world.first_neighbour(self.interest, "topographic", excluding=[*self.passed, self.robot])
+        if found is not None:
+            here, self.interest = self.interest, found
             self.passed.append(self.interest)
             hop = self.world.relation(here, self.interest)
             self._record(Query.D, Conclusion.YES, object=self.interest, relation=(here, self.interest),
@@ -721,13 +721,13 @@ class QueryMachine:
         """F: one hop over topological relations (from the last object found, backing up to earlier
         ones and finally to where the failed plan started) to an object not passed."""
         for here in [*reversed(self.f_found), self.f_from]:
-            found = self.world.neighbours(here, "topological", excluding=[*self.f_passed, self.robot])
-            if found:
-                self.f_found.append(found[0])
-                self.f_passed.append(found[0])
-                link = self.world.relation(here, found[0], "topological")
-                self._record(Query.F, Conclusion.YES, object=found[0], relation=(here, found[0]),
-                             text=f"read topological relation {here} - {found[0]}",
+            found = self.world.first_neighbour(here, "topological", excluding=[*self.f_passed, self.robot])
+            if found is not None:
+                self.f_found.append(found)
+                self.f_passed.append(found)
+                link = self.world.relation(here, found, "topological")
+                self._record(Query.F, Conclusion.YES, object=found, relation=(here, found),
+                             text=f"read topological relation {here} - {found}",
                              facts=[link.value] if link is not None and link.value is not None else [])
                 return Query.G
         self._record(Query.F, Conclusion.NO, object=self.f_from,

@@ -585,6 +585,14 @@ class WorldModel:
                                   values={"excluded": excluded})
         return [str(r.name) for r in rows]
 
+    def first_neighbour(self, name: str, kind: str = "topographic", excluding: Iterable[str] = ()) -> str | None:
+        """The first of :meth:`neighbours` (by name), read alone; None if there is none."""
+        excluded = [self.iri(n) for n in excluding]
+        rows = sparql.select_rows(self.store, "first_neighbour", {"object": self.iri(name),
+                                                                   "kind": kind_class(kind)},
+                                  values={"excluded": excluded})
+        return str(rows[0].name) if rows else None
+
     def reachable(self, source: str, target: str) -> bool:
         """Whether a chain of topographic relations, walked either way, joins the two objects."""
         res = sparql.run(self.store, "reachable", {"source": self.iri(source), "target": self.iri(target)})

@@ -333,6 +333,18 @@ def test_neighbours_in_either_direction_with_exclusions(prior: WorldModel) -> No
     # topological neighbours come from the connections (peduncle attached to stem, truss to peduncle)
     assert prior.neighbours("peduncle", "topological") == ["stem", "truss"]
     assert prior.neighbours("peduncle", "topological", excluding=["stem"]) == ["truss"]
+    # each object's relations, read at once, are what relation() reads of each neighbour
+    for name in prior.objects():
+        for excluding in ([], ["robot"]):
+            hops = prior.hops(name, excluding=excluding)
+            assert [r.target for r in hops] == prior.neighbours(name, excluding=excluding)
+            for r in hops:
+                one = prior.relation(name, r.target)
+                assert one is not None and r.source == name
+                assert (r.iri, r.value, r.origin, r.stored_reversed) == (one.iri, one.value, one.origin,
+                                                                         one.stored_reversed)
+                assert np.array_equal(r.vector, one.vector)
+                assert np.allclose(r.covariance, one.covariance, rtol=1e-6, atol=0), "aged by the wall clock"
     # the next object steps D and F go to is the first of them, read alone
     for name in prior.objects():
         for kind in ("topographic", "topological"):

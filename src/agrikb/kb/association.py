@@ -307,13 +307,14 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
         vec, cov = predicted(chain)
         return float(np.linalg.norm(vec)) <= bound + widen * uncertainty.sigma_of(cov)
 
+    # The frames every survey hangs off: through one, the walk would be the greenhouse's.
+    origins = {world.name(r.a) for r in world.select("plan_instances", {"class": AGK.Origin})}
+
     def step(here: str) -> list[tuple[str, float]]:
         out = [(target, uncertainty.uncertainty(base[1]))] if here == robot else []
-        for n in world.neighbours(here, "topographic", excluding=[robot] if here != robot else [target]):
-            if world.is_a(n, AGK.Origin):
-                continue  # the frame every survey hangs off: through it, the walk would be the greenhouse's
-            rel = world.relation(here, n)
-            if rel is None or rel.vector is None or rel.covariance is None:
+        for rel in world.hops(here, excluding=[robot] if here != robot else [target]):
+            n = rel.target
+            if n in origins or rel.vector is None or rel.covariance is None:
                 continue
             seen[(here, n)] = (rel.vector, rel.covariance)
             out.append((n, uncertainty.uncertainty(rel.covariance)))

@@ -475,7 +475,28 @@ class WorldModel:
             raise NotInvertibleError(
                 f"the physical relation between {source!r} and {target!r} is stored from {target!r} "
                 f"to {source!r}; a physical model cannot be reversed")
-        rel = as_iri(row.relation, "a relation")
+        return self._read_relation(as_iri(row.relation, "a relation"), kind, source, target, a, b, reverse)
+
+    def hops(self, name: str, excluding: Iterable[str] = ()) -> list[Relation]:
+        """The topographic relations of ``name``, each oriented from it, to the objects of
+        :meth:`neighbours` (in their order): what :meth:`relation` gives for each, in one query."""
+        me = self.iri(name)
+        rows = sparql.select_rows(self.store, "hops", {"object": me},
+                                  values={"excluded": [self.iri(n) for n in excluding]})
+        out: dict[str, Relation] = {}
+        for row in rows:
+            other = str(row.name)
+            reverse = row.source != me
+            if other in out and (reverse or not out[other].stored_reversed):
+                continue  # stored both ways: the one from here, as relation() reads it
+            out[other] = self._read_relation(as_iri(row.relation, "a relation"), RelationKind.TOPOGRAPHIC, name,
+                                             other, me, as_iri(row.other, "an object"), reverse)
+        return list(out.values())
+
+    def _read_relation(self, rel: URIRef, kind: RelationKind, source: str, target: str, a: URIRef, b: URIRef,
+                       reverse: bool) -> Relation:
+        """The relation node ``rel`` between ``a`` (``source``) and ``b`` (``target``) as
+        :class:`Relation`, oriented from ``a`` (``reverse``: it is stored from ``b``)."""
         said = self._properties(ASSERTED, rel)  # one read of the relation node, one of its value's
         vector = _vector_of(said, rel)
         if vector is not None and reverse:
@@ -1016,18 +1037,13 @@ class WorldModel:
         of the world model. Returns the relations shifted."""
         d = as_vector(displacement, f"displacement of {name!r}")
         noise = np.zeros((3, 3)) if motion is None else uncertainty.as_covariance(motion, f"motion of {name!r}")
-        me = self.iri(name)
         skip = set(skip)
         robot = self.robot_of(execution) if execution is not None else None
         out = []
         with self.transaction():
-            for row in sparql.select_rows(self.store, "touching", {"object": me}):
-                other = row.target if row.source == me else row.source
-                other_name = self.name(other)
-                if other_name in skip:
-                    continue
-                rel = self.relation(name, other_name)
-                assert rel is not None and rel.vector is not None
+            for rel in self.hops(name, excluding=[n for n in skip if self.has_object(n)]):
+                other_name = rel.target
+                assert rel.vector is not None
                 if (keep_within is not None and float(np.linalg.norm(rel.vector - d)) > keep_within
                         and not self.is_a(other_name, AGK.Origin) and not (keep is not None and keep(other_name))
                         and self.neighbours(other_name, "topographic", excluding=[name])):

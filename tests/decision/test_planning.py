@@ -329,6 +329,24 @@ def test_the_problem_as_fast_downward_is_given_it_is_unified_plannings_own(reach
     assert true == {str(f) for f in problem.initial_values} and true, "the true facts, all of them"
 
 
+def test_the_strips_problem_pyperplan_is_given_starts_where_the_problem_does(reach) -> None:
+    """Compiled down to positive STRIPS, each negative condition becomes a fact of its own that is
+    true wherever the fluent is false: the same whatever class the problem was built with."""
+    import dataclasses
+
+    from unified_planning.model import Problem
+
+    world, library, goals = reach
+    compiled = planning.compile_problem(world, library, goals)
+    ours, _ = planning.strips(compiled)
+    theirs, _ = planning.strips(dataclasses.replace(compiled, problem=Problem.clone(compiled.problem)))
+    def start(p: Problem) -> set[str]:
+        return {str(f) for f, v in p.initial_values.items() if v.is_true()}
+
+    assert start(ours) == start(theirs)
+    assert len(start(ours)) > len(start(Problem.clone(compiled.problem))), "the negated facts are true too"
+
+
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
 @pytest.mark.filterwarnings("ignore:We cannot establish whether Fast Downward:UserWarning")
 def test_pddl_export_reads_back_and_gives_the_same_plan(tmp_path: Path, capsys) -> None:

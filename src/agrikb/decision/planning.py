@@ -559,10 +559,11 @@ def false_by_default(problem_class: type[Problem]) -> type[Problem]:
     """``problem_class`` (unified-planning's ``Problem``) for problems whose every fluent is false
     unless its initial value was set, once built:
 
-    - its ``initial_values`` are the values set, which are the true ones. unified-planning's own
-      property enumerates every grounding of every fluent to give the false ones too, and its PDDL
-      writer (which Fast Downward is given the problem through) reads it only to write the true ones:
-      at a neighbourhood of a few dozen objects that enumeration took most of a plan's time;
+    - its ``initial_values`` are the values set, which are the true ones (unified-planning's own
+      property enumerates every grounding of every fluent to give the false ones too; its PDDL
+      writer, which Fast Downward is given the problem through, reads it only to write the true
+      ones). A compiler that reads the false ones too (negative conditions removing) must be given
+      a problem of unified-planning's own class (:func:`strips`);
     - its ``kind`` is worked out once, on first use, which must come once the problem is complete
       (the solver and the writer ask for it several times, and each time it walks every expression);
     - its clones (a solver's own copy, with a goal action added) are of this class too.
@@ -608,7 +609,7 @@ def solve(compiled: Compiled, engine: str = ENGINE) -> list[PlannedStep] | None:
     problem = compiled.problem
     backs: list[Callable[..., Any]] = []  # the compilations' ways back, from the original problem on
     if engine == "pyperplan":
-        problem, backs = _strips(compiled)
+        problem, backs = strips(compiled)
     # Fast Downward's driver writes its translator's output (output.sas) into the working directory:
     # two planners started in one directory (robots of a fleet on one machine) would read each
     # other's problems. Each solve runs in a directory of its own.
@@ -639,12 +640,17 @@ def map_back(compiled: Compiled, plan: SequentialPlan) -> list[PlannedStep]:
     return steps
 
 
-def _strips(compiled: Compiled) -> tuple[Problem, list[Callable[..., Any]]]:
+def strips(compiled: Compiled) -> tuple[Problem, list[Callable[..., Any]]]:
+    """The problem compiled down to positive STRIPS (quantifiers, disjunctions and negative
+    conditions removed, the costs dropped), what pyperplan solves, with each compilation's way back
+    from a plan's action instances, in order."""
     from unified_planning.engines import CompilationKind
+    from unified_planning.model import Problem
 
     kinds = [CompilationKind.QUANTIFIERS_REMOVING, CompilationKind.DISJUNCTIVE_CONDITIONS_REMOVING,
              CompilationKind.NEGATIVE_CONDITIONS_REMOVING]
-    problem = compiled.problem.clone()
+    # unified-planning's own class: removing negative conditions reads every false grounding too
+    problem = Problem.clone(compiled.problem)
     problem.clear_quality_metrics()
     backs = []
     for kind in kinds:
@@ -806,6 +812,6 @@ def _failure_iri(robot: str, n: int) -> URIRef:
 
 
 __all__ = ["PLAN", "ELSEWHERE", "ENGINE", "Domain", "Goal", "PlannedStep", "Proposal", "Compiled", "Failure",
-           "task_goals", "neighbourhood", "places", "state", "compile_problem", "solve", "map_back", "plan",
-           "explain_plan",
+           "task_goals", "neighbourhood", "places", "state", "compile_problem", "false_by_default", "solve",
+           "map_back", "strips", "plan", "explain_plan",
            "failures", "record_failure"]

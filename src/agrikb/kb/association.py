@@ -312,7 +312,8 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
 
     def step(here: str) -> list[tuple[str, float]]:
         out = [(target, uncertainty.uncertainty(base[1]))] if here == robot else []
-        for rel in world.hops(here, excluding=[robot] if here != robot else [target]):
+        # the target only ever through base, so that its hops count from it as the depth says
+        for rel in world.hops(here, excluding=[robot, target] if here != robot else [target]):
             n = rel.target
             if n in origins or rel.vector is None or rel.covariance is None:
                 continue

@@ -450,6 +450,14 @@ class WorldModel:
             return False  # nothing is a part of goal: no chain of wholes leads down to it
         return reaches(start, goal, lambda n: [*g.objects(n, AGK.partOf), *g.subjects(AGK.hasPart, n)])
 
+    def wholes(self, name: str | URIRef) -> list[str]:
+        """What the object is a part of, asserted or inferred, by name."""
+        iri = self.iri(name)
+        self.ensure_inferred()
+        asserted = self.graph(ASSERTED)
+        return sorted({str(n) for g in (ASSERTED, INFERRED) for w in self.graph(g).objects(iri, AGK.partOf)
+                       if (n := asserted.value(w, AGK.name)) is not None})
+
     def parts(self, whole: str) -> list[str]:
         """Every part of ``whole``, asserted or inferred, by name."""
         rows = self.select("parts", {"whole": self.iri(whole)})
@@ -877,8 +885,7 @@ class WorldModel:
                         ) -> tuple[list[Triple], list[Triple]]:
         """What giving ``relation`` the current ``vector`` and ``covariance`` removes and adds of
         what it states of its current value (:data:`~agrikb.kb.relations.CURRENT_TERMS`)."""
-        g = self.graph(ASSERTED)
-        return ([t for t in g.triples((relation, None, None)) if t[1] in CURRENT_TERMS],
+        return ([t for t in self.store.triples([ASSERTED], (relation, None, None)) if t[1] in CURRENT_TERMS],
                 current_triples(relation, vector, covariance))
 
     def _remove_twins(self, repair: Repair) -> None:

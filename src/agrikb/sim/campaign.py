@@ -702,12 +702,13 @@ def _doubles(world: WorldModel, sim: Simulator, row: Row) -> tuple[int, int]:
     true = {t.name for t in row.trusses}
     stands: dict[str, int] = {}
     phantoms = 0
-    for r in _row_trusses(world, row):
+    plants = set(row.plants)
+    for r in world.select("plan_instances", {"class": AGK.Truss}):
         it = sim.true_name(world.name(r.a))
         if it in true:
             stands[it] = stands.get(it, 0) + 1
-        else:
-            phantoms += 1
+        elif not (wholes := set(world.wholes(r.a))) or wholes & plants:
+            phantoms += 1  # not a truss of the greenhouse around the row (which the simulator knows nothing of)
     return sum(n - 1 for n in stands.values()), phantoms
 
 

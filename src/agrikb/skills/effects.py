@@ -66,7 +66,7 @@ def apply(world: WorldModel, library: SkillLibrary, skill: Skill, target: str, r
         sought = {c for d in library.skills.values() if d.kind == SkillKind.DETECTION for c in d.applies_to}
         world.shift(robot, displacement, execution=execution, skip=[target, *held], motion=motion,
                     keep_within=within, keep=None if within is None else (  # what no detection could find again
-                        lambda n: not any(world.is_a(n, c) for c in sought)))
+                        lambda n: not world.classes_of(n) & sought))
         for h in held:  # it travels with the gripper
             world.shift(h, displacement, execution=execution, skip=[robot, *held], motion=motion)
         world.set_relation(robot, target, np.zeros(3), origin, covariance=at)

@@ -180,7 +180,7 @@ def check_connection(label: str, a: T, prop: str, b: T, objects: Container[T], s
 
 
 def check_part_cycles(label: str, edges: dict[T, set[T]], show: Callable[[T], str] = str) -> None:
-    """No part-whole cycle (``edges``: part to wholes, the world's and the file's): the message names
+    """No part-whole cycle (``edges``: part to wholes, the file's and the world's above them): the message names
     the cycle's first node by ``show``, whatever the order the statements were read in."""
     node = part_cycle(edges, key=show)
     if node is not None:

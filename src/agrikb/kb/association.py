@@ -3,12 +3,12 @@
 A scan reports what it saw as :class:`Detection` records (a class, a vector from the robot and its
 covariance), never a name. :func:`absorb_scan` takes all detections of one scan at once:
 
-1. the candidates are the objects near the scan's target or near what the robot has relations of
-   its own with: reached from them over topographic relations, at most ``agk:searchDepth`` hops,
-   on only through what lies within ``agk:searchRadius`` of the robot, and kept only within the
-   field of view's range (its cone is not checked), never a walk over the whole greenhouse; each
-   gets a predicted robot-object vector, the least uncertain chain from the robot, whose first
-   hop is the robot-target belief or one of the robot's own relations;
+1. the candidates are the objects near the scan's target (at most ``agk:searchDepth`` hops from
+   it) or, for a skill without a depth, near the target and what the robot has relations of its
+   own with: reached over topographic relations, on only through what lies within
+   ``agk:searchRadius`` of the robot, and kept only within the field of view's range (its cone is
+   not checked), never a walk over the whole greenhouse; each gets a predicted robot-object
+   vector (see :func:`candidates`);
 2. detections and candidates of a compatible class are assigned jointly, by an optimal assignment
    (:func:`scipy.optimize.linear_sum_assignment`) on their squared Mahalanobis distances, within
    the fusion gate (:class:`~agrikb.kb.uncertainty.FusionPolicy`);
@@ -278,15 +278,20 @@ def robot_belief(world: WorldModel, robot: str, target: str) -> tuple[np.ndarray
 
 def candidates(world: WorldModel, robot: str, target: str, settings: ScanSettings,
                base: tuple[np.ndarray, np.ndarray], gate: float = 0.0, beyond: float = 0.0) -> list[Candidate]:
-    """The objects of a class the scan reports within ``settings.depth`` topographic hops of
-    ``target`` or of an object the robot has a relation of its own with (the origin never walked
-    through), each with its robot-object prediction: the least uncertain chain from the robot,
-    whose first hop is ``base`` (the robot-target belief, which is also the target's prediction)
-    or one of the robot's own relations. With ``settings.reach``, only objects the robot may see
-    are candidates (predicted within the range, widened by ``gate``, a squared Mahalanobis
-    distance, times the prediction's sigma), and the walk goes on only from objects predicted
-    within ``settings.radius`` (so widened; by default the range); ``beyond`` (metres) keeps
-    objects that much farther than the range as well. Sorted by name."""
+    """The objects of a class the scan reports that the robot may be seeing, each with its
+    robot-object prediction; the origin is never walked through. Sorted by name.
+
+    With ``settings.depth`` (``agk:searchDepth``): the objects within that many topographic hops of
+    ``target``, each predicted by ``base`` (the robot-target belief) plus the least uncertain chain
+    from the target, or by the robot's own relation with it where that is surer. Without: the
+    objects reached from the robot over ``base`` or any of its own relations, then over any
+    relations, each predicted by the least uncertain such chain (the target: ``base``).
+
+    With ``settings.reach``, only objects the robot may see are candidates (predicted within the
+    range, widened by ``gate``, a squared Mahalanobis distance, times the prediction's sigma), and
+    the walk goes on only from objects predicted within ``settings.radius`` (so widened; by
+    default the range); ``beyond`` (metres) keeps objects that much farther than the range as well."""
+    from_robot = settings.depth is None
     seen: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {(robot, target): base}
     widen = math.sqrt(max(gate, 0.0))
     radius = settings.radius if settings.radius is not None else settings.reach
@@ -295,7 +300,7 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
     def predicted(chain: list[str]) -> tuple[np.ndarray, np.ndarray]:
         if chain[-1] == target:
             return base
-        vec, cov = np.zeros(3), np.zeros((3, 3))
+        vec, cov = (base[0].copy(), base[1].copy()) if chain[0] == target else (np.zeros(3), np.zeros((3, 3)))
         for a, b in zip(chain, chain[1:], strict=False):
             v, c = seen[(a, b)]
             vec, cov = vec + v, cov + c
@@ -312,8 +317,9 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
 
     def step(here: str) -> list[tuple[str, float]]:
         out = [(target, uncertainty.uncertainty(base[1]))] if here == robot else []
-        # the target only ever through base, so that its hops count from it as the depth says
-        for rel in world.hops(here, excluding=[robot, target] if here != robot else [target]):
+        # from the robot, the target only ever through base (its prediction)
+        for rel in world.hops(here, excluding=[target] if here == robot else [robot, target] if from_robot
+                              else [robot]):
             n = rel.target
             if n in origins or rel.vector is None or rel.covariance is None:
                 continue
@@ -321,9 +327,10 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
             out.append((n, uncertainty.uncertainty(rel.covariance)))
         return out
 
-    chains = least_chains(robot, step, max_hops=settings.depth + 1 if settings.depth is not None else None,
+    chains = least_chains(robot if from_robot else target, step, max_hops=settings.depth,
                           expand=(lambda c: within(c, radius)) if radius is not None else None)
     wanted = set(settings.classes)
+    asserted, me = world.graph(ASSERTED), world.iri(robot)
     out = []
     for name, chain in sorted(chains.items()):
         if name == robot:
@@ -332,6 +339,13 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
         if not classes & wanted or not within(chain, reach):
             continue
         vec, cov = predicted(chain)
+        if not from_robot and name != target:  # the robot's own relation, where it is surer
+            it = world.iri(name)
+            knows = (me, AGK.locates, it) in asserted or (it, AGK.locates, me) in asserted
+            own = world.relation(robot, name) if knows else None
+            if own is not None and own.vector is not None and own.covariance is not None and (
+                    uncertainty.uncertainty(own.covariance) < uncertainty.uncertainty(cov)):
+                vec, cov = own.vector, own.covariance
         out.append(Candidate(name, classes, vec, cov))
     return out
 

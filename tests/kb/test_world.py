@@ -353,6 +353,19 @@ def test_neighbours_in_either_direction_with_exclusions(prior: WorldModel) -> No
                 assert prior.first_neighbour(name, kind, excluding=excluding) == (all_of[0] if all_of else None)
 
 
+def test_hops_first_neighbour_and_wholes_of_an_unknown_object_are_an_error(prior: WorldModel) -> None:
+    before = prior.snapshot()
+    for call in (lambda: prior.hops("no-such-thing"), lambda: prior.hops("stem", excluding=["no-such-thing"]),
+                 lambda: prior.first_neighbour("no-such-thing"),
+                 lambda: prior.first_neighbour("stem", excluding=["no-such-thing"]),
+                 lambda: prior.wholes("no-such-thing")):
+        with pytest.raises(UnknownTermError, match="no-such-thing"):
+            call()
+    with pytest.raises(UnknownTermError, match="relation kind"):
+        prior.first_neighbour("stem", "sideways")
+    assert prior.snapshot() == before
+
+
 def test_neighbours_excluding_an_unknown_object_is_an_error(prior: WorldModel) -> None:
     with pytest.raises(UnknownTermError) as err:
         prior.neighbours("stem", excluding=["no-such-thing"])

@@ -300,7 +300,7 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
     def predicted(chain: list[str]) -> tuple[np.ndarray, np.ndarray]:
         if chain[-1] == target:
             return base
-        vec, cov = (base[0].copy(), base[1].copy()) if chain[0] == target else (np.zeros(3), np.zeros((3, 3)))
+        vec, cov = np.zeros(3), np.zeros((3, 3))
         for a, b in zip(chain, chain[1:], strict=False):
             v, c = seen[(a, b)]
             vec, cov = vec + v, cov + c
@@ -316,10 +316,12 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
     origins = {world.name(r.a) for r in world.select("plan_instances", {"class": AGK.Origin})}
 
     def step(here: str) -> list[tuple[str, float]]:
+        # From the robot: the target (only ever through base, its prediction) and, without a
+        # depth, the robot's own relations; from anything else, its relations.
         out = [(target, uncertainty.uncertainty(base[1]))] if here == robot else []
-        # from the robot, the target only ever through base (its prediction)
-        for rel in world.hops(here, excluding=[target] if here == robot else [robot, target] if from_robot
-                              else [robot]):
+        if here == robot and not from_robot:
+            return out
+        for rel in world.hops(here, excluding=[target] if here == robot else [robot, target]):
             n = rel.target
             if n in origins or rel.vector is None or rel.covariance is None:
                 continue
@@ -327,7 +329,7 @@ def candidates(world: WorldModel, robot: str, target: str, settings: ScanSetting
             out.append((n, uncertainty.uncertainty(rel.covariance)))
         return out
 
-    chains = least_chains(robot if from_robot else target, step, max_hops=settings.depth,
+    chains = least_chains(robot, step, max_hops=settings.depth + 1 if settings.depth is not None else None,
                           expand=(lambda c: within(c, radius)) if radius is not None else None)
     wanted = set(settings.classes)
     asserted, me = world.graph(ASSERTED), world.iri(robot)

@@ -1,11 +1,12 @@
 """Benchmark of a harvest campaign: the whole comparison of its policies, and the decision step of
 its row set in a generated greenhouse.
 
-    python -m bench.campaign [CAMPAIGN] [--plants N] [--trusses K] [--json]
+    python -m bench.campaign [CAMPAIGN] [--jobs N] [--plants N] [--trusses K] [--json]
 
 * ``comparison_s``: ``agrikb.sim.campaign.run_campaign`` with every policy on the campaign's row
-  (default: the packaged ``row-50``), wall time, in this process; with each policy's figures (the
-  campaign contract) and ``agrikb_vs_oracle``, the better agrikb mode's harvest over the oracle's.
+  (default: the packaged ``row-50``), wall time, ``--jobs`` policies at once (``jobs``); with each
+  policy's figures (the campaign contract, and ``wall_s``, its own wall time) and
+  ``agrikb_vs_oracle``, the better agrikb mode's harvest over the oracle's.
 * With ``--plants N``: the row among ``N`` generated plants (``agrikb.sim.generate``, numbered after
   the row's, on its greenhouse and ground; the simulator knows only the row). The planner and thesis
   modes harvest the first ``K`` trusses of the row, once on the bare row and once in the
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import tempfile
@@ -50,15 +52,18 @@ def steps(result: PolicyResult) -> dict[str, float]:
             "step_max_ms": ms[-1], "steps": len(ms), "harvested": result.harvested}
 
 
-def comparison(name: str) -> dict[str, Any]:
+def comparison(name: str, jobs: int) -> dict[str, Any]:
     campaign = load_campaign(campaign_path(name))
     started = time.perf_counter()
-    result = run_campaign(campaign, progress=None)
+    result = run_campaign(campaign, progress=None, jobs=jobs)
     took = time.perf_counter() - started
     doc = result.to_json()
+    for policy, r in result.results.items():
+        doc["policies"][str(policy)]["wall_s"] = round(r.wall_s, 1)
     oracle = doc["policies"]["oracle"]["harvested"]
     best = max(doc["policies"][p]["harvested"] for p in ("thesis", "planner"))
-    return {"campaign": campaign.name, "comparison_s": took, "policies": doc["policies"], "trusses": doc["trusses"],
+    return {"campaign": campaign.name, "comparison_s": took, "jobs": jobs, "policies": doc["policies"],
+            "trusses": doc["trusses"],
             "agrikb_vs_oracle": best / oracle if oracle else None}
 
 
@@ -90,12 +95,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plants", type=int, help="also set the row in a greenhouse of N generated plants")
     parser.add_argument("--trusses", type=int, default=6, help="trusses harvested in the greenhouse (default 6)")
     parser.add_argument("--skip-comparison", action="store_true", help="only the greenhouse figures")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="policies compared at once, each in a process of its own (default: one per core)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     data: dict[str, Any] = {}
     if not args.skip_comparison:
         say(f"comparing the policies on {args.campaign}")
-        data["comparison"] = comparison(args.campaign)
+        data["comparison"] = comparison(args.campaign, args.jobs)
         say(f"compared in {data['comparison']['comparison_s']:.1f} s")
     if args.plants:
         data["greenhouse"] = in_greenhouse(args.campaign, args.plants, args.trusses)
@@ -104,11 +111,12 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if "comparison" in data:
         c = data["comparison"]
-        print(f"{c['campaign']}: {c['trusses']} trusses, every policy in {c['comparison_s']:.1f} s; "
+        print(f"{c['campaign']}: {c['trusses']} trusses, every policy in {c['comparison_s']:.1f} s "
+              f"({c['jobs']} at once); "
               f"agrikb's better mode harvests {c['agrikb_vs_oracle']:.3f} of the oracle's harvest")
         for name, p in c["policies"].items():
-            print(f"  {name:8} harvested {p['harvested']:4d}  given up {p['given_up']}  sim s/truss "
-                  f"{p['sim_s_per_truss']}  step ms {p['step_ms_median']} (p95 {p['step_ms_p95']})")
+            print(f"  {name:8} {p['wall_s']:6.1f} s  harvested {p['harvested']:4d}  given up {p['given_up']}  "
+                  f"sim s/truss {p['sim_s_per_truss']}  step ms {p['step_ms_median']} (p95 {p['step_ms_p95']})")
     if "greenhouse" in data:
         g = data["greenhouse"]
         for policy in ("planner", "thesis"):

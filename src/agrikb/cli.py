@@ -406,6 +406,9 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
 
         require_plotting()
         report_dir(args.report)
+    if args.jobs is not None and args.jobs < 1:
+        raise InputError(f"--jobs {args.jobs}: at least 1")
+    jobs = args.jobs if args.jobs is not None else min(len(policies), os.cpu_count() or 1)
     prepared = prepare_row(campaign)
     bar = None
     if not args.quiet and sys.stderr.isatty():
@@ -418,7 +421,7 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
             bar.update()
 
     try:
-        result = run_campaign(campaign, policies, progress=tell, prepared=prepared)
+        result = run_campaign(campaign, policies, progress=tell, prepared=prepared, jobs=jobs)
     finally:
         if bar is not None:
             bar.close()
@@ -572,6 +575,8 @@ def build_parser() -> argparse.ArgumentParser:
     cr.add_argument("--policy", action="append", metavar="NAME",
                     help="thesis, planner, fixed or oracle; repeatable (default: all four)")
     cr.add_argument("--quiet", action="store_true", help="no progress bar")
+    cr.add_argument("--jobs", type=int, metavar="N", help="run N policies at once, each in a process of its own "
+                                                        "(default: one per core, at most one per policy)")
     cr.add_argument("--report", metavar="DIR", help="write DIR/index.html: the figures, a map of the row with what "
                                                    "became of each truss, the harvest over time (needs the plot extra)")
     cr.set_defaults(func=cmd_campaign_run)

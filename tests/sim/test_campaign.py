@@ -17,6 +17,7 @@ from agrikb.errors import InputError, IntegrityError
 from agrikb.kb.provenance import Measured
 from agrikb.kb.world import WorldModel
 from agrikb.sim.campaign import (
+    NEVER_SEEN,
     CampaignClock,
     CampaignResult,
     Policy,
@@ -155,6 +156,20 @@ def test_the_oracle_never_does_worse_than_any_policy(small: CampaignResult) -> N
     assert {o.truss: o.harvested for o in oracle.outcomes} == {t.name: t.ripe for t in small.row.trusses}
 
 
+def test_policies_run_at_once_in_processes_of_their_own_give_the_same_figures(small: CampaignResult) -> None:
+    told: list[tuple[Policy, str]] = []
+    together = run_campaign(load_campaign(SMALL), progress=lambda p, name: told.append((p, name)), jobs=2)
+    timed = ("step_ms_median", "step_ms_p95")
+    figures = [{p: {k: v for k, v in f.items() if k not in timed} for p, f in r.to_json()["policies"].items()}
+               for r in (small, together)]
+    assert figures[0] == figures[1] and list(figures[1]) == [str(p) for p in Policy]
+    for policy in Policy:
+        assert [(o.truss, o.harvested, o.reason, o.sim_s) for o in together.results[policy].outcomes] == [
+            (o.truss, o.harvested, o.reason, o.sim_s) for o in small.results[policy].outcomes]
+        tasks = [o for o in small.results[policy].outcomes if o.reason != NEVER_SEEN]  # a task each
+        assert len([name for p, name in told if p == policy]) == len(tasks)
+
+
 def test_each_harvest_is_judged_on_the_truth(small: CampaignResult) -> None:
     for policy, result in small.results.items():
         done = [o for o in result.outcomes if o.harvested]
@@ -232,6 +247,11 @@ def test_campaign_run_prints_the_contract_json(capsys: pytest.CaptureFixture[str
                                              "discovered", "wrong_object_actions", "duplicates", "phantoms",
                                              "sim_s_per_truss", "step_ms_median", "step_ms_p95", "triples_end"}
     assert doc["policies"]["fixed"]["harvested"] == 8 and doc["policies"]["oracle"]["harvestable"] == 12
+
+
+def test_campaign_run_wants_at_least_one_job(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["campaign", "run", "row-5", "--jobs", "0"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == ["agrikb: error: --jobs 0: at least 1"]
 
 
 def test_generate_writes_the_survey_and_the_truth(tmp_path: Path) -> None:

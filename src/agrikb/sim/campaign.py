@@ -23,14 +23,18 @@ along the stem.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import statistics
 import time
 from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime, timedelta
 from enum import StrEnum
 from heapq import heappop, heappush
+from multiprocessing.queues import Queue
 from pathlib import Path
+from queue import Empty
 from typing import Any
 
 import numpy as np
@@ -416,6 +420,7 @@ class PolicyResult:
     triples_end: int | None
     #: Trusses the world model made of false detections (it holds them, none is there).
     phantoms: int = 0
+    wall_s: float = 0.0  #: the wall time of the whole policy (:func:`run_policy`), in its process
 
     @property
     def harvested(self) -> int:
@@ -806,20 +811,81 @@ def prepare_row(campaign: Campaign) -> tuple[Row, SkillLibrary]:
     return row, library
 
 
+def run_policy(row: Row, library: SkillLibrary, policy: Policy,
+               progress: Callable[[str], None] | None = None) -> PolicyResult:
+    """One policy's campaign on the row: :func:`run_oracle` for the oracle, else
+    :func:`run_machine_policy`, its wall time in :attr:`PolicyResult.wall_s`."""
+    started = time.perf_counter()
+    if policy == Policy.ORACLE:
+        result = run_oracle(row, library, progress)
+    else:
+        result = run_machine_policy(row, library, policy, progress)
+    return replace(result, wall_s=time.perf_counter() - started)
+
+
 def run_campaign(campaign: Campaign, policies: Sequence[Policy] = tuple(Policy),
                  progress: Callable[[Policy, str], None] | None = None, *,
-                 prepared: tuple[Row, SkillLibrary] | None = None) -> CampaignResult:
+                 prepared: tuple[Row, SkillLibrary] | None = None, jobs: int = 1) -> CampaignResult:
     """Generate the row (or take the one :func:`prepare_row` gave, ``prepared``) and run each
-    policy on it, each from the same start."""
+    policy on it, each from the same start.
+
+    ``jobs`` > 1 runs that many policies at once, each in a process of its own started afresh
+    (``spawn``): the policies share nothing but the row, so the figures are those of one process,
+    wall times per step aside. ``progress`` is then called in this process, as trusses are done."""
     row, library = prepared if prepared is not None else prepare_row(campaign)
+    policies = list(dict.fromkeys(policies))
+    if jobs > 1 and len(policies) > 1:
+        results = _run_in_processes(row, library, policies, jobs, progress)
+    else:
+        results = {}
+        for policy in policies:
+            tell = None if progress is None else (lambda name, p=policy: progress(p, name))
+            results[policy] = run_policy(row, library, policy, tell)
+    return CampaignResult(campaign, row, {p: results[p] for p in policies})
+
+
+def _run_in_processes(row: Row, library: SkillLibrary, policies: Sequence[Policy], jobs: int,
+                      progress: Callable[[Policy, str], None] | None) -> dict[Policy, PolicyResult]:
+    context = multiprocessing.get_context("spawn")
+    done_trusses: Queue[tuple[Policy, str]] | None = context.Queue() if progress is not None else None
     results: dict[Policy, PolicyResult] = {}
-    for policy in policies:
-        tell = None if progress is None else (lambda name, p=policy: progress(p, name))
-        if policy == Policy.ORACLE:
-            results[policy] = run_oracle(row, library, tell)
-        else:
-            results[policy] = run_machine_policy(row, library, policy, tell)
-    return CampaignResult(campaign, row, results)
+    with ProcessPoolExecutor(max_workers=min(jobs, len(policies)), mp_context=context,
+                             initializer=_worker_reports_to, initargs=(done_trusses,)) as pool:
+        running = {pool.submit(_policy_in_worker, row, library, p): p for p in policies}
+        pending = set(running)
+        while pending:
+            finished, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+            _drain(done_trusses, progress)
+            for future in finished:
+                results[running[future]] = future.result()  # a policy's error is raised here
+    _drain(done_trusses, progress)  # the workers have exited: what they reported last is in
+    return results
+
+
+#: In a worker process of :func:`_run_in_processes` only: where it reports each truss done.
+_worker_queue: Queue[tuple[Policy, str]] | None = None
+
+
+def _worker_reports_to(done_trusses: Queue[tuple[Policy, str]] | None) -> None:
+    global _worker_queue
+    _worker_queue = done_trusses
+
+
+def _policy_in_worker(row: Row, library: SkillLibrary, policy: Policy) -> PolicyResult:
+    queue = _worker_queue
+    tell = None if queue is None else (lambda name: queue.put((policy, name)))
+    return run_policy(row, library, policy, tell)
+
+
+def _drain(done_trusses: Queue[tuple[Policy, str]] | None, progress: Callable[[Policy, str], None] | None) -> None:
+    if done_trusses is None or progress is None:
+        return
+    while True:
+        try:
+            policy, name = done_trusses.get_nowait()
+        except Empty:
+            return
+        progress(policy, name)
 
 
 def packaged_campaigns() -> list[Path]:
@@ -842,5 +908,5 @@ def campaign_path(name: str | Path) -> Path:
 
 __all__ = ["NEVER_SEEN", "Policy", "Campaign", "Row", "Truss", "TrussOutcome", "PolicyResult", "CampaignResult",
            "CampaignClock", "percentile", "load_campaign", "generate_row", "discovered_trusses", "prepare_row",
-           "run_machine_policy", "choose_next", "oracle_sequence", "run_oracle", "run_campaign", "packaged_campaigns",
-           "campaign_path"]
+           "run_machine_policy", "choose_next", "oracle_sequence", "run_oracle", "run_policy", "run_campaign",
+           "packaged_campaigns", "campaign_path"]

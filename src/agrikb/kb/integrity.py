@@ -129,17 +129,23 @@ class PropertyCheck:
     bounds: tuple[tuple[str, float], ...] = ()
 
     def in_bounds(self, value: Any) -> bool:
-        """Whether ``value`` (a pyoxigraph term) meets every bound: a number that compares; any
-        other term fails, as SHACL's value range constraints have it (SHACL 4.3)."""
-        if not self.bounds:
-            return True
-        if not isinstance(value, ox.Literal) or value.datatype.value not in _NUMERIC:
-            return False
-        try:
-            n = float(value.value)
-        except ValueError:
-            return False
-        return all(_COMPARE[kind](n, bound) for kind, bound in self.bounds)
+        """Whether ``value`` (a pyoxigraph term) meets every bound (:func:`in_bounds`)."""
+        return in_bounds(value, self.bounds)
+
+
+def in_bounds(value: Any, bounds: Sequence[tuple[str, float]]) -> bool:
+    """Whether ``value`` (a pyoxigraph term) meets every bound (``(name, number)``, the names those
+    of :data:`BOUNDS`): a number that compares; any other term fails, as SHACL's value range
+    constraints have it (SHACL 4.3)."""
+    if not bounds:
+        return True
+    if not isinstance(value, ox.Literal) or value.datatype.value not in _NUMERIC:
+        return False
+    try:
+        n = float(value.value)
+    except ValueError:
+        return False
+    return all(_COMPARE[kind](n, bound) for kind, bound in bounds)
 
 
 @dataclass(frozen=True)
@@ -156,13 +162,14 @@ class ShapeCheck:
 
 _NODE_KEYS = {RDF.type, SH.targetClass, SH.targetSubjectsOf, SH.targetNode, SH.property, SH.sparql, SH.message,
               SH.name, SH.description, RDFS.label, RDFS.comment}
-_BOUNDS = {SH.minInclusive: "minInclusive", SH.minExclusive: "minExclusive", SH.maxInclusive: "maxInclusive",
+#: SHACL's value range parameters (SHACL 4.3), by the names :func:`in_bounds` takes.
+BOUNDS = {SH.minInclusive: "minInclusive", SH.minExclusive: "minExclusive", SH.maxInclusive: "maxInclusive",
            SH.maxExclusive: "maxExclusive"}
 _COMPARE: dict[str, Callable[[float, float], bool]] = {
     "minInclusive": lambda n, b: n >= b, "minExclusive": lambda n, b: n > b,
     "maxInclusive": lambda n, b: n <= b, "maxExclusive": lambda n, b: n < b}
 _PROPERTY_KEYS = {SH.path, SH.minCount, SH.maxCount, SH.datatype, SH["class"], SH.message, SH.name,
-                  SH.description, RDFS.label, RDFS.comment, *_BOUNDS}
+                  SH.description, RDFS.label, RDFS.comment, *BOUNDS}
 _SPARQL_KEYS = {RDF.type, SH.select, SH.message, SH.prefixes}
 # SHACL's datatype constraint also refuses ill-typed literals: the numeric types a world holds.
 _NUMERIC = {str(XSD.double), str(XSD.float), str(XSD.decimal), str(XSD.integer)}
@@ -194,7 +201,7 @@ def compiled() -> tuple[ShapeCheck, ...] | None:
                                     for k in (SH.minCount, SH.maxCount))
             datatype, cls = (g.value(prop, k) for k in (SH.datatype, SH["class"]))
             bounds = tuple((name, float(as_literal(g.value(prop, k), f"{k} of a property of {shape}")))
-                           for k, name in _BOUNDS.items() if g.value(prop, k) is not None)
+                           for k, name in BOUNDS.items() if g.value(prop, k) is not None)
             properties.append(PropertyCheck(to_oxigraph(path), str(message), min_count, max_count,
                                             to_oxigraph(datatype) if datatype is not None else None,
                                             to_oxigraph(cls) if cls is not None else None, bounds))
@@ -270,7 +277,8 @@ def superclasses(cls: Any, direct: Callable[[Any], Iterable[Any]]) -> frozenset[
     return frozenset(seen)
 
 
-def _conforms_to_datatype(value: Any, datatype: Any) -> bool:
+def conforms_to_datatype(value: Any, datatype: Any) -> bool:
+    """Whether ``value`` (a pyoxigraph term) is a well-formed literal of ``datatype`` (SHACL 4.1.2)."""
     if not isinstance(value, ox.Literal) or value.datatype != datatype:
         return False
     if datatype.value in _NUMERIC:
@@ -303,7 +311,7 @@ def check_facts(checks: Sequence[ShapeCheck], focus: Iterable[Any], objects: Cal
                 values = objects(node, prop.path)
                 if (prop.min_count is not None and len(values) < prop.min_count
                         or prop.max_count is not None and len(values) > prop.max_count
-                        or prop.datatype is not None and not all(_conforms_to_datatype(v, prop.datatype)
+                        or prop.datatype is not None and not all(conforms_to_datatype(v, prop.datatype)
                                                                  for v in values)
                         or prop.cls is not None and not all(
                             not isinstance(v, ox.Literal) and prop.cls in classes(v) for v in values)

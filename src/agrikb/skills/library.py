@@ -22,12 +22,12 @@ from rdflib.namespace import SH
 from rdflib.term import Node
 
 from ..errors import InputError, IntegrityError, UnknownTermError
-from ..kb import integrity, validation
+from ..kb import integrity, shapes, validation
 from ..kb.association import Attachment, ScanSettings
 from ..kb.integrity import integrity_shapes
 from ..kb.loading.files import parse, read
 from ..kb.namespace import AGK, GRAPH
-from ..kb.terms import Triple, as_iri, iris, optional_iri
+from ..kb.terms import Triple, as_iri, iris, optional_iri, to_oxigraph
 from ..kb.uncertainty import NoiseModel, noise_model
 from ..kb.validation import Report
 from ..kb.world import ASSERTED, INFERRED, ONTOLOGY, WorldModel
@@ -148,6 +148,7 @@ class SkillLibrary:
                                  f"endpoint: {str(query).strip()[:80]!r}")
         self.graph = graph
         self._reachable: dict[URIRef, Graph] = {}
+        self._compiled: dict[URIRef, shapes.Shape | None] = {}
         self._properties: dict[URIRef, dict[URIRef, tuple[URIRef, ...]]] = {}
         self.skills: dict[str, Skill] = {}
         for iri in sorted(iris(set(graph.subjects(RDF.type, AGK.DetectionSkill)) |
@@ -345,24 +346,36 @@ class SkillLibrary:
         """Put the skill descriptions beside the world model, so queries can join the two."""
         world.store.replace(GRAPH.skills, self.graph)
 
-    def check_shape(self, world: WorldModel, shape: URIRef, target: str) -> Report:
-        """Does ``target`` conform to ``shape`` in the world model as it is now?"""
+    def check_shape(self, world: WorldModel, shape: URIRef, target: str, *, with_pyshacl: bool = False) -> Report:
+        """Does ``target`` conform to ``shape`` in the world model as it is now? Judged by the
+        shape's plain checks (:func:`agrikb.kb.shapes.compile_shape`) on an Oxigraph store, by
+        pyshacl for a shape outside their subset, for a failure only pyshacl can word, or when
+        asked (``with_pyshacl``); the tests hold the two to the same reports."""
         focus = world.iri(target)
         if (shape, RDF.type, SH.NodeShape) not in self.graph:
             raise UnknownTermError(f"unknown shape {shape}")
         world.ensure_inferred()
-        return self._check(world, shape, focus)
+        return self._check(world, shape, focus, with_pyshacl)
 
-    def _check(self, world: WorldModel, shape: URIRef, focus: URIRef) -> Report:
+    def _check(self, world: WorldModel, shape: URIRef, focus: URIRef, with_pyshacl: bool) -> Report:
+        engine = getattr(world.store, "oxigraph", None)
+        if engine is not None and not with_pyshacl:
+            if shape not in self._compiled:
+                self._compiled[shape] = shapes.compile_shape(self.graph, shape)
+            compiled = self._compiled[shape]
+            report = None if compiled is None else compiled.check(shapes.StoreReader(engine), to_oxigraph(focus))
+            if report is not None:
+                return report
         # pyshacl walks every shape of the graph it is given: give it only those ``shape`` reaches.
-        shapes = self._reachable.get(shape)
-        if shapes is None:
-            shapes = self._reachable[shape] = validation.reachable_shapes(self.graph, shape)
-        return validation.check(focused_graph(world, shapes, shape, focus), shapes, focus, shape)
+        reached = self._reachable.get(shape)
+        if reached is None:
+            reached = self._reachable[shape] = validation.reachable_shapes(self.graph, shape)
+        return validation.check(focused_graph(world, reached, shape, focus), reached, focus, shape)
 
     def check(self, world: WorldModel, skill: str | URIRef | Skill, target: str,
-              condition: Condition | str = Condition.PRE) -> Report:
+              condition: Condition | str = Condition.PRE, *, with_pyshacl: bool = False) -> Report:
         """Do the skill's preconditions (or ``condition="post"``: postconditions) hold on ``target``?
+        Judged as :meth:`check_shape` judges.
 
         A target outside the classes the skill applies to fails with that reason.
         """
@@ -379,7 +392,7 @@ class SkillLibrary:
         shape = s.precondition if condition == Condition.PRE else s.postcondition
         if shape is None:
             return Report(True)
-        return self._check(world, shape, focus)
+        return self._check(world, shape, focus, with_pyshacl)
 
 
 def validation_graph(world: WorldModel) -> Graph:

@@ -19,6 +19,7 @@ import shutil
 import sys
 import warnings
 from collections.abc import Sequence
+from contextlib import closing
 from pathlib import Path
 from typing import NoReturn
 
@@ -74,9 +75,13 @@ def open_world(files: Sequence[str] | None, scenario: str | None = None, store: 
     paths += [Path(f) for f in files or []]
     if not paths and store.startswith("memory"):
         paths = default_world_files()
-    if paths:
-        world.load_files(paths)  # one transaction: a bad file leaves the store as it was
-    world.ensure_inferred()
+    try:
+        if paths:
+            world.load_files(paths)  # one transaction: a bad file leaves the store as it was
+        world.ensure_inferred()
+    except BaseException:
+        world.close()  # a disk store is released (its lock with it) whatever went wrong
+        raise
     return world
 
 
@@ -149,8 +154,8 @@ def cmd_query(args: argparse.Namespace) -> int:
             raise InputError(f"{path}: cannot read: {e}") from None
     else:
         text, where = args.query, "query"
-    world = open_world(args.world, store=args.store, dataset=args.dataset)
-    return _print_result(world, world.query(text, where=where, federation=args.federation), args.format)
+    with closing(open_world(args.world, store=args.store, dataset=args.dataset)) as world:
+        return _print_result(world, world.query(text, where=where, federation=args.federation), args.format)
 
 
 def cmd_infer(args: argparse.Namespace) -> int:
@@ -159,31 +164,31 @@ def cmd_infer(args: argparse.Namespace) -> int:
     to_file = args.out is not None and args.out != "-"  # "-" is the standard output, as usual
     if to_file:
         check_writable(args.out, "--out")  # before the work
-    world = open_world(args.world, store=args.store, dataset=args.dataset)
-    n = len(world.graph(INFERRED))
-    if to_file:
-        world.save(args.out)
-        print(f"inferred {n} triples; world model written to {args.out}", file=sys.stderr)
-    else:
-        sys.stdout.write(world.serialize("trig"))
-    return EXIT_OK
+    with closing(open_world(args.world, store=args.store, dataset=args.dataset)) as world:
+        n = len(world.graph(INFERRED))
+        if to_file:
+            world.save(args.out)
+            print(f"inferred {n} triples; world model written to {args.out}", file=sys.stderr)
+        else:
+            sys.stdout.write(world.serialize("trig"))
+        return EXIT_OK
 
 
 def cmd_explain(args: argparse.Namespace) -> int:
     from .views.explain import explain
 
-    world = open_world(args.world, store=args.store, dataset=args.dataset)
-    world.iri(args.source), world.iri(args.target)
-    if world.relation(args.source, args.target, args.kind) is None:
-        print(f"agrikb: no {args.kind} relation between {args.source!r} and {args.target!r}", file=sys.stderr)
-        return EXIT_NO
-    if args.format == "provn":
-        print(world.prov_document(args.source, args.target).get_provn())
-    elif args.format == "json":
-        print(world.prov_document(args.source, args.target).serialize(format="json"))
-    else:
-        print(explain(world, args.source, args.target, args.kind))
-    return EXIT_OK
+    with closing(open_world(args.world, store=args.store, dataset=args.dataset)) as world:
+        world.iri(args.source), world.iri(args.target)
+        if world.relation(args.source, args.target, args.kind) is None:
+            print(f"agrikb: no {args.kind} relation between {args.source!r} and {args.target!r}", file=sys.stderr)
+            return EXIT_NO
+        if args.format == "provn":
+            print(world.prov_document(args.source, args.target).get_provn())
+        elif args.format == "json":
+            print(world.prov_document(args.source, args.target).serialize(format="json"))
+        else:
+            print(explain(world, args.source, args.target, args.kind))
+        return EXIT_OK
 
 
 def cmd_scenarios_run(args: argparse.Namespace) -> int:
@@ -252,10 +257,10 @@ def cmd_draw(args: argparse.Namespace) -> int:
 
     require_plotting()
     check_format(args.out)  # before loading anything
-    world = open_world(args.world, store=args.store, dataset=args.dataset)
-    path = draw_world(world, args.out)
-    print(f"world graph of {len(world.objects())} objects written to {path}", file=sys.stderr)
-    return EXIT_OK
+    with closing(open_world(args.world, store=args.store, dataset=args.dataset)) as world:
+        path = draw_world(world, args.out)
+        print(f"world graph of {len(world.objects())} objects written to {path}", file=sys.stderr)
+        return EXIT_OK
 
 
 def cmd_pddl(args: argparse.Namespace) -> int:
@@ -295,34 +300,34 @@ def cmd_validate(args: argparse.Namespace) -> int:
         from .sim.scenario import load_scenario, scenario_path
 
         extra = load_scenario(scenario_path(args.scenario)).skills + extra
-    world = open_world(args.world, args.scenario, args.store, args.dataset)
-    library = SkillLibrary.load(extra)
-    skill = library.skill(args.skill)
-    report = library.check(world, skill, args.target, "post" if args.post else "pre")
-    which = "postconditions" if args.post else "preconditions"
-    if report:
-        print(f"{skill.name} on {args.target}: {which} hold")
-        return EXIT_OK
-    print(f"{skill.name} on {args.target}: {which} do not hold")
-    for f in report.failures:
-        print(f"  - {f}")
-    return EXIT_NO
+    with closing(open_world(args.world, args.scenario, args.store, args.dataset)) as world:
+        library = SkillLibrary.load(extra)
+        skill = library.skill(args.skill)
+        report = library.check(world, skill, args.target, "post" if args.post else "pre")
+        which = "postconditions" if args.post else "preconditions"
+        if report:
+            print(f"{skill.name} on {args.target}: {which} hold")
+            return EXIT_OK
+        print(f"{skill.name} on {args.target}: {which} do not hold")
+        for f in report.failures:
+            print(f"  - {f}")
+        return EXIT_NO
 
 
 def cmd_check(args: argparse.Namespace) -> int:
     from .skills.library import check_integrity
 
-    world = open_world(args.world, store=args.store, dataset=args.dataset)
-    report = check_integrity(world)
-    problems = [f"integrity: {f}" for f in report.failures]
-    problems += [f"inconsistent: {i.describe()}" for i in world.inconsistencies(args.tolerance)]
-    problems += [f"conflict: {c.describe()}" for c in world.conflicts()]
-    for line in problems:
-        print(line)
-    if not problems:
-        print("the world model conforms to its integrity shapes, its topographic relations agree and no "
-              "measurement conflicted with a belief")
-    return EXIT_NO if problems else EXIT_OK
+    with closing(open_world(args.world, store=args.store, dataset=args.dataset)) as world:
+        report = check_integrity(world)
+        problems = [f"integrity: {f}" for f in report.failures]
+        problems += [f"inconsistent: {i.describe()}" for i in world.inconsistencies(args.tolerance)]
+        problems += [f"conflict: {c.describe()}" for c in world.conflicts()]
+        for line in problems:
+            print(line)
+        if not problems:
+            print("the world model conforms to its integrity shapes, its topographic relations agree and no "
+                  "measurement conflicted with a belief")
+        return EXIT_NO if problems else EXIT_OK
 
 
 def cmd_load(args: argparse.Namespace) -> int:

@@ -235,9 +235,11 @@ class OxigraphFile:
         return [{n: from_oxigraph(row[n]) for n in names if row[n] is not None} for row in result]
 
     def close(self) -> None:
-        if not self.read_only:
-            self._store.flush()
-        del self._store
+        try:
+            if not self.read_only:
+                self._store.flush()
+        finally:
+            del self._store
 
 
 def _from_json(binding: dict) -> Identifier:

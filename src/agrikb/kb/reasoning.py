@@ -75,6 +75,16 @@ class Retracting(Protocol):
         ...
 
 
+@runtime_checkable
+class Releasing(Protocol):
+    """A reasoner that holds something of the store it reasoned on (its engine), and lets it go when
+    the world model closes the store (a disk store stays locked while anything holds it)."""
+
+    def release(self) -> None:
+        """Let go of everything of the stores it reasoned on."""
+        ...
+
+
 def structural(triples: Iterable[Triple]) -> list[Triple]:
     """The statements a reasoner looks at (a relation's current value is not one)."""
     return [t for t in triples if t[1] not in VALUE_PREDICATES]
@@ -149,6 +159,10 @@ class RuleReasoner:
         self.in_memory = in_memory
         self._tables: tuple[Any, _Tables] | None = None  # the engine they were compiled on, and they
         self._derivations: tuple[_Tables, _Derivations] | None = None  # the tables read backwards
+
+    def release(self) -> None:
+        """Let go of the compiled tables (they name the engine they were compiled on)."""
+        self._tables = self._derivations = None
 
     @property
     def tables(self) -> object | None:

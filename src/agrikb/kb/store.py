@@ -218,7 +218,7 @@ def _ox_pattern(pattern: Pattern) -> _OxPattern | None:
     return s, p, o
 
 
-def _rdflib_view(ox_store: Any) -> Any:
+def rdflib_view(ox_store: Any) -> Any:
     """oxrdflib's rdflib store over ``ox_store``, reading literals as agrikb writes them (a simple
     literal comes back plain, not typed xsd:string)."""
     from oxrdflib import OxigraphStore
@@ -243,7 +243,7 @@ class OxigraphMemoryStore(MemoryStore):
     def __init__(self) -> None:
         super().__init__()
         self._ox = ox.Store()
-        self._ds = Dataset(store=_rdflib_view(self._ox), default_union=True)
+        self._ds = Dataset(store=rdflib_view(self._ox), default_union=True)
 
     @property
     def oxigraph(self) -> ox.Store:
@@ -552,14 +552,16 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
     A disk store (or a dataset of one) that does not exist is created only with ``create``. A SPARQL
     server's requests time out after ``timeout`` seconds, or the URL's own ``?timeout=SECONDS``
     (default 5)."""
-    from .backends import OxigraphFile, SparqlEndpoint
+    from .backends import SparqlEndpoint
 
     parsed = StoreSpec.parse(spec)
     if parsed.kind == StoreKind.MEMORY:
         return MemoryStore() if parsed.where == "rdflib" else OxigraphMemoryStore()
     path = parsed.directory(dataset)
     if path is not None:
-        return MirrorStore(OxigraphFile(path, create=create))
+        from .disk import DiskStore
+
+        return DiskStore(path, create=create)
     url, given = _timeout_of(parsed.where)
     return MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset)
 

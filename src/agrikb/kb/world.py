@@ -43,7 +43,7 @@ from .naming import (
     relation_iri,
 )
 from .provenance import Clock, Derived, ExecutionOutcome, Measured, Nominal, Origin, OriginKind, utc_now
-from .reasoning import ClosureFunction, Reasoner, Retracting, as_reasoner, changes_schema, structural
+from .reasoning import ClosureFunction, Reasoner, Releasing, Retracting, as_reasoner, changes_schema, structural
 from .relations import (
     CURRENT_TERMS,
     Relation,
@@ -333,6 +333,8 @@ class WorldModel:
 
     def close(self) -> None:
         """Release the store (a disk store can then be opened by another process)."""
+        if isinstance(self.reasoner, Releasing):
+            self.reasoner.release()
         self.store.close()
 
     def _write(self, graph: URIRef, triples: Iterable[Triple]) -> None:

@@ -1,0 +1,293 @@
+"""A world model on disk, used in place: the Oxigraph database (RocksDB) in a directory is the
+store itself, read and queried where it lies, with no copy of the world in memory.
+
+Each write goes to the database as it is made, so that the transaction's own reads (a query, the
+integrity check, the reasoner) see it. What makes a transaction whole on disk is its undo log,
+kept in the database beside the world: before the first write of a transaction an *open* mark is
+written, and before each statement is first touched, whether it was there before the transaction
+(graph ``urn:agrikb:undo:present:G``) or not (``urn:agrikb:undo:absent:G``). The transaction
+commits when the mark is removed (one atomic write); the log is then cleared. A store opened with
+the mark still there was left inside a transaction (the process killed, the disk full): the log
+puts every statement it touched back as it was, and :attr:`DiskStore.recovered` says so.
+
+The closure is kept too: :meth:`DiskStore.keep_closure` records the fingerprint of what it was
+computed from once the world model has brought it up to date, and the first write to the asserted
+statements or the ontology after that removes the record, outside the undo log (a rolled-back
+transaction does not make a closure it may have changed valid again).
+"""
+
+from __future__ import annotations
+
+import gc
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager, suppress
+from pathlib import Path
+from typing import Any
+
+import pyoxigraph as ox
+from rdflib import Dataset, URIRef
+
+from ..errors import InputError, StoreWriteError
+from .backends import OxigraphFile
+from .namespace import GRAPH
+from .store import WORLD_GRAPHS, MemoryStore, OxigraphMemoryStore, rdflib_view
+from .terms import Triple, quad, to_oxigraph, triple
+
+_META = ox.NamedNode("urn:agrikb:meta")
+_INTEGER = ox.NamedNode("http://www.w3.org/2001/XMLSchema#integer")
+_OPEN = ox.Quad(ox.NamedNode("urn:agrikb:transaction"), ox.NamedNode("urn:agrikb:state"), ox.Literal("open"), _META)
+_COMMITS = (ox.NamedNode("urn:agrikb:commits"), ox.NamedNode("urn:agrikb:count"))
+_CLOSURE = (ox.NamedNode("urn:agrikb:closure"), ox.NamedNode("urn:agrikb:fingerprint"))
+_OWNER = (ox.NamedNode("urn:agrikb:owner"), ox.NamedNode("urn:agrikb:ownerBy"))
+#: The graphs whose change can change the closure.
+_CLOSURE_INPUTS = frozenset(to_oxigraph(g) for g in (GRAPH.asserted, GRAPH.ontology))
+
+
+def _undo_graph(state: str, graph: Any) -> ox.NamedNode:
+    return ox.NamedNode(f"urn:agrikb:undo:{state}:{graph.value}")
+
+
+class DiskStore(OxigraphMemoryStore):
+    """The world model in an Oxigraph database in ``path``, in place (see the module's docstring).
+    ``create``: make the directory if it does not exist; ``read_only``: open it for reading only (a
+    directory this process cannot write is opened so anyway), where a write is an
+    :class:`InputError` and nothing is written."""
+
+    shared = False
+
+    def __init__(self, path: str | Path, *, create: bool = False, read_only: bool = False) -> None:
+        MemoryStore.__init__(self)
+        self.path = Path(path)
+        self.file = OxigraphFile(self.path, create=create, read_only=read_only)
+        self._ox = self.file.store
+        self._ds = Dataset(store=rdflib_view(self._ox), default_union=True)
+        self._first: dict[ox.Quad, bool] = {}  # each statement the open transaction touched: was it there?
+        #: Called with a commit's number once it is durable, before the transaction returns (for
+        #: tracing, and for tests that stop a process inside a commit).
+        self.commit_hooks: list[Callable[[int], None]] = []
+        #: How many statements the open of this store put back as they were before a transaction
+        #: that never finished (0: the last one finished).
+        self.recovered = 0
+        if _OPEN in self._ox:
+            if self.file.read_only:
+                raise InputError(f"{self.path}: the last transaction on this disk store never finished; open it "
+                                 "once for writing to roll it back")
+            self.recovered = self._roll_back()
+
+    # ------------------------------------------------------------------ transactions
+
+    @property
+    def read_only(self) -> bool:
+        """Whether the store was opened for reading only."""
+        return self.file.read_only
+
+    def _writable(self) -> None:
+        if self.file.read_only:
+            raise InputError(f"{self.path}: the disk store is open read-only; nothing was written")
+
+    @contextmanager
+    def _writing(self) -> Iterator[None]:
+        """Writes to the database: an I/O error becomes one clear :class:`StoreWriteError`."""
+        try:
+            yield
+        except OSError as e:
+            raise StoreWriteError(f"{self.path}: cannot write the disk store ({str(e).splitlines()[0]}); the "
+                                  "transaction was not committed") from None
+
+    def _write(self, action: Callable[[], Any]) -> None:
+        with self._writing():
+            action()
+
+    def _touch(self, graph: ox.NamedNode, quads: list[ox.Quad], present: bool) -> None:
+        """Log, before they are written, the statements of ``quads`` this transaction touches first."""
+        if graph in _CLOSURE_INPUTS:
+            self._forget_closure()
+        if not self._first:
+            self._write(lambda: self._ox.add(_OPEN))
+        fresh = [q for q in quads if q not in self._first]
+        if fresh:
+            undo = _undo_graph("present" if present else "absent", graph)
+            self._write(lambda: self._ox.extend(ox.Quad(q.subject, q.predicate, q.object, undo) for q in fresh))
+            for q in fresh:
+                self._first[q] = present
+
+    def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
+        self._writable()
+        with self.transaction():
+            g = to_oxigraph(name)
+            new = list(dict.fromkeys(q for q in (quad(t, g) for t in triples) if q not in self._ox))
+            if not new:
+                return
+            self._touch(g, new, present=False)
+            self._write(lambda: self._ox.extend(new))
+            assert self._journal is not None
+            self._journal += [("add", name, t) for t in map(_triple, new)]
+
+    def remove(self, name: URIRef, triples: Iterable[Triple]) -> None:
+        self._writable()
+        with self.transaction():
+            g = to_oxigraph(name)
+            gone = list(dict.fromkeys(q for q in (quad(t, g) for t in triples) if q in self._ox))
+            if not gone:
+                return
+            self._touch(g, gone, present=True)
+            for q in gone:
+                with self._writing():
+                    self._ox.remove(q)
+            assert self._journal is not None
+            self._journal += [("remove", name, t) for t in map(_triple, gone)]
+
+    def replace(self, name: URIRef, triples: Iterable[Triple]) -> None:
+        with self.transaction():
+            MemoryStore.replace(self, name, triples)
+
+    @contextmanager
+    def transaction(self) -> Iterator[None]:
+        if self._journal is not None:  # a savepoint: the journal undoes its writes on an exception
+            with super().transaction():
+                yield
+            return
+        try:
+            with super().transaction():
+                yield
+                count = self.commits() + 1
+                if self._first:
+                    self._set(_COMMITS, ox.Literal(str(count), datatype=_INTEGER))
+        except BaseException:
+            self._abandon()
+            raise
+        touched, self._first = self._first, {}
+        if not touched:
+            return
+        self._write(lambda: self._ox.remove(_OPEN))  # the commit point: one atomic write
+        self._clear_log(touched)
+        for hook in self.commit_hooks:
+            hook(count)
+
+    def _abandon(self) -> None:
+        """After a transaction's journal undid its writes: clear the undo log, unless some write
+        could not be undone (the disk full): the mark stays, and the next open rolls it back."""
+        touched, self._first = self._first, {}
+        if not touched:
+            return
+        with suppress(OSError):
+            if all((q in self._ox) == present for q, present in touched.items()):
+                self._ox.remove(_OPEN)
+                self._clear_log(touched)
+
+    def _clear_log(self, touched: dict[ox.Quad, bool]) -> None:
+        with suppress(OSError):  # what is left is cleared by the next transaction's open
+            for graph in {_undo_graph(s, q.graph_name) for q in touched for s in ("present", "absent")}:
+                self._ox.clear_graph(graph)
+
+    def _undo(self, mark: int) -> None:
+        with suppress(OSError):  # a disk too full to undo: the undo log stays for the next open
+            super()._undo(mark)
+
+    def _roll_back(self) -> int:
+        """Put back what an unfinished transaction touched, as its undo log says; then clear it."""
+        undo = [g for g in self._ox.named_graphs() if isinstance(g, ox.NamedNode)
+                and g.value.startswith("urn:agrikb:undo:")]
+        changed = 0
+        for graph in undo:
+            state, _, target = graph.value[len("urn:agrikb:undo:"):].partition(":")
+            into = ox.NamedNode(target)
+            for q in list(self._ox.quads_for_pattern(None, None, None, graph)):
+                back = ox.Quad(q.subject, q.predicate, q.object, into)
+                if state == "present" and back not in self._ox:
+                    with self._writing():
+                        self._ox.add(back)
+                    changed += 1
+                elif state == "absent" and back in self._ox:
+                    with self._writing():
+                        self._ox.remove(back)
+                    changed += 1
+        self._forget_closure()  # the reasoner's own writes are in no log
+        self._write(lambda: self._ox.remove(_OPEN))
+        for graph in undo:
+            with self._writing():
+                self._ox.clear_graph(graph)
+        return changed
+
+    # ------------------------------------------------------------------ what is kept beside the world
+
+    def _get(self, key: tuple[ox.NamedNode, ox.NamedNode]) -> ox.Literal | None:
+        for q in self._ox.quads_for_pattern(key[0], key[1], None, _META):
+            return q.object if isinstance(q.object, ox.Literal) else None
+        return None
+
+    def _set(self, key: tuple[ox.NamedNode, ox.NamedNode], value: ox.Literal | None) -> None:
+        """Set a record of the store's own, inside the open transaction (logged) or alone."""
+        old = [q for q in self._ox.quads_for_pattern(key[0], key[1], None, _META)]
+        new = [] if value is None else [ox.Quad(key[0], key[1], value, _META)]
+        if self._journal is not None:
+            if old:
+                self._touch(_META, old, present=True)
+            if new:
+                self._touch(_META, [q for q in new if q not in self._ox], present=False)
+        for q in old:
+            with self._writing():
+                self._ox.remove(q)
+        if new:
+            self._write(lambda: self._ox.extend(new))
+
+    def commits(self) -> int:
+        """How many transactions the store has committed."""
+        found = self._get(_COMMITS)
+        return int(found.value) if found is not None else 0
+
+    def closure_fingerprint(self) -> str | None:
+        """The fingerprint the stored closure was computed from (None: none is valid)."""
+        found = self._get(_CLOSURE)
+        return found.value if found is not None else None
+
+    def keep_closure(self, fingerprint: str) -> None:
+        """Record that the inferred graph is the closure of the world as it is now, computed from
+        what ``fingerprint`` names (a no-op on a read-only store)."""
+        if self.file.read_only or self.closure_fingerprint() == fingerprint:
+            return
+        current = self._get(_CLOSURE)
+        if current is not None:
+            self._write(lambda: self._ox.remove(ox.Quad(*_CLOSURE, current, _META)))
+        self._write(lambda: self._ox.add(ox.Quad(*_CLOSURE, ox.Literal(fingerprint), _META)))
+
+    def _forget_closure(self) -> None:
+        current = self._get(_CLOSURE)
+        if current is not None:
+            self._write(lambda: self._ox.remove(ox.Quad(*_CLOSURE, current, _META)))
+
+    def owner(self) -> str | None:
+        found = self._get(_OWNER)
+        return found.value if found is not None else None
+
+    def claim(self, owner: str) -> None:
+        self._writable()
+        with self.transaction():
+            self._set(_OWNER, ox.Literal(owner))
+
+    def clear(self) -> None:
+        self._writable()
+        with self.transaction():
+            for name in WORLD_GRAPHS:
+                g = to_oxigraph(name)
+                self.remove(name, map(_triple, self._ox.quads_for_pattern(None, None, None, g)))
+            self._set(_COMMITS, None)
+
+    def refresh(self, force: bool = False) -> bool:
+        return False
+
+    def close(self) -> None:
+        """Flush and release the database (its lock with it): the store is not used after this. A
+        flush the disk cannot take is let go: what was not committed is rolled back at the next open."""
+        with suppress(OSError):
+            self.file.close()
+        self._graphs.clear()
+        del self._ox, self._ds
+        gc.collect()  # rdflib's views of the database hold it in reference cycles: free them now
+
+
+def _triple(q: ox.Quad) -> Triple:
+    return triple(q)
+
+
+__all__ = ["DiskStore"]

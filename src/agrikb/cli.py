@@ -608,11 +608,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     rdflib_log = logging.getLogger("rdflib")
     level = rdflib_log.level
     rdflib_log.setLevel(logging.ERROR)  # "does not look like a valid URI": the command's own check says it
+    own_log = logging.getLogger("agrikb")  # what agrikb tells the user on the way: "agrikb: note: ..."
+    told = logging.StreamHandler(sys.stderr)
+    told.setFormatter(logging.Formatter("agrikb: note: %(message)s"))
+    own_log.addHandler(told)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return _run(argv)
     finally:
+        own_log.removeHandler(told)
         sys.stdout, sys.stderr = out, err
         rdflib_log.setLevel(level)
 

@@ -41,6 +41,11 @@ def data_files(kind: str, suffix: str) -> list[Traversable]:
     return found
 
 
+def query_names() -> list[str]:
+    """The names of the packaged SPARQL queries (``queries/<name>.rq``), sorted."""
+    return sorted(f.name[:-3] for f in (files("agrikb") / "queries").iterdir() if f.name.endswith(".rq"))
+
+
 def query_text(name: str) -> str:
     """The text of a packaged SPARQL query, ``queries/<name>.rq``."""
     resource = files("agrikb") / "queries" / f"{name}.rq"
@@ -61,3 +66,15 @@ def ontology_triples() -> frozenset[tuple]:
     for f in data_files("ontology", ".ttl"):
         g.parse(data=f.read_text(encoding="utf-8"), format="turtle")
     return frozenset(g)
+
+
+@cache
+def ontology_fingerprint() -> str:
+    """A hash of the packaged ontology's files (their names and text): the same ontology gives the
+    same fingerprint in every process (its statements' blank nodes do not)."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for f in data_files("ontology", ".ttl"):
+        digest.update(f.name.encode() + b"\0" + f.read_text(encoding="utf-8").encode() + b"\0")
+    return digest.hexdigest()

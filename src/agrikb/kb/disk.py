@@ -29,7 +29,7 @@ from rdflib import Dataset, URIRef
 
 from ..errors import InputError, StoreWriteError
 from .backends import OxigraphFile
-from .namespace import GRAPH
+from .namespace import GRAPH, VALUE_PREDICATES
 from .store import WORLD_GRAPHS, MemoryStore, OxigraphMemoryStore, rdflib_view
 from .terms import Triple, quad, to_oxigraph, triple
 
@@ -38,9 +38,11 @@ _INTEGER = ox.NamedNode("http://www.w3.org/2001/XMLSchema#integer")
 _OPEN = ox.Quad(ox.NamedNode("urn:agrikb:transaction"), ox.NamedNode("urn:agrikb:state"), ox.Literal("open"), _META)
 _COMMITS = (ox.NamedNode("urn:agrikb:commits"), ox.NamedNode("urn:agrikb:count"))
 _CLOSURE = (ox.NamedNode("urn:agrikb:closure"), ox.NamedNode("urn:agrikb:fingerprint"))
+_ONTOLOGY = (ox.NamedNode("urn:agrikb:ontology"), ox.NamedNode("urn:agrikb:fingerprint"))
 _OWNER = (ox.NamedNode("urn:agrikb:owner"), ox.NamedNode("urn:agrikb:ownerBy"))
-#: The graphs whose change can change the closure.
+#: The graphs whose change can change the closure, and the predicates none of it reads.
 _CLOSURE_INPUTS = frozenset(to_oxigraph(g) for g in (GRAPH.asserted, GRAPH.ontology))
+_VALUES = frozenset(to_oxigraph(p) for p in VALUE_PREDICATES)
 
 
 def _undo_graph(state: str, graph: Any) -> ox.NamedNode:
@@ -100,7 +102,7 @@ class DiskStore(OxigraphMemoryStore):
 
     def _touch(self, graph: ox.NamedNode, quads: list[ox.Quad], present: bool) -> None:
         """Log, before they are written, the statements of ``quads`` this transaction touches first."""
-        if graph in _CLOSURE_INPUTS:
+        if graph in _CLOSURE_INPUTS and any(q.predicate not in _VALUES for q in quads):
             self._forget_closure()
         if not self._first:
             self._write(lambda: self._ox.add(_OPEN))
@@ -255,6 +257,17 @@ class DiskStore(OxigraphMemoryStore):
         current = self._get(_CLOSURE)
         if current is not None:
             self._write(lambda: self._ox.remove(ox.Quad(*_CLOSURE, current, _META)))
+
+    def ontology_fingerprint(self) -> str | None:
+        found = self._get(_ONTOLOGY)
+        return found.value if found is not None else None
+
+    def set_ontology(self, triples: Iterable[Triple], fingerprint: str) -> None:
+        self._writable()
+        self._forget_closure()  # computed from another ontology, or from none
+        with self.transaction():
+            self.replace(GRAPH.ontology, triples)
+            self._set(_ONTOLOGY, ox.Literal(fingerprint))
 
     def owner(self) -> str | None:
         found = self._get(_OWNER)

@@ -196,3 +196,7 @@ ID = Namespace("https://w3id.org/agrikb/id/")
 
 #: Named graphs that keep asserted facts, inferred facts, provenance and the ontology apart.
 GRAPH = Namespace("urn:agrikb:graph:")
+
+# Predicates that hold a relation's current value. No ontology axiom reasons over them, so they are
+# kept out of the reasoner's input and changing a value does not make the inferred graph stale.
+VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.distance, AGK.currentSigma, AGK.currentValue})

@@ -11,6 +11,7 @@ world), and any function with its signature can be passed to :class:`agrikb.kb.w
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from functools import cache
 from typing import Any, Protocol, runtime_checkable
@@ -21,17 +22,15 @@ from rdflib import OWL, RDF, RDFS, Graph, Literal, URIRef
 from rdflib.namespace import DCTERMS, SKOS
 
 from ..errors import AgrikbError
-from ..resources import query_text
+from ..resources import ontology_fingerprint, query_names, query_text
+from ..version import VERSION
 from .bulkwrite import QuadWriter, paused_gc
-from .namespace import AGK, GRAPH
+from .namespace import GRAPH, VALUE_PREDICATES
 from .store import Store
 from .terms import OxTriple, Triple, quad, to_oxigraph, triple
 
 ClosureFunction = Callable[[Graph, Graph], set[Triple]]
 
-# Predicates that hold a relation's current value. No ontology axiom reasons over them, so they are
-# kept out of the reasoner's input and changing a value does not make the inferred graph stale.
-VALUE_PREDICATES = frozenset({AGK.x, AGK.y, AGK.z, AGK.distance, AGK.currentSigma, AGK.currentValue})
 # Statements that change the rule tables themselves (a world file defining classes or properties).
 SCHEMA_PREDICATES = frozenset({RDFS.subClassOf, RDFS.subPropertyOf, RDFS.domain, RDFS.range, OWL.inverseOf,
                                OWL.equivalentClass, OWL.equivalentProperty, OWL.propertyChainAxiom})
@@ -596,6 +595,25 @@ def as_reasoner(reasoner: Reasoner | ClosureFunction | None) -> Reasoner:
     if hasattr(reasoner, "closure") and hasattr(reasoner, "absorb"):
         return reasoner
     return ClosureReasoner(reasoner)
+
+
+def fingerprint(reasoner: Reasoner) -> str:
+    """What a closure is computed from, as one hash: agrikb's version, the reasoner's class, the
+    rule queries (``queries/rule_*.rq``) and the packaged ontology. (The classes world files add are
+    asserted statements: a store forgets its kept closure when they change.)"""
+    kind = type(reasoner)
+    inner = getattr(reasoner, "function", None)  # a closure function wrapped as a reasoner
+    name = f"{kind.__module__}.{kind.__qualname__}"
+    if inner is not None:
+        name += f"/{getattr(inner, '__module__', '')}.{getattr(inner, '__qualname__', repr(inner))}"
+    return hashlib.sha256(f"{VERSION}\n{name}\n{_inputs()}".encode()).hexdigest()
+
+
+@cache
+def _inputs() -> str:
+    """The rule queries and the ontology, as one text (read once a process)."""
+    rules = "".join(query_text(n) for n in query_names() if n.startswith("rule_"))
+    return hashlib.sha256(f"{rules}\n{ontology_fingerprint()}".encode()).hexdigest()
 
 
 def _engine(store: Store) -> Any:

@@ -11,12 +11,13 @@ and a persistent store receives each transaction whole or not at all.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import AbstractContextManager, contextmanager, suppress
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 from urllib.parse import parse_qsl, quote, urlencode, urlsplit, urlunsplit
 
 import pyoxigraph as ox
@@ -61,6 +62,32 @@ class Store(Protocol):
     def owner(self) -> str | None: ...
     def claim(self, owner: str) -> None: ...
     def close(self) -> None: ...
+
+
+@runtime_checkable
+class KeepsClosure(Protocol):
+    """A persistent store that keeps the inferred graph between openings, and a record of whether
+    it is the closure of the world as stored (:class:`~agrikb.kb.disk.DiskStore`)."""
+
+    def closure_fingerprint(self) -> str | None:
+        """The fingerprint (:func:`agrikb.kb.reasoning.fingerprint`) of what the stored closure was
+        computed from; None when no closure is known to be whole and current."""
+        ...
+
+    def keep_closure(self, fingerprint: str) -> None:
+        """Record that the inferred graph is the closure of the stored world, computed from what
+        ``fingerprint`` names; the store forgets it at the next write of the asserted statements or
+        the ontology."""
+        ...
+
+    def ontology_fingerprint(self) -> str | None:
+        """The fingerprint (:func:`agrikb.resources.ontology_fingerprint`) of the stored ontology."""
+        ...
+
+    def set_ontology(self, triples: Iterable[Triple], fingerprint: str) -> None:
+        """Make the stored ontology ``triples``, whose fingerprint is ``fingerprint``, in one
+        transaction."""
+        ...
 
 
 class MemoryStore:
@@ -559,8 +586,11 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
         return MemoryStore() if parsed.where == "rdflib" else OxigraphMemoryStore()
     path = parsed.directory(dataset)
     if path is not None:
+        from .backends import OxigraphFile
         from .disk import DiskStore
 
+        if path.is_dir() and not os.access(path, os.W_OK):  # read in whole, its closure computed here
+            return MirrorStore(OxigraphFile(path, read_only=True))
         return DiskStore(path, create=create)
     url, given = _timeout_of(parsed.where)
     return MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset)

@@ -8,10 +8,11 @@ its checks leaves all four exactly as they were.
 
 from __future__ import annotations
 
+import logging
 import random
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from datetime import datetime
 from enum import StrEnum
@@ -26,9 +27,9 @@ from rdflib.namespace import PROV
 from rdflib.query import Result, ResultRow
 from rdflib.term import Node
 
-from ..errors import ConflictError, InputError, IntegrityError, NotInvertibleError, UnknownTermError
+from ..errors import AgrikbError, ConflictError, InputError, IntegrityError, NotInvertibleError, UnknownTermError
 from ..output import atomic_text, check_writable
-from ..resources import ontology_triples
+from ..resources import ontology_fingerprint, ontology_triples
 from . import integrity, provenance, sparql, uncertainty
 from .loading.files import ENTITY_LIMIT
 from .loading.loader import load_into
@@ -43,7 +44,16 @@ from .naming import (
     relation_iri,
 )
 from .provenance import Clock, Derived, ExecutionOutcome, Measured, Nominal, Origin, OriginKind, utc_now
-from .reasoning import ClosureFunction, Reasoner, Releasing, Retracting, as_reasoner, changes_schema, structural
+from .reasoning import (
+    ClosureFunction,
+    Reasoner,
+    Releasing,
+    Retracting,
+    as_reasoner,
+    changes_schema,
+    fingerprint,
+    structural,
+)
 from .relations import (
     CURRENT_TERMS,
     Relation,
@@ -57,9 +67,11 @@ from .relations import (
 )
 from .rendering import plain_iri
 from .repair import Repair, resolve, resolve_twins
-from .store import WORLD_GRAPHS, OxigraphMemoryStore, Store, open_store
+from .store import WORLD_GRAPHS, KeepsClosure, OxigraphMemoryStore, Store, open_store
 from .terms import Triple, as_iri, as_literal, optional_iri, to_oxigraph
 from .topology import Inconsistency, closure, inconsistencies, least_chain, reaches, shortest_chain
+
+log = logging.getLogger(__name__)
 
 T = TypeVar("T")
 ONTOLOGY = GRAPH.ontology
@@ -215,8 +227,26 @@ class WorldModel:
         self._drift_of: dict[Node, float] = {}  # by asserted type of an object
         for prefix, ns in (("agk", str(AGK)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
-        if len(self.store.graph(ONTOLOGY)) == 0:
+        #: Whether the inferred graph the store kept was used as it was (a disk world model reopened
+        #: with the fingerprint of this ontology and reasoner), not computed again.
+        self.closure_reused = False
+        self._keeper = self.store if isinstance(self.store, KeepsClosure) else None
+        self._fingerprint = fingerprint(self.reasoner) if self._keeper is not None else ""
+        self._closure_kept = False
+        if self._keeper is not None and self._keeper.ontology_fingerprint() != ontology_fingerprint():
+            if len(self.store.graph(ONTOLOGY)):
+                log.warning("the stored ontology is not this agrikb's: replaced by it, and the closure computed again")
+            self._keeper.set_ontology(ontology_triples(), ontology_fingerprint())
+        elif len(self.store.graph(ONTOLOGY)) == 0:
             self.store.add(ONTOLOGY, ontology_triples())
+        if self._keeper is not None:
+            kept = self._keeper.closure_fingerprint()
+            if kept == self._fingerprint:
+                self._stale = False
+                self.closure_reused = self._closure_kept = True
+            elif kept is not None:
+                log.warning("the stored closure was computed from another ontology, reasoner or agrikb: "
+                            "computing it again, once")
 
     # ----------------------------------------------------------------- graphs and transactions
 
@@ -333,9 +363,14 @@ class WorldModel:
 
     def close(self) -> None:
         """Release the store (a disk store can then be opened by another process)."""
-        if isinstance(self.reasoner, Releasing):
-            self.reasoner.release()
-        self.store.close()
+        try:
+            if self._keeper is not None and not self._stale and not self.store.in_transaction:
+                with suppress(AgrikbError, OSError):  # best effort: the next open computes it otherwise
+                    self.ensure_inferred()  # what is pending absorbed, and the closure kept for the next open
+        finally:
+            if isinstance(self.reasoner, Releasing):
+                self.reasoner.release()
+            self.store.close()
 
     def _write(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         self._change(self.store.add, graph, list(triples))
@@ -1170,7 +1205,17 @@ class WorldModel:
 
     def ensure_inferred(self) -> None:
         """Bring the inferred graph up to date: retract what was removed since the last inference and
-        absorb what was added (a reasoner without ``retract`` recomputes it all after a removal)."""
+        absorb what was added (a reasoner without ``retract`` recomputes it all after a removal). On
+        a store that keeps the closure, outside a transaction, record that it is current."""
+        worked = self._stale or bool(self._added or self._removed)
+        self._bring_up_to_date()
+        if worked:
+            self._closure_kept = False
+        if self._keeper is not None and not self._closure_kept and not self.store.in_transaction:
+            self._keeper.keep_closure(self._fingerprint)
+            self._closure_kept = True
+
+    def _bring_up_to_date(self) -> None:
         if self._stale:
             self.infer()
         elif self._added or self._removed:

@@ -1,0 +1,177 @@
+"""A disk world model used in place (agrikb.kb.disk): the closure kept with its fingerprint and used
+when it matches, and a transaction or a closure that a killed process left unfinished never taken
+for a whole one."""
+
+from __future__ import annotations
+
+import logging
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pyoxigraph as ox
+import pytest
+from rdflib import BNode
+
+from agrikb import Nominal, WorldModel
+from agrikb.kb.disk import DiskStore
+from agrikb.kb.world import ASSERTED, INFERRED, ONTOLOGY
+from agrikb.resources import ontology_fingerprint
+
+from ..data import PLANT, PRIOR
+
+
+def _made(db: Path) -> dict:
+    """A disk world model of the thesis' plant, closed; its statements without blank nodes."""
+    world = WorldModel.open(f"disk:{db}", create=True)
+    world.load_files([PRIOR, PLANT])
+    world.ensure_inferred()
+    seen = _plain(world)
+    world.close()
+    return seen
+
+
+def _plain(world: WorldModel) -> dict:
+    return {g: {t for t in world.graph(g) if not any(isinstance(x, BNode) for x in t)} for g in (ASSERTED, INFERRED)}
+
+
+def _meta(db: Path, key: str, value: str | None) -> None:
+    """Set (or with None remove) one of the store's own records, as another program could."""
+    store = ox.Store(str(db))
+    subject, predicate = ox.NamedNode(f"urn:agrikb:{key}"), ox.NamedNode("urn:agrikb:fingerprint")
+    for q in list(store.quads_for_pattern(subject, predicate, None, ox.NamedNode("urn:agrikb:meta"))):
+        store.remove(q)
+    if value is not None:
+        store.add(ox.Quad(subject, predicate, ox.Literal(value), ox.NamedNode("urn:agrikb:meta")))
+    store.flush()
+    del store
+
+
+def test_a_reopened_world_model_uses_its_stored_closure_and_answers_as_a_fresh_one(tmp_path: Path) -> None:
+    before = _made(tmp_path / "db")
+    world = WorldModel.open(f"disk:{tmp_path / 'db'}")
+    assert world.closure_reused and not world.pending_inference()
+    assert _plain(world) == before
+    fresh = WorldModel()
+    fresh.load_files([PRIOR, PLANT])
+    fresh.ensure_inferred()
+    assert _plain(world) == _plain(fresh), "the kept closure is the closure"
+    assert world.parts("plant") == fresh.parts("plant")
+    world.close()
+
+
+def test_a_value_kept_and_a_new_object_forgotten_then_kept_again(tmp_path: Path) -> None:
+    _made(tmp_path / "db")
+    world = WorldModel.open(f"disk:{tmp_path / 'db'}")
+    store = world.store
+    assert isinstance(store, DiskStore) and store.closure_fingerprint() is not None
+    world.set_relation("peduncle", "truss", [1.0, -1.0, -0.4], Nominal("a new survey"))
+    assert store.closure_fingerprint() is not None, "a new value changes no inferred statement"
+    world.add_object("truss-9", "Truss")
+    assert store.closure_fingerprint() is None, "a new object does"
+    assert world.query("ASK { <https://w3id.org/agrikb/id/truss-9> a <https://w3id.org/agrikb/ontology#PlantOrgan> }"
+                       ).askAnswer
+    assert store.closure_fingerprint() is not None, "a query brought it up to date, and it is kept again"
+    world.close()
+    again = WorldModel.open(f"disk:{tmp_path / 'db'}")
+    assert again.closure_reused and "truss-9" in again.objects()
+    again.close()
+
+
+def test_a_changed_ontology_is_replaced_and_the_closure_computed_again_once(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    db = tmp_path / "db"
+    before = _made(db)
+    _meta(db, "ontology", "an older agrikb's")
+    with caplog.at_level(logging.WARNING, logger="agrikb"):
+        world = WorldModel.open(f"disk:{db}")
+    assert not world.closure_reused
+    assert [r.getMessage() for r in caplog.records] == [
+        "the stored ontology is not this agrikb's: replaced by it, and the closure computed again"]
+    assert world.store.ontology_fingerprint() == ontology_fingerprint()  # type: ignore[attr-defined]
+    world.ensure_inferred()  # what the first query does
+    assert len(world.graph(ONTOLOGY)) > 0 and _plain(world) == before
+    world.close()
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="agrikb"):
+        again = WorldModel.open(f"disk:{db}")
+    assert again.closure_reused and caplog.records == [], "once"
+    again.close()
+
+
+def test_a_closure_whose_fingerprint_does_not_match_is_never_used(tmp_path: Path,
+                                                                    caplog: pytest.LogCaptureFixture) -> None:
+    db = tmp_path / "db"
+    before = _made(db)
+    _meta(db, "closure", "another reasoner's")
+    store = ox.Store(str(db))  # and a closure that is not this reasoner's: some of it missing
+    inferred = ox.NamedNode(str(INFERRED))
+    for q in list(store.quads_for_pattern(None, None, None, inferred))[::2]:
+        store.remove(q)
+    store.flush()
+    del store
+    with caplog.at_level(logging.WARNING, logger="agrikb"):
+        world = WorldModel.open(f"disk:{db}")
+    assert not world.closure_reused
+    assert "the stored closure was computed from another ontology, reasoner or agrikb" in caplog.text
+    world.ensure_inferred()
+    assert _plain(world) == before, "computed again, whole"
+    world.close()
+
+
+KILLED = textwrap.dedent("""
+    import os, signal, sys
+    from agrikb import Nominal, WorldModel
+    from agrikb.kb.disk import DiskStore
+    world = WorldModel.open("disk:" + sys.argv[1])
+    if sys.argv[2] == "transaction":
+        with world.transaction():
+            world.add_object("truss-9", "Truss")
+            world.set_relation("peduncle", "truss-9", [0.1, 0.0, -0.2], Nominal("a guess"))
+            world.set_relation("peduncle", "truss", [9.0, 9.0, 9.0], Nominal("a guess"))
+            os.kill(os.getpid(), signal.SIGKILL)
+    # the closure: written by the reasoner but never recorded as whole
+    world.add_object("truss-9", "Truss")
+    def die(self, fingerprint):
+        os.kill(os.getpid(), signal.SIGKILL)
+    DiskStore.keep_closure = die
+    world.ensure_inferred()
+""")
+
+
+def test_sigkill_inside_a_transaction_is_rolled_back_at_the_next_open(tmp_path: Path) -> None:
+    db = tmp_path / "db"
+    _made(db)
+    world = WorldModel.open(f"disk:{db}")
+    snapshot, commits = world.snapshot(), world.store.commits()
+    world.close()
+    child = subprocess.run([sys.executable, "-c", KILLED, str(db), "transaction"], capture_output=True, text=True,
+                           timeout=120)
+    assert child.returncode == -signal.SIGKILL, child.stderr
+    world = WorldModel.open(f"disk:{db}")
+    store = world.store
+    assert isinstance(store, DiskStore) and store.recovered > 0
+    assert world.snapshot() == snapshot and store.commits() == commits
+    assert "truss-9" not in world.objects() and world.relation("peduncle", "truss").vector.tolist() == [1.0, -1.0, -0.5]
+    world.close()
+    again = WorldModel.open(f"disk:{db}")
+    assert again.store.recovered == 0, "rolled back once"  # type: ignore[attr-defined]
+    again.close()
+
+
+def test_a_closure_a_killed_process_did_not_record_is_computed_again(tmp_path: Path) -> None:
+    db = tmp_path / "db"
+    _made(db)
+    child = subprocess.run([sys.executable, "-c", KILLED, str(db), "closure"], capture_output=True, text=True,
+                           timeout=120)
+    assert child.returncode == -signal.SIGKILL, child.stderr
+    world = WorldModel.open(f"disk:{db}")
+    assert not world.closure_reused and "truss-9" in world.objects(), "the committed object, its closure again"
+    fresh = WorldModel()
+    fresh.load_files([PRIOR, PLANT])
+    fresh.add_object("truss-9", "Truss")
+    fresh.ensure_inferred()
+    assert _plain(world) == _plain(fresh)
+    world.close()

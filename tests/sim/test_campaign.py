@@ -5,6 +5,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -168,6 +171,47 @@ def test_policies_run_at_once_in_processes_of_their_own_give_the_same_figures(sm
             (o.truss, o.harvested, o.reason, o.sim_s) for o in small.results[policy].outcomes]
         tasks = [o for o in small.results[policy].outcomes if o.reason != NEVER_SEEN]  # a task each
         assert len([name for p, name in told if p == policy]) == len(tasks)
+
+
+ORPHANED = """
+import sys
+from agrikb.sim.campaign import campaign_path, load_campaign, run_campaign
+run_campaign(load_campaign(campaign_path("row-5")), jobs=2, progress=lambda p, name: print(p, name, flush=True))
+"""
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _running(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_the_workers_of_a_killed_campaign_end_with_it() -> None:
+    parent = subprocess.Popen([sys.executable, "-c", ORPHANED], stdout=subprocess.PIPE, text=True)
+    try:
+        assert parent.stdout is not None and parent.stdout.readline(), "a truss done: the workers run"
+        workers = [c for c in _children(parent.pid) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text()]
+        assert len(workers) == 2
+    finally:
+        parent.kill()
+        parent.wait()
+    deadline = time.monotonic() + 30
+    while any(_running(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(_running(w) for w in workers), "no worker goes on computing for nobody"
 
 
 def test_each_harvest_is_judged_on_the_truth(small: CampaignResult) -> None:

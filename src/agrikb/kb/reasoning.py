@@ -253,11 +253,15 @@ class RuleReasoner:
         return len(over.deleted) - len(back) - more
 
     def _valid_tables(self, engine: Any, triples: Sequence[Triple]) -> _Tables | None:
-        """The rule tables compiled on ``engine``, if they still hold after ``triples`` changed; None
-        when there is no engine, or they must be compiled again (a class or property defined, or a
-        cell of a property chain's list changed), or they were compiled elsewhere."""
-        if engine is None or self._tables is None or self._tables[0] is not engine or changes_schema(triples):
+        """The rule tables of ``engine`` (compiled from its ontology and asserted classes, once), if
+        they still hold after ``triples`` changed; None when there is no engine, or the closure must
+        be computed again (a class or property defined, or a cell of a property chain's list
+        changed)."""
+        if engine is None or changes_schema(triples):
             return None
+        if self._tables is None or self._tables[0] is not engine:
+            # Another engine's, or none yet (a closure the store kept): the tables of this one.
+            self._tables = (engine, _compile(engine))
         tables = self._tables[1]
         cells = tables.chain_cells
         if cells and any(p in _LIST_CELLS and to_oxigraph(s) in cells for s, p, _ in triples):

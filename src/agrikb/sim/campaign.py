@@ -24,10 +24,11 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import os
 import statistics
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime, timedelta
 from enum import StrEnum
@@ -848,17 +849,17 @@ def _run_in_processes(row: Row, library: SkillLibrary, policies: Sequence[Policy
                       progress: Callable[[Policy, str], None] | None) -> dict[Policy, PolicyResult]:
     context = multiprocessing.get_context("spawn")
     done_trusses: Queue[tuple[Policy, str]] | None = context.Queue() if progress is not None else None
-    results: dict[Policy, PolicyResult] = {}
-    with ProcessPoolExecutor(max_workers=min(jobs, len(policies)), mp_context=context,
-                             initializer=_worker_reports_to, initargs=(done_trusses,)) as pool:
-        running = {pool.submit(_policy_in_worker, row, library, p): p for p in policies}
-        pending = set(running)
-        while pending:
-            finished, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+    # Leaving the pool early (a policy's error, raised by get(); an interrupt) terminates its workers.
+    with context.Pool(min(jobs, len(policies)), initializer=_worker_starts,
+                      initargs=(done_trusses, os.getpid())) as pool:
+        running = {p: pool.apply_async(_policy_in_worker, (row, library, p)) for p in policies}
+        while not all(r.ready() for r in running.values()):
+            next(r for r in running.values() if not r.ready()).wait(0.1)
             _drain(done_trusses, progress)
-            for future in finished:
-                results[running[future]] = future.result()  # a policy's error is raised here
-    _drain(done_trusses, progress)  # the workers have exited: what they reported last is in
+        results = {p: r.get() for p, r in running.items()}
+        pool.close()
+        pool.join()  # the workers end as processes do, what they reported last sent
+    _drain(done_trusses, progress)
     return results
 
 
@@ -866,9 +867,17 @@ def _run_in_processes(row: Row, library: SkillLibrary, policies: Sequence[Policy
 _worker_queue: Queue[tuple[Policy, str]] | None = None
 
 
-def _worker_reports_to(done_trusses: Queue[tuple[Policy, str]] | None) -> None:
+def _worker_starts(done_trusses: Queue[tuple[Policy, str]] | None, parent: int) -> None:
+    """A worker's start: where to report, and a watch that ends it if its parent process dies."""
     global _worker_queue
     _worker_queue = done_trusses
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)  # the campaign it ran for is gone: nobody reads what it would compute
+
+    threading.Thread(target=watch, name="agrikb-parent-watch", daemon=True).start()
 
 
 def _policy_in_worker(row: Row, library: SkillLibrary, policy: Policy) -> PolicyResult:

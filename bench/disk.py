@@ -1,0 +1,141 @@
+"""Benchmark of a disk world model used in place, against the memory store and Oxigraph's own floor,
+each figure in a fresh process of its own, on the thesis' world with ``--plants`` generated plants.
+
+    python -m bench.disk [--plants N] [--repeat R] [--json]
+
+* ``ready_s``: into memory, loaded and inferred (``WorldModel()``, ``load_files``, ``ensure_inferred``).
+* ``import_disk_s``: the same into a new disk store (``WorldModel.open("disk:DIR", create=True)``),
+  then closed (the closure kept); ``import_disk_vs_ready`` its ratio to ``ready_s``.
+* ``store_floor_s``: Oxigraph alone indexing the ready world's quads (N-Quads, a memory store, no
+  Python work per statement); ``ready_vs_floor`` and ``import_disk_vs_floor``.
+* ``reopen_s``: open the disk world model and answer the first decision step's queries (the
+  precondition check of ``move`` on the truss, and the stem's neighbours), with
+  ``closure_reused`` (the kept closure used as it was).
+* ``check_ms``, ``hop_ms``, ``absorb_ms`` (a measured relation written with its provenance and
+  inferred) on each store, medians of ``--repeat``, and ``*_disk_vs_memory`` ratios.
+* ``memory_peak_mib`` and ``disk_peak_mib``: each process' peak resident memory, the memory one once
+  ready and measured, the disk one reopened and measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from .world import plants_file, thesis_scenarios, world_files
+
+MEASURE = """
+import json, resource, statistics, sys, time
+from agrikb import Measured, WorldModel
+from agrikb.skills.library import SKILL, SkillLibrary
+kind, files, db, repeat = sys.argv[1], sys.argv[2].split("\\n"), sys.argv[3], int(sys.argv[4])
+out = {}
+start = time.perf_counter()
+if kind == "memory":
+    world = WorldModel()
+elif kind == "import":
+    world = WorldModel.open("disk:" + db, create=True)
+else:
+    world = WorldModel.open("disk:" + db)
+if kind != "reopen":
+    world.load_files(files)
+    world.ensure_inferred()
+library = SkillLibrary.load()
+library.attach(world)
+library.check(world, "move", "truss")
+world.neighbours("stem")
+out["took_s"] = time.perf_counter() - start
+out["closure_reused"] = world.closure_reused
+if kind == "import":
+    world.close()
+    out["took_s"] = time.perf_counter() - start
+    print(json.dumps(out))
+    sys.exit(0)
+def median_ms(fn):
+    times = []
+    for i in range(repeat):
+        t = time.perf_counter()
+        fn(i)
+        times.append((time.perf_counter() - t) * 1000)
+    return statistics.median(times), max(times)
+out["check_ms"], out["check_max_ms"] = median_ms(lambda i: library.check(world, "move", "truss"))
+out["hop_ms"], out["hop_max_ms"] = median_ms(lambda i: world.neighbours("stem"))
+def absorb(i):
+    with world.transaction():
+        execution = world.record_execution(SKILL.look, "truss", "robot", instruments=["camera"])
+        world.set_relation("robot", "truss", [0.1, 0.2, 0.3 + i / 1000], Measured(execution))
+    world.ensure_inferred()
+out["absorb_ms"], out["absorb_max_ms"] = median_ms(absorb)
+out["peak_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+if kind == "memory":
+    import pyoxigraph as ox
+    world.store.oxigraph.dump(db + ".nq", format=ox.RdfFormat.N_QUADS)
+world.close()
+print(json.dumps(out))
+"""
+FLOOR = ("import sys, time, pyoxigraph as ox; store = ox.Store(); start = time.perf_counter(); "
+         "store.load(path=sys.argv[1], format=ox.RdfFormat.N_QUADS); print(time.perf_counter() - start)")
+
+
+def run(code: str, *args: str) -> Any:
+    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise SystemExit(f"bench.disk: a measuring process failed:\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def measure(plants: int, repeat: int) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory(prefix="agrikb-bench-disk-") as tmp:
+        directory = Path(tmp)
+        files = "\n".join(str(f) for f in world_files(thesis_scenarios()[0], plants_file(directory, plants)))
+        db = str(directory / "db")
+        memory = run(MEASURE, "memory", files, db, str(repeat))
+        floor = float(run(FLOOR, db + ".nq"))
+        imported = run(MEASURE, "import", files, db, str(repeat))
+        reopened = run(MEASURE, "reopen", files, db, str(repeat))
+    out: dict[str, Any] = {"plants": plants, "ready_s": memory["took_s"], "store_floor_s": floor,
+                           "import_disk_s": imported["took_s"], "reopen_s": reopened["took_s"],
+                           "closure_reused": reopened["closure_reused"], "memory_peak_mib": memory["peak_mib"],
+                           "disk_peak_mib": reopened["peak_mib"]}
+    out["ready_vs_floor"] = out["ready_s"] / floor
+    out["import_disk_vs_floor"] = out["import_disk_s"] / floor
+    out["import_disk_vs_ready"] = out["import_disk_s"] / out["ready_s"]
+    for key in ("check_ms", "hop_ms", "absorb_ms"):
+        out[f"memory_{key}"], out[f"disk_{key}"] = memory[key], reopened[key]
+        worst = key.replace("_ms", "_max_ms")
+        out[f"memory_{worst}"], out[f"disk_{worst}"] = memory[worst], reopened[worst]
+        out[f"{key[:-3]}_disk_vs_memory"] = reopened[key] / memory[key]
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench.disk", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--plants", type=int, default=1000)
+    parser.add_argument("--repeat", type=int, default=25)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    data = measure(args.plants, args.repeat)
+    if args.json:
+        print(json.dumps(data))
+        return 0
+    print(f"{data['plants']} plants: ready in memory {data['ready_s']:.2f} s (x{data['ready_vs_floor']:.2f} Oxigraph's "
+          f"floor {data['store_floor_s']:.2f} s); imported to disk {data['import_disk_s']:.2f} s "
+          f"(x{data['import_disk_vs_ready']:.2f} memory); reopened and first step answered {data['reopen_s']:.3f} s "
+          f"(closure reused: {data['closure_reused']})")
+    for key in ("check", "hop", "absorb"):
+        print(f"  {key}: memory {data[f'memory_{key}_ms']:.3f} ms (worst {data[f'memory_{key}_max_ms']:.3f}), disk "
+              f"{data[f'disk_{key}_ms']:.3f} ms (worst {data[f'disk_{key}_max_ms']:.3f}); "
+              f"x{data[f'{key}_disk_vs_memory']:.2f}")
+    print(f"  peak memory: memory store {data['memory_peak_mib']:.0f} MiB, disk store reopened "
+          f"{data['disk_peak_mib']:.0f} MiB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

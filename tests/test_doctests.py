@@ -29,7 +29,7 @@ def test_the_public_imports_users_write_work() -> None:
 
 def test_some_modules_have_examples() -> None:
     assert {"agrikb", "agrikb.errors", "agrikb.kb.naming", "agrikb.kb.rendering", "agrikb.kb.topology",
-            "agrikb.kb.loading.rules", "agrikb.kb.store"} <= set(WITH_EXAMPLES)
+            "agrikb.kb.loading.rules", "agrikb.kb.specs"} <= set(WITH_EXAMPLES)
 
 
 @pytest.mark.parametrize("name", WITH_EXAMPLES)

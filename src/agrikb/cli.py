@@ -331,7 +331,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_load(args: argparse.Namespace) -> int:
-    from .kb.store import StoreSpec
+    from .kb.specs import StoreSpec
 
     path = StoreSpec.parse(args.store).directory(args.dataset)
     new = path if path is not None and not path.exists() else None  # a failed load does not leave it behind

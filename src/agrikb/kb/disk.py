@@ -102,6 +102,8 @@ class DiskStore(OxigraphMemoryStore):
 
     def _touch(self, graph: ox.NamedNode, quads: list[ox.Quad], present: bool) -> None:
         """Log, before they are written, the statements of ``quads`` this transaction touches first."""
+        if not quads:
+            return
         if graph in _CLOSURE_INPUTS and any(q.predicate not in _VALUES for q in quads):
             self._forget_closure()
         if not self._first:

@@ -67,7 +67,8 @@ from .relations import (
 )
 from .rendering import plain_iri
 from .repair import Repair, resolve, resolve_twins
-from .store import WORLD_GRAPHS, KeepsClosure, OxigraphMemoryStore, Store, open_store
+from .specs import open_store
+from .store import WORLD_GRAPHS, KeepsClosure, OxigraphMemoryStore, Store
 from .terms import Triple, as_iri, as_literal, optional_iri, to_oxigraph
 from .topology import Inconsistency, closure, inconsistencies, least_chain, reaches, shortest_chain
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
+import signal
 import statistics
 import threading
 import time
@@ -875,7 +876,7 @@ def _worker_starts(done_trusses: Queue[tuple[Policy, str]] | None, parent: int) 
     def watch() -> None:
         while os.getppid() == parent:
             time.sleep(1.0)
-        os._exit(1)  # the campaign it ran for is gone: nobody reads what it would compute
+        os.kill(os.getpid(), signal.SIGTERM)  # the campaign it ran for is gone: nobody reads what it computes
 
     threading.Thread(target=watch, name="agrikb-parent-watch", daemon=True).start()
 

@@ -1,0 +1,89 @@
+"""Store specs: which store a spec string names (``memory``, ``memory:rdflib``, ``disk:PATH``,
+``sparql:URL``), and that store opened (:func:`open_store`)."""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+from urllib.parse import parse_qsl, quote, urlencode, urlsplit, urlunsplit
+
+from ..errors import InputError
+from .backends import OxigraphFile, SparqlEndpoint
+from .disk import DiskStore
+from .store import MemoryStore, MirrorStore, OxigraphMemoryStore, Store
+
+
+class StoreKind(StrEnum):
+    """Where a world model's quads live."""
+
+    MEMORY = "memory"
+    DISK = "disk"
+    SPARQL = "sparql"
+
+
+@dataclass(frozen=True)
+class StoreSpec:
+    """A store spec string read: ``memory``, ``memory:oxigraph``, ``memory:rdflib``, ``disk:PATH``
+    or ``sparql:URL``.
+
+    >>> StoreSpec.parse("disk:/var/lib/agrikb")
+    StoreSpec(kind=<StoreKind.DISK: 'disk'>, where='/var/lib/agrikb')
+    """
+
+    kind: StoreKind
+    where: str = ""
+
+    @classmethod
+    def parse(cls, spec: str) -> StoreSpec:
+        """The spec ``spec`` names, or :class:`InputError` saying which specs there are."""
+        kind, _, where = spec.partition(":")
+        if kind == StoreKind.MEMORY and where in ("", "oxigraph", "rdflib") or (
+                kind in (StoreKind.DISK, StoreKind.SPARQL) and where):
+            return cls(StoreKind(kind), where)
+        raise InputError(f"unknown store {spec!r}; expected memory, memory:oxigraph, memory:rdflib, disk:PATH "
+                         "or sparql:URL")
+
+    def directory(self, dataset: str | None = None) -> Path | None:
+        """The directory of a disk store (of ``dataset`` in it, if given); None for other stores."""
+        if self.kind != StoreKind.DISK:
+            return None
+        return Path(self.where) / quote(dataset, safe="") if dataset else Path(self.where)
+
+
+def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool = False,
+               timeout: float | None = None) -> Store:
+    """The store a spec names: ``memory`` (Oxigraph in memory, the default; also ``memory:oxigraph``),
+    ``memory:rdflib`` (rdflib's store and SPARQL engine, the reference), ``disk:PATH`` or ``sparql:URL``.
+    A disk store (or a dataset of one) that does not exist is created only with ``create``. A SPARQL
+    server's requests time out after ``timeout`` seconds, or the URL's own ``?timeout=SECONDS``
+    (default 5)."""
+    parsed = StoreSpec.parse(spec)
+    if parsed.kind == StoreKind.MEMORY:
+        return MemoryStore() if parsed.where == "rdflib" else OxigraphMemoryStore()
+    path = parsed.directory(dataset)
+    if path is not None:
+        if path.is_dir() and not os.access(path, os.W_OK):  # read in whole, its closure computed here
+            return MirrorStore(OxigraphFile(path, read_only=True))
+        return DiskStore(path, create=create)
+    url, given = _timeout_of(parsed.where)
+    return MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset)
+
+
+def _timeout_of(url: str) -> tuple[str, float | None]:
+    """``url`` without its ``timeout`` query parameter, and that parameter (seconds)."""
+    parts = urlsplit(url)
+    query = parse_qsl(parts.query, keep_blank_values=True)
+    given = [v for k, v in query if k == "timeout"]
+    if not given:
+        return url, None
+    try:
+        seconds = float(given[-1])
+    except ValueError:
+        seconds = float("nan")
+    if not math.isfinite(seconds) or seconds <= 0:
+        raise InputError(f"{url}: timeout must be a positive number of seconds, got {given[-1]!r}")
+    rest = urlencode([(k, v) for k, v in query if k != "timeout"])
+    return urlunsplit((parts.scheme, parts.netloc, parts.path, rest, parts.fragment)), seconds

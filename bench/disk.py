@@ -1,15 +1,17 @@
 """Benchmark of a disk world model used in place, against the memory store and Oxigraph's own floor,
-each figure in a fresh process of its own, on the thesis' world with ``--plants`` generated plants.
+each figure in a fresh process of its own, on one generated greenhouse file of ``--plants`` plants
+(``agrikb generate``: the greenhouse, the robot and its sensors, the plants).
 
     python -m bench.disk [--plants N] [--repeat R] [--json]
 
-* ``ready_s``: into memory, loaded and inferred (``WorldModel()``, ``load_files``, ``ensure_inferred``).
-* ``import_disk_s``: the same into a new disk store (``WorldModel.open("disk:DIR", create=True)``),
-  then closed (the closure kept); ``import_disk_vs_ready`` its ratio to ``ready_s``.
+* ``ready_s``: the file into memory, loaded and inferred (``WorldModel().load``, ``ensure_inferred``),
+  in bulk (``agrikb.kb.loading.bulk``).
+* ``import_disk_s``: the same into a new disk store (``WorldModel.open("disk:DIR", create=True)``,
+  in bulk too), then closed (the closure kept); ``import_disk_vs_ready`` its ratio to ``ready_s``.
 * ``store_floor_s``: Oxigraph alone indexing the ready world's quads (N-Quads, a memory store, no
   Python work per statement); ``ready_vs_floor`` and ``import_disk_vs_floor``.
 * ``reopen_s``: open the disk world model and answer the first decision step's queries (the
-  precondition check of ``move`` on the truss, and the stem's neighbours), with
+  precondition check of ``move`` on the first plant's first truss, and its stem's neighbours), with
   ``closure_reused`` (the kept closure used as it was).
 * ``check_ms``, ``hop_ms``, ``absorb_ms`` (a measured relation written with its provenance and
   inferred) on each store, medians of ``--repeat``, and ``*_disk_vs_memory`` ratios.
@@ -27,13 +29,13 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from .world import plants_file, thesis_scenarios, world_files
+from agrikb.sim.generate import generate
 
 MEASURE = """
 import json, resource, statistics, sys, time
 from agrikb import Measured, WorldModel
 from agrikb.skills.library import SKILL, SkillLibrary
-kind, files, db, repeat = sys.argv[1], sys.argv[2].split("\\n"), sys.argv[3], int(sys.argv[4])
+kind, path, db, repeat = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 out = {}
 start = time.perf_counter()
 if kind == "memory":
@@ -43,12 +45,12 @@ elif kind == "import":
 else:
     world = WorldModel.open("disk:" + db)
 if kind != "reopen":
-    world.load_files(files)
+    world.load(path)
     world.ensure_inferred()
 library = SkillLibrary.load()
 library.attach(world)
-library.check(world, "move", "truss")
-world.neighbours("stem")
+library.check(world, "move", "truss-p0-0")
+world.neighbours("stem-p0")
 out["took_s"] = time.perf_counter() - start
 out["closure_reused"] = world.closure_reused
 if kind == "import":
@@ -63,12 +65,12 @@ def median_ms(fn):
         fn(i)
         times.append((time.perf_counter() - t) * 1000)
     return statistics.median(times), max(times)
-out["check_ms"], out["check_max_ms"] = median_ms(lambda i: library.check(world, "move", "truss"))
-out["hop_ms"], out["hop_max_ms"] = median_ms(lambda i: world.neighbours("stem"))
+out["check_ms"], out["check_max_ms"] = median_ms(lambda i: library.check(world, "move", "truss-p0-0"))
+out["hop_ms"], out["hop_max_ms"] = median_ms(lambda i: world.neighbours("stem-p0"))
 def absorb(i):
     with world.transaction():
-        execution = world.record_execution(SKILL.look, "truss", "robot", instruments=["camera"])
-        world.set_relation("robot", "truss", [0.1, 0.2, 0.3 + i / 1000], Measured(execution))
+        execution = world.record_execution(SKILL.look, "truss-p0-0", "robot", instruments=["camera"])
+        world.set_relation("robot", "truss-p0-0", [0.1, 0.2, 0.3 + i / 1000], Measured(execution))
     world.ensure_inferred()
 out["absorb_ms"], out["absorb_max_ms"] = median_ms(absorb)
 out["peak_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -92,12 +94,12 @@ def run(code: str, *args: str) -> Any:
 def measure(plants: int, repeat: int) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="agrikb-bench-disk-") as tmp:
         directory = Path(tmp)
-        files = "\n".join(str(f) for f in world_files(thesis_scenarios()[0], plants_file(directory, plants)))
+        path = str(generate(directory / "greenhouse.ttl", plants, seed=0, progress=False))
         db = str(directory / "db")
-        memory = run(MEASURE, "memory", files, db, str(repeat))
+        memory = run(MEASURE, "memory", path, db, str(repeat))
         floor = float(run(FLOOR, db + ".nq"))
-        imported = run(MEASURE, "import", files, db, str(repeat))
-        reopened = run(MEASURE, "reopen", files, db, str(repeat))
+        imported = run(MEASURE, "import", path, db, str(repeat))
+        reopened = run(MEASURE, "reopen", path, db, str(repeat))
     out: dict[str, Any] = {"plants": plants, "ready_s": memory["took_s"], "store_floor_s": floor,
                            "import_disk_s": imported["took_s"], "reopen_s": reopened["took_s"],
                            "closure_reused": reopened["closure_reused"], "memory_peak_mib": memory["peak_mib"],

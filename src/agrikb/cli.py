@@ -61,12 +61,12 @@ def default_world_files() -> list[Path]:
 
 
 def open_world(files: Sequence[str] | None, scenario: str | None = None, store: str = "memory",
-               dataset: str | None = None, *, create: bool = False):  # noqa: ANN201
+               dataset: str | None = None, *, create: bool = False, drop_incomplete: bool = False):  # noqa: ANN201
     """A world model on ``store`` with ``--world`` files (or a scenario's) added, inferred; an empty
     in-memory store gets the default world."""
     from .kb.world import WorldModel
 
-    world = WorldModel.open(store, dataset=dataset, create=create)
+    world = WorldModel.open(store, dataset=dataset, create=create, drop_incomplete=drop_incomplete)
     paths: list[Path] = []
     if scenario is not None:
         from .sim.scenario import load_scenario, scenario_path
@@ -336,7 +336,8 @@ def cmd_load(args: argparse.Namespace) -> int:
     path = StoreSpec.parse(args.store).directory(args.dataset)
     new = path if path is not None and not path.exists() else None  # a failed load does not leave it behind
     try:
-        world = open_world(args.files, store=args.store, dataset=args.dataset, create=True)
+        world = open_world(args.files, store=args.store, dataset=args.dataset, create=True,
+                           drop_incomplete=args.drop_incomplete)
     except BaseException:
         if new is not None and new.is_dir():
             shutil.rmtree(new, ignore_errors=True)
@@ -556,6 +557,8 @@ def build_parser() -> argparse.ArgumentParser:
     ld = sub.add_parser("load", help="add world files to a persistent or shared store", epilog=EPILOG,
                         parents=[store, dataset])
     ld.add_argument("files", nargs="+", metavar="FILE")
+    ld.add_argument("--drop-incomplete", action="store_true",
+                    help="first empty a disk store of an import that never finished (it is refused otherwise)")
     ld.set_defaults(func=cmd_load)
 
     rp = sub.add_parser("repair", help="give each relation that two writers left with two current values "

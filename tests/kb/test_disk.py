@@ -175,3 +175,60 @@ def test_a_closure_a_killed_process_did_not_record_is_computed_again(tmp_path: P
     fresh.ensure_inferred()
     assert _plain(world) == _plain(fresh)
     world.close()
+
+
+def test_a_large_file_goes_into_an_empty_disk_store_in_bulk_and_gives_the_ordinary_world(tmp_path: Path) -> None:
+    from agrikb.kb.loading import bulk
+    from agrikb.sim.generate import generate
+    from agrikb.sim.scenario import SimClock
+
+    from .loading.test_bulk import contents
+
+    greenhouse = generate(tmp_path / "gh.ttl", 6, seed=2, progress=False)
+    world = WorldModel.open(f"disk:{tmp_path / 'db'}", create=True, clock=SimClock())
+    assert bulk.applies(world, "turtle"), "an empty disk store takes a file in bulk"
+    world.load(greenhouse, bulk=True)
+    assert not bulk.applies(world, "turtle"), "one that holds a world does not"
+    on_disk = contents(world)
+    world.close()
+    ordinary = WorldModel(clock=SimClock())
+    ordinary.load(greenhouse, bulk=False)
+    assert on_disk == contents(ordinary)
+    again = WorldModel.open(f"disk:{tmp_path / 'db'}")
+    assert again.closure_reused and again.store.commits() == 2  # type: ignore[attr-defined]  # ontology, import
+    again.close()
+
+
+KILLED_IMPORT = textwrap.dedent("""
+    import os, signal, sys
+    from agrikb.cli import main
+    from agrikb.kb import integrity
+    def die(*args, **kwargs):  # every statement written, the import not yet whole
+        os.kill(os.getpid(), signal.SIGKILL)
+    integrity.failures_of_selects = die
+    main(["load", "--store", "disk:" + sys.argv[1], sys.argv[2]])
+""")
+
+
+def test_sigkill_inside_a_bulk_import_leaves_a_store_refused_until_dropped(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from agrikb.cli import main
+    from agrikb.errors import InputError
+    from agrikb.kb.loading import bulk
+    from agrikb.sim.generate import generate
+
+    db, big = tmp_path / "db", tmp_path / "g.ttl"
+    generate(big, 20, seed=1, progress=False)
+    assert big.stat().st_size >= bulk.BULK_BYTES, "a load in bulk by default"
+    child = subprocess.run([sys.executable, "-c", KILLED_IMPORT, str(db), str(big)], capture_output=True, text=True,
+                           timeout=300)
+    assert child.returncode == -signal.SIGKILL, child.stderr
+    with pytest.raises(InputError, match="an import into this disk store did not finish"):
+        WorldModel.open(f"disk:{db}")
+    assert main(["query", "ASK { ?s ?p ?o }", "--store", f"disk:{db}"]) == 2
+    [line] = capsys.readouterr().err.splitlines()
+    assert line.endswith(f"`agrikb load --store disk:{db} --drop-incomplete FILE` drops it and imports again")
+    assert main(["load", "--store", f"disk:{db}", "--drop-incomplete", str(big)]) == 0
+    world = WorldModel.open(f"disk:{db}")
+    assert world.closure_reused and "tomato-p19-0-0" in world.parts("greenhouse")
+    world.close()

@@ -26,10 +26,14 @@ class QuadWriter:
     """Quads added here are in ``store`` once :meth:`close` (or the ``with`` block) returns.
 
     Not a transaction: meant for a store no one reads meanwhile, and for writes checked beforehand.
+    ``bulk``: index each chunk with Oxigraph's bulk loader, which an on-disk (RocksDB) store takes
+    several times faster than its transactional load (a memory store the other way round;
+    ``python -m bench.disk`` measures an import into both).
     """
 
-    def __init__(self, store: Any) -> None:
+    def __init__(self, store: Any, *, bulk: bool = False) -> None:
         self._store = store
+        self._bulk = bulk
         self._lines: list[str] = []
         self._blank: list[ox.Quad] = []
         self._chunks: queue.Queue[bytes | None] = queue.Queue(maxsize=2)
@@ -42,7 +46,10 @@ class QuadWriter:
         while (chunk := self._chunks.get()) is not None:
             if self._error is None:
                 try:
-                    self._store.load(chunk, format=ox.RdfFormat.N_QUADS)
+                    if self._bulk:
+                        self._store.bulk_load(chunk, format=ox.RdfFormat.N_QUADS)
+                    else:
+                        self._store.load(chunk, format=ox.RdfFormat.N_QUADS)
                 except BaseException as e:  # handed to the writing thread by close()
                     self._error = e
 

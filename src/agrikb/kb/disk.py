@@ -34,6 +34,7 @@ from .store import WORLD_GRAPHS, MemoryStore, OxigraphMemoryStore, rdflib_view
 from .terms import Triple, quad, to_oxigraph, triple
 
 _META = ox.NamedNode("urn:agrikb:meta")
+_IMPORT = ox.Quad(ox.NamedNode("urn:agrikb:import"), ox.NamedNode("urn:agrikb:state"), ox.Literal("open"), _META)
 _INTEGER = ox.NamedNode("http://www.w3.org/2001/XMLSchema#integer")
 _OPEN = ox.Quad(ox.NamedNode("urn:agrikb:transaction"), ox.NamedNode("urn:agrikb:state"), ox.Literal("open"), _META)
 _COMMITS = (ox.NamedNode("urn:agrikb:commits"), ox.NamedNode("urn:agrikb:count"))
@@ -56,8 +57,10 @@ class DiskStore(OxigraphMemoryStore):
     :class:`InputError` and nothing is written."""
 
     shared = False
+    bulk_loads = True
 
-    def __init__(self, path: str | Path, *, create: bool = False, read_only: bool = False) -> None:
+    def __init__(self, path: str | Path, *, create: bool = False, read_only: bool = False,
+                 drop_incomplete: bool = False) -> None:
         MemoryStore.__init__(self)
         self.path = Path(path)
         self.file = OxigraphFile(self.path, create=create, read_only=read_only)
@@ -70,6 +73,13 @@ class DiskStore(OxigraphMemoryStore):
         #: How many statements the open of this store put back as they were before a transaction
         #: that never finished (0: the last one finished).
         self.recovered = 0
+        if _IMPORT in self._ox:
+            if not drop_incomplete or self.file.read_only:
+                self.close()
+                raise InputError(f"{self.path}: an import into this disk store did not finish, so it holds no whole "
+                                 f"world; `agrikb load --store disk:{self.path} --drop-incomplete FILE` drops it "
+                                 "and imports again")
+            self._drop_import()
         if _OPEN in self._ox:
             if self.file.read_only:
                 raise InputError(f"{self.path}: the last transaction on this disk store never finished; open it "
@@ -212,6 +222,49 @@ class DiskStore(OxigraphMemoryStore):
             with self._writing():
                 self._ox.clear_graph(graph)
         return changed
+
+    # ------------------------------------------------------------------ bulk imports
+
+    def empty(self) -> bool:
+        """Whether the store holds no world (no asserted statement, no provenance)."""
+        return not any(True for g in (GRAPH.asserted, GRAPH.provenance)
+                       for _ in self._ox.quads_for_pattern(None, None, None, to_oxigraph(g)))
+
+    @contextmanager
+    def bulk_import(self) -> Iterator[ox.Store]:
+        """Write a world into this empty store straight into the database (the bulk loader, no undo
+        log): an *import* mark is written first and removed, as one commit, once the import is
+        whole. If the import raises, what it wrote must be removed by the caller (the bulk loader
+        does on a refusal); a store opened with the mark still there (the process killed) is
+        refused until it is dropped (``drop_incomplete``), which empties it again."""
+        self._writable()
+        if not self.empty() or self._journal is not None:
+            raise InputError(f"{self.path}: a bulk import needs an empty disk store, outside a transaction")
+        with self._writing():
+            self._forget_closure()
+            self._ox.add(_IMPORT)
+        try:
+            yield self._ox
+        except BaseException:
+            with suppress(OSError):  # left there, the next open refuses the store until it is dropped
+                if self.empty():
+                    self._ox.remove(_IMPORT)
+            raise
+        count = self.commits() + 1
+        with self._writing():
+            self._set(_COMMITS, ox.Literal(str(count), datatype=_INTEGER))
+            self._ox.remove(_IMPORT)  # the commit point
+            self._ox.optimize()  # the bulk loader's files compacted: reads as fast as after ordinary writes
+        for hook in self.commit_hooks:
+            hook(count)
+
+    def _drop_import(self) -> None:
+        """Empty the store of an import that never finished (it was empty before the import)."""
+        with self._writing():
+            for name in WORLD_GRAPHS:
+                self._ox.clear_graph(to_oxigraph(name))
+            self._forget_closure()
+            self._ox.remove(_IMPORT)
 
     # ------------------------------------------------------------------ what is kept beside the world
 

@@ -181,7 +181,7 @@ class RuleReasoner:
                 tables = _compile(engine)
                 self._tables = (engine, tables)
                 return _rounds(_IndexFacts(engine), tables, asserted)
-            with QuadWriter(engine) as writer:
+            with QuadWriter(engine, bulk=getattr(store, "bulk_loads", False)) as writer:
                 return self.close_over(store, asserted, writer)
 
     def close_over(self, store: Store, asserted: list[OxTriple], writer: QuadWriter) -> int:

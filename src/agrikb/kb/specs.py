@@ -54,12 +54,13 @@ class StoreSpec:
 
 
 def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool = False,
-               timeout: float | None = None) -> Store:
+               timeout: float | None = None, drop_incomplete: bool = False) -> Store:
     """The store a spec names: ``memory`` (Oxigraph in memory, the default; also ``memory:oxigraph``),
     ``memory:rdflib`` (rdflib's store and SPARQL engine, the reference), ``disk:PATH`` or ``sparql:URL``.
     A disk store (or a dataset of one) that does not exist is created only with ``create``. A SPARQL
     server's requests time out after ``timeout`` seconds, or the URL's own ``?timeout=SECONDS``
-    (default 5)."""
+    (default 5). A disk store left by an import that never finished is refused, or with
+    ``drop_incomplete`` emptied of it."""
     parsed = StoreSpec.parse(spec)
     if parsed.kind == StoreKind.MEMORY:
         return MemoryStore() if parsed.where == "rdflib" else OxigraphMemoryStore()
@@ -67,7 +68,7 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
     if path is not None:
         if path.is_dir() and not os.access(path, os.W_OK):  # read in whole, its closure computed here
             return MirrorStore(OxigraphFile(path, read_only=True))
-        return DiskStore(path, create=create)
+        return DiskStore(path, create=create, drop_incomplete=drop_incomplete)
     url, given = _timeout_of(parsed.where)
     return MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset)
 

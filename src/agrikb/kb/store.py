@@ -262,6 +262,10 @@ class OxigraphMemoryStore(MemoryStore):
     oxrdflib's rdflib API, written directly) and SPARQL answered by Oxigraph's engine, much faster
     than rdflib's on property paths (``python -m bench.queries`` compares the two)."""
 
+    #: Whether many quads at once go in faster by Oxigraph's bulk loader than by its transactional
+    #: load (:class:`~agrikb.kb.bulkwrite.QuadWriter`): not in memory, but on disk.
+    bulk_loads = False
+
     def __init__(self) -> None:
         super().__init__()
         self._ox = ox.Store()

@@ -257,12 +257,15 @@ class WorldModel:
 
     @classmethod
     def open(cls, spec: str = "memory", *, dataset: str | None = None, create: bool = False,
-             timeout: float | None = None, **kwargs: Any) -> WorldModel:
+             timeout: float | None = None, drop_incomplete: bool = False, **kwargs: Any) -> WorldModel:
         """A world model on the store ``spec`` names: ``memory``, ``disk:PATH`` or ``sparql:URL``
         (``dataset`` names one world model among several on a disk directory or a server; ``create``
         makes a disk store, or a dataset of one, that does not exist yet; ``timeout``: seconds a
-        SPARQL server has to answer a request, as ``sparql:URL?timeout=SECONDS`` gives it too)."""
-        return cls(open_store(spec, dataset=dataset, create=create, timeout=timeout), **kwargs)
+        SPARQL server has to answer a request, as ``sparql:URL?timeout=SECONDS`` gives it too;
+        ``drop_incomplete``: empty a disk store of an import that never finished, which is refused
+        otherwise)."""
+        return cls(open_store(spec, dataset=dataset, create=create, timeout=timeout,
+                              drop_incomplete=drop_incomplete), **kwargs)
 
     @contextmanager
     def transaction(self) -> Iterator[None]:

@@ -10,7 +10,8 @@ SPARQL selects in Oxigraph), and everything is written by one
 default reasoner, computes the whole world's closure (:meth:`RuleReasoner.close_over`).
 
 It applies (:func:`applies`) to Turtle and N-Triples files on the default store (Oxigraph in
-memory) outside a transaction, when the integrity shapes compile. It hands a file back to the
+memory), or into an empty disk store (whose import is marked incomplete until it is whole),
+outside a transaction, when the integrity shapes compile. It hands a file back to the
 ordinary loader (``load`` returns False, before writing anything) when the file does not parse or
 holds RDF-star (rdflib then names the line), restates objects, relations or connections the world
 has already, carries topological relation records or current values of its own, or gives one
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable, Sequence
+from contextlib import nullcontext
 from typing import Any
 
 import pyoxigraph as ox
@@ -30,6 +32,7 @@ from rdflib import OWL, RDF, RDFS, XSD, URIRef
 from ...errors import InputError, IntegrityError
 from .. import integrity
 from ..bulkwrite import QuadWriter, paused_gc
+from ..disk import DiskStore
 from ..namespace import AGK, GRAPH, ID
 from ..naming import free_value_iri, relation_iri
 from ..provenance import Nominal, OriginKind, value_triples
@@ -75,9 +78,11 @@ _KEPT_FORMS = {str(XSD.string), str(XSD.decimal), str(RDF.langString)}
 
 
 def applies(world: LoadTarget, fmt: str) -> bool:
-    """Whether a file of format ``fmt`` may be loaded in bulk into ``world``."""
+    """Whether a file of format ``fmt`` may be loaded in bulk into ``world``: on the default store,
+    or into an empty disk store (:meth:`agrikb.kb.disk.DiskStore.bulk_import`)."""
     store = world.store
-    return (type(store) is OxigraphMemoryStore and not store.in_transaction and not world.in_transaction
+    into = type(store) is OxigraphMemoryStore or isinstance(store, DiskStore) and store.empty()
+    return (into and not store.in_transaction and not world.in_transaction
             and fmt in FORMATS and integrity.compiled() is not None)
 
 
@@ -88,8 +93,9 @@ class _Fallback(Exception):  # noqa: N818 - not an error: the file goes to the o
 def load(world: LoadTarget, label: str, text: str, fmt: str) -> bool:
     """Check ``text`` and add it to ``world`` in bulk; False (nothing written) if the ordinary loader
     must read it instead. Raises what the ordinary loader raises, with the same messages."""
+    store = world.store
     try:
-        with paused_gc():
+        with paused_gc(), store.bulk_import() if isinstance(store, DiskStore) else nullcontext():
             _Load(world, label, text, fmt).run()
     except _Fallback:
         return False
@@ -380,7 +386,7 @@ class _Load:
         try:
             schema = [t for t in fresh if t[1] in _SCHEMA or t[1] == TYPE and t[2] in _SCHEMA_TYPES]
             engine.extend(ox.Quad(*t, ASSERTED) for t in schema)  # the rule tables are compiled from the store
-            with QuadWriter(engine) as writer:
+            with QuadWriter(engine, bulk=getattr(world.store, "bulk_loads", False)) as writer:
                 writer.add_triples(fresh, ASSERTED)
                 writer.add_triples(provenance, PROVENANCE)
                 self.check_integrity(asserted)

@@ -154,6 +154,9 @@ def cmd_query(args: argparse.Namespace) -> int:
             raise InputError(f"{path}: cannot read: {e}") from None
     else:
         text, where = args.query, "query"
+    from .kb.sparql import check_syntax
+
+    check_syntax(text, where, federation=args.federation)  # before any store is opened (and perhaps upgraded)
     with closing(open_world(args.world, store=args.store, dataset=args.dataset)) as world:
         return _print_result(world, world.query(text, where=where, federation=args.federation), args.format)
 

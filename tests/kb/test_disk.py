@@ -232,3 +232,53 @@ def test_sigkill_inside_a_bulk_import_leaves_a_store_refused_until_dropped(
     world = WorldModel.open(f"disk:{db}")
     assert world.closure_reused and "tomato-p19-0-0" in world.parts("greenhouse")
     world.close()
+
+
+def test_a_log_a_finished_transaction_left_undoes_nothing_later(tmp_path: Path) -> None:
+    db = tmp_path / "db"
+    _made(db)
+    world = WorldModel.open(f"disk:{db}")
+    world.add_object("truss-8", "Truss")  # committed
+    world.close()
+    store = ox.Store(str(db))  # as if the process died after the commit point, before clearing its log
+    kept = next(q for q in store.quads_for_pattern(ox.NamedNode("https://w3id.org/agrikb/id/truss-8"), None, None,
+                                                   ox.NamedNode(str(ASSERTED))))
+    store.add(ox.Quad(kept.subject, kept.predicate, kept.object,
+                      ox.NamedNode(f"urn:agrikb:undo:absent:{ASSERTED}")))
+    store.flush()
+    del store
+    child = subprocess.run([sys.executable, "-c", KILLED, str(db), "transaction"], capture_output=True, text=True,
+                           timeout=120)
+    assert child.returncode == -signal.SIGKILL, child.stderr
+    world = WorldModel.open(f"disk:{db}")
+    assert world.store.recovered > 0  # type: ignore[attr-defined]
+    assert kept in world.store.oxigraph, "the committed statement stays: the old log was not this transaction's"  # type: ignore[attr-defined]
+    world.close()
+
+
+def test_a_query_inside_a_transaction_sees_the_world_not_the_undo_log(tmp_path: Path) -> None:
+    _made(tmp_path / "db")
+    world = WorldModel.open(f"disk:{tmp_path / 'db'}")
+    peduncle_truss = "ASK { ?r <https://w3id.org/agrikb/ontology#attachedTo> ?o }"
+    with world.transaction():
+        world.disconnect("truss", "peduncle")
+        assert not world.query(peduncle_truss.replace("?r", "<https://w3id.org/agrikb/id/truss>")).askAnswer
+        assert not world.query("ASK { GRAPH ?g { ?s ?p ?o } FILTER (STRSTARTS(STR(?g), 'urn:agrikb:undo')) }"
+                               ).askAnswer
+        assert not world.query("ASK { ?s <urn:agrikb:count> ?n }").askAnswer
+    world.close()
+
+
+def test_a_failed_transaction_keeps_the_stores_own_records_too(tmp_path: Path) -> None:
+    store = DiskStore(tmp_path / "db", create=True)
+    store.claim("alice")
+    commits = store.commits()
+    with pytest.raises(RuntimeError), store.transaction():
+        store.claim("bob")
+        raise RuntimeError("the transaction fails")
+    assert store.owner() == "alice" and store.commits() == commits
+    store.claim("carol")
+    store.close()
+    again = DiskStore(tmp_path / "db")
+    assert again.owner() == "carol" and again.recovered == 0
+    again.close()

@@ -16,7 +16,7 @@ import pytest
 from agrikb.cli import main
 from agrikb.decision import planning
 from agrikb.decision.machine import QueryMachine
-from agrikb.errors import InputError, IntegrityError
+from agrikb.errors import AgrikbError, InputError, IntegrityError
 from agrikb.kb.provenance import Measured
 from agrikb.kb.world import WorldModel
 from agrikb.sim.campaign import (
@@ -197,6 +197,24 @@ def _running(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except OSError:
         return False
+
+
+def test_a_policy_whose_process_dies_is_an_error_and_ends_the_others() -> None:
+    import os
+    import signal
+
+    killed: list[int] = []
+
+    def kill_one(policy: Policy, name: str) -> None:
+        if not killed:
+            workers = [c for c in _children(os.getpid()) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text()]
+            killed.append(workers[0])
+            os.kill(workers[0], signal.SIGKILL)
+
+    with pytest.raises(AgrikbError, match=r"policy's process ended without a result \(exit code -9\)"):
+        run_campaign(load_campaign(SMALL), [Policy.THESIS, Policy.FIXED], progress=kill_one, jobs=2)
+    assert killed and not [c for c in _children(os.getpid()) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text()
+                           and _running(c)], "the other policy's process was ended too"
 
 
 def test_the_workers_of_a_killed_campaign_end_with_it() -> None:

@@ -26,6 +26,8 @@ from typing import Any
 
 import pyoxigraph as ox
 from rdflib import Dataset, URIRef
+from rdflib.query import Result
+from rdflib.term import Node
 
 from ..errors import InputError, StoreWriteError
 from .backends import OxigraphFile
@@ -44,6 +46,19 @@ _OWNER = (ox.NamedNode("urn:agrikb:owner"), ox.NamedNode("urn:agrikb:ownerBy"))
 #: The graphs whose change can change the closure, and the predicates none of it reads.
 _CLOSURE_INPUTS = frozenset(to_oxigraph(g) for g in (GRAPH.asserted, GRAPH.ontology))
 _VALUES = frozenset(to_oxigraph(p) for p in VALUE_PREDICATES)
+#: What a query of the world sees (not the undo log, nor the store's own records).
+_QUERIED = (GRAPH.ontology, GRAPH.asserted, GRAPH.inferred, GRAPH.provenance, GRAPH.skills)
+
+
+def refuse_unfinished(store: ox.Store, path: Path) -> None:
+    """An :class:`InputError` for a database (opened for reading only) that a transaction or an
+    import left unfinished: what it holds is not a whole world."""
+    if _IMPORT in store:
+        raise InputError(f"{path}: an import into this disk store did not finish, so it holds no whole world; "
+                         f"`agrikb load --store disk:{path} --drop-incomplete FILE` drops it and imports again")
+    if _OPEN in store:
+        raise InputError(f"{path}: the last transaction on this disk store never finished; open it once for "
+                         "writing to roll it back")
 
 
 def _undo_graph(state: str, graph: Any) -> ox.NamedNode:
@@ -64,6 +79,7 @@ class DiskStore(OxigraphMemoryStore):
         MemoryStore.__init__(self)
         self.path = Path(path)
         self.file = OxigraphFile(self.path, create=create, read_only=read_only)
+        self._drop_incomplete = drop_incomplete
         self._ox = self.file.store
         self._ds = Dataset(store=rdflib_view(self._ox), default_union=True)
         self._first: dict[ox.Quad, bool] = {}  # each statement the open transaction touched: was it there?
@@ -73,18 +89,25 @@ class DiskStore(OxigraphMemoryStore):
         #: How many statements the open of this store put back as they were before a transaction
         #: that never finished (0: the last one finished).
         self.recovered = 0
+        self._broken = False  # a transaction neither committed nor undone: no more writes here
+        self._stale_log = False  # an undo log left by a transaction that is over
+        try:
+            self._open()
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self) -> None:
+        """Refuse a store an import never finished (or drop it), roll back a transaction that never
+        finished, and clear an undo log a finished one left."""
+        if self.file.read_only or _IMPORT in self._ox and not self._drop_incomplete:
+            refuse_unfinished(self._ox, self.path)
         if _IMPORT in self._ox:
-            if not drop_incomplete or self.file.read_only:
-                self.close()
-                raise InputError(f"{self.path}: an import into this disk store did not finish, so it holds no whole "
-                                 f"world; `agrikb load --store disk:{self.path} --drop-incomplete FILE` drops it "
-                                 "and imports again")
             self._drop_import()
         if _OPEN in self._ox:
-            if self.file.read_only:
-                raise InputError(f"{self.path}: the last transaction on this disk store never finished; open it "
-                                 "once for writing to roll it back")
             self.recovered = self._roll_back()
+        elif not self.file.read_only and self._undo_graphs():
+            self._clear_log()  # the process died after a commit point, before its log was cleared
 
     # ------------------------------------------------------------------ transactions
 
@@ -115,8 +138,13 @@ class DiskStore(OxigraphMemoryStore):
         if not quads:
             return
         if graph in _CLOSURE_INPUTS and any(q.predicate not in _VALUES for q in quads):
-            self._forget_closure()
+            self.forget_closure()
         if not self._first:
+            if self._stale_log:  # a log an I/O error left behind: not this transaction's
+                self._clear_log()
+                if self._stale_log:
+                    raise StoreWriteError(f"{self.path}: cannot clear the disk store's undo log; the transaction "
+                                          "was not committed")
             self._write(lambda: self._ox.add(_OPEN))
         fresh = [q for q in quads if q not in self._first]
         if fresh:
@@ -161,6 +189,7 @@ class DiskStore(OxigraphMemoryStore):
             with super().transaction():
                 yield
             return
+        self._usable()
         try:
             with super().transaction():
                 yield
@@ -173,55 +202,85 @@ class DiskStore(OxigraphMemoryStore):
         touched, self._first = self._first, {}
         if not touched:
             return
-        self._write(lambda: self._ox.remove(_OPEN))  # the commit point: one atomic write
-        self._clear_log(touched)
+        try:
+            with self._writing():
+                self._ox.remove(_OPEN)  # the commit point: one atomic write
+        except StoreWriteError:
+            self._broken = True  # the writes are here, the mark too: the next open rolls them back
+            raise
+        self._clear_log()
         for hook in self.commit_hooks:
             hook(count)
 
+    def _usable(self) -> None:
+        if self._broken:
+            raise StoreWriteError(f"{self.path}: a transaction on this disk store could be neither committed nor "
+                                  "undone; open the store again to roll it back")
+
     def _abandon(self) -> None:
-        """After a transaction's journal undid its writes: clear the undo log, unless some write
-        could not be undone (the disk full): the mark stays, and the next open rolls it back."""
+        """After a transaction raised: put back every statement it touched as its undo log has it
+        (the journal's undo may have missed the store's own records), then close the log; if the
+        disk cannot take even that, the mark stays, the store takes no more writes, and the next
+        open rolls the transaction back."""
         touched, self._first = self._first, {}
         if not touched:
             return
-        with suppress(OSError):
-            if all((q in self._ox) == present for q, present in touched.items()):
-                self._ox.remove(_OPEN)
-                self._clear_log(touched)
+        try:
+            for q, present in touched.items():
+                if present and q not in self._ox:
+                    self._ox.add(q)
+                elif not present and q in self._ox:
+                    self._ox.remove(q)
+            self._ox.remove(_OPEN)
+        except OSError:
+            self._broken = True
+            return
+        self._clear_log()
 
-    def _clear_log(self, touched: dict[ox.Quad, bool]) -> None:
-        with suppress(OSError):  # what is left is cleared by the next transaction's open
-            for graph in {_undo_graph(s, q.graph_name) for q in touched for s in ("present", "absent")}:
+    def _undo_graphs(self) -> list[ox.NamedNode]:
+        return [g for g in self._ox.named_graphs() if isinstance(g, ox.NamedNode)
+                and g.value.startswith("urn:agrikb:undo:")]
+
+    def _clear_log(self) -> None:
+        """Clear the undo log of a transaction that is over (committed or put back). What an I/O
+        error leaves is cleared before the next transaction opens, or by the next open."""
+        try:
+            for graph in self._undo_graphs():
                 self._ox.clear_graph(graph)
+            self._stale_log = False
+        except OSError:
+            self._stale_log = True
 
     def _undo(self, mark: int) -> None:
         with suppress(OSError):  # a disk too full to undo: the undo log stays for the next open
             super()._undo(mark)
 
     def _roll_back(self) -> int:
-        """Put back what an unfinished transaction touched, as its undo log says; then clear it."""
-        undo = [g for g in self._ox.named_graphs() if isinstance(g, ox.NamedNode)
-                and g.value.startswith("urn:agrikb:undo:")]
+        """Put back what an unfinished transaction touched, as its undo log says; clear the log,
+        then remove the mark (a crash meanwhile rolls back again, to the same state)."""
+        undo = self._undo_graphs()
         changed = 0
-        for graph in undo:
-            state, _, target = graph.value[len("urn:agrikb:undo:"):].partition(":")
-            into = ox.NamedNode(target)
-            for q in list(self._ox.quads_for_pattern(None, None, None, graph)):
-                back = ox.Quad(q.subject, q.predicate, q.object, into)
-                if state == "present" and back not in self._ox:
-                    with self._writing():
+        with self._writing():
+            for graph in undo:
+                state, _, target = graph.value[len("urn:agrikb:undo:"):].partition(":")
+                into = ox.NamedNode(target)
+                for q in list(self._ox.quads_for_pattern(None, None, None, graph)):
+                    back = ox.Quad(q.subject, q.predicate, q.object, into)
+                    if state == "present" and back not in self._ox:
                         self._ox.add(back)
-                    changed += 1
-                elif state == "absent" and back in self._ox:
-                    with self._writing():
+                        changed += 1
+                    elif state == "absent" and back in self._ox:
                         self._ox.remove(back)
-                    changed += 1
-        self._forget_closure()  # the reasoner's own writes are in no log
-        self._write(lambda: self._ox.remove(_OPEN))
-        for graph in undo:
-            with self._writing():
+                        changed += 1
+            self.forget_closure()  # the reasoner's own writes are in no log
+            for graph in undo:
                 self._ox.clear_graph(graph)
+            self._ox.remove(_OPEN)
         return changed
+
+    def query(self, text: str, bindings: dict[str, Node] | None = None, *, prepared: bool = False) -> Result:
+        """A query over the world's graphs only: not the undo log nor the store's own records."""
+        return self.query_graphs(text, bindings, prepared=prepared, graphs=_QUERIED)
 
     # ------------------------------------------------------------------ bulk imports
 
@@ -241,7 +300,7 @@ class DiskStore(OxigraphMemoryStore):
         if not self.empty() or self._journal is not None:
             raise InputError(f"{self.path}: a bulk import needs an empty disk store, outside a transaction")
         with self._writing():
-            self._forget_closure()
+            self.forget_closure()
             self._ox.add(_IMPORT)
         try:
             yield self._ox
@@ -263,7 +322,7 @@ class DiskStore(OxigraphMemoryStore):
         with self._writing():
             for name in WORLD_GRAPHS:
                 self._ox.clear_graph(to_oxigraph(name))
-            self._forget_closure()
+            self.forget_closure()
             self._ox.remove(_IMPORT)
 
     # ------------------------------------------------------------------ what is kept beside the world
@@ -308,7 +367,8 @@ class DiskStore(OxigraphMemoryStore):
             self._write(lambda: self._ox.remove(ox.Quad(*_CLOSURE, current, _META)))
         self._write(lambda: self._ox.add(ox.Quad(*_CLOSURE, ox.Literal(fingerprint), _META)))
 
-    def _forget_closure(self) -> None:
+    def forget_closure(self) -> None:
+        """Record that no stored closure is known to be current (outside any undo log)."""
         current = self._get(_CLOSURE)
         if current is not None:
             self._write(lambda: self._ox.remove(ox.Quad(*_CLOSURE, current, _META)))
@@ -319,7 +379,7 @@ class DiskStore(OxigraphMemoryStore):
 
     def set_ontology(self, triples: Iterable[Triple], fingerprint: str) -> None:
         self._writable()
-        self._forget_closure()  # computed from another ontology, or from none
+        self.forget_closure()  # computed from another ontology, or from none
         with self.transaction():
             self.replace(GRAPH.ontology, triples)
             self._set(_ONTOLOGY, ox.Literal(fingerprint))
@@ -358,4 +418,4 @@ def _triple(q: ox.Quad) -> Triple:
     return triple(q)
 
 
-__all__ = ["DiskStore"]
+__all__ = ["DiskStore", "refuse_unfinished"]

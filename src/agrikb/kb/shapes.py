@@ -321,7 +321,7 @@ def compile_shape(shapes: Graph, shape: URIRef) -> Shape | None:
     SHACL outside the subset this module evaluates (its docstring lists it)."""
     try:
         return _compile(shapes, shape, ())
-    except _Outside:
+    except (_Outside, ValueError, TypeError, InputError):  # a bound or count that is no number, say
         return None
 
 

@@ -12,7 +12,7 @@ from urllib.parse import parse_qsl, quote, urlencode, urlsplit, urlunsplit
 
 from ..errors import InputError
 from .backends import OxigraphFile, SparqlEndpoint
-from .disk import DiskStore
+from .disk import DiskStore, refuse_unfinished
 from .store import MemoryStore, MirrorStore, OxigraphMemoryStore, Store
 
 
@@ -67,7 +67,13 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
     path = parsed.directory(dataset)
     if path is not None:
         if path.is_dir() and not os.access(path, os.W_OK):  # read in whole, its closure computed here
-            return MirrorStore(OxigraphFile(path, read_only=True))
+            backend = OxigraphFile(path, read_only=True)
+            try:
+                refuse_unfinished(backend.store, path)
+            except InputError:
+                backend.close()
+                raise
+            return MirrorStore(backend)
         return DiskStore(path, create=create, drop_incomplete=drop_incomplete)
     url, given = _timeout_of(parsed.where)
     return MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset)

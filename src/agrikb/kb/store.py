@@ -75,6 +75,10 @@ class KeepsClosure(Protocol):
         the ontology."""
         ...
 
+    def forget_closure(self) -> None:
+        """Record that no stored closure is known to be current (it is about to be rewritten)."""
+        ...
+
     def ontology_fingerprint(self) -> str | None:
         """The fingerprint (:func:`agrikb.resources.ontology_fingerprint`) of the stored ontology."""
         ...
@@ -328,9 +332,19 @@ class OxigraphMemoryStore(MemoryStore):
     def query(self, text: str, bindings: dict[str, Node] | None = None, *, prepared: bool = False) -> Result:
         """Run a query; ``prepared`` (agrikb's own queries) puts the bound terms in place of their
         variables, otherwise they come as a leading ``VALUES`` row, exactly as initial bindings."""
+        return self.query_graphs(text, bindings, prepared=prepared)
+
+    def query_graphs(self, text: str, bindings: dict[str, Node] | None = None, *, prepared: bool = False,
+                     graphs: Iterable[URIRef] | None = None) -> Result:
+        """:meth:`query` with ``graphs`` as the default graph (and the only named ones), or all of
+        the store's named graphs (None)."""
         text = inline(text, bindings) if prepared else bound(text, bindings)
         try:  # pyoxigraph evaluates lazily: its errors come while the answer is read, too
-            answer = self._ox.query(text, use_default_graph_as_union=True)
+            if graphs is None:
+                answer = self._ox.query(text, use_default_graph_as_union=True)
+            else:
+                names: list[Any] = [to_oxigraph(g) for g in graphs]
+                answer = self._ox.query(text, default_graph=names, named_graphs=names)
             return _result(answer)
         except (SyntaxError, ValueError, OSError) as e:  # pyoxigraph's parse and evaluation errors
             raise InputError(f"query: {type(e).__name__}: {str(e).splitlines()[0]}") from None

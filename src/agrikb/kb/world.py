@@ -264,8 +264,12 @@ class WorldModel:
         SPARQL server has to answer a request, as ``sparql:URL?timeout=SECONDS`` gives it too;
         ``drop_incomplete``: empty a disk store of an import that never finished, which is refused
         otherwise)."""
-        return cls(open_store(spec, dataset=dataset, create=create, timeout=timeout,
-                              drop_incomplete=drop_incomplete), **kwargs)
+        store = open_store(spec, dataset=dataset, create=create, timeout=timeout, drop_incomplete=drop_incomplete)
+        try:
+            return cls(store, **kwargs)
+        except BaseException:
+            store.close()  # a disk store's lock released
+            raise
 
     @contextmanager
     def transaction(self) -> Iterator[None]:
@@ -1212,6 +1216,8 @@ class WorldModel:
         absorb what was added (a reasoner without ``retract`` recomputes it all after a removal). On
         a store that keeps the closure, outside a transaction, record that it is current."""
         worked = self._stale or bool(self._added or self._removed)
+        if self._stale and self._keeper is not None:
+            self._keeper.forget_closure()  # the inferred graph is about to be rewritten whole
         self._bring_up_to_date()
         if worked:
             self._closure_kept = False

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
+import pickle
 import signal
 import statistics
 import threading
@@ -848,54 +849,66 @@ def run_campaign(campaign: Campaign, policies: Sequence[Policy] = tuple(Policy),
 
 def _run_in_processes(row: Row, library: SkillLibrary, policies: Sequence[Policy], jobs: int,
                       progress: Callable[[Policy, str], None] | None) -> dict[Policy, PolicyResult]:
+    """Each policy in a process of its own (``spawn``), ``jobs`` at a time. What a process reports
+    (a truss done, its result, its error) comes back on one queue; a process that ends without a
+    result (killed, out of memory) is an error, and on any error the others are terminated."""
     context = multiprocessing.get_context("spawn")
-    done_trusses: Queue[tuple[Policy, str]] | None = context.Queue() if progress is not None else None
-    # Leaving the pool early (a policy's error, raised by get(); an interrupt) terminates its workers.
-    with context.Pool(min(jobs, len(policies)), initializer=_worker_starts,
-                      initargs=(done_trusses, os.getpid())) as pool:
-        running = {p: pool.apply_async(_policy_in_worker, (row, library, p)) for p in policies}
-        while not all(r.ready() for r in running.values()):
-            next(r for r in running.values() if not r.ready()).wait(0.1)
-            _drain(done_trusses, progress)
-        results = {p: r.get() for p, r in running.items()}
-        pool.close()
-        pool.join()  # the workers end as processes do, what they reported last sent
-    _drain(done_trusses, progress)
+    reports: Queue[tuple[str, Policy, Any]] = context.Queue()
+    waiting = list(policies)
+    running: dict[Policy, multiprocessing.process.BaseProcess] = {}
+    results: dict[Policy, PolicyResult] = {}
+    try:
+        while waiting or running:
+            while waiting and len(running) < jobs:
+                policy = waiting.pop(0)
+                running[policy] = context.Process(target=_policy_in_worker, name=f"agrikb-{policy}", daemon=True,
+                                                  args=(row, library, policy, reports, progress is not None,
+                                                        os.getpid()))
+                running[policy].start()
+            try:
+                kind, policy, value = reports.get(timeout=0.5)
+            except Empty:
+                ended = [p for p, proc in running.items() if proc.exitcode is not None]
+                if ended and reports.empty():  # its last words would be on the queue by now
+                    code = running[ended[0]].exitcode
+                    raise AgrikbError(f"the {ended[0]} policy's process ended without a result (exit code {code})"
+                                      ) from None
+                continue
+            if kind == "done":
+                if progress is not None:
+                    progress(policy, value)
+            elif kind == "result":
+                results[policy] = value
+                running.pop(policy).join()
+            else:
+                raise value
+    finally:
+        for proc in running.values():
+            proc.terminate()
+            proc.join()
     return results
 
 
-#: In a worker process of :func:`_run_in_processes` only: where it reports each truss done.
-_worker_queue: Queue[tuple[Policy, str]] | None = None
-
-
-def _worker_starts(done_trusses: Queue[tuple[Policy, str]] | None, parent: int) -> None:
-    """A worker's start: where to report, and a watch that ends it if its parent process dies."""
-    global _worker_queue
-    _worker_queue = done_trusses
-
+def _policy_in_worker(row: Row, library: SkillLibrary, policy: Policy, reports: Queue[tuple[str, Policy, Any]],
+                      tell: bool, parent: int) -> None:
+    """A policy's process: its campaign, each truss reported done, then its result or its error;
+    a watch ends it if its parent process dies."""
     def watch() -> None:
         while os.getppid() == parent:
             time.sleep(1.0)
         os.kill(os.getpid(), signal.SIGTERM)  # the campaign it ran for is gone: nobody reads what it computes
 
     threading.Thread(target=watch, name="agrikb-parent-watch", daemon=True).start()
-
-
-def _policy_in_worker(row: Row, library: SkillLibrary, policy: Policy) -> PolicyResult:
-    queue = _worker_queue
-    tell = None if queue is None else (lambda name: queue.put((policy, name)))
-    return run_policy(row, library, policy, tell)
-
-
-def _drain(done_trusses: Queue[tuple[Policy, str]] | None, progress: Callable[[Policy, str], None] | None) -> None:
-    if done_trusses is None or progress is None:
-        return
-    while True:
+    try:
+        result = run_policy(row, library, policy, (lambda name: reports.put(("done", policy, name))) if tell else None)
+    except Exception as e:  # noqa: BLE001 - handed to the campaign's process, which raises it
         try:
-            policy, name = done_trusses.get_nowait()
-        except Empty:
-            return
-        progress(policy, name)
+            pickle.dumps(e)
+        except Exception:  # noqa: BLE001 - an exception that does not cross processes, in words
+            e = AgrikbError(f"{policy}: {type(e).__name__}: {e}")
+        reports.put(("error", policy, e))
+        return
+    reports.put(("result", policy, result))
 
 
 def packaged_campaigns() -> list[Path]:

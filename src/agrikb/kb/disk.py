@@ -163,7 +163,7 @@ class DiskStore(OxigraphMemoryStore):
             self._touch(g, new, present=False)
             self._write(lambda: self._ox.extend(new))
             assert self._journal is not None
-            self._journal += [("add", name, t) for t in map(_triple, new)]
+            self._journal += [("add", name, t) for t in map(triple, new)]
 
     def remove(self, name: URIRef, triples: Iterable[Triple]) -> None:
         self._writable()
@@ -177,7 +177,7 @@ class DiskStore(OxigraphMemoryStore):
                 with self._writing():
                     self._ox.remove(q)
             assert self._journal is not None
-            self._journal += [("remove", name, t) for t in map(_triple, gone)]
+            self._journal += [("remove", name, t) for t in map(triple, gone)]
 
     def replace(self, name: URIRef, triples: Iterable[Triple]) -> None:
         with self.transaction():
@@ -193,9 +193,7 @@ class DiskStore(OxigraphMemoryStore):
         try:
             with super().transaction():
                 yield
-                count = self.commits() + 1
-                if self._first:
-                    self._set(_COMMITS, ox.Literal(str(count), datatype=_INTEGER))
+                count = self._count_commit() if self._first else 0
         except BaseException:
             self._abandon()
             raise
@@ -309,9 +307,8 @@ class DiskStore(OxigraphMemoryStore):
                 if self.empty():
                     self._ox.remove(_IMPORT)
             raise
-        count = self.commits() + 1
         with self._writing():
-            self._set(_COMMITS, ox.Literal(str(count), datatype=_INTEGER))
+            count = self._count_commit()
             self._ox.remove(_IMPORT)  # the commit point
             self._ox.optimize()  # the bulk loader's files compacted: reads as fast as after ordinary writes
         for hook in self.commit_hooks:
@@ -332,11 +329,16 @@ class DiskStore(OxigraphMemoryStore):
             return q.object if isinstance(q.object, ox.Literal) else None
         return None
 
-    def _set(self, key: tuple[ox.NamedNode, ox.NamedNode], value: ox.Literal | None) -> None:
-        """Set a record of the store's own, inside the open transaction (logged) or alone."""
+    def _text(self, key: tuple[ox.NamedNode, ox.NamedNode]) -> str | None:
+        found = self._get(key)
+        return found.value if found is not None else None
+
+    def _set(self, key: tuple[ox.NamedNode, ox.NamedNode], value: ox.Literal | None, *, logged: bool = True) -> None:
+        """Set (None: remove) a record of the store's own: inside the open transaction, logged
+        with it unless ``logged`` is False; outside one, alone."""
         old = [q for q in self._ox.quads_for_pattern(key[0], key[1], None, _META)]
         new = [] if value is None else [ox.Quad(key[0], key[1], value, _META)]
-        if self._journal is not None:
+        if self._journal is not None and logged:
             if old:
                 self._touch(_META, old, present=True)
             if new:
@@ -347,6 +349,12 @@ class DiskStore(OxigraphMemoryStore):
         if new:
             self._write(lambda: self._ox.extend(new))
 
+    def _count_commit(self) -> int:
+        """One more commit counted (in the open transaction's log, if one is open); its number."""
+        count = self.commits() + 1
+        self._set(_COMMITS, ox.Literal(str(count), datatype=_INTEGER))
+        return count
+
     def commits(self) -> int:
         """How many transactions the store has committed."""
         found = self._get(_COMMITS)
@@ -354,28 +362,20 @@ class DiskStore(OxigraphMemoryStore):
 
     def closure_fingerprint(self) -> str | None:
         """The fingerprint the stored closure was computed from (None: none is valid)."""
-        found = self._get(_CLOSURE)
-        return found.value if found is not None else None
+        return self._text(_CLOSURE)
 
     def keep_closure(self, fingerprint: str) -> None:
         """Record that the inferred graph is the closure of the world as it is now, computed from
         what ``fingerprint`` names (a no-op on a read-only store)."""
-        if self.file.read_only or self.closure_fingerprint() == fingerprint:
-            return
-        current = self._get(_CLOSURE)
-        if current is not None:
-            self._write(lambda: self._ox.remove(ox.Quad(*_CLOSURE, current, _META)))
-        self._write(lambda: self._ox.add(ox.Quad(*_CLOSURE, ox.Literal(fingerprint), _META)))
+        if not self.file.read_only and self.closure_fingerprint() != fingerprint:
+            self._set(_CLOSURE, ox.Literal(fingerprint), logged=False)
 
     def forget_closure(self) -> None:
         """Record that no stored closure is known to be current (outside any undo log)."""
-        current = self._get(_CLOSURE)
-        if current is not None:
-            self._write(lambda: self._ox.remove(ox.Quad(*_CLOSURE, current, _META)))
+        self._set(_CLOSURE, None, logged=False)
 
     def ontology_fingerprint(self) -> str | None:
-        found = self._get(_ONTOLOGY)
-        return found.value if found is not None else None
+        return self._text(_ONTOLOGY)
 
     def set_ontology(self, triples: Iterable[Triple], fingerprint: str) -> None:
         self._writable()
@@ -385,8 +385,7 @@ class DiskStore(OxigraphMemoryStore):
             self._set(_ONTOLOGY, ox.Literal(fingerprint))
 
     def owner(self) -> str | None:
-        found = self._get(_OWNER)
-        return found.value if found is not None else None
+        return self._text(_OWNER)
 
     def claim(self, owner: str) -> None:
         self._writable()
@@ -398,7 +397,7 @@ class DiskStore(OxigraphMemoryStore):
         with self.transaction():
             for name in WORLD_GRAPHS:
                 g = to_oxigraph(name)
-                self.remove(name, map(_triple, self._ox.quads_for_pattern(None, None, None, g)))
+                self.remove(name, map(triple, self._ox.quads_for_pattern(None, None, None, g)))
             self._set(_COMMITS, None)
 
     def refresh(self, force: bool = False) -> bool:
@@ -413,9 +412,6 @@ class DiskStore(OxigraphMemoryStore):
         del self._ox, self._ds
         gc.collect()  # rdflib's views of the database hold it in reference cycles: free them now
 
-
-def _triple(q: ox.Quad) -> Triple:
-    return triple(q)
 
 
 __all__ = ["DiskStore", "refuse_unfinished"]

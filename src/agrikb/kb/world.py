@@ -1206,6 +1206,9 @@ class WorldModel:
 
     def infer(self) -> int:
         """Recompute the inferred graph from the ontology and the asserted facts; returns its size."""
+        if self._keeper is not None:
+            self._keeper.forget_closure()  # the inferred graph is about to be rewritten whole
+            self._closure_kept = False
         size = self.reasoner.closure(self.store)
         self._stale = False
         self._added, self._removed = [], []
@@ -1216,8 +1219,6 @@ class WorldModel:
         absorb what was added (a reasoner without ``retract`` recomputes it all after a removal). On
         a store that keeps the closure, outside a transaction, record that it is current."""
         worked = self._stale or bool(self._added or self._removed)
-        if self._stale and self._keeper is not None:
-            self._keeper.forget_closure()  # the inferred graph is about to be rewritten whole
         self._bring_up_to_date()
         if worked:
             self._closure_kept = False

@@ -34,9 +34,10 @@ reach as null), and measures, as medians:
   hops of the stem, the joint assignment, observations, new objects, integrity) with its
   inference; ``scan_max_ms`` the worst of them.
 * ``plan_ms``: one plan for the thesis' task as planner mode asks for it (``planning.plan``: the
-  task's neighbourhood, the abstract state over it, the problem, Fast Downward's process);
-  ``plan_max_ms`` the worst of them; ``plan_query_max_ms`` the slowest of the planner's queries
-  (``plan_*`` in ``queries``).
+  task's neighbourhood, the abstract state over it, the problem, Fast Downward's process), the
+  median after the first; ``plan_first_ms`` the first plan of the process (its domain made before, as
+  planner mode makes it); ``plan_max_ms`` the worst of them all; ``plan_query_max_ms`` the slowest
+  of the planner's queries (``plan_*`` in ``queries``).
 * ``retract_ms``: one removal absorbed with its inference: a generated truss cut from its peduncle
   (``world.disconnect``, as the harvest's cut), then ``world.ensure_inferred()`` (delete and
   rederive; the reference recomputes owlrl's closure, timed once); measured after the queries.
@@ -86,12 +87,13 @@ TARGETS = (("ready_s", 30.0, "ready to decide <= 30 s"), ("peak_mib", 4096.0, "p
            ("scan_ms", 20.0, "scan of 20 detections absorbed <= 20 ms"),
            ("least_path_ms", 5.0, "derivation's choice among paths <= 5 ms"),
            ("plan_ms", 500.0, "a plan, planner process included, <= 0.5 s"),
+           ("plan_max_ms", 500.0, "every plan, the first of the process too, <= 0.5 s"),
            ("plan_query_max_ms", 50.0, "each planning query <= 50 ms"))
 RATIO_FIGURES = ("ready_s", "check_ms", "hop_ms", "path_ms", "least_path_ms", "step_ms", "absorb_ms", "retract_ms")
 DICT_FIGURES = ("check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms")
 # The figures every result has, null where they were not measured.
 NULL_FIGURES = ("triples", "ready_s", "load_s", "infer_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "least_path_ms",
-                "derive_ms", "scan_ms", "scan_max_ms", "plan_ms", "plan_max_ms", "plan_query_max_ms",
+                "derive_ms", "scan_ms", "scan_max_ms", "plan_ms", "plan_first_ms", "plan_max_ms", "plan_query_max_ms",
                 "store_floor_s", "step_ms", "steps", "absorb_ms", "retract_ms", *(f"dict_{f}" for f in DICT_FIGURES),
                 *(f"reference_{f}" for f in (*RATIO_FIGURES, "derive_ms", "steps")))
 

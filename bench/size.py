@@ -189,12 +189,14 @@ def scans(world: WorldModel, figures: Figures, prefix: str, plants: int, repeat:
 
 def plans(world: WorldModel, library: SkillLibrary, figures: Figures, prefix: str, repeat: int) -> None:
     """Plans for the world's task (the thesis' truss), as planner mode asks for them: its
-    neighbourhood, the abstract state, the problem, and Fast Downward's process; the median and
-    the worst of ``repeat`` after one warm-up."""
+    neighbourhood, the abstract state, the problem, and Fast Downward's process. The domain is made
+    first, as a planner-mode machine makes it; the first plan of the process is ``plan_first_ms``,
+    the median of ``repeat`` more ``plan_ms``, and the worst of all ``plan_max_ms``."""
     domain, goals = queries.task_goals(world, library)
     times = [seconds(lambda: planning.plan(world, library, goals, domain=domain)) * 1000
-             for _ in range(max(1, repeat) + 1)][1:]
-    figures.put(**{f"{prefix}plan_ms": statistics.median(times), f"{prefix}plan_max_ms": max(times)})
+             for _ in range(max(1, repeat) + 1)]
+    figures.put(**{f"{prefix}plan_first_ms": times[0], f"{prefix}plan_ms": statistics.median(times[1:]),
+                   f"{prefix}plan_max_ms": max(times)})
 
 
 def cut(world: WorldModel, truss: str) -> None:
@@ -346,7 +348,8 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
         figures.put(queries=queries.measure(world, args.repeat))
         say(n, f"queries: {len(figures['queries'])} measured")
         plans(world, library, figures, "", args.repeat)
-        say(n, f"plan {figures['plan_ms']:.0f} ms (worst {figures['plan_max_ms']:.0f} ms)")
+        say(n, f"plan {figures['plan_ms']:.0f} ms (first {figures['plan_first_ms']:.0f} ms, "
+               f"worst {figures['plan_max_ms']:.0f} ms)")
         scans(world, figures, "", n, args.repeat)
         say(n, f"scan of {SCAN_DETECTIONS} {figures['scan_ms']:.2f} ms (worst {figures['scan_max_ms']:.2f} ms)")
         cuts(world, figures, "", n, args.repeat)

@@ -16,7 +16,7 @@ from agrikb.kb import rendering, sparql
 from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.store import MemoryStore
 from agrikb.kb.world import WorldModel
-from agrikb.resources import data_dir
+from agrikb.resources import data_dir, query_names
 from agrikb.sim.scenario import load_scenario, run_scenario
 from agrikb.skills import SkillLibrary
 
@@ -118,6 +118,13 @@ CALLS = [
     ("plan_robot_at", {"robot": "robot"}, {}),
     ("plan_instances", {"robot": "robot", "class": AGK.Stem}, {"scope": ["stem", "truss"]}),
 ]
+
+
+@pytest.mark.parametrize("name", query_names())
+def test_every_packaged_query_is_sparql_that_stays_on_the_store(name: str) -> None:
+    """The decision loop runs its queries without parsing them first: the package must hold SPARQL 1.1
+    that sends nothing elsewhere (no SERVICE)."""
+    sparql.check_syntax(sparql.packaged(name), f"queries/{name}.rq")
 
 
 @pytest.mark.parametrize(("name", "bindings", "values"), CALLS, ids=[f"{c[0]}-{i}" for i, c in enumerate(CALLS)])

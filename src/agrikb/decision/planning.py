@@ -174,7 +174,10 @@ def _where(iri: URIRef) -> str:
 
 
 class Domain:
-    """The planning vocabulary and every skill as a planning action, read from the library's data."""
+    """The planning vocabulary and every skill as a planning action, read from the library's data.
+
+    Making one also starts unified-planning (:func:`environment`: the library and its engines are
+    imported then), so that the first plan costs what every later plan costs."""
 
     def __init__(self, library: SkillLibrary) -> None:
         self.library = library
@@ -219,6 +222,7 @@ class Domain:
             self.schemas[schema.skill.name] = schema
         self.depth = _whole_number(g, PLAN.depth, 3)
         self.invariant_depth = _whole_number(g, PLAN.invariantDepth, 1)
+        self.environment = environment()
 
     def constants(self, f: Formula) -> set[str]:
         """The objects a formula names (arguments of type thing that are no variables)."""
@@ -481,7 +485,7 @@ def compile_problem(world: WorldModel, library: SkillLibrary, goals: Sequence[Go
         scope = neighbourhood(world, domain, goals, robot)
     held = None if scope is None else frozenset(scope)
     facts = state(world, library, domain, robot, held) if facts is None else facts
-    env = environment()
+    env = domain.environment
     em, tm = env.expression_manager, env.type_manager
     names = _Names()
     types = {"thing": tm.UserType(names("thing")), "skill": tm.UserType(names("skill"))}

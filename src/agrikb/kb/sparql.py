@@ -57,10 +57,9 @@ def services(parsed: object) -> list[Node]:
 
 @cache
 def packaged(name: str) -> str:
-    """The text of a packaged query, checked once."""
-    text = query_text(name)
-    check_syntax(text, f"queries/{name}.rq")
-    return text
+    """The text of a packaged query. Packaged queries are not parsed here (the engine parses them
+    anyway); the test suite holds each of them to :func:`check_syntax`."""
+    return query_text(name)
 
 
 def run(store: Store, name: str, bindings: Mapping[str, Node] | None = None,

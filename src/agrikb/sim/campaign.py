@@ -559,6 +559,7 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
     todo = [u for u in (row.surveyed if trusses is None else trusses) if u.surveyed]
     domain = planning.Domain(library) if policy == Policy.PLANNER else None
     layout = [n for n in row.positions if world.has_object(n)]  # the row, not what lies beside it
+    before = _truss_instances(world)
 
     def machine_for(t: Truss) -> QueryMachine:
         return QueryMachine(world, library, sim, t.task, max_steps=row.campaign.max_steps,
@@ -634,7 +635,7 @@ def run_machine_policy(row: Row, library: SkillLibrary, policy: Policy,
         if not u.surveyed and u.name not in judged:
             outcomes.append(TrussOutcome(u.name, False, NEVER_SEEN, 0.0, 0, clock.elapsed, u.ripe, surveyed=False))
     triples = world.statements()
-    duplicates, phantoms = _doubles(world, sim, row)
+    duplicates, phantoms = _doubles(world, sim, row, before)
     return PolicyResult(policy, outcomes, step_ms, _wrong_object(sim, {t.name for t in row.trusses}),
                         duplicates, triples, phantoms)
 
@@ -704,18 +705,25 @@ def _row_trusses(world: WorldModel, row: Row) -> list[Any]:
     return world.select("plan_instances", {"class": AGK.Truss}, values={"scope": parts}) if parts else []
 
 
-def _doubles(world: WorldModel, sim: Simulator, row: Row) -> tuple[int, int]:
+def _truss_instances(world: WorldModel) -> set[URIRef]:
+    """The trusses the world model holds, asserted or inferred."""
+    return {r.a for r in world.select("plan_instances", {"class": AGK.Truss}) if isinstance(r.a, URIRef)}
+
+
+def _doubles(world: WorldModel, sim: Simulator, row: Row, before: set[URIRef]) -> tuple[int, int]:
     """The trusses the world model holds twice (a second object for a truss it knew: the truth
-    knows them by one name) and those it made of false detections (nothing truly there)."""
+    knows them by one name) and those it made of false detections (nothing truly there). Only
+    what it made since it held the trusses ``before`` can be either: what it held then is the
+    row's prior (each truss once, by its true name) and the greenhouse around the row."""
     true = {t.name for t in row.trusses}
-    stands: dict[str, int] = {}
+    stands = {name: 1 for name in true if world.has_object(name)}
     phantoms = 0
     plants = set(row.plants)
-    for r in world.select("plan_instances", {"class": AGK.Truss}):
-        it = sim.true_name(world.name(r.a))
+    for made in sorted(_truss_instances(world) - before, key=str):
+        it = sim.true_name(world.name(made))
         if it in true:
             stands[it] = stands.get(it, 0) + 1
-        elif not (wholes := set(world.wholes(r.a))) or wholes & plants:
+        elif not (wholes := set(world.wholes(made))) or wholes & plants:
             phantoms += 1  # not a truss of the greenhouse around the row (which the simulator knows nothing of)
     return sum(n - 1 for n in stands.values()), phantoms
 

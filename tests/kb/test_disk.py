@@ -188,7 +188,6 @@ def test_a_large_file_goes_into_an_empty_disk_store_in_bulk_and_gives_the_ordina
     world = WorldModel.open(f"disk:{tmp_path / 'db'}", create=True, clock=SimClock())
     assert bulk.applies(world, "turtle"), "an empty disk store takes a file in bulk"
     world.load(greenhouse, bulk=True)
-    assert not bulk.applies(world, "turtle"), "one that holds a world does not"
     on_disk = contents(world)
     world.close()
     ordinary = WorldModel(clock=SimClock())
@@ -197,6 +196,84 @@ def test_a_large_file_goes_into_an_empty_disk_store_in_bulk_and_gives_the_ordina
     again = WorldModel.open(f"disk:{tmp_path / 'db'}")
     assert again.closure_reused and again.store.commits() == 2  # type: ignore[attr-defined]  # ontology, import
     again.close()
+
+
+def _two_files(tmp_path: Path) -> tuple[Path, Path]:
+    """A generated greenhouse, and more plants of it in a second file that goes in bulk by default."""
+    from agrikb.kb.loading import bulk
+    from agrikb.sim.generate import generate
+
+    first = generate(tmp_path / "gh.ttl", 4, seed=2, progress=False)
+    more = generate(tmp_path / "more.ttl", 24, seed=3, progress=False, header=False, first=4)
+    assert more.stat().st_size >= bulk.BULK_BYTES
+    return first, more
+
+
+def test_a_file_goes_in_bulk_into_a_disk_store_that_holds_a_world_and_gives_the_ordinary_world(
+        tmp_path: Path) -> None:
+    from agrikb.kb.loading import bulk
+    from agrikb.sim.scenario import SimClock
+
+    from .loading.test_bulk import contents
+
+    first, more = _two_files(tmp_path)
+    world = WorldModel.open(f"disk:{tmp_path / 'db'}", create=True, clock=SimClock())
+    world.load(first, bulk=False)
+    assert bulk.applies(world, "turtle"), "a disk store that holds a world takes a file in bulk"
+    world.load(more, bulk=True)
+    on_disk = contents(world)
+    logs = [g.value for g in world.store.oxigraph.named_graphs()  # type: ignore[attr-defined]
+            if g.value.startswith("urn:agrikb:undo:")]
+    assert not logs, "the undo log goes once the import is whole"
+    world.close()
+    ordinary = WorldModel(clock=SimClock())
+    ordinary.load(first, bulk=False)
+    ordinary.load(more, bulk=False)
+    assert on_disk == contents(ordinary)
+    again = WorldModel.open(f"disk:{tmp_path / 'db'}")
+    assert again.closure_reused and "tomato-p27-0-0" in again.parts("greenhouse")
+    again.close()
+
+
+def test_a_refused_bulk_import_leaves_a_disk_store_that_held_a_world_as_it_was(tmp_path: Path) -> None:
+    from agrikb.errors import IntegrityError
+    from agrikb.sim.scenario import SimClock
+
+    first, more = _two_files(tmp_path)
+    world = WorldModel.open(f"disk:{tmp_path / 'db'}", create=True, clock=SimClock())
+    world.load(first, bulk=False)
+    world.ensure_inferred()
+    before, commits = _plain(world), world.store.commits()  # type: ignore[attr-defined]
+    bad = tmp_path / "bad.ttl"  # the second file, and a part of itself: a cycle the integrity check refuses
+    bad.write_text(more.read_text() + "\n<https://w3id.org/agrikb/id/plant-p4> "
+                   "<https://w3id.org/agrikb/ontology#partOf> <https://w3id.org/agrikb/id/stem-p4> .\n")
+    with pytest.raises(IntegrityError):
+        world.load(bad, bulk=True)
+    world.ensure_inferred()
+    assert _plain(world) == before and world.store.commits() == commits  # type: ignore[attr-defined]
+    world.close()
+    again = WorldModel.open(f"disk:{tmp_path / 'db'}")
+    assert _plain(again) == before
+    again.close()
+
+
+def test_sigkill_inside_a_bulk_import_into_a_store_that_held_a_world_rolls_it_back(tmp_path: Path) -> None:
+    first, more = _two_files(tmp_path)
+    db = tmp_path / "db"
+    world = WorldModel.open(f"disk:{db}", create=True)
+    world.load(first, bulk=False)
+    world.ensure_inferred()
+    before = _plain(world)
+    world.close()
+    child = subprocess.run([sys.executable, "-c", KILLED_IMPORT, str(db), str(more)], capture_output=True, text=True,
+                           timeout=300)
+    assert child.returncode == -signal.SIGKILL, child.stderr
+    world = WorldModel.open(f"disk:{db}")
+    assert world.store.recovered > 0  # type: ignore[attr-defined]
+    assert not world.closure_reused, "the closure the import rewrote is computed again"
+    world.ensure_inferred()
+    assert _plain(world) == before
+    world.close()
 
 
 KILLED_IMPORT = textwrap.dedent("""

@@ -65,6 +65,21 @@ def _undo_graph(state: str, graph: Any) -> ox.NamedNode:
     return ox.NamedNode(f"urn:agrikb:undo:{state}:{graph.value}")
 
 
+class BulkImport:
+    """What :meth:`DiskStore.bulk_import` hands the bulk loader: the database to write into, and
+    where to log what it adds there when the store held a world before."""
+
+    def __init__(self, engine: ox.Store, *, logged: bool) -> None:
+        self.engine = engine
+        self.logged = logged
+
+    def log(self, graph: ox.NamedNode) -> ox.NamedNode | None:
+        """The graph of the undo log that must hold each statement the import adds to ``graph``
+        (statements that were not there before), or None when nothing needs logging (an import into
+        an empty store, which is dropped whole if it does not finish)."""
+        return _undo_graph("absent", graph) if self.logged else None
+
+
 class DiskStore(OxigraphMemoryStore):
     """The world model in an Oxigraph database in ``path``, in place (see the module's docstring).
     ``create``: make the directory if it does not exist; ``read_only``: open it for reading only (a
@@ -244,7 +259,7 @@ class DiskStore(OxigraphMemoryStore):
         error leaves is cleared before the next transaction opens, or by the next open."""
         try:
             for graph in self._undo_graphs():
-                self._ox.clear_graph(graph)
+                self._ox.remove_graph(graph)
             self._stale_log = False
         except OSError:
             self._stale_log = True
@@ -272,7 +287,7 @@ class DiskStore(OxigraphMemoryStore):
                         changed += 1
             self.forget_closure()  # the reasoner's own writes are in no log
             for graph in undo:
-                self._ox.clear_graph(graph)
+                self._ox.remove_graph(graph)
             self._ox.remove(_OPEN)
         return changed
 
@@ -288,28 +303,48 @@ class DiskStore(OxigraphMemoryStore):
                        for _ in self._ox.quads_for_pattern(None, None, None, to_oxigraph(g)))
 
     @contextmanager
-    def bulk_import(self) -> Iterator[ox.Store]:
-        """Write a world into this empty store straight into the database (the bulk loader, no undo
-        log): an *import* mark is written first and removed, as one commit, once the import is
-        whole. If the import raises, what it wrote must be removed by the caller (the bulk loader
-        does on a refusal); a store opened with the mark still there (the process killed) is
-        refused until it is dropped (``drop_incomplete``), which empties it again."""
+    def bulk_import(self) -> Iterator[BulkImport]:
+        """Write a world straight into the database (the bulk loader's writer, not this store's
+        transactions), what it adds logged by :meth:`BulkImport.log`:
+
+        - into an empty store, an *import* mark is written first and nothing is logged: a store
+          opened with the mark still there (the process killed) is refused until it is dropped
+          (``drop_incomplete``), which empties it again;
+        - into a store that holds a world, the import is a transaction: its open mark first, then
+          each statement it adds logged as absent before (see the module's docstring), so that a
+          store opened with the mark still there is rolled back to the world it held. The closure is
+          forgotten, so it is computed again then.
+
+        The mark's removal is the commit. If the import raises, what it wrote must be removed by
+        the caller (the bulk loader does on a refusal); a store that held a world is rolled back
+        from its log as well."""
         self._writable()
-        if not self.empty() or self._journal is not None:
-            raise InputError(f"{self.path}: a bulk import needs an empty disk store, outside a transaction")
+        if self._journal is not None:
+            raise InputError(f"{self.path}: a bulk import cannot run inside a transaction")
+        self._usable()
+        empty = self.empty()
+        mark = _IMPORT if empty else _OPEN
         with self._writing():
+            if not empty and self._stale_log:
+                self._clear_log()
             self.forget_closure()
-            self._ox.add(_IMPORT)
+            self._ox.add(mark)
+        bulk = BulkImport(self._ox, logged=not empty)
         try:
-            yield self._ox
+            yield bulk
         except BaseException:
-            with suppress(OSError):  # left there, the next open refuses the store until it is dropped
-                if self.empty():
+            with suppress(OSError):  # left there, the next open refuses or rolls back the store
+                if not empty:
+                    self._roll_back()
+                elif self.empty():
                     self._ox.remove(_IMPORT)
             raise
         with self._writing():
             count = self._count_commit()
-            self._ox.remove(_IMPORT)  # the commit point
+            self._ox.remove(mark)  # the commit point
+        if not empty:
+            self._clear_log()
+        with self._writing():
             self._ox.optimize()  # the bulk loader's files compacted: reads as fast as after ordinary writes
         for hook in self.commit_hooks:
             hook(count)
@@ -414,4 +449,4 @@ class DiskStore(OxigraphMemoryStore):
 
 
 
-__all__ = ["DiskStore", "refuse_unfinished"]
+__all__ = ["BulkImport", "DiskStore", "refuse_unfinished"]

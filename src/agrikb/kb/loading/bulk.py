@@ -10,13 +10,14 @@ SPARQL selects in Oxigraph), and everything is written by one
 default reasoner, computes the whole world's closure (:meth:`RuleReasoner.close_over`).
 
 It applies (:func:`applies`) to Turtle and N-Triples files on the default store (Oxigraph in
-memory), or into an empty disk store (whose import is marked incomplete until it is whole),
-outside a transaction, when the integrity shapes compile. It hands a file back to the
-ordinary loader (``load`` returns False, before writing anything) when the file does not parse or
-holds RDF-star (rdflib then names the line), restates objects, relations or connections the world
-has already, carries topological relation records or current values of its own, or gives one
-relation two kinds. tests/test_bulk.py loads the same files both ways and compares the worlds and
-the messages.
+memory) and into a disk store (:meth:`agrikb.kb.disk.DiskStore.bulk_import`: an import into an
+empty store is marked incomplete until it is whole, one into a store that holds a world is rolled
+back from an undo log if it does not finish), outside a transaction, when the integrity shapes
+compile. It hands a file back to the ordinary loader (``load`` returns False, before writing
+anything) when the file does not parse or holds RDF-star (rdflib then names the line), restates
+objects, relations or connections the world has already, carries topological relation records or
+current values of its own, or gives one relation two kinds. tests/kb/loading/test_bulk.py loads the
+same files both ways and compares the worlds and the messages.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from rdflib import OWL, RDF, RDFS, XSD, URIRef
 from ...errors import InputError, IntegrityError
 from .. import integrity
 from ..bulkwrite import QuadWriter, paused_gc
-from ..disk import DiskStore
+from ..disk import BulkImport, DiskStore
 from ..namespace import AGK, GRAPH, ID
 from ..naming import free_value_iri, relation_iri
 from ..provenance import Nominal, OriginKind, value_triples
@@ -78,10 +79,10 @@ _KEPT_FORMS = {str(XSD.string), str(XSD.decimal), str(RDF.langString)}
 
 
 def applies(world: LoadTarget, fmt: str) -> bool:
-    """Whether a file of format ``fmt`` may be loaded in bulk into ``world``: on the default store,
-    or into an empty disk store (:meth:`agrikb.kb.disk.DiskStore.bulk_import`)."""
+    """Whether a file of format ``fmt`` may be loaded in bulk into ``world``: on the default store
+    or into a disk store (:meth:`agrikb.kb.disk.DiskStore.bulk_import`) that is open for writing."""
     store = world.store
-    into = type(store) is OxigraphMemoryStore or isinstance(store, DiskStore) and store.empty()
+    into = type(store) is OxigraphMemoryStore or isinstance(store, DiskStore) and not store.read_only
     return (into and not store.in_transaction and not world.in_transaction
             and fmt in FORMATS and integrity.compiled() is not None)
 
@@ -95,8 +96,8 @@ def load(world: LoadTarget, label: str, text: str, fmt: str) -> bool:
     must read it instead. Raises what the ordinary loader raises, with the same messages."""
     store = world.store
     try:
-        with paused_gc(), store.bulk_import() if isinstance(store, DiskStore) else nullcontext():
-            _Load(world, label, text, fmt).run()
+        with paused_gc(), store.bulk_import() if isinstance(store, DiskStore) else nullcontext() as into:
+            _Load(world, label, text, fmt, into).run()
     except _Fallback:
         return False
     return True
@@ -105,11 +106,12 @@ def load(world: LoadTarget, label: str, text: str, fmt: str) -> bool:
 class _Load:
     """One bulk load: the file's triples, indexed, checked, then written."""
 
-    def __init__(self, world: LoadTarget, label: str, text: str, fmt: str) -> None:
+    def __init__(self, world: LoadTarget, label: str, text: str, fmt: str, into: BulkImport | None = None) -> None:
         store = world.store
         if not isinstance(store, OxigraphMemoryStore):
             raise _Fallback  # no Oxigraph indexes to write into: the ordinary loader writes through the store
         self.world, self.label, self.engine = world, label, store.oxigraph
+        self.into = into
         try:
             parsed = ox.parse(text.encode("utf-8"), format=FORMATS[fmt])
             # One Python object per distinct term (pyoxigraph makes a new one at each access): a
@@ -383,10 +385,17 @@ class _Load:
         if closing is not None:
             before = [(q.subject, q.predicate, q.object) for q in self.world_triples(None, None, None)
                       if q.predicate not in _VALUES]
+        bulk = getattr(world.store, "bulk_loads", False)
         try:
+            if self.into is not None and self.into.logged:  # the undo log first: what a crash leaves is in it
+                with QuadWriter(engine, bulk=bulk) as logger:
+                    for graph, triples in ((ASSERTED, fresh), (PROVENANCE, provenance)):
+                        log = self.into.log(graph)
+                        assert log is not None
+                        logger.add_triples(triples, log)
             schema = [t for t in fresh if t[1] in _SCHEMA or t[1] == TYPE and t[2] in _SCHEMA_TYPES]
             engine.extend(ox.Quad(*t, ASSERTED) for t in schema)  # the rule tables are compiled from the store
-            with QuadWriter(engine, bulk=getattr(world.store, "bulk_loads", False)) as writer:
+            with QuadWriter(engine, bulk=bulk) as writer:
                 writer.add_triples(fresh, ASSERTED)
                 writer.add_triples(provenance, PROVENANCE)
                 self.check_integrity(asserted)

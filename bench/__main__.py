@@ -42,6 +42,12 @@ reach as null), and measures, as medians:
   (``world.disconnect``, as the harvest's cut), then ``world.ensure_inferred()`` (delete and
   rederive; the reference recomputes owlrl's closure, timed once); measured after the queries.
 * ``queries``: each packaged SPARQL query (``bench/queries.py``) with the bindings the code gives it.
+* ``reopen_s``, ``import_disk_s``, ``import_sparql_s``, ``disk_peak_mib`` (with their ratios to the
+  memory figure of the same run, ``import_disk_vs_ready`` and ``import_sparql_vs_ready``): the stores,
+  measured by ``bench/disk.py`` on a generated greenhouse of the same size, each in a fresh process:
+  a disk world model reopened and its first decision step answered, the file imported into a new disk
+  store and to a local ``oxigraph serve``, and the reopened disk world model's peak memory
+  (``--no-stores`` leaves them null).
 * ``scenarios_s`` (top level): the four thesis scenarios end to end on their own worlds, after a
   warm-up, in one process.
 
@@ -88,13 +94,21 @@ TARGETS = (("ready_s", 30.0, "ready to decide <= 30 s"), ("peak_mib", 4096.0, "p
            ("least_path_ms", 5.0, "derivation's choice among paths <= 5 ms"),
            ("plan_ms", 500.0, "a plan, planner process included, <= 0.5 s"),
            ("plan_max_ms", 500.0, "every plan, the first of the process too, <= 0.5 s"),
-           ("plan_query_max_ms", 50.0, "each planning query <= 50 ms"))
+           ("plan_query_max_ms", 50.0, "each planning query <= 50 ms"),
+           ("reopen_s", 2.0, "disk world model reopened, first step answered <= 2 s"),
+           ("import_disk_vs_ready", 1.5, "import into a disk store <= 1.5x memory"),
+           ("import_sparql_vs_ready", 3.0, "import to a SPARQL server <= 3x memory"),
+           ("disk_peak_mib", 1024.0, "disk world model peak memory <= 1 GiB"))
+# What bench/disk.py measures of the stores, as each row carries it.
+STORE_FIGURES = ("reopen_s", "import_disk_s", "import_sparql_s", "disk_peak_mib", "import_disk_vs_ready",
+                 "import_sparql_vs_ready")
 RATIO_FIGURES = ("ready_s", "check_ms", "hop_ms", "path_ms", "least_path_ms", "step_ms", "absorb_ms", "retract_ms")
 DICT_FIGURES = ("check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms")
 # The figures every result has, null where they were not measured.
 NULL_FIGURES = ("triples", "ready_s", "load_s", "infer_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "least_path_ms",
                 "derive_ms", "scan_ms", "scan_max_ms", "plan_ms", "plan_first_ms", "plan_max_ms", "plan_query_max_ms",
-                "store_floor_s", "step_ms", "steps", "absorb_ms", "retract_ms", *(f"dict_{f}" for f in DICT_FIGURES),
+                "store_floor_s", "step_ms", "steps", "absorb_ms", "retract_ms", *STORE_FIGURES,
+                *(f"dict_{f}" for f in DICT_FIGURES),
                 *(f"reference_{f}" for f in (*RATIO_FIGURES, "derive_ms", "steps")))
 
 
@@ -159,6 +173,18 @@ def child(args: list[str], budget: float, what: str) -> dict[str, Any]:
                 figures["error"] = error
             say(f"{what}: {figures['error']}")
         return figures
+
+
+def stores(plants: int, repeat: int) -> dict[str, Any]:
+    """The store figures of :mod:`bench.disk` at ``plants``, or ``stores_error`` saying why not."""
+    from bench import disk
+
+    try:
+        measured = disk.measure(plants, repeat)
+    except SystemExit as e:  # a measuring process failed: bench.disk says which
+        say(f"{plants} plants, stores: {e}")
+        return {"stores_error": str(e).splitlines()[0]}
+    return {**{f: measured[f] for f in STORE_FIGURES}, "stores_error": measured["sparql_error"]}
 
 
 def ratio(a: Any, b: Any) -> float | None:
@@ -276,6 +302,11 @@ def report(data: dict[str, Any]) -> str:
         [[r["plants"], r["ready_vs_10"], r["check_vs_10"], r["hop_vs_10"], r["path_vs_10"], r["step_vs_10"],
           r["absorb_vs_10"], r["retract_vs_10"]] for r in rs],
         "\nagainst 10 plants"))
+    parts.append(table(
+        ["plants", "reopen s", "disk import s", "x memory", "sparql import s", "x memory", "disk peak MiB", "error"],
+        [[r["plants"], r["reopen_s"], r["import_disk_s"], r["import_disk_vs_ready"], r["import_sparql_s"],
+          r["import_sparql_vs_ready"], r["disk_peak_mib"], r.get("stores_error") or ""] for r in rs],
+        "\nthe stores (bench/disk.py: a disk world model reopened, imports against memory)"))
     letters = sorted({k for r in rs for k in (r.get("step_ms_by_query") or {})})
     parts.append(table(["plants", *(f"{x} ms" for x in letters), "step max ms"],
                        [[r["plants"], *((r.get("step_ms_by_query") or {}).get(x) for x in letters),
@@ -322,6 +353,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reference-max", type=int, help="the largest size the reference runs at (default 100; "
                                                           "--quick: 10)")
     parser.add_argument("--repeat", type=int, help="repetitions of each timed operation (default 7; --quick: 3)")
+    parser.add_argument("--no-stores", action="store_true", help="leave out the store figures (bench/disk.py)")
     parser.add_argument("--step-scenarios", help="the thesis scenarios whose steps are timed, by name "
                                                  "(default all four; --quick: thesis-2)")
     args = parser.parse_args(argv)
@@ -337,7 +369,11 @@ def main(argv: list[str] | None = None) -> int:
         extra = ["--reference"] if n <= reference_max else []
         if step_scenarios:
             extra += ["--step-scenarios", step_scenarios]
-        results.append(complete(child(["--plants", str(n), *common, *extra], args.budget, f"{n} plants"), n))
+        result = child(["--plants", str(n), *common, *extra], args.budget, f"{n} plants")
+        if not args.no_stores:
+            say(f"{n} plants: the stores")
+            result.update(stores(n, repeat))
+        results.append(complete(result, n))
     say("the thesis scenarios on their own worlds")
     suite = child(["--suite", *common, "--reference"], args.budget, "suite")
     suite["scenarios_vs_reference"] = ratio(suite.get("scenarios_s"), suite.get("reference_scenarios_s"))

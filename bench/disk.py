@@ -2,7 +2,7 @@
 each figure in a fresh process of its own, on one generated greenhouse file of ``--plants`` plants
 (``agrikb generate``: the greenhouse, the robot and its sensors, the plants).
 
-    python -m bench.disk [--plants N] [--repeat R] [--json]
+    python -m bench.disk [--plants N] [--repeat R] [--no-sparql] [--json]
 
 * ``ready_s``: the file into memory, loaded and inferred (``WorldModel().load``, ``ensure_inferred``),
   in bulk (``agrikb.kb.loading.bulk``).
@@ -10,6 +10,10 @@ each figure in a fresh process of its own, on one generated greenhouse file of `
   in bulk too), then closed (the closure kept); ``import_disk_vs_ready`` its ratio to ``ready_s``.
 * ``store_floor_s``: Oxigraph alone indexing the ready world's quads (N-Quads, a memory store, no
   Python work per statement); ``ready_vs_floor`` and ``import_disk_vs_floor``.
+* ``import_sparql_s``: the same to a local SPARQL server (``oxigraph serve`` on 127.0.0.1, a new
+  store in a scratch directory; ``WorldModel.open("sparql:URL")``, in bulk: into the process' view,
+  then one commit sent ahead in chunks), loaded and inferred; ``import_sparql_vs_ready`` its ratio
+  to ``ready_s``. Null, with ``sparql_error``, where no ``oxigraph`` server is installed.
 * ``reopen_s``: open the disk world model and answer the first decision step's queries (the
   precondition check of ``move`` on the first plant's first truss, and its stem's neighbours), with
   ``closure_reused`` (the kept closure used as it was).
@@ -22,10 +26,16 @@ each figure in a fresh process of its own, on one generated greenhouse file of `
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import shutil
+import socket
 import subprocess
 import sys
 import tempfile
+import time
+import urllib.request
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +52,8 @@ if kind == "memory":
     world = WorldModel()
 elif kind == "import":
     world = WorldModel.open("disk:" + db, create=True)
+elif kind == "sparql":
+    world = WorldModel.open("sparql:" + db, timeout=60)
 else:
     world = WorldModel.open("disk:" + db)
 if kind != "reopen":
@@ -53,7 +65,7 @@ library.check(world, "move", "truss-p0-0")
 world.neighbours("stem-p0")
 out["took_s"] = time.perf_counter() - start
 out["closure_reused"] = world.closure_reused
-if kind == "import":
+if kind in ("import", "sparql"):
     world.close()
     out["took_s"] = time.perf_counter() - start
     print(json.dumps(out))
@@ -91,7 +103,42 @@ def run(code: str, *args: str) -> Any:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def measure(plants: int, repeat: int) -> dict[str, Any]:
+@contextlib.contextmanager
+def sparql_server(directory: Path) -> Iterator[str]:
+    """``oxigraph serve`` on a free port of 127.0.0.1 over a new store in ``directory``; its URL.
+    Raises RuntimeError when none is installed or it does not answer."""
+    exe = shutil.which("oxigraph")
+    if exe is None:
+        raise RuntimeError("no oxigraph server is installed (pip install oxigraph, part of the test extra)")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    url = f"http://127.0.0.1:{port}"
+    process = subprocess.Popen([exe, "serve", "--location", str(directory), "--bind", f"127.0.0.1:{port}"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while True:
+            try:
+                request = urllib.request.Request(f"{url}/query", data=b"ASK {}",
+                                                 headers={"Content-Type": "application/sparql-query"})
+                with urllib.request.urlopen(request, timeout=1):
+                    break
+            except OSError:
+                if process.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError("oxigraph serve did not answer") from None
+                time.sleep(0.1)
+        yield url
+    finally:
+        process.terminate()
+        try:
+            process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def measure(plants: int, repeat: int, *, sparql: bool = True) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="agrikb-bench-disk-") as tmp:
         directory = Path(tmp)
         path = str(generate(directory / "greenhouse.ttl", plants, seed=0, progress=False))
@@ -100,13 +147,22 @@ def measure(plants: int, repeat: int) -> dict[str, Any]:
         floor = float(run(FLOOR, db + ".nq"))
         imported = run(MEASURE, "import", path, db, str(repeat))
         reopened = run(MEASURE, "reopen", path, db, str(repeat))
+        served: float | None = None
+        error = None if sparql else "not asked for"
+        if sparql:
+            try:
+                with sparql_server(directory / "served") as url:
+                    served = run(MEASURE, "sparql", path, url, str(repeat))["took_s"]
+            except RuntimeError as e:
+                error = str(e)
     out: dict[str, Any] = {"plants": plants, "ready_s": memory["took_s"], "store_floor_s": floor,
-                           "import_disk_s": imported["took_s"], "reopen_s": reopened["took_s"],
-                           "closure_reused": reopened["closure_reused"], "memory_peak_mib": memory["peak_mib"],
-                           "disk_peak_mib": reopened["peak_mib"]}
+                           "import_disk_s": imported["took_s"], "import_sparql_s": served, "sparql_error": error,
+                           "reopen_s": reopened["took_s"], "closure_reused": reopened["closure_reused"],
+                           "memory_peak_mib": memory["peak_mib"], "disk_peak_mib": reopened["peak_mib"]}
     out["ready_vs_floor"] = out["ready_s"] / floor
     out["import_disk_vs_floor"] = out["import_disk_s"] / floor
     out["import_disk_vs_ready"] = out["import_disk_s"] / out["ready_s"]
+    out["import_sparql_vs_ready"] = served / out["ready_s"] if served is not None else None
     for key in ("check_ms", "hop_ms", "absorb_ms"):
         out[f"memory_{key}"], out[f"disk_{key}"] = memory[key], reopened[key]
         worst = key.replace("_ms", "_max_ms")
@@ -120,15 +176,19 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--plants", type=int, default=1000)
     parser.add_argument("--repeat", type=int, default=25)
+    parser.add_argument("--no-sparql", action="store_true", help="no import to a local SPARQL server")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    data = measure(args.plants, args.repeat)
+    data = measure(args.plants, args.repeat, sparql=not args.no_sparql)
     if args.json:
         print(json.dumps(data))
         return 0
     print(f"{data['plants']} plants: ready in memory {data['ready_s']:.2f} s (x{data['ready_vs_floor']:.2f} Oxigraph's "
           f"floor {data['store_floor_s']:.2f} s); imported to disk {data['import_disk_s']:.2f} s "
-          f"(x{data['import_disk_vs_ready']:.2f} memory); reopened and first step answered {data['reopen_s']:.3f} s "
+          f"(x{data['import_disk_vs_ready']:.2f} memory); to a SPARQL server "
+          + (f"{data['import_sparql_s']:.2f} s (x{data['import_sparql_vs_ready']:.2f} memory)"
+             if data["import_sparql_s"] is not None else f"not measured ({data['sparql_error']})")
+          + f"; reopened and first step answered {data['reopen_s']:.3f} s "
           f"(closure reused: {data['closure_reused']})")
     for key in ("check", "hop", "absorb"):
         print(f"  {key}: memory {data[f'memory_{key}_ms']:.3f} ms (worst {data[f'memory_{key}_max_ms']:.3f}), disk "

@@ -22,7 +22,10 @@ from agrikb.skills.library import SKILL
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ("triples", "ready_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms", "retract_ms",
            "reference_retract_ms", "store_floor_s", "ready_vs_floor", "retract_vs_reference", "dict_step_ms",
-           "reference_step_ms", "reference_ready_s", "step_vs_dict", "step_vs_reference", "step_vs_10")
+           "reference_step_ms", "reference_ready_s", "step_vs_dict", "step_vs_reference", "step_vs_10",
+           # the stores (bench/disk.py), in fresh processes
+           "reopen_s", "import_disk_s", "import_sparql_s", "disk_peak_mib", "import_disk_vs_ready",
+           "import_sparql_vs_ready", "plan_first_ms")
 
 
 def bench(*args: str) -> subprocess.CompletedProcess[str]:
@@ -51,6 +54,7 @@ def test_the_json_has_the_documented_figures_for_the_fast_path_the_floor_and_the
         assert run["machine"][key]
     [r] = run["results"]
     assert r["plants"] == 10 and r["error"] is None and r.get("reference_error") is None
+    assert r["stores_error"] is None
     for key in FIGURES:
         assert number(r[key]), f"{key}: {r[key]!r}"
     assert r["step_vs_10"] == 1.0

@@ -16,7 +16,7 @@ import urllib.error
 import urllib.parse
 import urllib.request
 import uuid
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -50,12 +50,16 @@ def _n3(term: Node) -> str:
     return term.n3()
 
 
-def _block(graph: URIRef, triples: Iterable[Triple]) -> str:
-    body = " ".join(f"{_n3(s)} {_n3(p)} {_n3(o)} ." for s, p, o in triples)
+#: A statement to send: rdflib terms, or a line of N-Triples already written (a bulk import's).
+Statement = Triple | str
+
+
+def _block(graph: URIRef, triples: Iterable[Statement]) -> str:
+    body = " ".join(t if isinstance(t, str) else f"{_n3(t[0])} {_n3(t[1])} {_n3(t[2])} ." for t in triples)
     return f"GRAPH {_n3(graph)} {{ {body} }}" if body else ""
 
 
-def guarded_update(removes: dict[URIRef, list[Triple]], adds: dict[URIRef, list[Triple]],
+def guarded_update(removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URIRef, Sequence[Statement]],
                    marker: URIRef, commits: URIRef, absent: Sequence[str] = ()) -> str:
     """One SPARQL update: delete ``removes`` and insert ``adds`` only if every removed triple is still
     there and no pattern of ``absent`` (SPARQL group graph patterns) has a match, and record
@@ -73,7 +77,7 @@ def values_block(variables: Sequence[str], rows: Iterable[Sequence[Node]]) -> st
     return f"VALUES ({' '.join('?' + v for v in variables)}) {{ {body} }}"
 
 
-def staged_update(removes: dict[URIRef, list[Triple]], staging: dict[URIRef, URIRef], marker: URIRef,
+def staged_update(removes: Mapping[URIRef, Sequence[Triple]], staging: dict[URIRef, URIRef], marker: URIRef,
                   commits: URIRef, absent: Sequence[str] = ()) -> str:
     """:func:`guarded_update` of a transaction whose additions were sent ahead into ``staging``
     graphs (target graph -> its staging graph), as one request: the guards are evaluated once (a
@@ -91,7 +95,7 @@ def staged_update(removes: dict[URIRef, list[Triple]], staging: dict[URIRef, URI
     return " ;\n".join(ops)
 
 
-def commit(backend: Backend, removes: dict[URIRef, list[Triple]], adds: dict[URIRef, list[Triple]],
+def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URIRef, Sequence[Statement]],
            commits: URIRef, absent: Sequence[str] = (), *, chunk: int | None = None) -> None:
     """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`: when a
     triple it removes is gone, or a pattern of ``absent`` has a match (another writer made first
@@ -152,7 +156,8 @@ def _confirmed(backend: Backend, ask: str, *, wait: float) -> bool:
         pause = min(2.0, pause * 2)
 
 
-def _stage(backend: Backend, adds: dict[URIRef, list[Triple]], staging: dict[URIRef, URIRef], chunk: int) -> None:
+def _stage(backend: Backend, adds: Mapping[URIRef, Sequence[Statement]], staging: dict[URIRef, URIRef],
+           chunk: int) -> None:
     """Send ``adds`` into their staging graphs, ``chunk`` triples a request; when the backend stops
     answering, drop what was staged (if it answers again) and say what is left."""
     try:

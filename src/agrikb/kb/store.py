@@ -10,7 +10,7 @@ and a persistent store receives each transaction whole or not at all.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager, contextmanager, suppress
 from typing import Any, Protocol, runtime_checkable
 from urllib.parse import quote
@@ -27,7 +27,7 @@ from .backends import Backend, commit, values_block
 from .namespace import AGK, GRAPH
 from .relations import RelationKind, kind_class
 from .rendering import bound, inline
-from .terms import Pattern, Triple, from_oxigraph, quad, to_oxigraph, triple
+from .terms import OxTriple, Pattern, Triple, from_oxigraph, quad, to_oxigraph, triple
 
 WORLD_GRAPHS = (GRAPH.asserted, GRAPH.inferred, GRAPH.provenance)
 # What a persistent or shared store keeps; the rest is derived again by each process.
@@ -450,14 +450,37 @@ class MirrorStore(OxigraphMemoryStore):
             remote = self._remote[GRAPH.asserted]
             commit(self.backend, removes, adds, self._commits,
                    creation_guards(remote, adds.get(remote, []), removes.get(remote, [])), chunk=self.chunk)
-            for hook in self.commit_hooks:
-                hook(self._seen + 1)
-            self._seen += 1
-            found = doubles(remote, adds.get(remote, [])) if self.shared else []
-            # Committed, but when the check cannot be made, not known to be doubled: `agrikb repair` finds it.
-            with suppress(StoreUnavailableError):
-                self._unsettled = bool(found) and self.backend.ask(
-                    f"ASK {{ {' UNION '.join('{ ' + d + ' }' for d in found)} }}")
+            self._committed(adds.get(remote, []))
+
+    def _committed(self, created: list[Triple]) -> None:
+        """Count a commit just applied whose asserted additions are ``created`` (the statements of
+        relations among them are enough), and check whether it met a concurrent writer's."""
+        for hook in self.commit_hooks:
+            hook(self._seen + 1)
+        self._seen += 1
+        found = doubles(self._remote[GRAPH.asserted], created) if self.shared else []
+        # Committed, but when the check cannot be made, not known to be doubled: `agrikb repair` finds it.
+        with suppress(StoreUnavailableError):
+            self._unsettled = bool(found) and self.backend.ask(
+                f"ASK {{ {' UNION '.join('{ ' + d + ' }' for d in found)} }}")
+
+    def commit_import(self, added: Mapping[URIRef, Sequence[OxTriple]]) -> None:
+        """Commit to the backend, as one transaction, what a bulk import wrote straight into the
+        local copy: pyoxigraph triples by world graph (those of the graphs the backend keeps are
+        sent). They go ahead in chunks of :attr:`chunk` into staging graphs that no view reads, and
+        one last guarded update moves them into place (:func:`agrikb.kb.backends.commit`): the
+        backend holds all of them or none. Raises what a transaction's commit raises; the caller
+        removes the import from the local copy then."""
+        if self._journal is not None:
+            raise AgrikbError("a bulk import is committed outside a transaction")
+        self._unsettled = False
+        lines = {self._remote[g]: [_ntriples(t) for t in ts] for g, ts in added.items() if g in self._remote and ts}
+        if not lines:
+            return
+        remote = self._remote[GRAPH.asserted]
+        created = [_rdflib_triple(t) for t in added.get(GRAPH.asserted, ()) if t[1] in _RELATIONAL]
+        commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []), chunk=self.chunk)
+        self._committed(created)
 
     def unsettled(self) -> bool:
         """Whether the last commit met a concurrent writer's: a relation it gave a current value has
@@ -489,6 +512,20 @@ class MirrorStore(OxigraphMemoryStore):
 
 
 _RELATION_CLASSES = frozenset(kind_class(k) for k in RelationKind)
+#: The predicates :func:`creation_guards` and :func:`doubles` read of what a transaction adds.
+_RELATIONAL = frozenset(to_oxigraph(p) for p in (RDF.type, AGK.currentValue, AGK.source, AGK.target))
+
+
+def _ntriples(t: OxTriple) -> str:
+    """A statement of pyoxigraph terms as a line of N-Triples, for a backend (no blank nodes)."""
+    if isinstance(t[0], ox.BlankNode) or isinstance(t[2], ox.BlankNode):
+        raise AgrikbError("blank nodes cannot be shared through a backend; world files are skolemized on load")
+    return f"{t[0]} {t[1]} {t[2]} ."
+
+
+def _rdflib_triple(t: OxTriple) -> Triple:
+    """A statement of pyoxigraph terms in rdflib's terms."""
+    return from_oxigraph(t[0]), from_oxigraph(t[1]), from_oxigraph(t[2])
 
 
 def creation_guards(graph: URIRef, added: list[Triple], removed: list[Triple]) -> list[str]:

@@ -4,20 +4,25 @@ for the same bad file, and nothing written when it refuses one."""
 from __future__ import annotations
 
 import re
+import signal
+import subprocess
+import sys
 from collections import Counter
 from pathlib import Path
 
 import pytest
 from rdflib import URIRef
 
-from agrikb.errors import AgrikbError
+from agrikb.errors import AgrikbError, ConflictError
 from agrikb.kb import integrity
 from agrikb.kb.loading import bulk, loader
 from agrikb.kb.reasoning import RuleReasoner
+from agrikb.kb.store import MirrorStore
 from agrikb.kb.world import ASSERTED, INFERRED, PROVENANCE, WorldModel
 from agrikb.sim.generate import generate
 from agrikb.sim.scenario import SimClock
 
+from ...conftest import OxigraphServer
 from ...data import EXTENSIONS, WORLDS
 
 GENID = re.compile(r"/\.well-known/genid/[^/]*")
@@ -87,13 +92,92 @@ def test_a_large_file_goes_in_bulk_by_default(tmp_path: Path, monkeypatch: pytes
     assert "tomato-p3-0-0" in w.parts("greenhouse")
 
 
-def test_bulk_applies_only_to_the_default_store_outside_a_transaction() -> None:
+def test_bulk_applies_only_to_oxigraph_stores_outside_a_transaction() -> None:
     assert bulk.applies(WorldModel(), "turtle")
     assert not bulk.applies(WorldModel(), "trig")
     assert not bulk.applies(WorldModel.open("memory:rdflib"), "turtle")
     w = WorldModel()
     with w.transaction():
         assert not bulk.applies(w, "turtle")
+
+
+def _on_server(url: str, dataset: str, files: list[Path]) -> WorldModel:
+    """A world model on a cleared dataset of the server, with ``files`` loaded the ordinary way."""
+    world = WorldModel.open(f"sparql:{url}", dataset=dataset, clock=SimClock(), reasoner=RuleReasoner(20_000))
+    world.clear()
+    for f in files:
+        world.load(f, bulk=False)
+    return world
+
+
+def test_a_file_goes_to_a_sparql_server_in_bulk_as_one_commit_and_gives_the_ordinary_world(
+        oxigraph_server: OxigraphServer, plants: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    files = [*THESIS, plants.with_name("gh.ttl")]
+    world = _on_server(oxigraph_server.url, "bulk", files)
+    store = world.store
+    assert isinstance(store, MirrorStore) and bulk.applies(world, "turtle")
+    store.chunk = 500  # sent ahead in many parts
+    commits = store.commits()
+    loaded, real = [], bulk.load
+    monkeypatch.setattr(bulk, "load", lambda *args: loaded.append(real(*args)) or loaded[-1])
+    world.load(plants, bulk=True)
+    assert loaded == [True], "the bulk loader took the file"
+    assert store.commits() == commits + 1
+    expected = contents(world_after([*files, plants], False))
+    assert contents(world) == expected
+    world.close()
+    again = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="bulk", clock=SimClock())
+    assert contents(again) == expected, "the server holds what the view holds"
+    again.close()
+
+
+KILLED_WHILE_SENT = """
+import os, signal, sys
+from pathlib import Path
+from agrikb.kb import backends
+from agrikb.kb.reasoning import RuleReasoner
+from agrikb.kb.store import MirrorStore
+from agrikb.kb.world import WorldModel
+from agrikb.sim.scenario import SimClock
+world = WorldModel.open("sparql:" + sys.argv[1], dataset="killed", clock=SimClock(), reasoner=RuleReasoner(20_000))
+world.store.chunk = 500
+sent = backends.SparqlEndpoint.update
+parts = []
+def update(self, text, *, repeatable=False):
+    if repeatable:
+        parts.append(text)
+        if len(parts) == 3:  # two parts sent ahead, the import not yet committed
+            os.kill(os.getpid(), signal.SIGKILL)
+    sent(self, text, repeatable=repeatable)
+backends.SparqlEndpoint.update = update
+world.load(Path(sys.argv[2]), bulk=True)
+"""
+
+
+def test_a_bulk_import_killed_while_it_is_sent_leaves_the_servers_world_as_it_was(
+        oxigraph_server: OxigraphServer, plants: Path) -> None:
+    files = [*THESIS, plants.with_name("gh.ttl")]
+    _on_server(oxigraph_server.url, "killed", files).close()
+    child = subprocess.run([sys.executable, "-c", KILLED_WHILE_SENT, oxigraph_server.url, str(plants)],
+                           capture_output=True, text=True, timeout=300)
+    assert child.returncode == -signal.SIGKILL, child.stderr
+    again = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="killed", clock=SimClock())
+    assert contents(again) == contents(world_after(files, False))
+    again.close()
+
+
+def test_a_bulk_import_the_server_refuses_leaves_both_worlds_as_they_were(oxigraph_server: OxigraphServer,
+                                                                        plants: Path) -> None:
+    files = [*THESIS, plants.with_name("gh.ttl")]
+    world = _on_server(oxigraph_server.url, "conflict", files)
+    before = contents(world)
+    other = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="conflict", clock=SimClock())
+    other.load(plants, bulk=False)  # another writer made the same relations first
+    other.close()
+    with pytest.raises(ConflictError):
+        world.load(plants, bulk=True)
+    assert contents(world) == before, "the view is as it was"
+    world.close()
 
 
 def test_the_integrity_shapes_compile() -> None:

@@ -10,9 +10,10 @@ SPARQL selects in Oxigraph), and everything is written by one
 default reasoner, computes the whole world's closure (:meth:`RuleReasoner.close_over`).
 
 It applies (:func:`applies`) to Turtle and N-Triples files on the default store (Oxigraph in
-memory) and into a disk store (:meth:`agrikb.kb.disk.DiskStore.bulk_import`: an import into an
+memory), into a disk store (:meth:`agrikb.kb.disk.DiskStore.bulk_import`: an import into an
 empty store is marked incomplete until it is whole, one into a store that holds a world is rolled
-back from an undo log if it does not finish), outside a transaction, when the integrity shapes
+back from an undo log if it does not finish) and to a SPARQL server (written into the local view,
+then committed as one transaction sent ahead in chunks), outside a transaction, when the integrity shapes
 compile. It hands a file back to the ordinary loader (``load`` returns False, before writing
 anything) when the file does not parse or holds RDF-star (rdflib then names the line), restates
 objects, relations or connections the world has already, carries topological relation records or
@@ -39,7 +40,7 @@ from ..naming import free_value_iri, relation_iri
 from ..provenance import Nominal, OriginKind, value_triples
 from ..reasoning import SCHEMA_PREDICATES, SCHEMA_TYPES, VALUE_PREDICATES, RuleReasoner
 from ..relations import CURRENT_TERMS, RelationKind, current_triples
-from ..store import OxigraphMemoryStore
+from ..store import MirrorStore, OxigraphMemoryStore
 from ..terms import OxTriple, as_literal, from_oxigraph, to_oxigraph
 from . import rules
 from .files import too_long
@@ -79,10 +80,12 @@ _KEPT_FORMS = {str(XSD.string), str(XSD.decimal), str(RDF.langString)}
 
 
 def applies(world: LoadTarget, fmt: str) -> bool:
-    """Whether a file of format ``fmt`` may be loaded in bulk into ``world``: on the default store
-    or into a disk store (:meth:`agrikb.kb.disk.DiskStore.bulk_import`) that is open for writing."""
+    """Whether a file of format ``fmt`` may be loaded in bulk into ``world``: on the default store,
+    into a disk store (:meth:`agrikb.kb.disk.DiskStore.bulk_import`) that is open for writing, or to
+    a SPARQL server (into the local view, then :meth:`agrikb.kb.store.MirrorStore.commit_import`)."""
     store = world.store
-    into = type(store) is OxigraphMemoryStore or isinstance(store, DiskStore) and not store.read_only
+    into = (type(store) is OxigraphMemoryStore or isinstance(store, DiskStore) and not store.read_only
+            or isinstance(store, MirrorStore))
     return (into and not store.in_transaction and not world.in_transaction
             and fmt in FORMATS and integrity.compiled() is not None)
 
@@ -408,6 +411,8 @@ class _Load:
                 q for g in (ONTOLOGY, ASSERTED) for q in self.world_triples(None, p, None, g)))
             if failures:
                 raise IntegrityError(f"the write would break the world model: {'; '.join(failures)}")
+            if isinstance(world.store, MirrorStore):
+                world.store.commit_import({GRAPH.asserted: fresh, GRAPH.provenance: provenance})
         except BaseException:
             for graph, triples in ((ASSERTED, fresh), (PROVENANCE, provenance)):
                 for s, p, o in triples:

@@ -42,9 +42,10 @@ reach as null), and measures, as medians:
   (``world.disconnect``, as the harvest's cut), then ``world.ensure_inferred()`` (delete and
   rederive; the reference recomputes owlrl's closure, timed once); measured after the queries.
 * ``queries``: each packaged SPARQL query (``bench/queries.py``) with the bindings the code gives it.
-* ``reopen_s``, ``import_disk_s``, ``import_sparql_s``, ``disk_peak_mib`` (with their ratios to the
-  memory figure of the same run, ``import_disk_vs_ready`` and ``import_sparql_vs_ready``): the stores,
-  measured by ``bench/disk.py`` on a generated greenhouse of the same size, each in a fresh process:
+* ``reopen_s``, ``import_disk_s``, ``import_sparql_s``, ``disk_peak_mib`` (and ``import_disk_vs_ready``,
+  ``import_sparql_vs_ready``: each import over bench/disk.py's own load of the same file into memory,
+  not over this row's ``ready_s``): the stores, measured by ``bench/disk.py`` on a generated
+  greenhouse of the same size, each in a fresh process within the size's budget:
   a disk world model reopened and its first decision step answered, the file imported into a new disk
   store and to a local ``oxigraph serve``, and the reopened disk world model's peak memory
   (``--no-stores`` leaves them null).
@@ -175,12 +176,13 @@ def child(args: list[str], budget: float, what: str) -> dict[str, Any]:
         return figures
 
 
-def stores(plants: int, repeat: int) -> dict[str, Any]:
-    """The store figures of :mod:`bench.disk` at ``plants``, or ``stores_error`` saying why not."""
+def stores(plants: int, repeat: int, budget: float) -> dict[str, Any]:
+    """The store figures of :mod:`bench.disk` at ``plants`` (each process within ``budget`` seconds),
+    or ``stores_error`` saying why not."""
     from bench import disk
 
     try:
-        measured = disk.measure(plants, repeat)
+        measured = disk.measure(plants, repeat, timeout=budget)
     except SystemExit as e:  # a measuring process failed: bench.disk says which
         say(f"{plants} plants, stores: {e}")
         return {"stores_error": str(e).splitlines()[0]}
@@ -372,7 +374,7 @@ def main(argv: list[str] | None = None) -> int:
         result = child(["--plants", str(n), *common, *extra], args.budget, f"{n} plants")
         if not args.no_stores:
             say(f"{n} plants: the stores")
-            result.update(stores(n, repeat))
+            result.update(stores(n, repeat, args.budget))
         results.append(complete(result, n))
     say("the thesis scenarios on their own worlds")
     suite = child(["--suite", *common, "--reference"], args.budget, "suite")

@@ -96,8 +96,12 @@ FLOOR = ("import sys, time, pyoxigraph as ox; store = ox.Store(); start = time.p
          "store.load(path=sys.argv[1], format=ox.RdfFormat.N_QUADS); print(time.perf_counter() - start)")
 
 
-def run(code: str, *args: str) -> Any:
-    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, check=False)
+def run(code: str, *args: str, timeout: float | None = None) -> Any:
+    try:
+        done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, check=False,
+                              timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise SystemExit(f"bench.disk: a measuring process exceeded its {timeout:g} s budget") from None
     if done.returncode != 0:
         raise SystemExit(f"bench.disk: a measuring process failed:\n{done.stderr[-2000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -138,21 +142,22 @@ def sparql_server(directory: Path) -> Iterator[str]:
             process.wait()
 
 
-def measure(plants: int, repeat: int, *, sparql: bool = True) -> dict[str, Any]:
+def measure(plants: int, repeat: int, *, sparql: bool = True, timeout: float | None = None) -> dict[str, Any]:
+    """Every figure (see the module's docstring), each measuring process within ``timeout`` seconds."""
     with tempfile.TemporaryDirectory(prefix="agrikb-bench-disk-") as tmp:
         directory = Path(tmp)
         path = str(generate(directory / "greenhouse.ttl", plants, seed=0, progress=False))
         db = str(directory / "db")
-        memory = run(MEASURE, "memory", path, db, str(repeat))
-        floor = float(run(FLOOR, db + ".nq"))
-        imported = run(MEASURE, "import", path, db, str(repeat))
-        reopened = run(MEASURE, "reopen", path, db, str(repeat))
+        memory = run(MEASURE, "memory", path, db, str(repeat), timeout=timeout)
+        floor = float(run(FLOOR, db + ".nq", timeout=timeout))
+        imported = run(MEASURE, "import", path, db, str(repeat), timeout=timeout)
+        reopened = run(MEASURE, "reopen", path, db, str(repeat), timeout=timeout)
         served: float | None = None
         error = None if sparql else "not asked for"
         if sparql:
             try:
                 with sparql_server(directory / "served") as url:
-                    served = run(MEASURE, "sparql", path, url, str(repeat))["took_s"]
+                    served = run(MEASURE, "sparql", path, url, str(repeat), timeout=timeout)["took_s"]
             except RuntimeError as e:
                 error = str(e)
     out: dict[str, Any] = {"plants": plants, "ready_s": memory["took_s"], "store_floor_s": floor,

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import pyoxigraph as ox
 import pytest
@@ -209,8 +210,34 @@ def _two_files(tmp_path: Path) -> tuple[Path, Path]:
     return first, more
 
 
+def _bulk_outcomes(monkeypatch: pytest.MonkeyPatch) -> list[object]:
+    """What each call of the bulk loader gave: True (it wrote the file), False (it handed the file
+    to the ordinary loader), or the name of the error it raised."""
+    from agrikb.kb.loading import bulk
+
+    seen: list[object] = []
+    real = bulk.load
+
+    def spy(*args: Any) -> bool:
+        try:
+            done = real(*args)
+        except Exception as e:
+            seen.append(type(e).__name__)
+            raise
+        seen.append(done)
+        return done
+
+    monkeypatch.setattr(bulk, "load", spy)
+    return seen
+
+
+def _logs(world: WorldModel) -> list[str]:
+    return [g.value for g in world.store.oxigraph.named_graphs()  # type: ignore[attr-defined]
+            if g.value.startswith("urn:agrikb:undo:")]
+
+
 def test_a_file_goes_in_bulk_into_a_disk_store_that_holds_a_world_and_gives_the_ordinary_world(
-        tmp_path: Path) -> None:
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from agrikb.kb.loading import bulk
     from agrikb.sim.scenario import SimClock
 
@@ -219,23 +246,37 @@ def test_a_file_goes_in_bulk_into_a_disk_store_that_holds_a_world_and_gives_the_
     first, more = _two_files(tmp_path)
     world = WorldModel.open(f"disk:{tmp_path / 'db'}", create=True, clock=SimClock())
     world.load(first, bulk=False)
-    assert bulk.applies(world, "turtle"), "a disk store that holds a world takes a file in bulk"
+    world.ensure_inferred()
+    world.close()
+    world = WorldModel.open(f"disk:{tmp_path / 'db'}", clock=SimClock())
+    assert world.closure_reused and bulk.applies(world, "turtle"), "a disk store that holds a world takes a bulk load"
+    commits = world.store.commits()  # type: ignore[attr-defined]
+    outcomes = _bulk_outcomes(monkeypatch)
     world.load(more, bulk=True)
+    assert outcomes == [True], "the bulk loader wrote the file"
     on_disk = contents(world)
-    logs = [g.value for g in world.store.oxigraph.named_graphs()  # type: ignore[attr-defined]
-            if g.value.startswith("urn:agrikb:undo:")]
-    assert not logs, "the undo log goes once the import is whole"
+    assert not _logs(world), "the undo log goes once the import is whole"
     world.close()
     ordinary = WorldModel(clock=SimClock())
     ordinary.load(first, bulk=False)
     ordinary.load(more, bulk=False)
     assert on_disk == contents(ordinary)
     again = WorldModel.open(f"disk:{tmp_path / 'db'}")
-    assert again.closure_reused and "tomato-p27-0-0" in again.parts("greenhouse")
+    assert again.closure_reused, "the closure computed by the import is kept"
+    assert again.store.commits() == commits + 1 and again.store.recovered == 0  # type: ignore[attr-defined]
+    assert "tomato-p27-0-0" in again.parts("greenhouse")
     again.close()
 
 
-def test_a_refused_bulk_import_leaves_a_disk_store_that_held_a_world_as_it_was(tmp_path: Path) -> None:
+REFUSED = {  # what the second file adds: refused before anything is written, or by the checks after writing
+    "a part cycle": "<https://w3id.org/agrikb/id/stem-p4>",
+    "a part of a frame": "<https://w3id.org/agrikb/ontology#WorldFrame>",
+}
+
+
+@pytest.mark.parametrize("case", sorted(REFUSED))
+def test_a_refused_bulk_import_leaves_a_disk_store_that_held_a_world_as_it_was(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, case: str) -> None:
     from agrikb.errors import IntegrityError
     from agrikb.sim.scenario import SimClock
 
@@ -244,20 +285,46 @@ def test_a_refused_bulk_import_leaves_a_disk_store_that_held_a_world_as_it_was(t
     world.load(first, bulk=False)
     world.ensure_inferred()
     before, commits = _plain(world), world.store.commits()  # type: ignore[attr-defined]
-    bad = tmp_path / "bad.ttl"  # the second file, and a part of itself: a cycle the integrity check refuses
+    bad = tmp_path / "bad.ttl"
     bad.write_text(more.read_text() + "\n<https://w3id.org/agrikb/id/plant-p4> "
-                   "<https://w3id.org/agrikb/ontology#partOf> <https://w3id.org/agrikb/id/stem-p4> .\n")
+                   f"<https://w3id.org/agrikb/ontology#partOf> {REFUSED[case]} .\n")
+    outcomes = _bulk_outcomes(monkeypatch)
     with pytest.raises(IntegrityError):
         world.load(bad, bulk=True)
+    assert outcomes == ["IntegrityError"], "the bulk loader refused it"
+    assert not _logs(world)
     world.ensure_inferred()
     assert _plain(world) == before and world.store.commits() == commits  # type: ignore[attr-defined]
     world.close()
     again = WorldModel.open(f"disk:{tmp_path / 'db'}")
+    assert again.store.recovered == 0 and again.closure_reused  # type: ignore[attr-defined]
     assert _plain(again) == before
     again.close()
 
 
-def test_sigkill_inside_a_bulk_import_into_a_store_that_held_a_world_rolls_it_back(tmp_path: Path) -> None:
+KILLED_PARTWAY = textwrap.dedent("""
+    import os, signal, sys, time
+    from agrikb.cli import main
+    from agrikb.kb import bulkwrite
+    bulkwrite.CHUNK = 500
+    real = bulkwrite.QuadWriter._flush
+    seen = {"log": 0, "data": 0}
+    def flush(self):
+        if self._lines:
+            kind = "log" if "urn:agrikb:undo:" in self._lines[0] else "data"
+            seen[kind] += 1
+            if kind == sys.argv[3] and seen[kind] == 3:  # two chunks of this pass handed over before
+                time.sleep(0.5)
+                os.kill(os.getpid(), signal.SIGKILL)
+        real(self)
+    bulkwrite.QuadWriter._flush = flush
+    main(["load", "--store", "disk:" + sys.argv[1], sys.argv[2]])
+""")
+
+
+@pytest.mark.parametrize("when", ["log", "data", "whole"])
+def test_sigkill_inside_a_bulk_import_into_a_store_that_held_a_world_rolls_it_back(tmp_path: Path,
+                                                                                   when: str) -> None:
     first, more = _two_files(tmp_path)
     db = tmp_path / "db"
     world = WorldModel.open(f"disk:{db}", create=True)
@@ -265,12 +332,15 @@ def test_sigkill_inside_a_bulk_import_into_a_store_that_held_a_world_rolls_it_ba
     world.ensure_inferred()
     before = _plain(world)
     world.close()
-    child = subprocess.run([sys.executable, "-c", KILLED_IMPORT, str(db), str(more)], capture_output=True, text=True,
-                           timeout=300)
+    # killed writing the undo log, writing the data, or with every statement written (not committed)
+    args = [KILLED_IMPORT, str(db), str(more)] if when == "whole" else [KILLED_PARTWAY, str(db), str(more), when]
+    child = subprocess.run([sys.executable, "-c", *args], capture_output=True, text=True, timeout=300)
     assert child.returncode == -signal.SIGKILL, child.stderr
     world = WorldModel.open(f"disk:{db}")
-    assert world.store.recovered > 0  # type: ignore[attr-defined]
+    # nothing of the world was written yet while the log was
+    assert (world.store.recovered > 0) == (when != "log")  # type: ignore[attr-defined]
     assert not world.closure_reused, "the closure the import rewrote is computed again"
+    assert not _logs(world)
     world.ensure_inferred()
     assert _plain(world) == before
     world.close()

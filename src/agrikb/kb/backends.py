@@ -20,11 +20,12 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
+import pyoxigraph as ox
 from rdflib import BNode, Literal, URIRef
 from rdflib.term import Identifier, Node
 
 from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableError, StoreWriteError
-from .terms import Triple, from_oxigraph, literal
+from .terms import OxTriple, Triple, from_oxigraph, literal
 
 COMMITTED = URIRef("urn:agrikb:committed")
 PENDING = URIRef("urn:agrikb:pending")  # within one request: its guards held
@@ -44,10 +45,20 @@ class Backend(Protocol):
     def close(self) -> None: ...
 
 
+_NO_BLANK_NODES = "blank nodes cannot be shared through a backend; world files are skolemized on load"
+
+
 def _n3(term: Node) -> str:
     if isinstance(term, BNode):
-        raise AgrikbError("blank nodes cannot be shared through a backend; world files are skolemized on load")
+        raise AgrikbError(_NO_BLANK_NODES)
     return term.n3()
+
+
+def ntriples(t: OxTriple) -> str:
+    """A statement of pyoxigraph terms as a line of N-Triples (a :data:`Statement` to send)."""
+    if isinstance(t[0], ox.BlankNode) or isinstance(t[2], ox.BlankNode):
+        raise AgrikbError(_NO_BLANK_NODES)
+    return f"{t[0]} {t[1]} {t[2]} ."
 
 
 #: A statement to send: rdflib terms, or a line of N-Triples already written (a bulk import's).

@@ -66,11 +66,10 @@ def _undo_graph(state: str, graph: Any) -> ox.NamedNode:
 
 
 class BulkImport:
-    """What :meth:`DiskStore.bulk_import` hands the bulk loader: the database to write into, and
-    where to log what it adds there when the store held a world before."""
+    """What :meth:`DiskStore.bulk_import` hands the bulk loader: where to log what it adds to the
+    store (``logged``: the store held a world before)."""
 
-    def __init__(self, engine: ox.Store, *, logged: bool) -> None:
-        self.engine = engine
+    def __init__(self, *, logged: bool) -> None:
         self.logged = logged
 
     def log(self, graph: ox.NamedNode) -> ox.NamedNode | None:
@@ -324,30 +323,53 @@ class DiskStore(OxigraphMemoryStore):
         self._usable()
         empty = self.empty()
         mark = _IMPORT if empty else _OPEN
+        if not empty and self._stale_log:  # a log an I/O error left behind: not this import's
+            self._clear_log()
+            if self._stale_log:
+                raise StoreWriteError(f"{self.path}: cannot clear the disk store's undo log; nothing was imported")
         with self._writing():
-            if not empty and self._stale_log:
-                self._clear_log()
             self.forget_closure()
             self._ox.add(mark)
-        bulk = BulkImport(self._ox, logged=not empty)
         try:
-            yield bulk
+            yield BulkImport(logged=not empty)
+            with self._writing():
+                count = self._count_commit() if empty else self._count_logged_commit()
+                self._ox.remove(mark)  # the commit point
         except BaseException:
-            with suppress(OSError):  # left there, the next open refuses or rolls back the store
-                if not empty:
-                    self._roll_back()
-                elif self.empty():
-                    self._ox.remove(_IMPORT)
+            self._undo_import(empty)
             raise
-        with self._writing():
-            count = self._count_commit()
-            self._ox.remove(mark)  # the commit point
         if not empty:
             self._clear_log()
-        with self._writing():
+        with suppress(OSError):  # committed already: the compaction only makes reads faster
             self._ox.optimize()  # the bulk loader's files compacted: reads as fast as after ordinary writes
         for hook in self.commit_hooks:
             hook(count)
+
+    def _count_logged_commit(self) -> int:
+        """:meth:`_count_commit` for an import into a store that held a world: the count's old and new
+        statements go to the undo log first, so that a roll-back puts the old count back."""
+        old = list(self._ox.quads_for_pattern(_COMMITS[0], _COMMITS[1], None, _META))
+        count = self.commits() + 1
+        new = ox.Quad(_COMMITS[0], _COMMITS[1], ox.Literal(str(count), datatype=_INTEGER), _META)
+        present, absent = _undo_graph("present", _META), _undo_graph("absent", _META)
+        self._ox.extend([ox.Quad(q.subject, q.predicate, q.object, present) for q in old]
+                        + [ox.Quad(new.subject, new.predicate, new.object, absent)])
+        for q in old:
+            self._ox.remove(q)
+        self._ox.add(new)
+        return count
+
+    def _undo_import(self, empty: bool) -> None:
+        """After an import raised: roll a store that held a world back from the log, or take the mark
+        off an empty store the caller emptied again. If the disk cannot take even that, the mark
+        stays, the store takes no more writes, and the next open rolls it back or refuses it."""
+        try:
+            if not empty:
+                self._roll_back()
+            elif self.empty():
+                self._ox.remove(_IMPORT)
+        except OSError:  # StoreWriteError too
+            self._broken = True
 
     def _drop_import(self) -> None:
         """Empty the store of an import that never finished (it was empty before the import)."""

@@ -22,8 +22,8 @@ from rdflib.plugins.sparql.sparql import Query
 from rdflib.query import Result
 from rdflib.term import Identifier, Node
 
-from ..errors import AgrikbError, InputError, StoreUnavailableError
-from .backends import Backend, commit, values_block
+from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableError
+from .backends import Backend, commit, ntriples, values_block
 from .namespace import AGK, GRAPH
 from .relations import RelationKind, kind_class
 from .rendering import bound, inline
@@ -460,7 +460,7 @@ class MirrorStore(OxigraphMemoryStore):
         self._seen += 1
         found = doubles(self._remote[GRAPH.asserted], created) if self.shared else []
         # Committed, but when the check cannot be made, not known to be doubled: `agrikb repair` finds it.
-        with suppress(StoreUnavailableError):
+        with suppress(AgrikbError):
             self._unsettled = bool(found) and self.backend.ask(
                 f"ASK {{ {' UNION '.join('{ ' + d + ' }' for d in found)} }}")
 
@@ -474,13 +474,20 @@ class MirrorStore(OxigraphMemoryStore):
         if self._journal is not None:
             raise AgrikbError("a bulk import is committed outside a transaction")
         self._unsettled = False
-        lines = {self._remote[g]: [_ntriples(t) for t in ts] for g, ts in added.items() if g in self._remote and ts}
+        lines = {self._remote[g]: [ntriples(t) for t in ts] for g, ts in added.items() if g in self._remote and ts}
         if not lines:
             return
         remote = self._remote[GRAPH.asserted]
-        created = [_rdflib_triple(t) for t in added.get(GRAPH.asserted, ()) if t[1] in _RELATIONAL]
-        commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []), chunk=self.chunk)
-        self._committed(created)
+        created = [triple(t) for t in added.get(GRAPH.asserted, ()) if t[1] in _RELATIONAL]
+        try:
+            commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []), chunk=self.chunk)
+            self._committed(created)
+        except ConflictError:
+            raise  # nothing was written
+        except BaseException as e:
+            if not isinstance(e, StoreUnavailableError) or e.sent:
+                self._seen = -1  # the backend may hold the import the caller takes out of the view: read it again
+            raise
 
     def unsettled(self) -> bool:
         """Whether the last commit met a concurrent writer's: a relation it gave a current value has
@@ -514,18 +521,6 @@ class MirrorStore(OxigraphMemoryStore):
 _RELATION_CLASSES = frozenset(kind_class(k) for k in RelationKind)
 #: The predicates :func:`creation_guards` and :func:`doubles` read of what a transaction adds.
 _RELATIONAL = frozenset(to_oxigraph(p) for p in (RDF.type, AGK.currentValue, AGK.source, AGK.target))
-
-
-def _ntriples(t: OxTriple) -> str:
-    """A statement of pyoxigraph terms as a line of N-Triples, for a backend (no blank nodes)."""
-    if isinstance(t[0], ox.BlankNode) or isinstance(t[2], ox.BlankNode):
-        raise AgrikbError("blank nodes cannot be shared through a backend; world files are skolemized on load")
-    return f"{t[0]} {t[1]} {t[2]} ."
-
-
-def _rdflib_triple(t: OxTriple) -> Triple:
-    """A statement of pyoxigraph terms in rdflib's terms."""
-    return from_oxigraph(t[0]), from_oxigraph(t[1]), from_oxigraph(t[2])
 
 
 def creation_guards(graph: URIRef, added: list[Triple], removed: list[Triple]) -> list[str]:

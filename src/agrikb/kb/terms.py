@@ -84,9 +84,11 @@ def quad(triple: Triple, graph: ox.NamedNode) -> ox.Quad:
     return ox.Quad(subject, predicate, to_oxigraph(o), graph)
 
 
-def triple(q: ox.Quad) -> Triple:
-    """A pyoxigraph quad's triple, in rdflib terms."""
-    return from_oxigraph(q.subject), from_oxigraph(q.predicate), from_oxigraph(q.object)
+def triple(q: ox.Quad | OxTriple) -> Triple:
+    """A pyoxigraph quad's triple, or a triple of pyoxigraph terms, in rdflib terms."""
+    if isinstance(q, ox.Quad):
+        return from_oxigraph(q.subject), from_oxigraph(q.predicate), from_oxigraph(q.object)
+    return from_oxigraph(q[0]), from_oxigraph(q[1]), from_oxigraph(q[2])
 
 
 # ----------------------------------------------------------------- rdflib's terms narrowed

@@ -330,8 +330,10 @@ class WorldModel:
 
     def mark_inferred(self) -> None:
         """Declare the inferred graph up to date with the asserted facts, nothing pending: for a writer
-        that computed the closure itself (the bulk loader does, while Oxigraph indexes the load)."""
+        that computed the closure itself (the bulk loader does, while Oxigraph indexes the load). A
+        store that keeps the closure records it at the next :meth:`ensure_inferred`."""
         self._stale, self._added, self._removed = False, [], []
+        self._closure_kept = False
 
     def note_asserted(self, added: Iterable[Triple] = (), removed: Iterable[Triple] = ()) -> None:
         """Tell the world model of statements added to or removed from its asserted graph directly on
@@ -1325,6 +1327,8 @@ class WorldModel:
         characters an RDF/XML entity may expand to; see :mod:`agrikb.kb.loading`."""
         load_into(self, source, data=data, fmt=fmt, bulk=bulk, fetch_contexts=fetch_contexts,
                   entity_limit=entity_limit)
+        if not self.in_transaction and self.store.unsettled():  # a bulk import met a concurrent writer's
+            self.settle()
 
     def load_files(self, paths: Iterable[str | Path], *, bulk: bool | None = None) -> None:
         """Add several world files as one transaction: all of them, or (on an error in any of them)

@@ -9,12 +9,14 @@ import subprocess
 import sys
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import pytest
 from rdflib import URIRef
 
 from agrikb.errors import AgrikbError, ConflictError
 from agrikb.kb import integrity
+from agrikb.kb.backends import SparqlEndpoint
 from agrikb.kb.loading import bulk, loader
 from agrikb.kb.reasoning import RuleReasoner
 from agrikb.kb.store import MirrorStore
@@ -135,6 +137,7 @@ KILLED_WHILE_SENT = """
 import os, signal, sys
 from pathlib import Path
 from agrikb.kb import backends
+from agrikb.kb.backends import SparqlEndpoint
 from agrikb.kb.reasoning import RuleReasoner
 from agrikb.kb.store import MirrorStore
 from agrikb.kb.world import WorldModel
@@ -154,30 +157,52 @@ world.load(Path(sys.argv[2]), bulk=True)
 """
 
 
-def test_a_bulk_import_killed_while_it_is_sent_leaves_the_servers_world_as_it_was(
-        oxigraph_server: OxigraphServer, plants: Path) -> None:
-    files = [*THESIS, plants.with_name("gh.ttl")]
-    _on_server(oxigraph_server.url, "killed", files).close()
-    child = subprocess.run([sys.executable, "-c", KILLED_WHILE_SENT, oxigraph_server.url, str(plants)],
-                           capture_output=True, text=True, timeout=300)
-    assert child.returncode == -signal.SIGKILL, child.stderr
-    again = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="killed", clock=SimClock())
-    assert contents(again) == contents(world_after(files, False))
-    again.close()
+def test_a_bulk_import_killed_while_it_is_sent_leaves_the_servers_world_as_it_was(tmp_path: Path,
+                                                                                 plants: Path) -> None:
+    server = OxigraphServer(tmp_path / "server").start()  # its own: what was sent ahead stays staged there
+    try:
+        files = [*THESIS, plants.with_name("gh.ttl")]
+        _on_server(server.url, "killed", files).close()
+        child = subprocess.run([sys.executable, "-c", KILLED_WHILE_SENT, server.url, str(plants)],
+                               capture_output=True, text=True, timeout=300)
+        assert child.returncode == -signal.SIGKILL, child.stderr
+        again = WorldModel.open(f"sparql:{server.url}", dataset="killed", clock=SimClock())
+        assert contents(again) == contents(world_after(files, False))
+        again.close()
+    finally:
+        server.stop()
 
 
-def test_a_bulk_import_the_server_refuses_leaves_both_worlds_as_they_were(oxigraph_server: OxigraphServer,
-                                                                        plants: Path) -> None:
+def test_a_bulk_import_the_server_refuses_leaves_both_worlds_as_they_were(
+        oxigraph_server: OxigraphServer, plants: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     files = [*THESIS, plants.with_name("gh.ttl")]
     world = _on_server(oxigraph_server.url, "conflict", files)
     before = contents(world)
     other = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="conflict", clock=SimClock())
     other.load(plants, bulk=False)  # another writer made the same relations first
+    theirs = contents(other)[str(ASSERTED)]
     other.close()
+    refused, real = [], bulk.load
+
+    def spy(*args: Any) -> bool:
+        try:
+            return real(*args)
+        except ConflictError:
+            refused.append(True)
+            raise
+
+    monkeypatch.setattr(bulk, "load", spy)
     with pytest.raises(ConflictError):
         world.load(plants, bulk=True)
+    assert refused == [True], "the bulk loader's commit met the other writer's"
     assert contents(world) == before, "the view is as it was"
     world.close()
+    again = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="conflict", clock=SimClock())
+    assert contents(again)[str(ASSERTED)] == theirs, "the server holds the other writer's world, nothing more"
+    again.close()
+    staged = SparqlEndpoint(oxigraph_server.url).select(
+        'SELECT DISTINCT ?g WHERE { GRAPH ?g { ?s ?p ?o } FILTER CONTAINS(STR(?g), "conflict:commits:staging") }')
+    assert staged == [], "what was sent ahead was dropped"
 
 
 def test_the_integrity_shapes_compile() -> None:

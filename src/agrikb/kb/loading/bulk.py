@@ -82,10 +82,11 @@ _KEPT_FORMS = {str(XSD.string), str(XSD.decimal), str(RDF.langString)}
 def applies(world: LoadTarget, fmt: str) -> bool:
     """Whether a file of format ``fmt`` may be loaded in bulk into ``world``: on the default store,
     into a disk store (:meth:`agrikb.kb.disk.DiskStore.bulk_import`) that is open for writing, or to
-    a SPARQL server (into the local view, then :meth:`agrikb.kb.store.MirrorStore.commit_import`)."""
+    a SPARQL server (into the local view, then :meth:`agrikb.kb.store.MirrorStore.commit_import`); not
+    into the view of a disk store this process may only read."""
     store = world.store
     into = (type(store) is OxigraphMemoryStore or isinstance(store, DiskStore) and not store.read_only
-            or isinstance(store, MirrorStore))
+            or isinstance(store, MirrorStore) and store.shared)
     return (into and not store.in_transaction and not world.in_transaction
             and fmt in FORMATS and integrity.compiled() is not None)
 
@@ -97,10 +98,9 @@ class _Fallback(Exception):  # noqa: N818 - not an error: the file goes to the o
 def load(world: LoadTarget, label: str, text: str, fmt: str) -> bool:
     """Check ``text`` and add it to ``world`` in bulk; False (nothing written) if the ordinary loader
     must read it instead. Raises what the ordinary loader raises, with the same messages."""
-    store = world.store
     try:
-        with paused_gc(), store.bulk_import() if isinstance(store, DiskStore) else nullcontext() as into:
-            _Load(world, label, text, fmt, into).run()
+        with paused_gc():
+            _Load(world, label, text, fmt).run()
     except _Fallback:
         return False
     return True
@@ -109,12 +109,12 @@ def load(world: LoadTarget, label: str, text: str, fmt: str) -> bool:
 class _Load:
     """One bulk load: the file's triples, indexed, checked, then written."""
 
-    def __init__(self, world: LoadTarget, label: str, text: str, fmt: str, into: BulkImport | None = None) -> None:
+    def __init__(self, world: LoadTarget, label: str, text: str, fmt: str) -> None:
         store = world.store
         if not isinstance(store, OxigraphMemoryStore):
             raise _Fallback  # no Oxigraph indexes to write into: the ordinary loader writes through the store
         self.world, self.label, self.engine = world, label, store.oxigraph
-        self.into = into
+        self.into: BulkImport | None = None
         try:
             parsed = ox.parse(text.encode("utf-8"), format=FORMATS[fmt])
             # One Python object per distinct term (pyoxigraph makes a new one at each access): a
@@ -373,6 +373,13 @@ class _Load:
             raise IntegrityError(f"the write would break the world model: {'; '.join(failures)}")
 
     def write(self, asserted: list[OxTriple], provenance: list[OxTriple]) -> None:
+        """Write the load (checked so far), on a disk store as one of its bulk imports."""
+        store = self.world.store
+        with store.bulk_import() if isinstance(store, DiskStore) else nullcontext() as into:
+            self.into = into
+            self.write_checked(asserted, provenance)
+
+    def write_checked(self, asserted: list[OxTriple], provenance: list[OxTriple]) -> None:
         """Write the load while checking the integrity shapes' property shapes and, with the default
         reasoner, computing the new closure of the whole world: Oxigraph indexes on one core what
         Python does on the other. Then the shapes' SPARQL selects. A refusal removes what was written."""
@@ -414,10 +421,11 @@ class _Load:
             if isinstance(world.store, MirrorStore):
                 world.store.commit_import({GRAPH.asserted: fresh, GRAPH.provenance: provenance})
         except BaseException:
-            for graph, triples in ((ASSERTED, fresh), (PROVENANCE, provenance)):
-                for s, p, o in triples:
-                    engine.remove(ox.Quad(s, p, o, graph))
             world.invalidate_inference()  # computed again, without the refused statements
+            if self.into is None or not self.into.logged:  # a logged import is rolled back by its store
+                for graph, triples in ((ASSERTED, fresh), (PROVENANCE, provenance)):
+                    for s, p, o in triples:
+                        engine.remove(ox.Quad(s, p, o, graph))
             raise
         world.mark_inferred()  # the closure was computed above; a closure function computes it next
         if closing is None:

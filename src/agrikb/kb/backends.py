@@ -36,6 +36,7 @@ class Backend(Protocol):
 
     shared: bool
     timeout: float  # seconds a request may take (0: no limit)
+    location: str  # where it is, for messages: a directory, a server's query URL
 
     def triples(self, graph: URIRef) -> Iterator[Triple]: ...
     def count(self, graphs: Sequence[URIRef]) -> int: ...
@@ -118,31 +119,68 @@ def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: M
     The commit marker stays in the ``commits`` graph: their number only grows, so it tells other
     writers' views that something changed."""
     marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
-    ask = f"ASK {{ GRAPH {_n3(commits)} {{ {_n3(marker)} ?p ?o }} }}"
     if chunk is not None and backend.shared and sum(len(ts) for ts in adds.values()) > chunk:
         staging = {g: URIRef(f"{commits}:staging:{uuid.uuid4()}") for g, ts in adds.items() if ts}
         _stage(backend, adds, staging, chunk)
         text = staged_update(removes, staging, marker, commits, absent)
     else:
         text = guarded_update(removes, adds, marker, commits, absent)
+    size = sum(len(ts) for ts in adds.values()) + sum(len(ts) for ts in removes.values())
+    if not _send_committing(backend, text, marker, commits, size):
+        raise ConflictError("another writer changed the same facts first; the transaction was not applied")
+
+
+def _send_committing(backend: Backend, text: str, marker: URIRef, commits: URIRef, size: int) -> bool:
+    """Send an update that records ``marker`` in ``commits`` when it applies; whether it did. An
+    update that may have reached the server unanswered is looked for by its marker for a while
+    (longer for a large one, of ``size`` statements)."""
+    ask = f"ASK {{ GRAPH {_n3(commits)} {{ {_n3(marker)} ?p ?o }} }}"
     try:
         backend.update(text)
     except StoreUnavailableError as e:
         if not e.sent:
             raise  # it never reached the server: nothing was written
         # It may have been applied, or be being applied still (a large one): the marker says when.
-        size = sum(len(ts) for ts in adds.values()) + sum(len(ts) for ts in removes.values())
         if _confirmed(backend, ask, wait=max(CONFIRM_TIMEOUTS * backend.timeout, size / CONFIRM_RATE)):
-            return
+            return True
         raise StoreUnavailableError(f"{e}; its commit marker is not there yet, so it is not known whether it was "
                                     "applied: reopen the world model to see what was committed", sent=True) from None
     try:
-        applied = backend.ask(ask)
+        return backend.ask(ask)
     except StoreUnavailableError as e:
         raise StoreUnavailableError(f"the update was sent but could not be confirmed ({e}); reopen the world "
                                     "model to see what was committed", sent=True) from None
-    if not applied:
-        raise ConflictError("another writer changed the same facts first; the transaction was not applied")
+
+
+#: The mark of an import written in place (:func:`import_in_place`), in its dataset's marks graph.
+IMPORT_MARK = URIRef("urn:agrikb:import")
+
+
+def import_in_place(backend: Backend, adds: Mapping[URIRef, Sequence[Statement]], commits: URIRef,
+                    marks: URIRef, *, chunk: int) -> None:
+    """Write ``adds`` into graphs that hold nothing yet (the first import into a dataset) straight
+    into place: an *incomplete* mark in the ``marks`` graph first, then ``chunk`` statements a
+    request (each atomic, and repeatable after a timeout), then one update that removes the mark and
+    records a commit marker in ``commits``. While the mark is there the dataset holds no whole
+    world: views refuse to open it, and keep what they hold rather than read it. If the backend stops
+    answering, what was sent is dropped with the mark when it answers again; otherwise the mark stays
+    until the import is dropped."""
+    backend.update(f"INSERT DATA {{ GRAPH {_n3(marks)} {{ {_n3(IMPORT_MARK)} {_n3(PENDING)} true . }} }}",
+                   repeatable=True)
+    try:
+        for g, ts in adds.items():
+            for start in range(0, len(ts), chunk):
+                backend.update(f"INSERT DATA {{ {_block(g, ts[start:start + chunk])} }}", repeatable=True)
+    except StoreUnavailableError as e:
+        try:
+            backend.update(" ; ".join(f"DROP SILENT GRAPH {_n3(g)}" for g in [*adds, marks]), repeatable=True)
+            left = "nothing was written"
+        except StoreUnavailableError:
+            left = "what was sent stays, marked incomplete: views refuse the dataset until the import is dropped"
+        raise StoreUnavailableError(f"{e}; {left}") from None
+    marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
+    done = f"GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }}"
+    _send_committing(backend, f"DROP SILENT GRAPH {_n3(marks)} ; INSERT DATA {{ {done} }}", marker, commits, 1)
 
 
 #: How long to look for the commit marker of an update sent but not answered: this many of the
@@ -198,9 +236,8 @@ class OxigraphFile:
     timeout = 0.0
 
     def __init__(self, path: str | Path, *, create: bool = False, read_only: bool = False) -> None:
-        import pyoxigraph as ox
-
         self.path = Path(path)
+        self.location = str(self.path)
         if not self.path.exists() and not create:
             raise InputError(f"{path}: no such disk store; `agrikb load --store disk:{path} FILE` creates one")
         if self.path.exists() and not self.path.is_dir():
@@ -299,6 +336,7 @@ class SparqlEndpoint:
         else:
             self.query_url, root = base + "/query", base
         self.update_url = update_url or root + "/update"
+        self.location = self.query_url
         self.timeout, self.retries, self.backoff = timeout, retries, backoff
 
     def _request(self, url: str, data: bytes, content_type: str, accept: str | None = None, *,

@@ -59,8 +59,8 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
     ``memory:rdflib`` (rdflib's store and SPARQL engine, the reference), ``disk:PATH`` or ``sparql:URL``.
     A disk store (or a dataset of one) that does not exist is created only with ``create``. A SPARQL
     server's requests time out after ``timeout`` seconds, or the URL's own ``?timeout=SECONDS``
-    (default 5). A disk store left by an import that never finished is refused, or with
-    ``drop_incomplete`` emptied of it."""
+    (default 5). A disk store or a dataset left by an import that never finished is refused, or
+    with ``drop_incomplete`` emptied of it."""
     parsed = StoreSpec.parse(spec)
     if parsed.kind == StoreKind.MEMORY:
         return MemoryStore() if parsed.where == "rdflib" else OxigraphMemoryStore()
@@ -76,7 +76,7 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
             return MirrorStore(backend)
         return DiskStore(path, create=create, drop_incomplete=drop_incomplete)
     url, given = _timeout_of(parsed.where)
-    return MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset)
+    return MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset, drop_incomplete=drop_incomplete)
 
 
 def _timeout_of(url: str) -> tuple[str, float | None]:

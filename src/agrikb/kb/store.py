@@ -23,7 +23,7 @@ from rdflib.query import Result
 from rdflib.term import Identifier, Node
 
 from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableError
-from .backends import Backend, commit, ntriples, values_block
+from .backends import Backend, commit, import_in_place, ntriples, values_block
 from .namespace import AGK, GRAPH
 from .relations import RelationKind, kind_class
 from .rendering import bound, inline
@@ -381,7 +381,7 @@ class MirrorStore(OxigraphMemoryStore):
     one server can hold several world models.
     """
 
-    def __init__(self, backend: Backend, dataset: str | None = None) -> None:
+    def __init__(self, backend: Backend, dataset: str | None = None, *, drop_incomplete: bool = False) -> None:
         super().__init__()
         self.backend = backend
         self.shared = backend.shared
@@ -389,6 +389,7 @@ class MirrorStore(OxigraphMemoryStore):
         self._remote = {g: URIRef(prefix + str(g)[len(str(GRAPH)):]) for g in SHARED_GRAPHS}
         self._commits = URIRef(prefix + "commits")
         self._owner_graph = URIRef(prefix + "owner")
+        self._marks = URIRef(prefix + "marks")  # an import written in place that is not whole yet
         self._seen = -1  # how many commits the local view reflects
         self._unsettled = False
         #: The most triples one request to a shared backend carries; a larger transaction is sent
@@ -397,7 +398,18 @@ class MirrorStore(OxigraphMemoryStore):
         #: Called with a commit's number once the backend applied it, before the transaction returns
         #: (for tracing, and for tests that stop a process inside a commit).
         self.commit_hooks: list[Callable[[int], None]] = []
+        if self.shared and self.import_unfinished():
+            if not drop_incomplete:
+                where = backend.location + (f", dataset {dataset}" if dataset else "")
+                raise InputError(f"{where}: an import to this dataset did not finish, so it holds no whole world; "
+                                 "`agrikb load --store sparql:URL --drop-incomplete FILE` (with its --dataset) "
+                                 "drops it and imports again")
+            self.backend.update(" ; ".join(f"DROP SILENT GRAPH <{g}>" for g in [*self._remote.values(), self._marks]))
         self.refresh(force=True)
+
+    def import_unfinished(self) -> bool:
+        """Whether an import written in place into this dataset (its first) is not whole yet."""
+        return self.backend.ask(f"ASK {{ GRAPH <{self._marks}> {{ ?s ?p ?o }} }}")
 
     def refresh(self, force: bool = False) -> bool:
         if self._journal is not None:  # the reload would go out as this transaction's own writes
@@ -408,6 +420,8 @@ class MirrorStore(OxigraphMemoryStore):
         commits = self.backend.count([self._commits])
         if not force and commits == self._seen:
             return False
+        if not force and self.import_unfinished():
+            return False  # another writer's first import is on its way: the view keeps what it holds
         for local, name in self._remote.items():
             self.replace(local, self.backend.triples(name))
         self._seen = commits
@@ -467,10 +481,12 @@ class MirrorStore(OxigraphMemoryStore):
     def commit_import(self, added: Mapping[URIRef, Sequence[OxTriple]]) -> None:
         """Commit to the backend, as one transaction, what a bulk import wrote straight into the
         local copy: pyoxigraph triples by world graph (those of the graphs the backend keeps are
-        sent). They go ahead in chunks of :attr:`chunk` into staging graphs that no view reads, and
-        one last guarded update moves them into place (:func:`agrikb.kb.backends.commit`): the
-        backend holds all of them or none. Raises what a transaction's commit raises; the caller
-        removes the import from the local copy then."""
+        sent), in chunks of :attr:`chunk` statements a request. Into a dataset that holds nothing
+        they go straight into place under an *incomplete* mark that makes views refuse the dataset
+        until the last update commits (:func:`agrikb.kb.backends.import_in_place`); into one that
+        holds a world, ahead into staging graphs that no view reads, moved into place by one guarded
+        update (:func:`agrikb.kb.backends.commit`). Raises what a transaction's commit raises; the
+        caller removes the import from the local copy then."""
         if self._journal is not None:
             raise AgrikbError("a bulk import is committed outside a transaction")
         self._unsettled = False
@@ -479,8 +495,13 @@ class MirrorStore(OxigraphMemoryStore):
             return
         remote = self._remote[GRAPH.asserted]
         created = [triple(t) for t in added.get(GRAPH.asserted, ()) if t[1] in _RELATIONAL]
+        first = self.shared and not self.backend.ask(  # nothing to guard against: written in place
+            "ASK { " + " UNION ".join(f"{{ GRAPH <{g}> {{ ?s ?p ?o }} }}" for g in self._remote.values()) + " }")
         try:
-            commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []), chunk=self.chunk)
+            if first:
+                import_in_place(self.backend, lines, self._commits, self._marks, chunk=self.chunk)
+            else:
+                commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []), chunk=self.chunk)
             self._committed(created)
         except ConflictError:
             raise  # nothing was written

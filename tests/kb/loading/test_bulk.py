@@ -142,7 +142,7 @@ from agrikb.kb.reasoning import RuleReasoner
 from agrikb.kb.store import MirrorStore
 from agrikb.kb.world import WorldModel
 from agrikb.sim.scenario import SimClock
-world = WorldModel.open("sparql:" + sys.argv[1], dataset="killed", clock=SimClock(), reasoner=RuleReasoner(20_000))
+world = WorldModel.open("sparql:" + sys.argv[1], dataset=sys.argv[3], clock=SimClock(), reasoner=RuleReasoner(20_000))
 world.store.chunk = 500
 sent = backends.SparqlEndpoint.update
 parts = []
@@ -163,12 +163,65 @@ def test_a_bulk_import_killed_while_it_is_sent_leaves_the_servers_world_as_it_wa
     try:
         files = [*THESIS, plants.with_name("gh.ttl")]
         _on_server(server.url, "killed", files).close()
-        child = subprocess.run([sys.executable, "-c", KILLED_WHILE_SENT, server.url, str(plants)],
+        child = subprocess.run([sys.executable, "-c", KILLED_WHILE_SENT, server.url, str(plants), "killed"],
                                capture_output=True, text=True, timeout=300)
         assert child.returncode == -signal.SIGKILL, child.stderr
         again = WorldModel.open(f"sparql:{server.url}", dataset="killed", clock=SimClock())
         assert contents(again) == contents(world_after(files, False))
         again.close()
+    finally:
+        server.stop()
+
+
+def test_the_first_import_to_a_dataset_goes_in_place_as_one_commit(oxigraph_server: OxigraphServer,
+                                                                    greenhouse: Path,
+                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    world = _on_server(oxigraph_server.url, "first", [])
+    store = world.store
+    assert isinstance(store, MirrorStore)
+    store.chunk = 500
+    sent: list[str] = []
+    update = store.backend.update
+
+    def spy(text: str, **kwargs: Any) -> None:
+        sent.append(text)
+        update(text, **kwargs)
+
+    monkeypatch.setattr(store.backend, "update", spy)
+    commits = store.commits()
+    world.load(greenhouse, bulk=True)
+    assert len(sent) > 4 and not any("staging" in text for text in sent), "nothing staged: written in place"
+    assert ":marks>" in sent[0], "marked incomplete first"
+    assert all(text.startswith("INSERT DATA") for text in sent[:-1]) and "DROP SILENT GRAPH" in sent[-1]
+    assert store.commits() == commits + 1 and not store.import_unfinished()
+    expected = contents(world_after([greenhouse], False))
+    assert contents(world) == expected
+    world.close()
+    again = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="first", clock=SimClock())
+    assert contents(again) == expected
+    again.close()
+
+
+def test_a_first_import_killed_partway_is_refused_until_it_is_dropped(tmp_path: Path, greenhouse: Path,
+                                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    from agrikb.cli import main
+
+    server = OxigraphServer(tmp_path / "server").start()
+    try:
+        child = subprocess.run([sys.executable, "-c", KILLED_WHILE_SENT, server.url, str(greenhouse), "half"],
+                               capture_output=True, text=True, timeout=300)
+        assert child.returncode == -signal.SIGKILL, child.stderr
+        with pytest.raises(AgrikbError, match="an import to this dataset did not finish"):
+            WorldModel.open(f"sparql:{server.url}", dataset="half")
+        store = ["--store", f"sparql:{server.url}", "--dataset", "half"]
+        assert main(["query", "ASK { ?s ?p ?o }", *store]) == 2
+        [line] = capsys.readouterr().err.splitlines()
+        assert "--drop-incomplete FILE` (with its --dataset) drops it" in line
+        assert main(["load", *store, "--drop-incomplete", str(greenhouse)]) == 0
+        world = WorldModel.open(f"sparql:{server.url}", dataset="half")
+        assert "tomato-p5-0-0" in world.parts("greenhouse")
+        assert world.store.commits() == 1  # type: ignore[attr-defined]
+        world.close()
     finally:
         server.stop()
 

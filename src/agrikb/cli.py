@@ -561,7 +561,8 @@ def build_parser() -> argparse.ArgumentParser:
                         parents=[store, dataset])
     ld.add_argument("files", nargs="+", metavar="FILE")
     ld.add_argument("--drop-incomplete", action="store_true",
-                    help="first empty a disk store of an import that never finished (it is refused otherwise)")
+                    help="first empty a disk store or a server's dataset of an import that never finished "
+                         "(it is refused otherwise)")
     ld.set_defaults(func=cmd_load)
 
     rp = sub.add_parser("repair", help="give each relation that two writers left with two current values "

@@ -262,8 +262,8 @@ class WorldModel:
         (``dataset`` names one world model among several on a disk directory or a server; ``create``
         makes a disk store, or a dataset of one, that does not exist yet; ``timeout``: seconds a
         SPARQL server has to answer a request, as ``sparql:URL?timeout=SECONDS`` gives it too;
-        ``drop_incomplete``: empty a disk store of an import that never finished, which is refused
-        otherwise)."""
+        ``drop_incomplete``: empty a disk store or a server's dataset of an import that never
+        finished, which is refused otherwise)."""
         store = open_store(spec, dataset=dataset, create=create, timeout=timeout, drop_incomplete=drop_incomplete)
         try:
             return cls(store, **kwargs)

@@ -83,6 +83,49 @@ def test_absorbing_additions_gives_the_closure_from_scratch() -> None:
     kept_up_as_from_scratch(w)
 
 
+def test_what_a_node_was_known_not_to_be_part_of_is_looked_up_again_once_it_is() -> None:
+    """A join's lookup that found nothing (what a new peduncle is part of) is kept as nothing until a
+    statement answers it: a truss attached to the peduncle after it became part of a rack is part
+    of the rack too."""
+    w = loaded(THESIS)
+    w.ensure_inferred()
+    w.add_object("peduncle-2", "Peduncle")
+    w.add_object("truss-2", "Truss")
+    w.connect("truss-2", "peduncle-2", attached=True)  # what is peduncle-2 part of? nothing
+    w.ensure_inferred()
+    w.disconnect("truss", "peduncle")  # a removal keeps every lookup that found nothing as it was
+    w.ensure_inferred()
+    w.add_object("rack", "PhysicalObject")  # part of nothing: nothing more is concluded of peduncle-2
+    w.assert_facts([(w.iri("peduncle-2"), AGK.partOf, w.iri("rack"))])
+    w.ensure_inferred()
+    assert "truss-2" in w.parts("rack")
+    w.add_object("truss-3", "Truss")
+    w.connect("truss-3", "peduncle-2", attached=True)  # the same lookup, answered now
+    w.ensure_inferred()
+    assert "truss-3" in w.parts("rack")
+    kept_up_as_from_scratch(w)
+
+
+def test_a_node_the_facts_no_longer_describe_loses_what_was_concluded_about_it() -> None:
+    """Whether the asserted facts describe a node is kept from one inference to the next until a
+    statement about it is asserted or removed: a truss whose own statements are all taken out of
+    the store loses the conclusions about it."""
+    w = loaded(THESIS)
+    w.add_object("truss-2", "Truss")
+    w.connect("truss-2", "peduncle", attached=True)
+    w.ensure_inferred()
+    truss = w.iri("truss-2")
+    assert (truss, AGK.partOf, w.iri("plant")) in w.graph(INFERRED)
+    w.add_object("tomato-9", "Tomato", part_of="truss-2")  # truss-2 looked at again: described
+    w.ensure_inferred()
+    own = [t for t in w.graph(ASSERTED) if t[0] == truss]
+    w.store.remove(ASSERTED, own)
+    w.note_asserted(removed=own)
+    w.ensure_inferred()
+    assert not [t for t in w.graph(INFERRED) if t[0] == truss]
+    kept_up_as_from_scratch(w)
+
+
 def closure_of_reference(world: WorldModel) -> Counter:
     """What owlrl infers from the same asserted facts."""
     ref = WorldModel.open("memory:rdflib", reasoner=owlrl_closure)

@@ -158,10 +158,18 @@ class RuleReasoner:
         self.in_memory = in_memory
         self._tables: tuple[Any, _Tables] | None = None  # the engine they were compiled on, and they
         self._derivations: tuple[_Tables, _Derivations] | None = None  # the tables read backwards
+        self._lookups: tuple[Any, _Lookups] | None = None  # the engine, and its lookups known to find nothing
 
     def release(self) -> None:
         """Let go of the compiled tables (they name the engine they were compiled on)."""
-        self._tables = self._derivations = None
+        self._tables = self._derivations = self._lookups = None
+
+    def _lookups_of(self, engine: Any, *, fresh: bool = False) -> _Lookups:
+        """The lookups known to find nothing in ``engine`` (``fresh``: none yet, as after a closure
+        computed again, which may have written anything)."""
+        if fresh or self._lookups is None or self._lookups[0] is not engine:
+            self._lookups = (engine, _Lookups())
+        return self._lookups[1]
 
     @property
     def tables(self) -> object | None:
@@ -180,7 +188,7 @@ class RuleReasoner:
                 engine.clear_graph(to_oxigraph(GRAPH.inferred))
                 tables = _compile(engine)
                 self._tables = (engine, tables)
-                return _rounds(_IndexFacts(engine), tables, asserted)
+                return _rounds(_IndexFacts(engine, self._lookups_of(engine, fresh=True)), tables, asserted)
             with QuadWriter(engine, bulk=getattr(store, "bulk_loads", False)) as writer:
                 return self.close_over(store, asserted, writer)
 
@@ -193,6 +201,7 @@ class RuleReasoner:
         engine.clear_graph(to_oxigraph(GRAPH.inferred))
         tables = _compile(engine)
         self._tables = (engine, tables)
+        self._lookups_of(engine, fresh=True)
         facts = _MemoryFacts(asserted, tables)
         total = _rounds(facts, tables, facts.asserted)
         writer.add_triples(facts.inferred, to_oxigraph(GRAPH.inferred))
@@ -212,11 +221,13 @@ class RuleReasoner:
         # A resource the asserted facts describe only now gets the conclusions about it that were
         # left out before (a statement pointing at it, read backwards).
         fresh = set(delta)
+        lookups = self._lookups_of(engine)
+        lookups.asserted(delta)
         for s in {t[0] for t in delta}:
             if all((s, q.predicate, q.object) in fresh
                    for q in engine.quads_for_pattern(s, None, None, _ASSERTED) if q.predicate not in _VALUES):
                 delta += [(q.subject, q.predicate, q.object) for q in _known(engine, None, None, s)]
-        return _rounds(_IndexFacts(engine), tables, delta)
+        return _rounds(_IndexFacts(engine, lookups), tables, delta)
 
     def retract(self, store: Store, removed: Sequence[Triple]) -> int:
         """Bring the inferred graph up to date after ``removed`` were taken out of the asserted facts,
@@ -235,12 +246,14 @@ class RuleReasoner:
         gone = [(q.subject, q.predicate, q.object) for q in removed_quads if q not in engine]
         if not gone:
             return 0
-        over = _Overdeletion(engine, gone)
+        lookups = self._lookups_of(engine)  # a removal leaves a lookup that found nothing finding nothing
+        lookups.unasserted(gone)
+        over = _Overdeletion(engine, gone, lookups)
         _rounds(over, tables, gone + over.orphaned())
         inferred = over.inferred
         for t in over.deleted:
             engine.remove(ox.Quad(*t, inferred))
-        facts = _IndexFacts(engine)
+        facts = _IndexFacts(engine, lookups)
         if self._derivations is None or self._derivations[0] is not tables:
             self._derivations = (tables, _Derivations(tables))
         holds = self._derivations[1].holds
@@ -281,21 +294,79 @@ class RuleReasoner:
 
 
 
+class _Lookups:
+    """What the rules looked up in one store and may keep from one inference to the next: the
+    joins' lookups (a node's objects by a predicate, or a node's subjects) that found nothing, and
+    whether the asserted facts describe a node. Oxigraph's memory store answers a lookup on a hub
+    by walking all of the hub's statements: the greenhouse is part of nothing, yet asking what it is
+    part of walks a statement for each of its parts. Each statement the reasoner writes or is told
+    of (:meth:`wrote`, :meth:`asserted`, :meth:`unasserted`) forgets what it could change; a
+    removal leaves a lookup that found nothing finding nothing."""
+
+    def __init__(self) -> None:
+        self._keys: set[tuple[Any, Any, bool]] = set()
+        self._described: dict[Any, bool] = {}
+
+    def described(self, engine: Any, s: Any) -> bool:
+        known = self._described.get(s)
+        if known is None:
+            known = self._described[s] = _described(engine, s)
+        return known
+
+    def asserted(self, triples: Iterable[OxTriple]) -> None:
+        """Forget what asserted statements added could change: the lookups they answer, and
+        whether their subjects are described."""
+        self.wrote(triples)
+        for t in triples:
+            self._described.pop(t[0], None)
+
+    def unasserted(self, triples: Iterable[OxTriple]) -> None:
+        """Forget whether the subjects of asserted statements removed are described."""
+        for t in triples:
+            self._described.pop(t[0], None)
+
+    def objects(self, engine: Any, s: Any, p: Any) -> list[Any]:
+        key = (s, p, True)
+        if key in self._keys:
+            return []
+        found = [q.object for q in _known(engine, s, p, None)]
+        if not found:
+            self._keys.add(key)
+        return found
+
+    def subjects(self, engine: Any, p: Any, o: Any) -> list[Any]:
+        key = (o, p, False)
+        if key in self._keys:
+            return []
+        found = [q.subject for q in _known(engine, None, p, o)]
+        if not found:
+            self._keys.add(key)
+        return found
+
+    def wrote(self, triples: Iterable[OxTriple]) -> None:
+        """Forget what statements now in the store answer."""
+        keys = self._keys
+        if keys:
+            for s, p, o in triples:
+                keys.discard((s, p, True))
+                keys.discard((o, p, False))
+
+
 class _IndexFacts:
     """What is known, read from the store's Oxigraph indexes; conclusions are written there."""
 
-    def __init__(self, engine: Any) -> None:
+    def __init__(self, engine: Any, lookups: _Lookups | None = None) -> None:
         self.engine = engine
         self.inferred = to_oxigraph(GRAPH.inferred)
-        self._described: dict[Any, bool] = {}
+        self._lookups = lookups if lookups is not None else _Lookups()
         self.objects = cache(self._objects)
         self.subjects = cache(self._subjects)
 
     def _objects(self, s: Any, p: Any) -> list[Any]:
-        return [q.object for q in _known(self.engine, s, p, None)]
+        return self._lookups.objects(self.engine, s, p)
 
     def _subjects(self, p: Any, o: Any) -> list[Any]:
-        return [q.subject for q in _known(self.engine, None, p, o)]
+        return self._lookups.subjects(self.engine, p, o)
 
     def new_round(self) -> None:
         # Within a round nothing is written, so each lookup is made once: a hub (the greenhouse, whose
@@ -308,13 +379,11 @@ class _IndexFacts:
         return (t for t in found if ox.Quad(*t, _ASSERTED) not in engine and ox.Quad(*t, inferred) not in engine)
 
     def described(self, s: Any) -> bool:
-        known = self._described.get(s)
-        if known is None:
-            known = self._described[s] = _described(self.engine, s)
-        return known
+        return self._lookups.described(self.engine, s)
 
     def write(self, new: list[OxTriple]) -> None:
         self.engine.extend(ox.Quad(s, p, o, self.inferred) for s, p, o in new)
+        self._lookups.wrote(new)
 
 
 class _Overdeletion:
@@ -322,10 +391,11 @@ class _Overdeletion:
     a removed one, found by the same rules run over what was known before the removal (the store,
     which still holds them, and the removed statements)."""
 
-    def __init__(self, engine: Any, gone: list[OxTriple]) -> None:
+    def __init__(self, engine: Any, gone: list[OxTriple], lookups: _Lookups | None = None) -> None:
         self.engine = engine
         self.inferred = to_oxigraph(GRAPH.inferred)
         self.gone = gone
+        self._lookups = lookups if lookups is not None else _Lookups()
         self.deleted: set[OxTriple] = set()
         self._by_subject: dict[tuple[Any, Any], list[Any]] = {}
         self._by_object: dict[tuple[Any, Any], list[Any]] = {}
@@ -340,17 +410,17 @@ class _Overdeletion:
         conclusion is only kept about a described resource."""
         engine, found = self.engine, []
         for s in {t[0] for t in self.gone}:
-            if not _described(engine, s):
+            if not self._lookups.described(engine, s):
                 found += [(q.subject, q.predicate, q.object)
                           for q in engine.quads_for_pattern(s, None, None, self.inferred)]
         self.deleted.update(found)
         return found
 
     def _objects(self, s: Any, p: Any) -> list[Any]:
-        return [q.object for q in _known(self.engine, s, p, None)] + self._by_subject.get((s, p), [])
+        return self._lookups.objects(self.engine, s, p) + self._by_subject.get((s, p), [])
 
     def _subjects(self, p: Any, o: Any) -> list[Any]:
-        return [q.subject for q in _known(self.engine, None, p, o)] + self._by_object.get((p, o), [])
+        return self._lookups.subjects(self.engine, p, o) + self._by_object.get((p, o), [])
 
     def new_round(self) -> None:
         pass  # nothing is written to the store meanwhile: every lookup holds for the whole pass

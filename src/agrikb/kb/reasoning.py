@@ -144,7 +144,8 @@ class RuleReasoner:
     in the last one, joining them with what is known by index lookups. A conclusion is kept when it
     is new and about a resource the asserted facts describe, as :func:`owlrl_closure` keeps them.
     A few new statements (:meth:`absorb`) are joined through Oxigraph's indexes, and so are removed
-    ones (:meth:`retract`, delete and rederive); a whole world of at least ``in_memory`` statements
+    ones (:meth:`retract`, delete and rederive), keeping from one to the next the lookups that found
+    nothing and whether the facts describe a node; a whole world of at least ``in_memory`` statements
     is closed over Python sets and dictionaries and written in one bulk load (a lookup costs 0.1 us
     there, 2 us through Oxigraph's API).
     (Measured: the same rules as SPARQL updates inside Oxigraph were slower by orders of magnitude,

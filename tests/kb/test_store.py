@@ -571,12 +571,12 @@ def test_a_large_transaction_reaches_a_server_in_bounded_parts_and_commits_whole
     url = f"sparql:{oxigraph_server.url}"
     whole = WorldModel.open(url, dataset="whole")
     whole.clear()
-    whole.load(world_file)
+    whole.load(world_file, bulk=False)  # one transaction of the ordinary loader (a bulk import has its own way)
     parts = WorldModel.open(url, dataset="parts")
     parts.clear()
     parts.store.chunk = 500
     sent = requests_of(parts)
-    parts.load(world_file)
+    parts.load(world_file, bulk=False)
     assert len(sent) > 10 and max(len(text) for text in sent[:-1]) < 200_000, "bounded parts, then the commit"
     assert all(text.startswith("INSERT DATA") for text in sent[:-1]) and "DROP SILENT GRAPH" in sent[-1]
     again = WorldModel.open(url, dataset="parts")

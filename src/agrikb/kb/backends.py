@@ -130,13 +130,14 @@ def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: M
         raise ConflictError("another writer changed the same facts first; the transaction was not applied")
 
 
-def _send_committing(backend: Backend, text: str, marker: URIRef, commits: URIRef, size: int) -> bool:
+def _send_committing(backend: Backend, text: str, marker: URIRef, commits: URIRef, size: int, *,
+                     repeatable: bool = False) -> bool:
     """Send an update that records ``marker`` in ``commits`` when it applies; whether it did. An
     update that may have reached the server unanswered is looked for by its marker for a while
-    (longer for a large one, of ``size`` statements)."""
+    (longer for a large one, of ``size`` statements); a ``repeatable`` one is sent again first."""
     ask = f"ASK {{ GRAPH {_n3(commits)} {{ {_n3(marker)} ?p ?o }} }}"
     try:
-        backend.update(text)
+        backend.update(text, repeatable=repeatable)
     except StoreUnavailableError as e:
         if not e.sent:
             raise  # it never reached the server: nothing was written
@@ -152,35 +153,46 @@ def _send_committing(backend: Backend, text: str, marker: URIRef, commits: URIRe
                                     "model to see what was committed", sent=True) from None
 
 
-#: The mark of an import written in place (:func:`import_in_place`), in its dataset's marks graph.
-IMPORT_MARK = URIRef("urn:agrikb:import")
-
-
 def import_in_place(backend: Backend, adds: Mapping[URIRef, Sequence[Statement]], commits: URIRef,
-                    marks: URIRef, *, chunk: int) -> None:
-    """Write ``adds`` into graphs that hold nothing yet (the first import into a dataset) straight
-    into place: an *incomplete* mark in the ``marks`` graph first, then ``chunk`` statements a
-    request (each atomic, and repeatable after a timeout), then one update that removes the mark and
-    records a commit marker in ``commits``. While the mark is there the dataset holds no whole
-    world: views refuse to open it, and keep what they hold rather than read it. If the backend stops
-    answering, what was sent is dropped with the mark when it answers again; otherwise the mark stays
-    until the import is dropped."""
-    backend.update(f"INSERT DATA {{ GRAPH {_n3(marks)} {{ {_n3(IMPORT_MARK)} {_n3(PENDING)} true . }} }}",
-                   repeatable=True)
+                    marks: URIRef, *, chunk: int) -> bool:
+    """Write ``adds`` straight into place when their graphs hold nothing (the first import into a
+    dataset); False, with nothing written, when they hold something or another import is on its
+    way (the caller then commits another way).
+
+    A mark of this import's own goes into the ``marks`` graph first, on condition that the graphs
+    and the marks graph are empty. Then ``chunk`` statements a request go in, each on condition
+    that the mark is still there (an import dropped meanwhile writes nothing more), and one last
+    update, on the same condition, removes the mark and records a commit marker in ``commits``.
+    While a mark is there the dataset holds no whole world: views refuse to open it. If a request
+    fails, what was sent is dropped with the mark, or, if the server does not answer even that, the
+    mark stays until the import is dropped (``agrikb load --drop-incomplete``)."""
+    mark = URIRef(f"urn:agrikb:import:{uuid.uuid4()}")
+    own = f"GRAPH {_n3(marks)} {{ {_n3(mark)} {_n3(PENDING)} true . }}"
+    empty = " ".join(f"FILTER NOT EXISTS {{ GRAPH {_n3(g)} {{ ?s ?p ?o }} }}" for g in [*adds, marks])
+    backend.update(f"INSERT {{ {own} }} WHERE {{ {empty} }}", repeatable=True)  # once applied, a repeat finds a mark
+    if not backend.ask(f"ASK {{ {own} }}"):
+        return False
     try:
         for g, ts in adds.items():
             for start in range(0, len(ts), chunk):
-                backend.update(f"INSERT DATA {{ {_block(g, ts[start:start + chunk])} }}", repeatable=True)
-    except StoreUnavailableError as e:
+                backend.update(f"INSERT {{ {_block(g, ts[start:start + chunk])} }} WHERE {{ {own} }}", repeatable=True)
+    except BaseException as e:
         try:
             backend.update(" ; ".join(f"DROP SILENT GRAPH {_n3(g)}" for g in [*adds, marks]), repeatable=True)
             left = "nothing was written"
-        except StoreUnavailableError:
-            left = "what was sent stays, marked incomplete: views refuse the dataset until the import is dropped"
-        raise StoreUnavailableError(f"{e}; {left}") from None
+        except AgrikbError:
+            left = ("what was sent stays, marked incomplete: `agrikb load --drop-incomplete` (with the same --store "
+                    "and --dataset) drops it")
+        if isinstance(e, AgrikbError):
+            raise type(e)(f"{e}; {left}") from None
+        raise
     marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
     done = f"GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }}"
-    _send_committing(backend, f"DROP SILENT GRAPH {_n3(marks)} ; INSERT DATA {{ {done} }}", marker, commits, 1)
+    if not _send_committing(backend, f"DELETE {{ {own} }} INSERT {{ {done} }} WHERE {{ {own} }}", marker, commits,
+                            sum(len(ts) for ts in adds.values()), repeatable=True):
+        raise ConflictError("the import was dropped while it was sent (agrikb load --drop-incomplete); it is not "
+                            "committed")
+    return True
 
 
 #: How long to look for the commit marker of an update sent but not answered: this many of the

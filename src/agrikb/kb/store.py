@@ -400,10 +400,10 @@ class MirrorStore(OxigraphMemoryStore):
         self.commit_hooks: list[Callable[[int], None]] = []
         if self.shared and self.import_unfinished():
             if not drop_incomplete:
-                where = backend.location + (f", dataset {dataset}" if dataset else "")
-                raise InputError(f"{where}: an import to this dataset did not finish, so it holds no whole world; "
-                                 "`agrikb load --store sparql:URL --drop-incomplete FILE` (with its --dataset) "
-                                 "drops it and imports again")
+                named, which = (f" --dataset {dataset}", f", dataset {dataset}") if dataset else ("", "")
+                raise InputError(f"{backend.location}{which}: an import to this dataset is "
+                                 "under way or did not finish, so it holds no whole world; `agrikb load --store "
+                                 f"sparql:{backend.location}{named} --drop-incomplete FILE` drops it and imports again")
             self.backend.update(" ; ".join(f"DROP SILENT GRAPH <{g}>" for g in [*self._remote.values(), self._marks]))
         self.refresh(force=True)
 
@@ -422,8 +422,9 @@ class MirrorStore(OxigraphMemoryStore):
             return False
         if not force and self.import_unfinished():
             return False  # another writer's first import is on its way: the view keeps what it holds
-        for local, name in self._remote.items():
-            self.replace(local, self.backend.triples(name))
+        read = {local: list(self.backend.triples(name)) for local, name in self._remote.items()}  # all, first
+        for local, triples in read.items():
+            self.replace(local, triples)
         self._seen = commits
         return True
 
@@ -498,9 +499,7 @@ class MirrorStore(OxigraphMemoryStore):
         first = self.shared and not self.backend.ask(  # nothing to guard against: written in place
             "ASK { " + " UNION ".join(f"{{ GRAPH <{g}> {{ ?s ?p ?o }} }}" for g in self._remote.values()) + " }")
         try:
-            if first:
-                import_in_place(self.backend, lines, self._commits, self._marks, chunk=self.chunk)
-            else:
+            if not (first and import_in_place(self.backend, lines, self._commits, self._marks, chunk=self.chunk)):
                 commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []), chunk=self.chunk)
             self._committed(created)
         except ConflictError:
@@ -521,7 +520,7 @@ class MirrorStore(OxigraphMemoryStore):
         return self.backend.count([self._commits])
 
     def clear(self) -> None:
-        graphs = [*self._remote.values(), self._commits]
+        graphs = [*self._remote.values(), self._commits, self._marks]
         self.backend.update(" ; ".join(f"DROP SILENT GRAPH <{g}>" for g in graphs))
         for local in self._remote:
             self.replace(local, [])

@@ -307,7 +307,12 @@ class WorldModel:
 
     def refresh(self) -> bool:
         """See what other writers of a shared store committed; True if anything changed."""
-        changed = self.store.refresh()
+        try:
+            changed = self.store.refresh()
+        except BaseException:
+            self._stale = True  # the view may have been read in part
+            self._forget_schema()
+            raise
         if changed:
             self._stale = True
             self._forget_schema()
@@ -1234,6 +1239,7 @@ class WorldModel:
         elif self._added or self._removed:
             (added, self._added), (removed, self._removed) = (self._added, []), (self._removed, [])
             if removed and changes_schema([*removed, *added]):
+                self._stale = True  # until the closure below is whole
                 self.infer()  # the rules change: one closure from scratch, not a retraction and another
                 return
             try:

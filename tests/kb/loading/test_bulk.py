@@ -191,8 +191,10 @@ def test_the_first_import_to_a_dataset_goes_in_place_as_one_commit(oxigraph_serv
     commits = store.commits()
     world.load(greenhouse, bulk=True)
     assert len(sent) > 4 and not any("staging" in text for text in sent), "nothing staged: written in place"
-    assert ":marks>" in sent[0], "marked incomplete first"
-    assert all(text.startswith("INSERT DATA") for text in sent[:-1]) and "DROP SILENT GRAPH" in sent[-1]
+    mark = re.search(r"<(urn:agrikb:import:[^>]+)>", sent[0])
+    assert mark and ":marks>" in sent[0], "marked incomplete first"
+    assert all(text.startswith("INSERT {") and mark.group(1) in text for text in sent[1:-1]), "each part on the mark"
+    assert sent[-1].startswith("DELETE {") and mark.group(1) in sent[-1], "the mark's removal is the commit"
     assert store.commits() == commits + 1 and not store.import_unfinished()
     expected = contents(world_after([greenhouse], False))
     assert contents(world) == expected
@@ -211,12 +213,13 @@ def test_a_first_import_killed_partway_is_refused_until_it_is_dropped(tmp_path: 
         child = subprocess.run([sys.executable, "-c", KILLED_WHILE_SENT, server.url, str(greenhouse), "half"],
                                capture_output=True, text=True, timeout=300)
         assert child.returncode == -signal.SIGKILL, child.stderr
-        with pytest.raises(AgrikbError, match="an import to this dataset did not finish"):
+        with pytest.raises(AgrikbError, match="an import to this dataset is under way or did not finish"):
             WorldModel.open(f"sparql:{server.url}", dataset="half")
         store = ["--store", f"sparql:{server.url}", "--dataset", "half"]
         assert main(["query", "ASK { ?s ?p ?o }", *store]) == 2
         [line] = capsys.readouterr().err.splitlines()
-        assert "--drop-incomplete FILE` (with its --dataset) drops it" in line
+        assert line.endswith(f"`agrikb load --store sparql:{server.url}/query --dataset half --drop-incomplete FILE` "
+                             "drops it and imports again")
         assert main(["load", *store, "--drop-incomplete", str(greenhouse)]) == 0
         world = WorldModel.open(f"sparql:{server.url}", dataset="half")
         assert "tomato-p5-0-0" in world.parts("greenhouse")

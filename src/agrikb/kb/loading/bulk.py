@@ -375,9 +375,13 @@ class _Load:
     def write(self, asserted: list[OxTriple], provenance: list[OxTriple]) -> None:
         """Write the load (checked so far), on a disk store as one of its bulk imports."""
         store = self.world.store
-        with store.bulk_import() if isinstance(store, DiskStore) else nullcontext() as into:
-            self.into = into
-            self.write_checked(asserted, provenance)
+        try:
+            with store.bulk_import() if isinstance(store, DiskStore) else nullcontext() as into:
+                self.into = into
+                self.write_checked(asserted, provenance)
+        except BaseException:
+            self.world.invalidate_inference()  # a commit that failed after the closure was written
+            raise
 
     def write_checked(self, asserted: list[OxTriple], provenance: list[OxTriple]) -> None:
         """Write the load while checking the integrity shapes' property shapes and, with the default

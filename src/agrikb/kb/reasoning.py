@@ -327,19 +327,16 @@ class _Lookups:
             self._described.pop(t[0], None)
 
     def objects(self, engine: Any, s: Any, p: Any) -> list[Any]:
-        key = (s, p, True)
-        if key in self._keys:
-            return []
-        found = [q.object for q in _known(engine, s, p, None)]
-        if not found:
-            self._keys.add(key)
-        return found
+        return self._found(engine, (s, p, True), s, p, None)
 
     def subjects(self, engine: Any, p: Any, o: Any) -> list[Any]:
-        key = (o, p, False)
+        return self._found(engine, (o, p, False), None, p, o)
+
+    def _found(self, engine: Any, key: tuple[Any, Any, bool], s: Any, p: Any, o: Any) -> list[Any]:
+        """The other end of the statements matching (``s``, ``p``, ``o``), one of the ends unbound."""
         if key in self._keys:
             return []
-        found = [q.subject for q in _known(engine, None, p, o)]
+        found = [q.object if o is None else q.subject for q in _known(engine, s, p, o)]
         if not found:
             self._keys.add(key)
         return found

@@ -72,11 +72,11 @@ class BulkImport:
     def __init__(self, *, logged: bool) -> None:
         self.logged = logged
 
-    def log(self, graph: ox.NamedNode) -> ox.NamedNode | None:
-        """The graph of the undo log that must hold each statement the import adds to ``graph``
-        (statements that were not there before), or None when nothing needs logging (an import into
-        an empty store, which is dropped whole if it does not finish)."""
-        return _undo_graph("absent", graph) if self.logged else None
+    def log(self, graph: ox.NamedNode) -> ox.NamedNode:
+        """The graph of the undo log that must hold each statement a ``logged`` import adds to
+        ``graph`` (an import into an empty store logs nothing: it is dropped whole if it does not
+        finish)."""
+        return _undo_graph("absent", graph)
 
 
 class DiskStore(OxigraphMemoryStore):

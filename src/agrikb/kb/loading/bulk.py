@@ -13,7 +13,7 @@ It applies (:func:`applies`) to Turtle and N-Triples files on the default store 
 memory), into a disk store (:meth:`agrikb.kb.disk.DiskStore.bulk_import`: an import into an
 empty store is marked incomplete until it is whole, one into a store that holds a world is rolled
 back from an undo log if it does not finish) and to a SPARQL server (written into the local view,
-then committed as one transaction sent ahead in chunks), outside a transaction, when the integrity shapes
+then committed as one transaction sent in chunks), outside a transaction, when the integrity shapes
 compile. It hands a file back to the ordinary loader (``load`` returns False, before writing
 anything) when the file does not parse or holds RDF-star (rdflib then names the line), restates
 objects, relations or connections the world has already, carries topological relation records or
@@ -404,9 +404,7 @@ class _Load:
             if self.into is not None and self.into.logged:  # the undo log first: what a crash leaves is in it
                 with QuadWriter(engine, bulk=bulk) as logger:
                     for graph, triples in ((ASSERTED, fresh), (PROVENANCE, provenance)):
-                        log = self.into.log(graph)
-                        assert log is not None
-                        logger.add_triples(triples, log)
+                        logger.add_triples(triples, self.into.log(graph))
             schema = [t for t in fresh if t[1] in _SCHEMA or t[1] == TYPE and t[2] in _SCHEMA_TYPES]
             engine.extend(ox.Quad(*t, ASSERTED) for t in schema)  # the rule tables are compiled from the store
             with QuadWriter(engine, bulk=bulk) as writer:

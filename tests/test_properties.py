@@ -55,6 +55,7 @@ from rdflib import Graph, URIRef
 import agrikb.kb.world as world_module
 from agrikb.cli import build_parser, main
 from agrikb.errors import AgrikbError
+from agrikb.kb import provenance
 from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.provenance import Derived, Measured, Nominal
 from agrikb.kb.relations import as_vector
@@ -175,7 +176,9 @@ def prototype() -> Prototype:
     w.infer()
     assert w.objects() == KNOWN, "thesis-prior.ttl changed; update KNOWN in this file"
     assert [(r.source, r.target) for r in w.relations("topological")] == CONNECTED, "update CONNECTED"
-    values = tuple(sorted(w.graph(PROVENANCE).subjects(world_module.RDF.type, AGK.RelationValue)))
+    prov = w.graph(PROVENANCE)
+    values = tuple(sorted(v for v in set(prov.subjects(world_module.RDF.type, None))
+                          if provenance.is_relation_value(prov, v)))
     return Prototype(tuple(w.graph(ONTOLOGY)), tuple(w.graph(ASSERTED)), tuple(w.graph(INFERRED)),
                      tuple(w.graph(PROVENANCE)), values)
 

@@ -12,6 +12,7 @@ from rdflib import RDF, RDFS, XSD, Literal, URIRef
 from rdflib.namespace import PROV
 
 from agrikb import Measured, Nominal, UnknownTermError, WorldModel
+from agrikb.kb import provenance
 from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.world import PROVENANCE
 
@@ -72,15 +73,45 @@ def test_nominal_values_are_attributed_to_the_world_file(world: WorldModel) -> N
         rel = world.relation(s, t, kind)
         assert rel.origin == "nominal"
         assert (rel.value, RDF.type, AGK.NominalValue) in g
-        agent = g.value(rel.value, PROV.wasAttributedTo)
+        agent = provenance.attributed_to(g, rel.value)
         assert g.value(agent, RDFS.label) == Literal(label)
-        assert (agent, RDF.type, PROV.Agent) in g and (agent, RDF.type, AGK.PriorKnowledge) in g
+        assert (agent, RDF.type, AGK.PriorKnowledge) in g
         assert world.value_record(rel.value).origin == "nominal"
+
+
+def test_the_nominal_values_of_one_file_share_one_load(world: WorldModel) -> None:
+    g = prov(world)
+    values = {r.value for kind in ("topographic", "topological") for r in world.relations(kind)}
+    loads = {g.value(v, PROV.wasGeneratedBy) for v in values}
+    assert len(loads) == 2  # thesis-prior.ttl and thesis-plant.ttl, each loaded once
+    for load in loads:
+        assert (load, RDF.type, AGK.Load) in g
+        assert g.value(load, PROV.endedAtTime) is not None
+        assert (g.value(load, PROV.wasAssociatedWith), RDF.type, AGK.PriorKnowledge) in g
+    for v in values:  # each value: its class, its relation, its load and its vector, nothing else
+        said = {p for p, _ in g.predicate_objects(v)}
+        assert said <= {RDF.type, AGK.valueOf, PROV.wasGeneratedBy, AGK.x, AGK.y, AGK.z}, said
+        assert set(g.objects(v, RDF.type)) == {AGK.NominalValue}
+        assert provenance.generated_at(g, v) == g.value(g.value(v, PROV.wasGeneratedBy), PROV.endedAtTime)
+        assert world.value_record(v).revision == 1
+
+
+def test_the_export_states_what_a_stored_value_leaves_implied(world: WorldModel) -> None:
+    rel = world.relation("stem", "peduncle")
+    load = prov(world).value(rel.value, PROV.wasGeneratedBy)
+    agent = prov(world).value(load, PROV.wasAssociatedWith)
+    provn = world.prov_document("stem", "peduncle").get_provn()
+    value = local(rel.value)
+    assert f"entity(id:{value}," in provn and "prov:type='agk:RelationValue'" in provn
+    assert 'agk:revision="1"' in provn and "prov:generatedAtTime=" in provn
+    assert f"wasAttributedTo(id:{value}, id:{local(agent)})" in provn
+    assert f"wasGeneratedBy(id:{value}, id:{local(load)}" in provn
+    assert f"specializationOf(id:{value}, id:{local(rel.iri)})" in provn
 
 
 def test_a_nominal_value_in_code_is_attributed_to_its_source(world: WorldModel) -> None:
     rel = world.set_relation("robot", "stem", [2, 4, 0], Nominal("greenhouse plan"))
-    agent = prov(world).value(rel.value, PROV.wasAttributedTo)
+    agent = provenance.attributed_to(prov(world), rel.value)
     assert prov(world).value(agent, RDFS.label) == Literal("greenhouse plan")
 
 
@@ -95,7 +126,7 @@ def test_a_measured_value_comes_from_the_execution_with_its_sensor_robot_and_tim
     g = prov(world)
     value = rel.value
     assert rel.origin == "measured"
-    assert (value, RDF.type, AGK.MeasuredValue) in g and (value, RDF.type, PROV.Entity) in g
+    assert (value, RDF.type, AGK.MeasuredValue) in g
     assert (value, PROV.wasGeneratedBy, execution) in g
     assert (value, PROV.wasAttributedTo, world.iri("robot")) in g
     assert (execution, RDF.type, PROV.Activity) in g and (execution, RDF.type, AGK.SkillExecution) in g
@@ -196,7 +227,7 @@ def test_disconnect_invalidates_the_connection_value_but_keeps_it(world: WorldMo
     g = prov(world)
     assert g.value(value, PROV.invalidatedAtTime) == stamp(clock.now)
     assert (value, RDF.type, AGK.NominalValue) in g
-    assert g.value(value, PROV.wasAttributedTo) is not None
+    assert provenance.attributed_to(g, value) is not None
 
 
 # --------------------------------------------------------------------------- export

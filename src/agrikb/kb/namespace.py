@@ -43,6 +43,7 @@ class AGK(DefinedNamespace):
     JointEncoder: URIRef
     Leaf: URIRef
     Link: URIRef
+    Load: URIRef
     MaximumPressure: URIRef
     MeasuredValue: URIRef
     MeasuresQuality: URIRef

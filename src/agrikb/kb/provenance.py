@@ -2,13 +2,22 @@
 
 A relation's value is a ``prov:Entity`` of one of three origin classes:
 
-* nominal: prior knowledge, ``prov:wasAttributedTo`` its source (a plant model, a world file);
+* nominal: prior knowledge, ``prov:wasGeneratedBy`` the load (an ``agk:Load`` activity) that is
+  ``prov:wasAssociatedWith`` its source (a plant model, a world file);
 * measured: ``prov:wasGeneratedBy`` a skill execution that ``prov:used`` a sensor and
   ``prov:wasAssociatedWith`` the robot, at a time;
 * derived: ``prov:wasDerivedFrom`` the values it was computed from.
 
 A new value is ``prov:wasRevisionOf`` the one it replaces, so history is never lost. Export goes
 through the ``prov`` package, as PROV-N or PROV-JSON.
+
+What the ontology or a shared record implies is not stored with each value (see
+:func:`implied_triples`, which the export adds back): the classes above a value's own class
+(``agk:RelationValue``, ``prov:Entity``), ``prov:specializationOf`` (implied by ``agk:valueOf``),
+revision 1 (a value without ``agk:revision`` is its relation's first), and a nominal value's time and
+source, which are its load's (``prov:endedAtTime``, ``prov:wasAssociatedWith``). The values of one
+load share one activity and one agent; each keeps its class, its relation, its vector and its link
+to the load.
 """
 
 from __future__ import annotations
@@ -22,8 +31,9 @@ from urllib.parse import quote
 import numpy as np
 from prov.model import ProvDocument
 from prov.serializers.provrdf import RELATION_MAP, ProvRDFSerializer
-from rdflib import RDF, RDFS, XSD, Dataset, Literal, URIRef
+from rdflib import RDF, RDFS, XSD, Dataset, Graph, Literal, URIRef
 from rdflib.namespace import PROV, NamespaceManager
+from rdflib.term import Node
 
 from .namespace import AGK, ID
 from .terms import Triple
@@ -38,9 +48,11 @@ def utc_now() -> datetime:
 
 @dataclass(frozen=True)
 class Nominal:
-    """Prior knowledge, attributed to its source."""
+    """Prior knowledge from ``source``, loaded at ``at`` (None: when the value is written). The
+    values of one source loaded at one time share one load activity."""
 
     source: str = "prior knowledge"
+    at: datetime | None = None
 
 
 @dataclass(frozen=True)
@@ -111,9 +123,21 @@ def source_agent(label: str) -> tuple[URIRef, list[Triple]]:
 
         raise IntegrityError(f"source {label!r}: not valid Unicode text") from None
     return agent, [
-        (agent, RDF.type, PROV.Agent),
         (agent, RDF.type, AGK.PriorKnowledge),
         (agent, RDFS.label, Literal(label)),
+    ]
+
+
+def load_activity(source: str, at: datetime) -> tuple[URIRef, list[Triple]]:
+    """The activity that loaded prior knowledge from ``source`` at ``at``, and the triples that
+    describe it and its agent: one per source and time, so every value of one load shares it."""
+    agent, agent_triples = source_agent(source)
+    stamp = at.astimezone(UTC).strftime("%Y%m%dT%H%M%S.%fZ") if at.tzinfo else at.strftime("%Y%m%dT%H%M%S.%f")
+    activity = ID[f"load/{quote(source, safe='')}/{stamp}"]
+    return activity, agent_triples + [
+        (activity, RDF.type, AGK.Load),
+        (activity, PROV.wasAssociatedWith, agent),
+        (activity, PROV.endedAtTime, _time(at)),
     ]
 
 
@@ -140,15 +164,11 @@ def execution_triples(execution: URIRef, skill: URIRef, target: URIRef, robot: U
 def value_triples(value: URIRef, relation: URIRef, revision: int, vector: np.ndarray | None,
                   origin: Origin, previous: URIRef | None, at: datetime,
                   robot_of: Callable[[URIRef], URIRef | None]) -> list[Triple]:
-    """The PROV description of one value of a relation."""
+    """The PROV description of one value of a relation, without what it implies (see the module)."""
     triples: list[Triple] = [
-        (value, RDF.type, PROV.Entity),
-        (value, RDF.type, AGK.RelationValue),
         (value, RDF.type, ORIGIN_CLASS[type(origin)]),
         (value, AGK.valueOf, relation),
-        (value, PROV.specializationOf, relation),
-        (value, AGK.revision, Literal(revision)),
-        (value, PROV.generatedAtTime, _time(at)),
+        *_revision_and_time(value, revision, origin, at),
     ]
     if vector is not None:
         triples += [(value, p, Literal(float(c), datatype=XSD.double))
@@ -161,14 +181,13 @@ def value_triples(value: URIRef, relation: URIRef, revision: int, vector: np.nda
 def quality_value_triples(value: URIRef, quality: URIRef, revision: int, number: float, sigma: float | None,
                           origin: Origin, previous: URIRef | None, at: datetime,
                           robot_of: Callable[[URIRef], URIRef | None]) -> list[Triple]:
-    """The PROV description of one value of a measured quality (``ontology/qualities.ttl``)."""
+    """The PROV description of one value of a measured quality (``ontology/qualities.ttl``), without
+    what it implies (see the module)."""
     triples: list[Triple] = [
-        (value, RDF.type, PROV.Entity),
         (value, RDF.type, AGK.QualityValue),
+        (value, RDF.type, ORIGIN_CLASS[type(origin)]),
         (value, AGK.valueOfQuality, quality),
-        (value, PROV.specializationOf, quality),
-        (value, AGK.revision, Literal(revision)),
-        (value, PROV.generatedAtTime, _time(at)),
+        *_revision_and_time(value, revision, origin, at),
         (value, PROV.value, Literal(float(number), datatype=XSD.double)),
     ]
     if sigma is not None:
@@ -178,13 +197,19 @@ def quality_value_triples(value: URIRef, quality: URIRef, revision: int, number:
     return triples + _origin_triples(value, origin, at, robot_of)
 
 
+def _revision_and_time(value: URIRef, revision: int, origin: Origin, at: datetime) -> list[Triple]:
+    """A value's revision unless it is the first, and its generation time unless its load has it."""
+    triples: list[Triple] = [] if revision == 1 else [(value, AGK.revision, Literal(revision))]
+    return triples if isinstance(origin, Nominal) else [*triples, (value, PROV.generatedAtTime, _time(at))]
+
+
 def _origin_triples(value: URIRef, origin: Origin, at: datetime,
                     robot_of: Callable[[URIRef], URIRef | None]) -> list[Triple]:
-    """Where a value came from: attributed to its source, generated by its execution, or derived."""
+    """Where a value came from: generated by its load, by its execution, or derived."""
     triples: list[Triple] = []
     if isinstance(origin, Nominal):
-        agent, agent_triples = source_agent(origin.source)
-        triples += agent_triples + [(value, PROV.wasAttributedTo, agent)]
+        activity, load_triples = load_activity(origin.source, origin.at or at)
+        triples += load_triples + [(value, PROV.wasGeneratedBy, activity)]
     elif isinstance(origin, Measured):
         triples.append((value, PROV.wasGeneratedBy, origin.execution))
         robot = robot_of(origin.execution)
@@ -212,6 +237,81 @@ def _origin_triples(value: URIRef, origin: Origin, at: datetime,
         if origin.robot is not None:
             triples.append((activity, PROV.wasAssociatedWith, origin.robot))
     return triples
+
+
+VALUE_CLASSES = frozenset({AGK.RelationValue, *ORIGIN_CLASS.values()})
+
+
+def is_relation_value(graph: Graph, node: Node) -> bool:
+    """Whether ``graph`` (the provenance) records ``node`` as a relation value, of any origin."""
+    return any(c in VALUE_CLASSES for c in graph.objects(node, RDF.type)) and (
+        node, RDF.type, AGK.QualityValue) not in graph
+
+
+def generated_at(graph: Graph, value: Node) -> Node | None:
+    """When ``value`` was generated: its own ``prov:generatedAtTime``, else the end of the activity
+    that generated it (a nominal value's load), else None."""
+    own = graph.value(value, PROV.generatedAtTime)
+    if own is not None:
+        return own
+    activity = graph.value(value, PROV.wasGeneratedBy)
+    return graph.value(activity, PROV.endedAtTime) if activity is not None else None
+
+
+def attributed_to(graph: Graph, value: Node) -> Node | None:
+    """The agent ``value`` is attributed to: its own ``prov:wasAttributedTo``, else the agent of the
+    activity that generated it (a nominal value's source), else None."""
+    own = graph.value(value, PROV.wasAttributedTo)
+    if own is not None:
+        return own
+    activity = graph.value(value, PROV.wasGeneratedBy)
+    return graph.value(activity, PROV.wasAssociatedWith) if activity is not None else None
+
+
+def implied_triples(triples: Iterable[Triple], ontology: Graph) -> set[Triple]:
+    """``triples`` (provenance) with what they imply and the store leaves out (see the module):
+    every class above a stated one and every property above a stated one, by the ontology's
+    ``rdfs:subClassOf`` and ``rdfs:subPropertyOf`` (RDFS entailment rules rdfs9 and rdfs7);
+    revision 1 of a value that states none; and a value's generation time and agent taken from
+    the activity that generated it, where the value states none (PROV-O: a generation lies within
+    its activity; a nominal value's load is one instant, associated with its source)."""
+    stated = set(triples)
+    supers: dict[tuple[Node, URIRef], set[Node]] = {}
+
+    def above(node: Node, link: URIRef) -> set[Node]:
+        found = supers.get((node, link))
+        if found is None:
+            found, todo = set(), [node]
+            while todo:
+                for up in ontology.objects(todo.pop(), link):
+                    if up not in found and up != node:
+                        found.add(up)
+                        todo.append(up)
+            supers[(node, link)] = found
+        return found
+
+    out = set(stated)
+    for s, p, o in stated:
+        if p == RDF.type:
+            out.update((s, RDF.type, c) for c in above(o, RDFS.subClassOf))
+        else:
+            out.update((s, q, o) for q in above(p, RDFS.subPropertyOf))
+    by_subject: dict[Node, dict[Node, list[Node]]] = {}
+    for s, p, o in out:
+        by_subject.setdefault(s, {}).setdefault(p, []).append(o)
+    for s, said in by_subject.items():
+        classes = said.get(RDF.type, [])
+        if not (AGK.RelationValue in classes or AGK.QualityValue in classes):
+            continue
+        if AGK.revision not in said:
+            out.add((s, AGK.revision, Literal(1)))
+        for activity in said.get(PROV.wasGeneratedBy, []):
+            done = by_subject.get(activity, {})
+            if PROV.generatedAtTime not in said:
+                out.update((s, PROV.generatedAtTime, t) for t in done.get(PROV.endedAtTime, []))
+            if PROV.wasAttributedTo not in said:
+                out.update((s, PROV.wasAttributedTo, a) for a in done.get(PROV.wasAssociatedWith, []))
+    return out
 
 
 def conflict_triples(conflict: URIRef, relation: URIRef, kept: URIRef, rejected: URIRef, distance2: float,

@@ -708,7 +708,10 @@ def owlrl_closure(tbox: Graph, abox: Graph) -> set[Triple]:
     """The OWL 2 RL consequences about the abox's resources, without what was already asserted.
 
     Only triples about resources that the abox describes are kept (not the closure of the ontology
-    itself), and trivial ones (``x owl:sameAs x``) are dropped.
+    itself), and trivial ones are dropped: ``x owl:sameAs x``; ``x rdf:type owl:Thing``, which
+    OWL 2 RL concludes of every individual (rules cls-thing and cax-sco); and ``C rdfs:subClassOf
+    owl:Thing`` of every class (rule scm-cls). They hold of every resource, so no query can tell
+    resources apart by them, and the world model does not store them.
     """
     g = _logical(tbox)
     for t in abox:
@@ -720,7 +723,7 @@ def owlrl_closure(tbox: Graph, abox: Graph) -> set[Triple]:
     for s, p, o in g:
         if s not in subjects or (s, p, o) in abox or isinstance(s, Literal):
             continue
-        if p == OWL.sameAs and s == o:
+        if (p == OWL.sameAs and s == o) or (p in (RDF.type, RDFS.subClassOf) and o == OWL.Thing):
             continue
         kept.add((s, p, o))
     return kept

@@ -602,7 +602,7 @@ class WorldModel:
         """Hours since ``value`` was generated (its ``prov:generatedAtTime``, read unless given as
         ``generated``), by the world model's clock (0 for a value without a time, or one from the
         future)."""
-        t = self.graph(PROVENANCE).value(value, PROV.generatedAtTime) if generated is None else generated
+        t = provenance.generated_at(self.graph(PROVENANCE), value) if generated is None else generated
         if not isinstance(t, Literal):
             return 0.0
         when = t.toPython()
@@ -975,7 +975,7 @@ class WorldModel:
                 raise UnknownTermError(f"unknown skill execution {origin.execution}")
         elif isinstance(origin, Derived):
             for src in origin.sources:
-                if (src, RDF.type, AGK.RelationValue) not in self.graph(PROVENANCE):
+                if not provenance.is_relation_value(self.graph(PROVENANCE), src):
                     raise UnknownTermError(f"unknown relation value {src}")
         elif not isinstance(origin, Nominal):
             raise IntegrityError(f"origin must be Nominal, Measured or Derived, got {origin!r}")
@@ -1288,13 +1288,13 @@ class WorldModel:
         rel = as_iri(g.value(value, AGK.valueOf), f"the relation of value {value}")
         vector = _vector(g, value)
         src, tgt = a.value(rel, AGK.source), a.value(rel, AGK.target)
-        time = g.value(value, PROV.generatedAtTime)
+        time = provenance.generated_at(g, value)
         revision = g.value(value, AGK.revision)
         return ValueRecord(
             iri=value, relation=rel,
             source=self.name(src) if src is not None else None,
             target=self.name(tgt) if tgt is not None else None,
-            revision=int(as_literal(revision, f"the revision of {value}")) if revision else 0, vector=vector,
+            revision=int(as_literal(revision, f"the revision of {value}")) if revision else 1, vector=vector,
             origin=self._origin_name(value), time=str(time) if time is not None else None)
 
     def values(self, source: str, target: str, kind: str = "topographic") -> list[ValueRecord]:
@@ -1312,15 +1312,15 @@ class WorldModel:
     def prov_document(self, source: str | None = None, target: str | None = None) -> ProvDocument:
         """The whole provenance, or that of one relation's history (with what it was derived from),
         as a :class:`prov.model.ProvDocument` (``.get_provn()``, ``.serialize(format='json')``)."""
-        g = self.graph(PROVENANCE)
+        g, ontology = self.graph(PROVENANCE), self.graph(ONTOLOGY)
         if source is None or target is None:
-            return provenance.to_prov_document(g)
+            return provenance.to_prov_document(provenance.implied_triples(g, ontology))
         followed = (PROV.wasRevisionOf, PROV.wasDerivedFrom, PROV.wasGeneratedBy, PROV.wasAttributedTo, PROV.used,
                     PROV.wasAssociatedWith, PROV.wasInformedBy)
         history: list[Node] = list(self.history(source, target))
         seen = closure(history,
                        lambda node: [o for p, o in g.predicate_objects(node) if p in followed])
-        return provenance.to_prov_document(t for t in g if t[0] in seen)
+        return provenance.to_prov_document(provenance.implied_triples((t for t in g if t[0] in seen), ontology))
 
     # ----------------------------------------------------------------- files
 

@@ -7,7 +7,7 @@ from rdflib.namespace import PROV
 from rdflib.term import Node
 
 from ..errors import UnknownTermError
-from ..kb import uncertainty
+from ..kb import provenance, uncertainty
 from ..kb.namespace import AGK
 from ..kb.relations import format_vector
 from ..kb.terms import iris
@@ -47,7 +47,7 @@ def describe_value(world: WorldModel, rec: ValueRecord) -> str:
         head += f", sigma {sigma:.3g} m" + ("" if own else " as its origin's prior")
     head += ")"
     if rec.origin == "nominal":
-        agent = g.value(rec.iri, PROV.wasAttributedTo)
+        agent = provenance.attributed_to(g, rec.iri)
         return f"{head}: prior knowledge from {_name(world, agent)}"
     if rec.origin == "measured":
         act = g.value(rec.iri, PROV.wasGeneratedBy)
@@ -98,7 +98,7 @@ def describe_fact(world: WorldModel, fact: URIRef, depth: int = 0) -> list[str]:
     values it was derived from), or a recorded skill failure and the execution that failed."""
     g = world.graph(PROVENANCE)
     pad = "  " * depth
-    if (fact, RDF.type, AGK.RelationValue) in g:
+    if provenance.is_relation_value(g, fact):
         rec = world.value_record(fact)
         lines = [pad + describe_value(world, rec)]
         if rec.origin == "derived":

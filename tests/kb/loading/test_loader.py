@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rdflib import RDF, RDFS, Literal, URIRef
-from rdflib.namespace import PROV
 
 from agrikb import (
     AgrikbError,
@@ -20,6 +19,7 @@ from agrikb import (
     UnknownTermError,
     WorldModel,
 )
+from agrikb.kb import provenance
 from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.world import ASSERTED, PROVENANCE
 
@@ -105,7 +105,7 @@ def test_inline_data_is_attributed_to_its_label() -> None:
            ":r a agk:TopographicRelation ; agk:source :s ; agk:target :t ; agk:x 0 ; agk:y 0 ; agk:z 1 .\n")
     rec = w.values("s", "t")[0]
     assert rec.origin == "nominal"
-    agent = w.graph(PROVENANCE).value(rec.iri, PROV.wasAttributedTo)
+    agent = provenance.attributed_to(w.graph(PROVENANCE), rec.iri)
     assert w.graph(PROVENANCE).value(agent, RDFS.label) == Literal("greenhouse survey")
 
 

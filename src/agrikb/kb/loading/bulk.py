@@ -299,8 +299,8 @@ class _Load:
         """The current value of each new relation and its provenance, and a topological relation
         record for each new connection, as :meth:`LoadTarget.connect` writes them."""
         world = self.world
-        source = Nominal(self.label)
-        template = _ValueTemplate(source, world.clock(), world)
+        at = world.clock()
+        template = _ValueTemplate(Nominal(self.label, at), at, world)
         asserted: list[OxTriple] = []
         provenance: list[OxTriple] = list(template.shared)
 
@@ -448,20 +448,19 @@ class _ValueTemplate:
                 self.VALUE, self.RELATION, 1, vector, origin, None, at, world.robot_of)]
 
         value, relation = to_oxigraph(self.VALUE), to_oxigraph(self.RELATION)
-        with_vector, without = triples(np.zeros(3)), triples(None)
+        with_vector, without = triples(np.zeros(3)), triples(None)  # revision 1: stated by no triple
         self.shared = [t for t in without if t[0] != value]
-        revision = _n(AGK.revision)
+        self._revision = _n(AGK.revision)
 
         def plan(triples: list[OxTriple]) -> list[tuple[Any, Any]]:
-            # (predicate, object or what fills it in: a component's index, "relation", "revision")
-            return [(p, XYZ.index(p) if p in XYZ else "relation" if o == relation else "revision" if p == revision
-                     else o) for s, p, o in triples if s == value]
+            # (predicate, object or what fills it in: a component's index, "relation")
+            return [(p, XYZ.index(p) if p in XYZ else "relation" if o == relation else o)
+                    for s, p, o in triples if s == value]
 
         self._with, self._without = plan(with_vector), plan(without)
 
     def of(self, value: Any, rel: Any, revision: int, vector: Sequence[ox.Literal] | None) -> list[OxTriple]:
-        """The value's own triples (the shared agent's are in :attr:`shared`)."""
-        number = ox.Literal(str(revision), datatype=_INTEGER)
+        """The value's own triples (the shared load's are in :attr:`shared`)."""
         components: Sequence[ox.Literal] = vector if vector is not None else ()  # only _with has components
         out = []
         for p, o in self._with if vector is not None else self._without:
@@ -469,9 +468,9 @@ class _ValueTemplate:
                 o = components[o]
             elif o == "relation":
                 o = rel
-            elif o == "revision":
-                o = number
             out.append((value, p, o))
+        if revision != 1:
+            out.append((value, self._revision, ox.Literal(str(revision), datatype=_INTEGER)))
         return out
 
 

@@ -163,7 +163,7 @@ def _load_world_graph(world: LoadTarget, label: str, g: Graph) -> None:
 
     with world.transaction():
         world.assert_facts([*g, *extra])
-        source = Nominal(label)
+        source = Nominal(label, world.clock())  # one load activity for every value of the file
         for relation, vector, cov in new_relations:
             if asserted.value(relation, AGK.currentValue) is None:
                 world.record_value(relation, vector, source, cov)

@@ -133,16 +133,17 @@ def compose(chain: Sequence[Relation]) -> tuple[np.ndarray, np.ndarray]:
 CURRENT_TERMS = (AGK.x, AGK.y, AGK.z, AGK.distance, AGK.currentSigma)
 
 
+def current_numbers(vector: Sequence[float] | np.ndarray, sigma: float) -> tuple[float, ...]:
+    """The numbers of :data:`CURRENT_TERMS`, in its order, as :func:`current_triples` states them
+    for ``vector`` and a value of ``sigma``: the components, the length and the sigma (both to 15
+    significant digits)."""
+    x, y, z = (float(c) for c in np.asarray(vector, dtype=float))
+    return x, y, z, float(f"{math.hypot(x, y, z):.15g}"), float(f"{sigma:.15g}")  # inf past the largest double
+
+
 def current_triples(relation: URIRef, vector: Sequence[float] | np.ndarray, covariance: np.ndarray) -> list[Triple]:
     """What a topographic relation states of its current value: the vector's components
     (``agk:x``, ``agk:y``, ``agk:z``), its length (``agk:distance``) and the value's sigma
     (``agk:currentSigma``, see :func:`~agrikb.kb.uncertainty.sigma_of`), all ``xsd:double``."""
-    v = np.asarray(vector, dtype=float)
-
-    def double(n: float) -> Literal:
-        return Literal(float(f"{n:.15g}"), datatype=XSD.double)
-
-    return [*((relation, p, Literal(float(c), datatype=XSD.double)) for p, c in zip((AGK.x, AGK.y, AGK.z), v,
-                                                                                  strict=True)),
-            (relation, AGK.distance, double(math.hypot(*(float(c) for c in v)))),  # inf past the largest double
-            (relation, AGK.currentSigma, double(uncertainty.sigma_of(covariance)))]
+    numbers = current_numbers(vector, uncertainty.sigma_of(covariance))
+    return [(relation, p, Literal(n, datatype=XSD.double)) for p, n in zip(CURRENT_TERMS, numbers, strict=True)]

@@ -1339,14 +1339,33 @@ class WorldModel:
     def load_files(self, paths: Iterable[str | Path], *, bulk: bool | None = None) -> None:
         """Add several world files as one transaction: all of them, or (on an error in any of them)
         none, on every store. Inside the transaction a file is read by the ordinary loader; a single
-        file goes as :meth:`load` takes it."""
+        file goes as :meth:`load` takes it.
+
+        Into an empty world model on a store of this process (memory, disk), the files go one after
+        the other as :meth:`load` takes each (a large one in bulk); if one is refused, the world
+        model is emptied again and the files are read once more as one transaction, whose verdict
+        (and message) stands: a file may lean on one after it."""
         paths = list(paths)
         if len(paths) == 1:
             self.load(paths[0], bulk=bulk)
             return
+        if bulk is not False and not self.in_transaction and not self.store.shared and self._empty():
+            try:
+                for path in paths:
+                    self.load(path, bulk=bulk)
+                return
+            except AgrikbError:
+                self.clear()
+            except BaseException:
+                self.clear()
+                raise
         with self.transaction():
             for path in paths:
                 self.load(path, bulk=bulk)
+
+    def _empty(self) -> bool:
+        """Whether the world graphs hold no statement."""
+        return next(iter(self.store.triples(WORLD_GRAPHS, (None, None, None))), None) is None
 
     def dataset(self, *, include_ontology: bool = False) -> Dataset:
         """The world graphs as an rdflib dataset (a copy)."""

@@ -512,3 +512,54 @@ def test_shapes_outside_the_subset_go_to_pyshacl(monkeypatch: pytest.MonkeyPatch
         monkeypatch.undo()
         integrity.compiled.cache_clear()
     assert integrity.compiled() is not None
+
+
+def test_files_into_an_empty_world_go_one_by_one_a_large_one_in_bulk(
+        tmp_path: Path, plants: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    seen: list[object] = []
+    real = bulk.load
+
+    def spy(*args: object) -> bool:
+        seen.append(args[1])
+        return real(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(bulk, "load", spy)
+    monkeypatch.setattr(bulk, "BULK_BYTES", plants.stat().st_size // 2)
+    files = [*THESIS, plants.with_name("gh.ttl"), plants]
+    fast = WorldModel(clock=SimClock())
+    fast.load_files(files)
+    assert seen == ["plants.ttl"]
+    ordinary = WorldModel(clock=SimClock())
+    with ordinary.transaction():  # what load_files did before: one transaction, the ordinary loader
+        for f in files:
+            ordinary.load(f)
+    assert contents(fast) == contents(ordinary)
+
+
+def test_files_that_lean_on_a_later_one_load_as_one_transaction(tmp_path: Path) -> None:
+    first, second = tmp_path / "first.ttl", tmp_path / "second.ttl"
+    first.write_text(PREFIXES + ':s a agk:Stem .\n:t a agk:Truss .\n:r a agk:TopographicRelation ; agk:source :s ; '
+                     "agk:target :t ; agk:x 0 ; agk:y 0 ; agk:z 1 ; agk:inFrame :camera-frame .\n", encoding="utf-8")
+    second.write_text(PREFIXES + ":camera-frame a agk:Frame .\n", encoding="utf-8")
+    alone = WorldModel()
+    with pytest.raises(AgrikbError, match="exactly one frame"):
+        alone.load(first)  # by itself the relation's frame is no frame
+    both = WorldModel()
+    both.load_files([first, second])
+    assert both.relation("s", "t") is not None
+
+
+def test_a_refused_file_among_several_leaves_the_world_empty_with_the_transactions_message(tmp_path: Path,
+                                                                                          plants: Path) -> None:
+    bad = tmp_path / "bad.ttl"
+    bad.write_text(PREFIXES + ":x a agk:Stem ; agk:partOf :x .\n", encoding="utf-8")
+    files = [*THESIS, plants.with_name("gh.ttl"), plants, bad]
+    fast = WorldModel()
+    with pytest.raises(AgrikbError) as refused:
+        fast.load_files(files, bulk=None)
+    ordinary = WorldModel()
+    with pytest.raises(AgrikbError) as reference, ordinary.transaction():
+        for f in files:
+            ordinary.load(f)
+    assert str(refused.value) == str(reference.value)
+    assert fast.statements() == 0 and fast.objects() == []

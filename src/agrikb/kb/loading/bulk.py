@@ -32,16 +32,16 @@ import pyoxigraph as ox
 from rdflib import OWL, RDF, RDFS, XSD, URIRef
 
 from ...errors import InputError, IntegrityError
-from .. import integrity
+from .. import integrity, uncertainty
 from ..bulkwrite import QuadWriter, paused_gc
 from ..disk import BulkImport, DiskStore
 from ..namespace import AGK, GRAPH, ID
 from ..naming import free_value_iri, relation_iri
 from ..provenance import Nominal, OriginKind, value_triples
 from ..reasoning import SCHEMA_PREDICATES, SCHEMA_TYPES, VALUE_PREDICATES, RuleReasoner
-from ..relations import CURRENT_TERMS, RelationKind, current_triples
+from ..relations import CURRENT_TERMS, RelationKind, current_numbers
 from ..store import MirrorStore, OxigraphMemoryStore
-from ..terms import OxTriple, as_literal, from_oxigraph, to_oxigraph
+from ..terms import OxTriple, from_oxigraph, to_oxigraph
 from . import rules
 from .files import too_long
 from .target import LoadTarget
@@ -171,7 +171,7 @@ class _Load:
         ends: dict[tuple[Any, frozenset[Any]], Any] = {}
         world_pairs = self.world_pairs()
         relations: list[tuple[Any, list[ox.Literal] | None]] = []
-        prior = self.world.prior_covariance(OriginKind.NOMINAL)
+        sigma = uncertainty.sigma_of(self.world.prior_covariance(OriginKind.NOMINAL))
         for rel in sorted({s for s, p, o in self.triples if p == TYPE and o == TOPOGRAPHIC}, key=_key):
             src, tgt = self.one(rel, SOURCE, known), self.one(rel, TARGET, known)
             rules.check_ends_differ(self.label, rel.value, src, tgt, _key)
@@ -179,9 +179,8 @@ class _Load:
             numbers = [self.number(rel, p) for p in XYZ]
             vec = [_double(c) for c in numbers]
             dropped.update((rel, p, o) for p in STATED_CURRENT for o in self.values(rel, p))
-            extra += [(rel, p, _double(float(as_literal(o, "a current value's component"))))
-                      for p, (_, _, o) in zip(STATED_CURRENT, current_triples(URIRef(rel.value), numbers, prior),
-                                              strict=True)]
+            current = current_numbers(numbers, sigma)
+            extra += [(rel, p, _double(n)) for p, n in zip(STATED_CURRENT, current, strict=True)]
             extra.append((src, LOCATES, tgt))
             if not self.values(rel, FRAME):
                 extra.append((rel, FRAME, WORLD_FRAME))

@@ -8,12 +8,14 @@ from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import pytest
+from prov.model import ProvDocument
 from rdflib import RDF, RDFS, XSD, Literal, URIRef
 from rdflib.namespace import PROV
 
 from agrikb import Measured, Nominal, UnknownTermError, WorldModel
 from agrikb.kb import provenance
 from agrikb.kb.namespace import AGK, ID
+from agrikb.kb.relations import Relation
 from agrikb.kb.world import PROVENANCE
 
 from ..data import LOOK, PLANT, PRIOR
@@ -240,6 +242,59 @@ def worked(world: WorldModel) -> WorldModel:
     world.derive("robot", "truss")
     world.set_relation("robot", "truss", [3.0, 3.0, 3.4], Nominal("a second look"))
     return world
+
+
+def records(doc: ProvDocument) -> dict[str, list[str]]:
+    """A PROV document's records by kind, each with its attributes, in no particular order (the
+    export numbers relations as it meets them)."""
+    def normal(x: object) -> object:
+        if isinstance(x, dict):
+            return {k: normal(v) for k, v in x.items()}
+        if isinstance(x, list):
+            return sorted((normal(v) for v in x), key=lambda v: json.dumps(v, sort_keys=True))
+        return x
+
+    data = json.loads(doc.serialize(format="json"))
+    return {kind: sorted(json.dumps([None if key.startswith("_:") else key, normal(attrs)], sort_keys=True)
+                         for key, attrs in found.items())
+            for kind, found in data.items() if kind != "prefix"}
+
+
+def _stating_everything(world: WorldModel) -> WorldModel:
+    """A copy of ``world`` whose provenance states, for every value, what the stored one leaves
+    implied (as worlds saved before the shared load records did)."""
+    from agrikb.kb.world import ONTOLOGY
+
+    full = WorldModel(clock=world.clock)
+    for name in world.snapshot():
+        full.store.replace(name, world.graph(name))
+    stored = set(world.graph(PROVENANCE))
+    implied = provenance.implied_triples(stored, world.graph(ONTOLOGY))
+    assert len(implied) > len(stored)
+    full.store.add(PROVENANCE, implied - stored)
+    full.invalidate_inference()
+    return full
+
+
+def test_a_world_whose_values_state_everything_they_imply_reads_the_same(worked: WorldModel) -> None:
+    from agrikb.views.explain import explain_lines
+
+    def read(w: WorldModel, rel: Relation, kind: str) -> tuple[object, ...]:
+        r = w.relation(rel.source, rel.target, kind)
+        assert r is not None
+        values = [(v.iri, v.relation, v.revision, v.origin, v.time, None if v.vector is None else list(v.vector))
+                  for v in w.values(rel.source, rel.target, kind)]
+        own = None if r.vector is None or r.value is None else w.covariance_of(r.value).tolist()  # unaged: the
+        return r.iri, r.origin, r.value, None if r.vector is None else list(r.vector), own, values  # clock ticks
+
+    full = _stating_everything(worked)
+    for kind in ("topographic", "topological"):
+        for rel in worked.relations(kind):
+            assert read(full, rel, kind) == read(worked, rel, kind)
+            assert explain_lines(full, rel.source, rel.target, kind) == explain_lines(worked, rel.source, rel.target,
+                                                                                        kind)
+    for pair in ((), ("robot", "truss")):
+        assert records(full.prov_document(*pair)) == records(worked.prov_document(*pair))
 
 
 def test_the_whole_provenance_exports_as_prov_n_and_prov_json(worked: WorldModel) -> None:

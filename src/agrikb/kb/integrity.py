@@ -83,18 +83,22 @@ def extract(store: Store, nodes: Iterable[Node]) -> Graph:
     return g
 
 
-def check(store: Store, nodes: Iterable[Node] | None = None, *, with_pyshacl: bool = False) -> Report:
+def check(store: Store, nodes: Iterable[Node] | None = None, *, with_pyshacl: bool = False,
+          hierarchy: dict[Any, frozenset[Any]] | None = None) -> Report:
     """Check the integrity of the world model in ``store``, for ``nodes`` only (or everything), by the
     shapes' plain checks (:func:`compiled`) on an Oxigraph store when they compile (much faster than
     pyshacl; ``python -m bench`` measures both, and the tests hold the two to the same judgements),
-    by pyshacl otherwise or when asked."""
+    by pyshacl otherwise or when asked. ``hierarchy``: each class's superclasses (pyoxigraph terms)
+    as the checks of ``nodes`` find them, kept by the caller from one check to the next for as long
+    as the class hierarchy (``rdfs:subClassOf`` in the ontology and the asserted graph) stays."""
     checks = compiled()
     engine = getattr(store, "oxigraph", None)
     if nodes is None and checks is not None and engine is not None and not with_pyshacl:
         return _check_whole(engine, checks)
     if nodes is not None and checks is not None and engine is not None and not with_pyshacl:
         return _check_focus(engine, checks, [to_oxigraph(n) for n in sorted({n for n in nodes
-                                                                               if isinstance(n, URIRef)})])
+                                                                               if isinstance(n, URIRef)})],
+                            {} if hierarchy is None else hierarchy)
     if nodes is None:
         g = Graph()
         for name in (GRAPH.ontology, GRAPH.asserted, GRAPH.inferred):
@@ -366,7 +370,8 @@ def _reader(engine: Any) -> tuple[Callable[[Any, Any], list[Any]], Callable[[Any
     return objects, classes
 
 
-def _check_focus(engine: Any, checks: Sequence[ShapeCheck], focus: Sequence[Any]) -> Report:
+def _check_focus(engine: Any, checks: Sequence[ShapeCheck], focus: Sequence[Any],
+                 supers: dict[Any, frozenset[Any]]) -> Report:
     """The ``focus`` nodes against the plain checks, judged on what :func:`extract` would give
     pyshacl: the nodes' asserted statements, the types (asserted and inferred) of what they point
     to, a node's own inferred types only while it has an asserted one (those of a deleted node are
@@ -385,7 +390,6 @@ def _check_focus(engine: Any, checks: Sequence[ShapeCheck], focus: Sequence[Any]
 
     pointed = {q.object for n in focus for q in engine.quads_for_pattern(n, None, None, asserted)
                if isinstance(q.object, ox.NamedNode)}
-    supers: dict[Any, frozenset[Any]] = {}
     known: dict[Any, frozenset[Any]] = {}
 
     def above(cls: Any) -> frozenset[Any]:

@@ -240,8 +240,12 @@ _OxPattern = tuple[ox.NamedNode | ox.BlankNode | None, ox.NamedNode | None,
 
 def _ox_pattern(pattern: Pattern) -> _OxPattern | None:
     """A triple pattern in pyoxigraph terms, or None if no quad can match it (a literal subject, a
-    predicate that is no IRI), where rdflib's own store finds nothing."""
-    s, p, o = (None if t is None else to_oxigraph(t) for t in pattern)
+    predicate that is no IRI, a term Oxigraph cannot hold such as text with a lone surrogate), where
+    rdflib's own store finds nothing."""
+    try:
+        s, p, o = (None if t is None else to_oxigraph(t) for t in pattern)
+    except (TypeError, ValueError):
+        return None
     if isinstance(s, ox.Literal) or not (p is None or isinstance(p, ox.NamedNode)):
         return None
     return s, p, o

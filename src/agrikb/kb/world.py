@@ -225,6 +225,7 @@ class WorldModel:
         self._depth = 0
         self._priors: dict[OriginKind, np.ndarray] = {}
         self._drift: dict[URIRef, float] | None = None  # agk:driftRate by class, read when first needed
+        self._hierarchy: dict[Any, frozenset[Any]] = {}  # what integrity checks found above each class
         self._drift_of: dict[Node, float] = {}  # by asserted type of an object
         for prefix, ns in (("agk", str(AGK)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
@@ -301,7 +302,7 @@ class WorldModel:
         touched = {t[0] for op, g, t in self.store.pending() if g == ASSERTED}
         if not touched:
             return
-        report = integrity.check(self.store, touched)
+        report = integrity.check(self.store, touched, hierarchy=self._hierarchy)
         if not report:
             raise IntegrityError(f"the write would break the world model: {'; '.join(report.failures)}")
 
@@ -417,11 +418,11 @@ class WorldModel:
     def iri(self, name: str | URIRef) -> URIRef:
         """The object called ``name`` (or the object IRI itself), or :class:`UnknownTermError`."""
         if isinstance(name, URIRef):
-            if (name, AGK.name, None) in self.graph(ASSERTED):
+            if next(self.store.triples((ASSERTED,), (name, AGK.name, None)), None) is not None:
                 return name
             raise UnknownTermError(f"unknown object {name}")
-        found = list(self.graph(ASSERTED).subjects(AGK.name, Literal(name)))
-        if not found:
+        found = next(self.store.triples((ASSERTED,), (None, AGK.name, Literal(name))), None)
+        if found is None:
             raise UnknownTermError(f"unknown object {name!r}")
         return as_iri(found[0], f"object {name!r}")
 
@@ -431,10 +432,10 @@ class WorldModel:
 
     def name(self, iri: Node) -> str:
         """The name of an object IRI; :class:`UnknownTermError` for any other term."""
-        n = self.graph(ASSERTED).value(iri, AGK.name)
-        if n is None:
+        found = next(self.store.triples((ASSERTED,), (iri, AGK.name, None)), None)
+        if found is None:
             raise UnknownTermError(f"unknown object {iri}")
-        return str(n)
+        return str(found[2])
 
     def objects(self) -> list[str]:
         """The names of all objects, sorted."""
@@ -634,6 +635,7 @@ class WorldModel:
         """Forget what was read of the classes and their drift rates (the schema may have changed)."""
         self._drift = None
         self._drift_of.clear()
+        self._hierarchy.clear()
 
     def _aged(self, covariance: np.ndarray, value: URIRef, ends: tuple[URIRef, URIRef],
               generated: Node | None = None) -> np.ndarray:
@@ -1331,8 +1333,11 @@ class WorldModel:
         (True, False, or None: for large files); ``fetch_contexts``: let a JSON-LD file's remote or
         file contexts be fetched (off: nothing is read but the file); ``entity_limit``: the most
         characters an RDF/XML entity may expand to; see :mod:`agrikb.kb.loading`."""
-        load_into(self, source, data=data, fmt=fmt, bulk=bulk, fetch_contexts=fetch_contexts,
-                  entity_limit=entity_limit)
+        try:
+            load_into(self, source, data=data, fmt=fmt, bulk=bulk, fetch_contexts=fetch_contexts,
+                      entity_limit=entity_limit)
+        finally:
+            self._forget_schema()  # a file may add classes, and the bulk loader writes past note_asserted
         if not self.in_transaction and self.store.unsettled():  # a bulk import met a concurrent writer's
             self.settle()
 

@@ -157,6 +157,10 @@ class SkillLibrary:
             if skill.name in self.skills:
                 raise IntegrityError(f"two skills are called {skill.name!r}")
             self.skills[skill.name] = skill
+        # Every named shape (conditions, task states) compiled as the library loads: no decision step waits.
+        for shape in set(graph.subjects(RDF.type, SH.NodeShape)):
+            if isinstance(shape, URIRef):
+                self._compiled[shape] = shapes.compile_shape(graph, shape)
 
     @classmethod
     def load(cls, extra: Iterable[str | Path] = ()) -> SkillLibrary:

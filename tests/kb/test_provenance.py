@@ -297,6 +297,14 @@ def test_a_world_whose_values_state_everything_they_imply_reads_the_same(worked:
         assert records(full.prov_document(*pair)) == records(worked.prov_document(*pair))
 
 
+def test_the_export_adds_only_what_a_load_implies(worked: WorldModel) -> None:
+    g = prov(worked)
+    derived = [v for v in worked.history("robot", "truss") if worked.value_record(v).origin == "derived"]
+    assert derived and all(g.value(v, PROV.wasAttributedTo) is None for v in derived)
+    text = worked.prov_document().get_provn()
+    assert not any(f"wasAttributedTo(id:{local(v)}," in text for v in derived)
+
+
 def test_the_whole_provenance_exports_as_prov_n_and_prov_json(worked: WorldModel) -> None:
     doc = worked.prov_document()
     provn = doc.get_provn()

@@ -56,6 +56,21 @@ def test_rules_give_owlrls_closure(files: list[Path], in_memory: int) -> None:
 
 
 @MODES
+def test_a_class_declared_below_owl_thing_gives_no_owl_thing_types(tmp_path: Path, in_memory: int) -> None:
+    path = tmp_path / "things.ttl"
+    path.write_text("@prefix agk: <https://w3id.org/agrikb/ontology#> .\n"
+                    "@prefix owl: <http://www.w3.org/2002/07/owl#> .\n"
+                    "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
+                    "@prefix : <https://w3id.org/agrikb/id/> .\n"
+                    ":Marker a owl:Class ; rdfs:subClassOf owl:Thing .\n:Tag a owl:Class ; rdfs:subClassOf :Marker .\n"
+                    ":t a :Tag .\n:stem-marker a :Marker .\n", encoding="utf-8")
+    files = [*THESIS, path]
+    fast = closure(loaded(files, reasoner=RuleReasoner(in_memory)))
+    assert fast == closure(loaded(files, "memory:rdflib", owlrl_closure))
+    assert not any(t[2] == OWL.Thing for t in fast)
+
+
+@MODES
 def test_rules_give_owlrls_closure_on_a_generated_greenhouse(tmp_path: Path, in_memory: int) -> None:
     path = generate(tmp_path / "gh.ttl", 4, seed=3, progress=False)
     fast = closure(loaded([path], reasoner=RuleReasoner(in_memory)))

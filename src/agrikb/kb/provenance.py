@@ -22,6 +22,7 @@ to the load.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -132,7 +133,7 @@ def load_activity(source: str, at: datetime) -> tuple[URIRef, list[Triple]]:
     """The activity that loaded prior knowledge from ``source`` at ``at``, and the triples that
     describe it and its agent: one per source and time, so every value of one load shares it."""
     agent, agent_triples = source_agent(source)
-    stamp = at.astimezone(UTC).strftime("%Y%m%dT%H%M%S.%fZ") if at.tzinfo else at.strftime("%Y%m%dT%H%M%S.%f")
+    stamp = re.sub(r"[^0-9A-Za-z.+-]", "", at.isoformat())  # one time, one IRI: offsets kept apart
     activity = ID[f"load/{quote(source, safe='')}/{stamp}"]
     return activity, agent_triples + [
         (activity, RDF.type, AGK.Load),
@@ -185,7 +186,6 @@ def quality_value_triples(value: URIRef, quality: URIRef, revision: int, number:
     what it implies (see the module)."""
     triples: list[Triple] = [
         (value, RDF.type, AGK.QualityValue),
-        (value, RDF.type, ORIGIN_CLASS[type(origin)]),
         (value, AGK.valueOfQuality, quality),
         *_revision_and_time(value, revision, origin, at),
         (value, PROV.value, Literal(float(number), datatype=XSD.double)),
@@ -248,24 +248,29 @@ def is_relation_value(graph: Graph, node: Node) -> bool:
         node, RDF.type, AGK.QualityValue) not in graph
 
 
+def _load_of(graph: Graph, value: Node) -> Node | None:
+    """The ``agk:Load`` that generated ``value``, if a load did."""
+    return next((a for a in graph.objects(value, PROV.wasGeneratedBy) if (a, RDF.type, AGK.Load) in graph), None)
+
+
 def generated_at(graph: Graph, value: Node) -> Node | None:
-    """When ``value`` was generated: its own ``prov:generatedAtTime``, else the end of the activity
-    that generated it (a nominal value's load), else None."""
+    """When ``value`` was generated: its own ``prov:generatedAtTime``, else the end of the load that
+    generated it (a nominal value), else None."""
     own = graph.value(value, PROV.generatedAtTime)
     if own is not None:
         return own
-    activity = graph.value(value, PROV.wasGeneratedBy)
-    return graph.value(activity, PROV.endedAtTime) if activity is not None else None
+    load = _load_of(graph, value)
+    return graph.value(load, PROV.endedAtTime) if load is not None else None
 
 
 def attributed_to(graph: Graph, value: Node) -> Node | None:
-    """The agent ``value`` is attributed to: its own ``prov:wasAttributedTo``, else the agent of the
-    activity that generated it (a nominal value's source), else None."""
+    """The agent ``value`` is attributed to: its own ``prov:wasAttributedTo``, else the source the
+    load that generated it was associated with (a nominal value), else None."""
     own = graph.value(value, PROV.wasAttributedTo)
     if own is not None:
         return own
-    activity = graph.value(value, PROV.wasGeneratedBy)
-    return graph.value(activity, PROV.wasAssociatedWith) if activity is not None else None
+    load = _load_of(graph, value)
+    return graph.value(load, PROV.wasAssociatedWith) if load is not None else None
 
 
 def implied_triples(triples: Iterable[Triple], ontology: Graph) -> set[Triple]:
@@ -273,8 +278,8 @@ def implied_triples(triples: Iterable[Triple], ontology: Graph) -> set[Triple]:
     every class above a stated one and every property above a stated one, by the ontology's
     ``rdfs:subClassOf`` and ``rdfs:subPropertyOf`` (RDFS entailment rules rdfs9 and rdfs7);
     revision 1 of a value that states none; and a value's generation time and agent taken from
-    the activity that generated it, where the value states none (PROV-O: a generation lies within
-    its activity; a nominal value's load is one instant, associated with its source)."""
+    the ``agk:Load`` that generated it, where the value states none (a load is one instant, and
+    what it gives is its source's: the ontology's definition of ``agk:Load``)."""
     stated = set(triples)
     supers: dict[tuple[Node, URIRef], set[Node]] = {}
 
@@ -307,6 +312,8 @@ def implied_triples(triples: Iterable[Triple], ontology: Graph) -> set[Triple]:
             out.add((s, AGK.revision, Literal(1)))
         for activity in said.get(PROV.wasGeneratedBy, []):
             done = by_subject.get(activity, {})
+            if AGK.Load not in done.get(RDF.type, []):
+                continue
             if PROV.generatedAtTime not in said:
                 out.update((s, PROV.generatedAtTime, t) for t in done.get(PROV.endedAtTime, []))
             if PROV.wasAttributedTo not in said:

@@ -49,6 +49,7 @@ _SCHEMA = [ox.NamedNode(str(p)) for p in sorted(SCHEMA_PREDICATES)]
 _SCHEMA_TYPES = [ox.NamedNode(str(c)) for c in sorted(SCHEMA_TYPES)]
 _VALUES = frozenset(ox.NamedNode(str(p)) for p in VALUE_PREDICATES)
 _KNOWN = frozenset({_ASSERTED, ox.NamedNode(str(GRAPH.inferred))})  # the graphs the rules read
+_THING = ox.NamedNode(str(OWL.Thing))
 
 
 class Reasoner(Protocol):
@@ -111,7 +112,9 @@ class _Tables:
         for t in rows:
             name = t.predicate.value[len(_RULE):] if t.predicate.value.startswith(_RULE) else None
             if name in tables:
-                tables[name].setdefault(t.subject, []).append(t.object)
+                found = tables[name].setdefault(t.subject, [])
+                if t.object != _THING:  # true of every resource: not stored (see owlrl_closure)
+                    found.append(t.object)
             elif name in ("first", "second", "implies"):
                 chains.setdefault(t.subject, {})[name] = t.object
             elif t.predicate == _TYPE and t.object.value == _RULE + "Symmetric":

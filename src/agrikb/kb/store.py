@@ -39,9 +39,6 @@ OWNER = URIRef("urn:agrikb:owner")
 class Store(Protocol):
     """What the world model needs from a quad store."""
 
-    #: Whether other processes write the store too (a SPARQL server's dataset).
-    shared: bool
-
     def graph(self, name: URIRef) -> Graph: ...
     def triples(self, names: Iterable[URIRef], pattern: Pattern
                 ) -> Iterator[Triple]: ...

@@ -45,6 +45,8 @@ from .naming import (
 )
 from .provenance import Clock, Derived, ExecutionOutcome, Measured, Nominal, Origin, OriginKind, utc_now
 from .reasoning import (
+    SCHEMA_PREDICATES,
+    SCHEMA_TYPES,
     ClosureFunction,
     Reasoner,
     Releasing,
@@ -162,6 +164,10 @@ class PendingInference:
 
     def __bool__(self) -> bool:
         return self.recompute or bool(self.absorb or self.retract)
+
+
+class _Schema(Exception):  # noqa: N818 - not an error: load_files reads the files as one transaction
+    """A file after the first defines classes or properties."""
 
 
 def _double(v: float) -> Literal:
@@ -1346,20 +1352,24 @@ class WorldModel:
         none, on every store. Inside the transaction a file is read by the ordinary loader; a single
         file goes as :meth:`load` takes it.
 
-        Into an empty world model on a store of this process (memory, disk), the files go one after
-        the other as :meth:`load` takes each (a large one in bulk); if one is refused, the world
-        model is emptied again and the files are read once more as one transaction, whose verdict
-        (and message) stands: a file may lean on one after it."""
+        Into an empty world model in memory, the files go one after the other as :meth:`load` takes
+        each (a large one in bulk); if one is refused, or one after the first defines classes or
+        properties (which could change how an earlier file's nodes are judged), the world model is
+        emptied again and the files are read once more as one transaction, whose verdict (and
+        message) stands."""
         paths = list(paths)
         if len(paths) == 1:
             self.load(paths[0], bulk=bulk)
             return
-        if bulk is not False and not self.in_transaction and not self.store.shared and self._empty():
+        if bulk is not False and not self.in_transaction and type(self.store) is OxigraphMemoryStore and self._empty():
             try:
-                for path in paths:
+                for n, path in enumerate(paths):
+                    before = self._schema() if n else None
                     self.load(path, bulk=bulk)
+                    if before is not None and self._schema() != before:
+                        raise _Schema  # a later file's classes could change how an earlier one's nodes are judged
                 return
-            except AgrikbError:
+            except (AgrikbError, _Schema):
                 self.clear()
             except BaseException:
                 self.clear()
@@ -1367,6 +1377,11 @@ class WorldModel:
         with self.transaction():
             for path in paths:
                 self.load(path, bulk=bulk)
+
+    def _schema(self) -> frozenset[Triple]:
+        """The asserted statements that define classes and properties."""
+        return frozenset(t for p in SCHEMA_PREDICATES for t in self.store.triples((ASSERTED,), (None, p, None))) | {
+            t for c in SCHEMA_TYPES for t in self.store.triples((ASSERTED,), (None, RDF.type, c))}
 
     def _empty(self) -> bool:
         """Whether the world graphs hold no statement."""

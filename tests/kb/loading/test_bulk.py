@@ -563,3 +563,16 @@ def test_a_refused_file_among_several_leaves_the_world_empty_with_the_transactio
             ordinary.load(f)
     assert str(refused.value) == str(reference.value)
     assert fast.statements() == 0 and fast.objects() == []
+
+
+def test_a_later_file_that_defines_classes_is_judged_with_the_earlier_ones_as_one_transaction(
+        tmp_path: Path) -> None:
+    first, second = tmp_path / "first.ttl", tmp_path / "second.ttl"
+    first.write_text(PREFIXES + "@prefix owl: <http://www.w3.org/2002/07/owl#> .\n"
+                     ":Sprout a owl:Class .\n:n a :Sprout .\n", encoding="utf-8")
+    second.write_text(PREFIXES + "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
+                      ":Sprout rdfs:subClassOf agk:Stem .\n", encoding="utf-8")
+    w = WorldModel()
+    with pytest.raises(AgrikbError, match="exactly one name"):  # :n becomes an object, and has no name
+        w.load_files([first, second])
+    assert w.statements() == 0

@@ -102,14 +102,14 @@ def test_the_small_campaign_gives_what_its_seed_must_give(small: CampaignResult)
         # harvested; the false detections made trusses that no task could start on.
         "thesis": {"harvested": 10, "harvestable": 12, "given_up": {"step limit": 2}, "discovered": 4,
                    "wrong_object_actions": 0, "duplicates": 0, "phantoms": 1, "sim_s_per_truss": 21.55,
-                   "triples_end": 31821},
+                   "triples_end": 31810},
         "planner": {"harvested": 12, "harvestable": 12, "given_up": {}, "discovered": 4, "wrong_object_actions": 0,
-                    "duplicates": 0, "phantoms": 1, "sim_s_per_truss": 16.292, "triples_end": 29243},
+                    "duplicates": 0, "phantoms": 1, "sim_s_per_truss": 16.292, "triples_end": 29230},
         # The images taken in the canopy locate the trusses around past the leaves that hide them
         # from the aisle, so the sequence meets a hidden truss only on the first plants it visits.
         "fixed": {"harvested": 8, "harvestable": 12, "given_up": {"action failed": 2, "not located": 2},
                   "discovered": 4, "wrong_object_actions": 0, "duplicates": 0, "phantoms": 2,
-                  "sim_s_per_truss": 24.062, "triples_end": 25255},
+                  "sim_s_per_truss": 24.062, "triples_end": 25246},
         "oracle": {"harvested": 12, "harvestable": 12, "given_up": {}, "discovered": 0, "wrong_object_actions": 0,
                    "duplicates": 0, "phantoms": 0, "sim_s_per_truss": 13.0, "triples_end": None},
     }

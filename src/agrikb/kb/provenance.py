@@ -244,8 +244,7 @@ VALUE_CLASSES = frozenset({AGK.RelationValue, *ORIGIN_CLASS.values()})
 
 def is_relation_value(graph: Graph, node: Node) -> bool:
     """Whether ``graph`` (the provenance) records ``node`` as a relation value, of any origin."""
-    return any(c in VALUE_CLASSES for c in graph.objects(node, RDF.type)) and (
-        node, RDF.type, AGK.QualityValue) not in graph
+    return any(c in VALUE_CLASSES for c in graph.objects(node, RDF.type))
 
 
 def _load_of(graph: Graph, value: Node) -> Node | None:

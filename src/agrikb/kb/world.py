@@ -1385,7 +1385,7 @@ class WorldModel:
 
     def _empty(self) -> bool:
         """Whether the world graphs hold no statement."""
-        return next(iter(self.store.triples(WORLD_GRAPHS, (None, None, None))), None) is None
+        return next(self.store.triples(WORLD_GRAPHS, (None, None, None)), None) is None
 
     def dataset(self, *, include_ontology: bool = False) -> Dataset:
         """The world graphs as an rdflib dataset (a copy)."""

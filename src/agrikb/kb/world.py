@@ -661,9 +661,8 @@ class WorldModel:
             s, t = g.value(r, AGK.source), g.value(r, AGK.target)
             if s is None or t is None:
                 raise IntegrityError(f"relation {r} needs an agk:source and an agk:target")
-            rel = self.relation(self.name(s), self.name(t), kind)
-            if rel is not None:
-                out.append(rel)
+            out.append(self._read_relation(as_iri(r, "a relation"), relation_kind(kind), self.name(s), self.name(t),
+                                           as_iri(s, "an object"), as_iri(t, "an object"), False))
         return sorted(out, key=lambda r: (r.source, r.target))
 
     def neighbours(self, name: str, kind: str = "topographic",
@@ -1055,12 +1054,14 @@ class WorldModel:
         them (:meth:`least_uncertain_path`), derived from the values along it; its covariance is
         the sum of theirs. When a path of fewer hops was more uncertain, the derivation's method
         says which two were compared."""
-        chain = self.least_uncertain_path(source, target)
+        self.iri(source), self.iri(target)
+        hops = self._hop_reader()
+        chain = self._least_path(source, target, hops)
         if not chain:
             raise IntegrityError(f"no chain of topographic relations joins {source!r} and {target!r}")
         total, covariance = compose(chain)
         method = "composition"
-        shortest = self.path(source, target)
+        shortest = self._along(shortest_chain(source, target, lambda here: list(hops(here))), hops)
         if [r.iri for r in shortest] != [r.iri for r in chain]:
             fewer = sum((r.covariance for r in shortest if r.covariance is not None), np.zeros((3, 3)))
             method = (f"composition along the least uncertain path ({_route(chain)}, sigma "
@@ -1076,18 +1077,31 @@ class WorldModel:
         to the least total variance, each oriented along the way; fewest hops, then object names,
         break ties; empty when there is none."""
         self.iri(source), self.iri(target)
+        return self._least_path(source, target, self._hop_reader())
 
-        seen: dict[tuple[str, str], Relation] = {}  # each hop read once, for the search and the chain
+    def _hop_reader(self) -> Callable[[str], dict[str, Relation]]:
+        """:meth:`hops` of each object by the object at the other end, each object's read once (for
+        the searches of one derivation)."""
+        memo: dict[str, dict[str, Relation]] = {}
 
-        def step(here: str) -> list[tuple[str, float]]:
-            out = []
-            for n in self.neighbours(here, "topographic"):
-                rel = seen[(here, n)] = self._stored(here, n)
-                out.append((n, uncertainty.uncertainty(rel.covariance) if rel.covariance is not None else 0.0))
-            return out
+        def hops(here: str) -> dict[str, Relation]:
+            found = memo.get(here)
+            if found is None:
+                found = memo[here] = {r.target: r for r in self.hops(here)}
+            return found
 
-        chain = least_chain(source, target, step)
-        return [seen[(a, b)] for a, b in zip(chain, chain[1:], strict=False)]
+        return hops
+
+    def _least_path(self, source: str, target: str, hops: Callable[[str], dict[str, Relation]]) -> list[Relation]:
+        chain = least_chain(source, target, lambda here: [
+            (n, uncertainty.uncertainty(r.covariance) if r.covariance is not None else 0.0)
+            for n, r in hops(here).items()])
+        return self._along(chain, hops)
+
+    @staticmethod
+    def _along(chain: list[str], hops: Callable[[str], dict[str, Relation]]) -> list[Relation]:
+        """The relations between the consecutive objects of ``chain``, each oriented along it."""
+        return [hops(a)[b] for a, b in zip(chain, chain[1:], strict=False)]
 
     def shift(self, name: str, displacement: Sequence[float] | np.ndarray, *,
               execution: URIRef | None = None, skip: Iterable[str] = (),

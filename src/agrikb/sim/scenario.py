@@ -380,10 +380,10 @@ def judge_truth(run: Run, world: WorldModel, sim: Simulator) -> tuple[RunOutcome
     Returns the outcome and, for each belief the truth contradicts, a line saying how."""
     out: list[str] = []
     robot = sim.robot
-    for rel in world.relations("topographic"):
-        if robot not in (rel.source, rel.target) or rel.vector is None or float(np.max(np.abs(rel.vector))) > 1e-3:
+    for rel in world.hops(robot):
+        if rel.vector is None or float(np.max(np.abs(rel.vector))) > 1e-3:
             continue
-        other = rel.target if rel.source == robot else rel.source
+        other = rel.target
         if other not in sim.positions:
             continue
         off = sim.where(other) - sim.where(robot)

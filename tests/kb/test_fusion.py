@@ -6,6 +6,7 @@ with the world model's clock."""
 from __future__ import annotations
 
 from datetime import UTC, datetime, timedelta
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -162,3 +163,22 @@ def test_an_exact_belief_is_fused_without_inverting_it() -> None:
     vec, cov = fuse([(np.zeros(3), np.zeros((3, 3))), (np.ones(3), isotropic(0.1))])
     assert np.allclose(vec, 0) and np.allclose(cov, 0)
     assert mahalanobis2(np.zeros(3), np.zeros((3, 3)), np.ones(3), np.zeros((3, 3))) == float("inf")
+
+
+@pytest.mark.parametrize("bulk", [False, True])
+def test_a_loaded_belief_ages_from_the_time_of_its_load(tmp_path: Path, bulk: bool) -> None:
+    clock = Clock()
+    world = tmp_path / "world.ttl"
+    world.write_text("""@prefix agk: <https://w3id.org/agrikb/ontology#> .
+@prefix : <https://w3id.org/agrikb/id/> .
+:robot a agk:Robot ; agk:name "robot" .
+:truss a agk:Truss ; agk:name "truss" .
+:rt a agk:TopographicRelation ; agk:source :robot ; agk:target :truss ; agk:x 1.0 ; agk:y 0.0 ; agk:z 0.0 .
+""")
+    w = WorldModel(clock=clock)
+    w.load(world, bulk=bulk)
+    fresh = sigma_of(w.relation("robot", "truss").covariance)
+    clock.now += timedelta(hours=25)
+    aged = sigma_of(w.relation("robot", "truss").covariance)
+    assert aged == pytest.approx(np.sqrt(fresh ** 2 + (0.0004 * 25) ** 2)), "aged from the load, as the truss sags"
+    assert w.age_of(w.relation("robot", "truss").value) == pytest.approx(25.0)

@@ -233,6 +233,7 @@ class WorldModel:
         self._drift: dict[URIRef, float] | None = None  # agk:driftRate by class, read when first needed
         self._hierarchy: dict[Any, frozenset[Any]] = {}  # what integrity checks found above each class
         self._drift_of: dict[Node, float] = {}  # by asserted type of an object
+        self._load_times: dict[Node, Node | None] = {}  # by activity: see _load_time
         for prefix, ns in (("agk", str(AGK)), ("id", str(ID)), ("prov", str(PROV))):
             self.store.dataset().bind(prefix, ns, replace=True)
         #: Whether the inferred graph the store kept was used as it was (a disk world model reopened
@@ -576,7 +577,7 @@ class WorldModel:
             if vector is not None:
                 own = uncertainty.from_properties(record, value)
                 covariance = own if own is not None else self.prior_covariance(origin or OriginKind.NOMINAL)
-                covariance = self._aged(covariance, value, (a, b), _first(record, PROV.generatedAtTime))
+                covariance = self._aged(covariance, value, (a, b), record)
         return Relation(iri=rel, kind=kind, source=source, target=target, vector=vector,
                         model=optional_iri(_first(said, AGK.model), "a relation's model"),
                         origin=origin, value=value, stored_reversed=reverse, covariance=covariance)
@@ -642,11 +643,29 @@ class WorldModel:
         self._drift = None
         self._drift_of.clear()
         self._hierarchy.clear()
+        self._load_times.clear()
 
     def _aged(self, covariance: np.ndarray, value: URIRef, ends: tuple[URIRef, URIRef],
-              generated: Node | None = None) -> np.ndarray:
+              record: dict[Node, list[Node]]) -> np.ndarray:
+        """``covariance`` grown by the drift of the ends since ``value`` (whose provenance is
+        ``record``) was generated."""
         rate = sum(self.drift_rate(e) for e in ends)
-        return uncertainty.aged(covariance, self.age_of(value, generated), rate) if rate else covariance
+        if not rate:
+            return covariance
+        generated = _first(record, PROV.generatedAtTime)
+        if generated is None:
+            generated = self._load_time(_first(record, PROV.wasGeneratedBy))
+        return uncertainty.aged(covariance, self.age_of(value, generated), rate)
+
+    def _load_time(self, activity: Node | None) -> Node | None:
+        """When ``activity`` ended if it is an ``agk:Load`` (the time of the nominal values it
+        generated), else None; kept, as a load is one instant that its IRI names."""
+        if activity is None:
+            return None
+        if activity not in self._load_times:
+            said = self._properties(PROVENANCE, as_iri(activity, "an activity"))
+            self._load_times[activity] = _first(said, PROV.endedAtTime) if AGK.Load in said.get(RDF.type, ()) else None
+        return self._load_times[activity]
 
     def _origin_name(self, value: Node | None) -> OriginKind | None:
         if value is None:

@@ -5,6 +5,8 @@ losing an update; a server that goes away gives a clear, bounded error and corru
 from __future__ import annotations
 
 import json
+import logging
+import random
 import signal
 import subprocess
 import sys
@@ -623,3 +625,85 @@ def test_a_server_lost_between_the_parts_of_a_transaction_keeps_the_world_model(
         again.close()
     finally:
         server.stop()
+
+
+def _whole_reads(caplog: pytest.LogCaptureFixture) -> list[str]:
+    return [r.getMessage() for r in caplog.records if "read the whole world model again" in r.getMessage()]
+
+
+def test_a_view_follows_another_robots_commits_through_the_change_feed(oxigraph_server: OxigraphServer,
+                                                                       caplog: pytest.LogCaptureFixture) -> None:
+    store = f"sparql:{oxigraph_server.url}"
+    writer = fresh(store, "feed")
+    watcher = WorldModel.open(store, dataset="feed", writer="watcher")
+    watcher.ensure_inferred()
+    execution = writer.record_execution(SKILL.look, "truss", "robot", instruments=["camera"])
+    writer.set_relation("robot", "truss", [0.25, -0.5, 1.0], Measured(execution))
+    writer.add_object("leaf-9", "Leaf", part_of="stem")
+    writer.disconnect("peduncle", "stem")
+    with caplog.at_level(logging.WARNING, logger="agrikb"):
+        assert watcher.refresh() is True
+        assert watcher.refresh() is False, "nothing new"
+    done = watcher.store.refreshed()
+    assert not done.whole and done.commits == 4 and not _whole_reads(caplog)
+    pending = watcher.pending_inference()
+    assert not pending.recompute and pending.absorb and pending.retract, "absorbed as its own writes are"
+    assert list(watcher.relation("robot", "truss").vector) == [0.25, -0.5, 1.0]
+    assert watcher.is_a("leaf-9", AGK.PlantOrgan) and watcher.relation("peduncle", "stem", "topological") is None
+    check = WorldModel.open(store, dataset="feed")
+    watcher.ensure_inferred(), check.ensure_inferred()
+    assert watcher.snapshot() == check.snapshot(), "the inferred facts included"
+
+
+def test_views_writing_in_turn_end_where_a_fresh_read_does(oxigraph_server: OxigraphServer,
+                                                         caplog: pytest.LogCaptureFixture) -> None:
+    store = f"sparql:{oxigraph_server.url}"
+    views = [fresh(store, "turns")] + [WorldModel.open(store, dataset="turns", writer=f"robot-{k}") for k in (1, 2)]
+    rnd = random.Random(11)
+    objects = ["stem", "peduncle", "truss", "robot"]
+    with caplog.at_level(logging.WARNING, logger="agrikb"):
+        for step in range(30):
+            view = rnd.choice(views)
+            a, b = rnd.sample(objects, 2)
+            vector = [rnd.uniform(-1, 1) for _ in range(3)]
+            if step % 5 == 4:
+                view.transact(lambda view=view, step=step: view.add_object(f"leaf-{step}", "Leaf", part_of="stem"))
+                objects.append(f"leaf-{step}")
+            else:
+                view.transact(lambda view=view, a=a, b=b, v=vector: view.set_relation(a, b, v, Nominal("turns")))
+            if rnd.random() < 0.5:
+                rnd.choice(views).refresh()
+        for view in views:
+            view.refresh()
+            view.ensure_inferred()
+    assert not _whole_reads(caplog), "one writer at a time: every commit replays"
+    check = WorldModel.open(store, dataset="turns")
+    check.ensure_inferred()
+    for view in views:
+        assert view.snapshot() == check.snapshot()
+    invariants(check)
+
+
+def test_a_commit_too_large_for_the_feed_is_read_whole_and_said(oxigraph_server: OxigraphServer,
+                                                                caplog: pytest.LogCaptureFixture) -> None:
+    store = f"sparql:{oxigraph_server.url}"
+    writer = fresh(store, "large")
+    watcher = WorldModel.open(store, dataset="large", writer="watcher")
+    writer.store.chunk = 5  # type: ignore[attr-defined]  # sent ahead in parts: not in the feed
+    with writer.transaction():
+        for k in range(4):
+            writer.add_object(f"leaf-{k}", "Leaf", part_of="stem")
+    with caplog.at_level(logging.WARNING, logger="agrikb"):
+        assert watcher.refresh() is True
+    assert watcher.store.refreshed().whole
+    assert any("too large for the change feed" in m for m in _whole_reads(caplog))
+    check = WorldModel.open(store, dataset="large")
+    watcher.ensure_inferred(), check.ensure_inferred()
+    assert watcher.snapshot() == check.snapshot()
+    caplog.clear()
+    writer.clear()
+    writer.load(PRIOR)
+    with caplog.at_level(logging.WARNING, logger="agrikb"):
+        assert watcher.refresh() is True
+    assert any("emptied" in m for m in _whole_reads(caplog)), "another writer emptied the dataset"
+    assert not watcher.has_object("leaf-0")

@@ -25,10 +25,17 @@ from rdflib import BNode, Literal, URIRef
 from rdflib.term import Identifier, Node
 
 from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableError, StoreWriteError
+from . import feed
 from .terms import OxTriple, Triple, from_oxigraph, literal
 
 COMMITTED = URIRef("urn:agrikb:committed")
 PENDING = URIRef("urn:agrikb:pending")  # within one request: its guards held
+# The change feed (see agrikb.kb.feed): a commit's number and what it removed and added (N-Quads),
+# beside its marker; the highest number given so far, on the counter.
+SEQUENCE = URIRef("urn:agrikb:sequence")
+ADDED, REMOVED = URIRef("urn:agrikb:added"), URIRef("urn:agrikb:removed")
+COUNTER, LAST = URIRef("urn:agrikb:counter"), URIRef("urn:agrikb:last")
+EPOCH = URIRef("urn:agrikb:epoch")  # on the counter: written when the dataset is emptied
 
 
 class Backend(Protocol):
@@ -75,12 +82,19 @@ def guarded_update(removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URI
                    marker: URIRef, commits: URIRef, absent: Sequence[str] = ()) -> str:
     """One SPARQL update: delete ``removes`` and insert ``adds`` only if every removed triple is still
     there and no pattern of ``absent`` (SPARQL group graph patterns) has a match, and record
-    ``marker`` in the ``commits`` graph when it happened."""
+    ``marker`` in the ``commits`` graph when it happened, with its entry of the change feed (its
+    number and its changes: see :mod:`agrikb.kb.feed`)."""
     deleted = " ".join(_block(g, ts) for g, ts in removes.items() if ts)
     inserted = " ".join(_block(g, ts) for g, ts in adds.items() if ts)
-    inserted += f" GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }}"
+    c, m = _n3(commits), _n3(marker)
+    added, removed = (str(ox.Literal(feed.encode(x))) for x in (adds, removes))
+    inserted += (f" GRAPH {c} {{ {m} {_n3(COMMITTED)} true ; {_n3(SEQUENCE)} ?next ; {_n3(ADDED)} {added} ; "
+                 f"{_n3(REMOVED)} {removed} . {_n3(COUNTER)} {_n3(LAST)} ?next . }}")
     guards = " ".join(f"FILTER NOT EXISTS {{ {pattern} }}" for pattern in absent)
-    return f"DELETE {{ {deleted} }} INSERT {{ {inserted} }} WHERE {{ {deleted} {guards} }}"
+    number = (f"{{ SELECT (MAX(?given) AS ?last) WHERE {{ GRAPH {c} {{ {_n3(COUNTER)} {_n3(LAST)} ?given }} }} }} "
+              "BIND (COALESCE(?last, 0) + 1 AS ?next)")
+    return (f"DELETE {{ {deleted} GRAPH {c} {{ {_n3(COUNTER)} {_n3(LAST)} ?last }} }} INSERT {{ {inserted} }} "
+            f"WHERE {{ {deleted} {guards} {number} }}")
 
 
 def values_block(variables: Sequence[str], rows: Iterable[Sequence[Node]]) -> str:
@@ -108,7 +122,7 @@ def staged_update(removes: Mapping[URIRef, Sequence[Triple]], staging: dict[URIR
 
 
 def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URIRef, Sequence[Statement]],
-           commits: URIRef, absent: Sequence[str] = (), *, chunk: int | None = None) -> None:
+           commits: URIRef, absent: Sequence[str] = (), *, chunk: int | None = None) -> tuple[URIRef, int | None]:
     """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`: when a
     triple it removes is gone, or a pattern of ``absent`` has a match (another writer made first
     what this one makes).
@@ -117,7 +131,9 @@ def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: M
     triples a request, into staging graphs that no view reads (each request is repeatable, so it is
     sent again after a timeout); one last update then moves them into place under the same guards.
     The commit marker stays in the ``commits`` graph: their number only grows, so it tells other
-    writers' views that something changed."""
+    writers' views that something changed. Returns the marker and the commit's number in the change
+    feed (None for one sent ahead in parts, which the feed does not hold: a view reads the whole
+    world again after it)."""
     marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
     if chunk is not None and backend.shared and sum(len(ts) for ts in adds.values()) > chunk:
         staging = {g: URIRef(f"{commits}:staging:{uuid.uuid4()}") for g, ts in adds.items() if ts}
@@ -128,6 +144,13 @@ def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: M
     size = sum(len(ts) for ts in adds.values()) + sum(len(ts) for ts in removes.values())
     if not _send_committing(backend, text, marker, commits, size):
         raise ConflictError("another writer changed the same facts first; the transaction was not applied")
+    return marker, sequence_of(backend, marker, commits)
+
+
+def sequence_of(backend: Backend, marker: URIRef, commits: URIRef) -> int | None:
+    """The number the change feed gave the commit ``marker`` (None: it has none)."""
+    rows = backend.select(f"SELECT ?n WHERE {{ GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(SEQUENCE)} ?n }} }}")
+    return int(rows[0]["n"]) if rows else None
 
 
 def _send_committing(backend: Backend, text: str, marker: URIRef, commits: URIRef, size: int, *,
@@ -154,10 +177,10 @@ def _send_committing(backend: Backend, text: str, marker: URIRef, commits: URIRe
 
 
 def import_in_place(backend: Backend, adds: Mapping[URIRef, Sequence[Statement]], commits: URIRef,
-                    marks: URIRef, *, chunk: int) -> bool:
+                    marks: URIRef, *, chunk: int) -> URIRef | None:
     """Write ``adds`` straight into place when their graphs hold nothing (the first import into a
-    dataset); False, with nothing written, when they hold something or another import is on its
-    way (the caller then commits another way).
+    dataset), and return its commit marker; None, with nothing written, when they hold something
+    or another import is on its way (the caller then commits another way).
 
     A mark of this import's own goes into the ``marks`` graph first, on condition that the graphs
     and the marks graph are empty. Then ``chunk`` statements a request go in, each on condition
@@ -171,7 +194,7 @@ def import_in_place(backend: Backend, adds: Mapping[URIRef, Sequence[Statement]]
     empty = " ".join(f"FILTER NOT EXISTS {{ GRAPH {_n3(g)} {{ ?s ?p ?o }} }}" for g in [*adds, marks])
     backend.update(f"INSERT {{ {own} }} WHERE {{ {empty} }}", repeatable=True)  # once applied, a repeat finds a mark
     if not backend.ask(f"ASK {{ {own} }}"):
-        return False
+        return None
     try:
         for g, ts in adds.items():
             for start in range(0, len(ts), chunk):
@@ -192,7 +215,7 @@ def import_in_place(backend: Backend, adds: Mapping[URIRef, Sequence[Statement]]
                             sum(len(ts) for ts in adds.values()), repeatable=True):
         raise ConflictError("the import was dropped while it was sent (agrikb load --drop-incomplete); it is not "
                             "committed")
-    return True
+    return marker
 
 
 #: How long to look for the commit marker of an update sent but not answered: this many of the

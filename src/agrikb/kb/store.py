@@ -10,8 +10,11 @@ and a persistent store receives each transaction whole or not at all.
 
 from __future__ import annotations
 
+import uuid
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager, contextmanager, suppress
+from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 from urllib.parse import quote
 
@@ -23,7 +26,21 @@ from rdflib.query import Result
 from rdflib.term import Identifier, Node
 
 from ..errors import AgrikbError, ConflictError, InputError, StoreUnavailableError
-from .backends import Backend, commit, import_in_place, ntriples, values_block
+from . import feed
+from .backends import (
+    ADDED,
+    COMMITTED,
+    COUNTER,
+    EPOCH,
+    REMOVED,
+    SEQUENCE,
+    Backend,
+    commit,
+    import_in_place,
+    ntriples,
+    values_block,
+)
+from .feed import Change, Located
 from .namespace import AGK, GRAPH
 from .relations import RelationKind, kind_class
 from .rendering import bound, inline
@@ -51,6 +68,7 @@ class Store(Protocol):
     def in_transaction(self) -> bool: ...
     def dataset(self) -> Dataset: ...
     def refresh(self) -> bool: ...
+    def refreshed(self) -> Refreshed: ...
     def pending(self) -> list[tuple[str, URIRef, Triple]]: ...
     def unsettled(self) -> bool: ...
     def clear(self) -> None: ...
@@ -146,6 +164,10 @@ class MemoryStore:
     def refresh(self) -> bool:
         """Bring the local view up to date with other writers; True if it changed."""
         return False
+
+    def refreshed(self) -> Refreshed:
+        """What the last :meth:`refresh` that changed the view did (here none does)."""
+        return Refreshed(whole=False)
 
     def pending(self) -> list[tuple[str, URIRef, Triple]]:
         """The writes of the open transaction so far, as (``add``/``remove``, graph, triple)."""
@@ -394,7 +416,13 @@ class MirrorStore(OxigraphMemoryStore):
         self._commits = URIRef(prefix + "commits")
         self._owner_graph = URIRef(prefix + "owner")
         self._marks = URIRef(prefix + "marks")  # an import written in place that is not whole yet
-        self._seen = -1  # how many commits the local view reflects
+        self._local = {remote: local for local, remote in self._remote.items()}
+        self._known: dict[URIRef, int | None] = {}  # the commits the view reflects: marker -> number
+        self._applied: deque[Change] = deque(maxlen=feed.WINDOW)  # since the last whole read
+        self._horizon: int | None = None  # the highest number of an applied commit no longer kept
+        self._epoch: Node | None = None  # the dataset's, as the view last read it (see clear)
+        self._unplaced: str | None = None  # why the view's own last commit cannot be placed in the feed
+        self._refreshed = Refreshed(whole=True, reason="the view was opened")
         self._unsettled = False
         #: The most triples one request to a shared backend carries; a larger transaction is sent
         #: ahead in parts and committed by one last update (see :func:`agrikb.kb.backends.commit`).
@@ -416,21 +444,116 @@ class MirrorStore(OxigraphMemoryStore):
         return self.backend.ask(f"ASK {{ GRAPH <{self._marks}> {{ ?s ?p ?o }} }}")
 
     def refresh(self, force: bool = False) -> bool:
+        """Apply what other writers committed since the view last looked, from the change feed
+        (:mod:`agrikb.kb.feed`), or, where the feed cannot be replayed (or ``force``), read the
+        whole world again; :meth:`refreshed` says which, and why. True if the view changed."""
         if self._journal is not None:  # the reload would go out as this transaction's own writes
             raise AgrikbError("a shared view cannot be refreshed inside a transaction; refresh before it "
                               "(WorldModel.transact does, before each attempt)")
         if not force and not self.shared:
             return False
-        commits = self.backend.count([self._commits])
-        if not force and commits == self._seen:
-            return False
-        if not force and self.import_unfinished():
-            return False  # another writer's first import is on its way: the view keeps what it holds
-        read = {local: list(self.backend.triples(name)) for local, name in self._remote.items()}  # all, first
+        reason = "asked to read the whole world" if force else None
+        if not force:
+            count, epoch = self._head()
+            if epoch == self._epoch and count == len(self._known):
+                self._unplaced = None  # nothing came between: the view's own commits are where they are
+                return False
+            if self.import_unfinished():
+                return False  # another writer's first import is on its way: the view keeps what it holds
+            if epoch != self._epoch:
+                reason = "the dataset was emptied and written again, or the view lost track of it"
+            elif self._unplaced is not None:
+                reason = self._unplaced
+            else:
+                found = self._feed(count)
+                if isinstance(found, str):
+                    reason = found
+                else:
+                    self._replay(found)
+                    return True
+        self._read_whole(reason or "")
+        return True
+
+    def refreshed(self) -> Refreshed:
+        """What the last :meth:`refresh` that changed the view did."""
+        return self._refreshed
+
+    def _head(self) -> tuple[int, Node | None]:
+        """How many commits the dataset holds, and its epoch."""
+        rows = self.backend.select(
+            f"SELECT (COUNT(?m) AS ?n) (SAMPLE(?e) AS ?epoch) WHERE {{ {{ GRAPH <{self._commits}> {{ ?m <{COMMITTED}> "
+            f"true }} }} UNION {{ GRAPH <{self._commits}> {{ <{COUNTER}> <{EPOCH}> ?e }} }} }}")
+        row = rows[0] if rows else {}
+        return int(row.get("n", 0)), row.get("epoch")
+
+    def _feed(self, count: int) -> list[Change] | str:
+        """The commits the view has not applied, in the order to apply them, or why the feed cannot
+        be replayed."""
+        low = max((n for n in self._known.values() if n is not None), default=0) - feed.WINDOW
+        known = " ".join(f"<{m}>" for m, n in self._known.items() if n is None or n > low)
+        rows = self.backend.select(
+            f"SELECT ?m ?n ?added ?removed WHERE {{ GRAPH <{self._commits}> {{ ?m <{COMMITTED}> true "
+            f"OPTIONAL {{ ?m <{SEQUENCE}> ?n ; <{ADDED}> ?added ; <{REMOVED}> ?removed }} }} "
+            f"FILTER (!BOUND(?n) || ?n > {low}) FILTER NOT EXISTS {{ VALUES ?m {{ {known} }} }} }}")
+        if len(self._known) + len(rows) != count:
+            return f"{count - len(self._known) - len(rows)} commits are older than the part of the feed this view reads"
+        if any("n" not in r for r in rows):
+            return "a commit too large for the change feed (an import, or one sent ahead in parts)"
+        new = [Change(URIRef(str(r["m"])), int(r["n"]), feed.decode(str(r["removed"]), self._local),
+                      feed.decode(str(r["added"]), self._local)) for r in rows]
+        return feed.replay_order(list(self._applied), new, horizon=self._horizon,
+                                 numbers=[n for n in self._known.values() if n is not None])
+
+    def _replay(self, changes: list[Change]) -> None:
+        """Apply ``changes`` (in their order) to the local copy."""
+        before: dict[Located, bool] = {}
+        for c in changes:
+            for graph, t in (*c.removed, *c.added):
+                before.setdefault((graph, t), quad(t, to_oxigraph(graph)) in self._ox)
+            for graph, t in c.removed:  # straight into the copy: nothing here is this view's to commit
+                q = quad(t, to_oxigraph(graph))
+                if q in self._ox:
+                    self._ox.remove(q)
+            for graph, t in c.added:
+                self._ox.add(quad(t, to_oxigraph(graph)))
+            self._keep(c)
+        now = {key: quad(key[1], to_oxigraph(key[0])) in self._ox for key in before}
+        self._refreshed = Refreshed(whole=False, commits=len(changes),
+                                    added=tuple(k for k, was in before.items() if not was and now[k]),
+                                    removed=tuple(k for k, was in before.items() if was and not now[k]))
+
+    def _keep(self, change: Change) -> None:
+        """Count ``change`` as applied, and keep it to check later commits against."""
+        if len(self._applied) == self._applied.maxlen:
+            oldest = self._applied[0].sequence
+            self._horizon = oldest if self._horizon is None else max(self._horizon, oldest)
+        self._applied.append(change)
+        self._known[change.marker] = change.sequence
+
+    def _read_whole(self, reason: str) -> None:
+        """Read the world graphs, the commits they reflect and the epoch in one query (one snapshot)."""
+        graphs = " ".join(f"<{g}>" for g in self._remote.values())
+        rows = self.backend.select(
+            f"SELECT ?g ?s ?p ?o WHERE {{ {{ VALUES ?g {{ {graphs} }} GRAPH ?g {{ ?s ?p ?o }} }} UNION "
+            f"{{ GRAPH <{self._commits}> {{ ?s <{COMMITTED}> true OPTIONAL {{ ?s <{SEQUENCE}> ?o }} }} "
+            f"BIND (<{self._commits}> AS ?g) }} UNION {{ GRAPH <{self._commits}> {{ <{COUNTER}> <{EPOCH}> ?o }} "
+            f"BIND (<{COUNTER}> AS ?g) }} }}")
+        read: dict[URIRef, list[Triple]] = {local: [] for local in self._remote}
+        known: dict[URIRef, int | None] = {}
+        epoch = None
+        for r in rows:
+            g = r["g"]
+            if g == self._commits:
+                known[URIRef(str(r["s"]))] = int(r["o"]) if "o" in r else None
+            elif g == COUNTER:
+                epoch = r.get("o")
+            else:
+                read[self._local[URIRef(str(g))]].append((r["s"], r["p"], r["o"]))
         for local, triples in read.items():
             self.replace(local, triples)
-        self._seen = commits
-        return True
+        self._known, self._epoch, self._horizon, self._unplaced = known, epoch, None, None
+        self._applied.clear()
+        self._refreshed = Refreshed(whole=True, reason=reason)
 
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
         with self.transaction():
@@ -467,16 +590,25 @@ class MirrorStore(OxigraphMemoryStore):
                 adds.setdefault(self._remote[name], []).append(t)
         if removes or adds:
             remote = self._remote[GRAPH.asserted]
-            commit(self.backend, removes, adds, self._commits,
-                   creation_guards(remote, adds.get(remote, []), removes.get(remote, [])), chunk=self.chunk)
-            self._committed(adds.get(remote, []))
+            marker, number = commit(self.backend, removes, adds, self._commits,
+                                    creation_guards(remote, adds.get(remote, []), removes.get(remote, [])),
+                                    chunk=self.chunk)
+            self._committed(adds.get(remote, []), marker, number, removes, adds)
 
-    def _committed(self, created: list[Triple]) -> None:
-        """Count a commit just applied whose asserted additions are ``created`` (the statements of
+    def _committed(self, created: list[Triple], marker: URIRef, number: int | None,
+                   removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URIRef, Sequence[Triple]]) -> None:
+        """Count a commit just applied (``marker``, its ``number`` in the feed, what it removed and
+        added by remote graph), whose asserted additions are ``created`` (the statements of
         relations among them are enough), and check whether it met a concurrent writer's."""
         for hook in self.commit_hooks:
-            hook(self._seen + 1)
-        self._seen += 1
+            hook(len(self._known) + 1)
+        if number is None:
+            self._known[marker] = None
+            self._unplaced = "this view's own commit is not in the change feed (an import, or one sent ahead in parts)"
+        else:
+            def local(changes: Mapping[URIRef, Sequence[Triple]]) -> frozenset[Located]:
+                return frozenset((self._local[g], t) for g, ts in changes.items() for t in ts)
+            self._keep(Change(marker, number, local(removes), local(adds)))
         found = doubles(self._remote[GRAPH.asserted], created) if self.shared else []
         # Committed, but when the check cannot be made, not known to be doubled: `agrikb repair` finds it.
         with suppress(AgrikbError):
@@ -503,14 +635,20 @@ class MirrorStore(OxigraphMemoryStore):
         first = self.shared and not self.backend.ask(  # nothing to guard against: written in place
             "ASK { " + " UNION ".join(f"{{ GRAPH <{g}> {{ ?s ?p ?o }} }}" for g in self._remote.values()) + " }")
         try:
-            if not (first and import_in_place(self.backend, lines, self._commits, self._marks, chunk=self.chunk)):
-                commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []), chunk=self.chunk)
-            self._committed(created)
+            placed = (import_in_place(self.backend, lines, self._commits, self._marks, chunk=self.chunk)
+                      if first else None)
+            if placed is not None:
+                self._committed(created, placed, None, {}, {})
+                return
+            marker, number = commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []),
+                                    chunk=self.chunk)
+            self._committed(created, marker, number, {}, {self._remote[g]: [triple(t) for t in ts]
+                                                         for g, ts in added.items() if g in self._remote})
         except ConflictError:
             raise  # nothing was written
         except BaseException as e:
             if not isinstance(e, StoreUnavailableError) or e.sent:
-                self._seen = -1  # the backend may hold the import the caller takes out of the view: read it again
+                self._epoch = _LOST  # the backend may hold the import the caller takes out of the view: read it again
             raise
 
     def unsettled(self) -> bool:
@@ -521,14 +659,18 @@ class MirrorStore(OxigraphMemoryStore):
 
     def commits(self) -> int:
         """How many transactions the store has committed, by every writer (its commit markers)."""
-        return self.backend.count([self._commits])
+        return self._head()[0]
 
     def clear(self) -> None:
+        """Empty the dataset, its commits with it; a new epoch tells every other view to read it again."""
         graphs = [*self._remote.values(), self._commits, self._marks]
-        self.backend.update(" ; ".join(f"DROP SILENT GRAPH <{g}>" for g in graphs))
+        epoch = Literal(str(uuid.uuid4()))
+        self.backend.update(" ; ".join(f"DROP SILENT GRAPH <{g}>" for g in graphs) +
+                            f" ; INSERT DATA {{ GRAPH <{self._commits}> {{ <{COUNTER}> <{EPOCH}> {epoch.n3()} }} }}")
         for local in self._remote:
             self.replace(local, [])
-        self._seen = 0
+        self._known, self._epoch, self._horizon, self._unplaced = {}, epoch, None, None
+        self._applied.clear()
 
     def owner(self) -> str | None:
         rows = self.backend.select(f"SELECT ?who WHERE {{ GRAPH <{self._owner_graph}> {{ <{OWNER}> ?p ?who }} }}")
@@ -540,6 +682,22 @@ class MirrorStore(OxigraphMemoryStore):
 
     def close(self) -> None:
         self.backend.close()
+
+
+#: An epoch no dataset has: the view reads the whole world at its next refresh.
+_LOST = URIRef("urn:agrikb:epoch:lost")
+
+
+@dataclass(frozen=True)
+class Refreshed:
+    """What a shared view's refresh did: applied ``commits`` from the change feed, which ``added``
+    and ``removed`` these statements (by local graph), or read the ``whole`` world again, and why."""
+
+    whole: bool
+    reason: str = ""
+    commits: int = 0
+    added: tuple[Located, ...] = ()
+    removed: tuple[Located, ...] = ()
 
 
 _RELATION_CLASSES = frozenset(kind_class(k) for k in RelationKind)

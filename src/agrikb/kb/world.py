@@ -314,7 +314,10 @@ class WorldModel:
             raise IntegrityError(f"the write would break the world model: {'; '.join(report.failures)}")
 
     def refresh(self) -> bool:
-        """See what other writers of a shared store committed; True if anything changed."""
+        """See what other writers of a shared store committed; True if anything changed. What the
+        store replays of their commits is absorbed by the next inference as this world model's own
+        writes are; when it reads the whole world again instead, the closure is computed again,
+        and a warning says why."""
         try:
             changed = self.store.refresh()
         except BaseException:
@@ -322,8 +325,14 @@ class WorldModel:
             self._forget_schema()
             raise
         if changed:
-            self._stale = True
-            self._forget_schema()
+            done = self.store.refreshed()
+            if done.whole:
+                log.warning("read the whole world model again: %s", done.reason)
+                self._stale = True
+                self._forget_schema()
+            else:
+                self.note_asserted(added=[t for g, t in done.added if g == ASSERTED],
+                                   removed=[t for g, t in done.removed if g == ASSERTED])
         return changed
 
     @property

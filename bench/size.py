@@ -355,7 +355,7 @@ def size(args: argparse.Namespace, figures: Figures) -> None:
         cuts(world, figures, "", n, args.repeat)
         say(n, f"cut {figures['retract_ms']:.2f} ms")
         world.close()
-        del world, floor
+        del world, floor, library  # the library holds the world it was attached to
         steps(chosen, prepare_fast, figures, "", n)
         if not all(sc.name in figures["step_scenarios"] for sc in chosen):
             raise AssertionError("a step scenario did not run")

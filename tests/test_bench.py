@@ -102,3 +102,16 @@ def test_the_floor_derives_what_the_world_model_derives() -> None:
     assert floor.neighbours("stem", frozenset({"robot"})) == world.neighbours("stem", excluding=["robot"])
     assert not floor.check("robot", "peduncle") and floor.derive("robot", "peduncle") is not None
     assert floor.check("robot", "peduncle")
+
+
+def test_the_fleet_bench_has_its_contract_and_loses_nothing() -> None:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
+    proc = subprocess.run([sys.executable, "-m", "bench.fleet", "--json", "--plants", "5", "--robots", "2",
+                           "--rounds", "3"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    [row] = json.loads(proc.stdout)["results"]
+    assert {row["engine"], row["plants"], row["robots"]} == {"oxigraph", 5, 2}
+    for key in ("remote_visible_ms", "remote_visible_p95_ms", "commits_per_s", "robot_peak_mib", "open_s"):
+        assert number(row[key]), key
+    assert row["double_values"] == 0 and row["lost_updates"] == 0 and row["unseen"] == 0
+    assert row["whole_reads"] == 0, "each robot follows the other through the change feed"

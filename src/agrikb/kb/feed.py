@@ -29,7 +29,7 @@ from .terms import Triple, from_oxigraph, to_oxigraph
 
 #: How many of the commits it applied a view keeps, to check a late commit against; one later than
 #: that cannot be placed, and the view reads the whole world again.
-WINDOW = 512
+WINDOW = 64
 
 Located = tuple[URIRef, Triple]  # a statement in a named graph
 

@@ -1,0 +1,194 @@
+"""Benchmark of a fleet on one greenhouse: robot processes sharing one world model on a local SPARQL
+server, each committing its own detections and following the others' through its view.
+
+    python -m bench.fleet [--plants 1000,10000] [--robots 2,4,8] [--rounds 20] [--budget 1200] [--json]
+
+For each size and number of robots: a generated greenhouse (``agrikb generate``) is imported to a new
+``oxigraph serve`` on 127.0.0.1, with one robot object (and its camera) per robot process. Each robot
+process opens its view (``sparql:URL``), then, ``--rounds`` times: commits a detection (a measured
+relation from itself to one truss, with its execution, through ``WorldModel.transact``), and takes
+decision steps (``refresh``, then the relations of every other robot to that truss) until it has
+seen every other robot's commit of that round, or a few seconds passed. It reports when it
+committed each value and when it first saw each of the others'.
+
+* ``remote_visible_ms``, ``remote_visible_p95_ms``: from a commit's acknowledgement to the first
+  decision step of another robot that sees it (median, 95th percentile over all pairs).
+* ``commits_per_s``: the commits acknowledged, over the wall time of the rounds.
+* ``double_values``: relations with more than one current value at the end; ``lost_updates``:
+  acknowledged values the store does not hold at the end (both read by a fresh view).
+* ``robot_peak_mib``: the largest peak resident memory of a robot process; ``open_s``: the median
+  time a robot took to open its view; ``whole_reads``: how often a view read the whole world again
+  after it opened (the change feed could not be replayed).
+
+A size or robot count that does not finish within ``--budget`` seconds is reported with an
+``error``. Progress goes to stderr; the results to stdout, one JSON object with ``--json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from agrikb.sim.generate import generate
+
+from .disk import sparql_server
+
+ROBOT = """
+import json, logging, resource, sys, time
+from agrikb import Measured, WorldModel
+from agrikb.skills.library import SKILL
+url, me, robots, rounds, truss = sys.argv[1], sys.argv[2], sys.argv[3].split(","), int(sys.argv[4]), sys.argv[5]
+whole = []
+class Count(logging.Handler):
+    def emit(self, record):
+        if "read the whole world model again" in record.getMessage():
+            whole.append(record.getMessage())
+logging.getLogger("agrikb").addHandler(Count())
+start = time.perf_counter()
+world = WorldModel.open("sparql:" + url, dataset="fleet", writer=me, timeout=120)
+world.ensure_inferred()
+opened = time.perf_counter() - start
+others = [r for r in robots if r != me]
+committed, seen, values = [], [], []
+def detect(i):
+    execution = world.record_execution(SKILL.look, truss, me, instruments=[me + "-camera"])
+    rel = world.set_relation(me, truss, [0.01 * i, 0.0, 1.0], Measured(execution))
+    return str(rel.value)
+first = time.time()
+for i in range(rounds):
+    value = world.transact(lambda: detect(i), retries=40, backoff=0.02)
+    committed.append([i, value, time.time()])
+    values.append(value)
+    want = set(others)
+    deadline = time.monotonic() + 10
+    while want and time.monotonic() < deadline:
+        world.refresh()
+        now = time.time()
+        for other in list(want):
+            rel = world.relation(other, truss)
+            if rel is not None and rel.vector is not None and abs(float(rel.vector[0]) - 0.01 * i) < 1e-9:
+                seen.append([other, i, now])
+                want.discard(other)
+        if want:
+            time.sleep(0.002)
+print(json.dumps({"robot": me, "open_s": opened, "committed": committed, "seen": seen, "values": values,
+                  "wall_s": time.time() - first, "whole_reads": len(whole) ,
+                  "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+SETUP = """
+import sys
+from agrikb import WorldModel
+url, path, robots = sys.argv[1], sys.argv[2], sys.argv[3].split(",")
+world = WorldModel.open("sparql:" + url, dataset="fleet", timeout=600, create=True)
+world.load(path)
+with world.transaction():
+    for r in robots:
+        world.add_object(r, "Robot")
+        world.add_object(r + "-camera", "Camera", part_of=r)
+world.close()
+"""
+
+CHECK = """
+import json, sys
+from agrikb import WorldModel
+from agrikb.kb.world import PROVENANCE
+url, values = sys.argv[1], json.loads(sys.argv[2])
+world = WorldModel.open("sparql:" + url, dataset="fleet", timeout=600)
+rows = world.store.backend.select(
+    "SELECT ?r WHERE { GRAPH ?g { ?r <https://w3id.org/agrikb/ontology#currentValue> ?v } } "
+    "GROUP BY ?r HAVING (COUNT(DISTINCT ?v) > 1)")
+prov = world.graph(PROVENANCE)
+from rdflib import URIRef
+lost = [v for v in values if next(prov.triples((URIRef(v), None, None)), None) is None]
+print(json.dumps({"double_values": len(rows), "lost_updates": len(lost)}))
+"""
+
+
+def percentile(xs: list[float], q: float) -> float:
+    """The ``q`` quantile of ``xs`` (nearest rank)."""
+    ordered = sorted(xs)
+    return ordered[min(len(ordered) - 1, max(0, round(q * (len(ordered) - 1))))]
+
+
+def run(code: str, *args: str, timeout: float) -> Any:
+    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, check=False,
+                          timeout=timeout)
+    if done.returncode != 0:
+        raise RuntimeError(f"a fleet process failed:\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1]) if done.stdout.strip() else None
+
+
+def measure(plants: int, robots: int, rounds: int, budget: float) -> dict[str, Any]:
+    """One row: ``robots`` robot processes on a new server holding ``plants`` generated plants."""
+    row: dict[str, Any] = {"engine": "oxigraph", "plants": plants, "robots": robots}
+    deadline = time.monotonic() + budget
+    names = [f"robot-{k}" for k in range(robots)]
+    with tempfile.TemporaryDirectory(prefix="agrikb-fleet-") as tmp, sparql_server(Path(tmp) / "db") as url:
+        world = generate(Path(tmp) / "greenhouse.ttl", plants, progress=False)
+        run(SETUP, url, str(world), ",".join(names), timeout=max(1.0, deadline - time.monotonic()))
+        procs = [subprocess.Popen([sys.executable, "-c", ROBOT, url, r, ",".join(names), str(rounds), "truss-p0-0"],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for r in names]
+        reports = []
+        for p in procs:
+            out, err = p.communicate(timeout=max(1.0, deadline - time.monotonic()))
+            if p.returncode != 0:
+                raise RuntimeError(f"a robot process failed:\n{err[-2000:]}")
+            reports.append(json.loads(out.strip().splitlines()[-1]))
+        committed = {(r["robot"], i): t for r in reports for i, _, t in r["committed"]}
+        latencies = [(t - committed[(other, i)]) * 1000 for r in reports for other, i, t in r["seen"]]
+        expected = robots * (robots - 1) * rounds
+        check = run(CHECK, url, json.dumps([v for r in reports for v in r["values"]]),
+                    timeout=max(1.0, deadline - time.monotonic()))
+    row.update(
+        remote_visible_ms=statistics.median(latencies) if latencies else None,
+        remote_visible_p95_ms=percentile(latencies, 0.95) if latencies else None,
+        unseen=expected - len(latencies),
+        commits_per_s=sum(len(r["committed"]) for r in reports) / max(r["wall_s"] for r in reports),
+        double_values=check["double_values"], lost_updates=check["lost_updates"],
+        robot_peak_mib=max(r["peak_mib"] for r in reports),
+        open_s=statistics.median(r["open_s"] for r in reports),
+        whole_reads=sum(r["whole_reads"] for r in reports))
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench.fleet", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--plants", default="1000,10000", help="plants, comma-separated (default 1000,10000)")
+    parser.add_argument("--robots", default="2,4,8", help="robot processes, comma-separated (default 2,4,8)")
+    parser.add_argument("--rounds", type=int, default=20, help="commits of each robot (default 20)")
+    parser.add_argument("--budget", type=float, default=1200, help="seconds for each row (default 1200)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args(argv)
+    rows, failed = [], False
+    for plants in (int(x) for x in args.plants.split(",") if x):
+        for robots in (int(x) for x in args.robots.split(",") if x):
+            print(f"bench.fleet: {plants} plants, {robots} robots", file=sys.stderr)
+            try:
+                row = measure(plants, robots, args.rounds, args.budget)
+            except (RuntimeError, subprocess.TimeoutExpired) as e:
+                row = {"engine": "oxigraph", "plants": plants, "robots": robots, "error": str(e).splitlines()[0]}
+                failed = True
+            print(f"bench.fleet: {json.dumps(row)}", file=sys.stderr)
+            rows.append(row)
+    if args.json:
+        print(json.dumps({"results": rows}, indent=2))
+    else:
+        keys = ["engine", "plants", "robots", "remote_visible_ms", "remote_visible_p95_ms", "commits_per_s",
+                "double_values", "lost_updates", "robot_peak_mib", "open_s", "whole_reads"]
+        print("\t".join(keys))
+        for r in rows:
+            print("\t".join(str(r.get(k, r.get("error", ""))) for k in keys))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

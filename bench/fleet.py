@@ -18,7 +18,7 @@ committed each value and when it first saw each of the others'.
   acknowledged values the store does not hold at the end (both read by a fresh view).
 * ``robot_peak_mib``: the largest peak resident memory of a robot process; ``open_s``: the median
   time a robot took to open its view; ``whole_reads``: how often a view read the whole world again
-  after it opened (the change feed could not be replayed).
+  after it opened (the change feed could not be replayed), and ``whole_read_reasons`` why.
 
 A size or robot count that does not finish within ``--budget`` seconds is reported with an
 ``error``. Progress goes to stderr; the results to stdout, one JSON object with ``--json``.
@@ -79,7 +79,7 @@ for i in range(rounds):
         if want:
             time.sleep(0.002)
 print(json.dumps({"robot": me, "open_s": opened, "committed": committed, "seen": seen, "values": values,
-                  "wall_s": time.time() - first, "whole_reads": len(whole) ,
+                  "wall_s": time.time() - first, "whole_reads": whole,
                   "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
 
@@ -155,7 +155,8 @@ def measure(plants: int, robots: int, rounds: int, budget: float) -> dict[str, A
         double_values=check["double_values"], lost_updates=check["lost_updates"],
         robot_peak_mib=max(r["peak_mib"] for r in reports),
         open_s=statistics.median(r["open_s"] for r in reports),
-        whole_reads=sum(r["whole_reads"] for r in reports))
+        whole_reads=sum(len(r["whole_reads"]) for r in reports),
+        whole_read_reasons=sorted({m for r in reports for m in r["whole_reads"]}))
     return row
 
 

@@ -93,44 +93,51 @@ class Server:
         self.visible: dict[URIRef, Change] = {}
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=400, deadline=None)
 @given(st.data())
 def test_any_interleaving_of_three_writers_ends_where_a_fresh_read_does(data: st.DataObject) -> None:
     server = Server()
     view = View(server)
-    commits = data.draw(st.integers(2, 7), label="commits")
-    own = data.draw(st.sets(st.integers(0, commits - 1)), label="the view's own")
+    commits = data.draw(st.integers(2, 8), label="commits")
+    # Writer 0 is the view itself; a writer sends a commit only once the server applied its last.
+    writers = data.draw(st.lists(st.integers(0, 2), min_size=commits, max_size=commits), label="writers")
+    previous = {k: max((j for j in range(k) if writers[j] == writers[k]), default=None) for k in range(commits)}
     # Each commit takes its snapshot (guards, number), then is applied; the view refreshes in between.
     events = [("snap", k) for k in range(commits)] + [("apply", k) for k in range(commits)]
     events += [("refresh", -1)] * data.draw(st.integers(0, 6), label="refreshes")
     order = data.draw(st.permutations(events))
     snapped: dict[int, Change | None] = {}
-    pending: list[tuple[str, int]] = []
+    done: set[int] = set()
+
+    def ready(ev: tuple[str, int]) -> bool:
+        kind, k = ev
+        return (kind != "apply" or k in snapped) and (kind != "snap" or previous[k] is None or previous[k] in done)
+
+    waiting: list[tuple[str, int]] = []
     for ev in order:
-        if ev[0] == "apply" and ev[1] not in snapped:
-            pending.append(ev)  # an update is applied only after its snapshot
-            continue
-        for todo in [ev] + ([p for p in pending if p[1] in snapped] if ev[0] == "snap" else []):
-            if todo in pending:
-                pending.remove(todo)
-            kind, k = todo
+        waiting.append(ev)
+        while (runnable := next((e for e in waiting if ready(e)), None)) is not None:
+            waiting.remove(runnable)
+            kind, k = runnable
             if kind == "snap":
-                base = view.state if k in own else server.state
+                base = view.state if writers[k] == 0 else server.state
                 removed = data.draw(st.sets(st.sampled_from(sorted(base, key=str))) if base else st.just(set()))
                 added = data.draw(st.sets(st.sampled_from(FACTS)))
                 ok = removed <= server.state  # the guard, on the snapshot
                 number = max(server.counter, default=0) + 1
-                snapped[k] = Change(URIRef(f"urn:test:commit:{k}"), number, frozenset(removed),
-                                    frozenset(added)) if ok else None
+                snapped[k] = Change(URIRef(f"urn:test:commit:{k}"), number, frozenset(removed), frozenset(added),
+                                    URIRef(f"urn:test:writer:{writers[k]}")) if ok else None
             elif kind == "apply":
+                done.add(k)
                 c = snapped[k]
                 if c is not None:
                     server.state = (server.state - c.removed) | c.added
                     server.counter.add(c.sequence)
                     server.visible[c.marker] = c
-                    if k in own:
+                    if writers[k] == 0:
                         view.apply(c)  # the view applies its own commit once the server says it did
             else:
                 view.refresh()
+    assert not waiting
     view.refresh()
     assert view.state == server.state

@@ -34,6 +34,7 @@ PENDING = URIRef("urn:agrikb:pending")  # within one request: its guards held
 # beside its marker; the highest number given so far, on the counter.
 SEQUENCE = URIRef("urn:agrikb:sequence")
 ADDED, REMOVED = URIRef("urn:agrikb:added"), URIRef("urn:agrikb:removed")
+WRITER = URIRef("urn:agrikb:writer")  # the view that made the commit: one view commits one at a time
 COUNTER, LAST = URIRef("urn:agrikb:counter"), URIRef("urn:agrikb:last")
 EPOCH = URIRef("urn:agrikb:epoch")  # on the counter: written when the dataset is emptied
 
@@ -79,17 +80,18 @@ def _block(graph: URIRef, triples: Iterable[Statement]) -> str:
 
 
 def guarded_update(removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URIRef, Sequence[Statement]],
-                   marker: URIRef, commits: URIRef, absent: Sequence[str] = ()) -> str:
+                   marker: URIRef, commits: URIRef, absent: Sequence[str] = (), *, writer: URIRef | None = None) -> str:
     """One SPARQL update: delete ``removes`` and insert ``adds`` only if every removed triple is still
     there and no pattern of ``absent`` (SPARQL group graph patterns) has a match, and record
     ``marker`` in the ``commits`` graph when it happened, with its entry of the change feed (its
-    number and its changes: see :mod:`agrikb.kb.feed`)."""
+    number, its changes and its ``writer``: see :mod:`agrikb.kb.feed`)."""
     deleted = " ".join(_block(g, ts) for g, ts in removes.items() if ts)
     inserted = " ".join(_block(g, ts) for g, ts in adds.items() if ts)
     c, m = _n3(commits), _n3(marker)
     added, removed = (str(ox.Literal(feed.encode(x))) for x in (adds, removes))
     inserted += (f" GRAPH {c} {{ {m} {_n3(COMMITTED)} true ; {_n3(SEQUENCE)} ?next ; {_n3(ADDED)} {added} ; "
-                 f"{_n3(REMOVED)} {removed} . {_n3(COUNTER)} {_n3(LAST)} ?next . }}")
+                 f"{_n3(REMOVED)} {removed} {'; ' + _n3(WRITER) + ' ' + _n3(writer) if writer else ''} . "
+                 f"{_n3(COUNTER)} {_n3(LAST)} ?next . }}")
     guards = " ".join(f"FILTER NOT EXISTS {{ {pattern} }}" for pattern in absent)
     number = (f"{{ SELECT (MAX(?given) AS ?last) WHERE {{ GRAPH {c} {{ {_n3(COUNTER)} {_n3(LAST)} ?given }} }} }} "
               "BIND (COALESCE(?last, 0) + 1 AS ?next)")
@@ -122,7 +124,8 @@ def staged_update(removes: Mapping[URIRef, Sequence[Triple]], staging: dict[URIR
 
 
 def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URIRef, Sequence[Statement]],
-           commits: URIRef, absent: Sequence[str] = (), *, chunk: int | None = None) -> tuple[URIRef, int | None]:
+           commits: URIRef, absent: Sequence[str] = (), *, chunk: int | None = None,
+           writer: URIRef | None = None) -> tuple[URIRef, int | None]:
     """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`: when a
     triple it removes is gone, or a pattern of ``absent`` has a match (another writer made first
     what this one makes).
@@ -140,7 +143,7 @@ def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: M
         _stage(backend, adds, staging, chunk)
         text = staged_update(removes, staging, marker, commits, absent)
     else:
-        text = guarded_update(removes, adds, marker, commits, absent)
+        text = guarded_update(removes, adds, marker, commits, absent, writer=writer)
     size = sum(len(ts) for ts in adds.values()) + sum(len(ts) for ts in removes.values())
     if not _send_committing(backend, text, marker, commits, size):
         raise ConflictError("another writer changed the same facts first; the transaction was not applied")

@@ -36,13 +36,19 @@ Located = tuple[URIRef, Triple]  # a statement in a named graph
 
 @dataclass(frozen=True)
 class Change:
-    """One commit of the feed: its marker, its sequence number, and the statements (by graph) it
-    removed and added."""
+    """One commit of the feed: its marker, its sequence number, the statements (by graph) it
+    removed and added, and the view that wrote it (None: not known)."""
 
     marker: URIRef
     sequence: int
     removed: frozenset[Located]
     added: frozenset[Located]
+    writer: URIRef | None = None
+
+    def follows(self, other: Change) -> bool:
+        """Whether the server applied the two in the order of their numbers for certain: one view
+        wrote both, and a view sends a commit only once the server applied its last."""
+        return self.writer is not None and self.writer == other.writer
 
     def commutes(self, other: Change) -> bool:
         """Whether applying the two in either order gives the same statements: neither adds what
@@ -86,11 +92,12 @@ def replay_order(applied: Sequence[Change], new: Iterable[Change], *, horizon: i
     world it read included.
 
     A commit is *unordered* when another commit, new or reflected, has its number (a commit the
-    server applied after one of a higher number always is). Each new commit that is unordered, and
-    each applied one that is, must commute with every other commit of ``applied`` and ``new``
-    whose number is at least its own: the server could have applied it before or after any of
-    them. The whole world the view read last holds what the server applied before it, so no new
-    commit goes before any of those."""
+    server applied after one of a higher number always is); a new one is *late* when the view
+    applied one of a higher number before it (its own, say). Each new commit that is unordered or
+    late, and each applied one that is unordered, must commute with every other commit of
+    ``applied`` and ``new`` whose number is at least its own and that another view wrote: the
+    server could have applied it before or after any of them. The whole world the view read last
+    holds what the server applied before it, so no new commit goes before any of those."""
     fresh = sorted(new, key=lambda c: (c.sequence, str(c.marker)))
     if not fresh:
         return []
@@ -99,14 +106,16 @@ def replay_order(applied: Sequence[Change], new: Iterable[Change], *, horizon: i
                 "place it")
     count = Counter(numbers)
     count.update(c.sequence for c in fresh)
+    top = max((c.sequence for c in applied), default=0)
     every = [*applied, *fresh]
     for c in every:
-        if count[c.sequence] < 2:
+        if count[c.sequence] < 2 and not (c in fresh and c.sequence < top):
             continue
         for d in every:
-            if d is not c and d.sequence >= c.sequence and not c.commutes(d):
+            if d is not c and d.sequence >= c.sequence and not c.commutes(d) and not c.follows(d):
+                _, (s, p, o) = min(c.added & d.removed | c.removed & d.added, key=str)
                 return (f"commits {c.sequence} and {d.sequence} were applied by the server in an order this "
-                        "view cannot tell, and do not commute")
+                        f"view cannot tell, and one removes what the other adds ({s.n3()} {p.n3()} {o.n3()})")
     return fresh
 
 

@@ -34,6 +34,7 @@ from .backends import (
     EPOCH,
     REMOVED,
     SEQUENCE,
+    WRITER,
     Backend,
     commit,
     import_in_place,
@@ -417,6 +418,7 @@ class MirrorStore(OxigraphMemoryStore):
         self._owner_graph = URIRef(prefix + "owner")
         self._marks = URIRef(prefix + "marks")  # an import written in place that is not whole yet
         self._local = {remote: local for local, remote in self._remote.items()}
+        self._writer = URIRef(f"urn:agrikb:writer:{uuid.uuid4()}")  # this view, in the change feed
         self._known: dict[URIRef, int | None] = {}  # the commits the view reflects: marker -> number
         self._applied: deque[Change] = deque(maxlen=feed.WINDOW)  # since the last whole read
         self._horizon: int | None = None  # the highest number of an applied commit no longer kept
@@ -465,7 +467,7 @@ class MirrorStore(OxigraphMemoryStore):
             elif self._unplaced is not None:
                 reason = self._unplaced
             else:
-                found = self._feed(count)
+                found = self._feed()
                 if isinstance(found, str):
                     reason = found
                 else:
@@ -486,21 +488,28 @@ class MirrorStore(OxigraphMemoryStore):
         row = rows[0] if rows else {}
         return int(row.get("n", 0)), row.get("epoch")
 
-    def _feed(self, count: int) -> list[Change] | str:
+    def _feed(self) -> list[Change] | str:
         """The commits the view has not applied, in the order to apply them, or why the feed cannot
-        be replayed."""
+        be replayed. One query: the count of every commit comes from the same snapshot as the new
+        ones, so a commit the view neither knows nor is given is one older than what it asked for."""
         low = max((n for n in self._known.values() if n is not None), default=0) - feed.WINDOW
         known = " ".join(f"<{m}>" for m, n in self._known.items() if n is None or n > low)
         rows = self.backend.select(
-            f"SELECT ?m ?n ?added ?removed WHERE {{ GRAPH <{self._commits}> {{ ?m <{COMMITTED}> true "
-            f"OPTIONAL {{ ?m <{SEQUENCE}> ?n ; <{ADDED}> ?added ; <{REMOVED}> ?removed }} }} "
-            f"FILTER (!BOUND(?n) || ?n > {low}) FILTER NOT EXISTS {{ VALUES ?m {{ {known} }} }} }}")
+            f"SELECT ?m ?n ?added ?removed ?w ?total WHERE {{ {{ SELECT (COUNT(?x) AS ?total) WHERE {{ "
+            f"GRAPH <{self._commits}> {{ ?x <{COMMITTED}> true }} }} }} UNION {{ "
+            f"GRAPH <{self._commits}> {{ ?m <{COMMITTED}> true "
+            f"OPTIONAL {{ ?m <{SEQUENCE}> ?n ; <{ADDED}> ?added ; <{REMOVED}> ?removed }} "
+            f"OPTIONAL {{ ?m <{WRITER}> ?w }} }} "
+            f"FILTER (!BOUND(?n) || ?n > {low}) FILTER NOT EXISTS {{ VALUES ?m {{ {known} }} }} }} }}")
+        count = next((int(r["total"]) for r in rows if "total" in r), 0)
+        rows = [r for r in rows if "m" in r]
         if len(self._known) + len(rows) != count:
             return f"{count - len(self._known) - len(rows)} commits are older than the part of the feed this view reads"
         if any("n" not in r for r in rows):
             return "a commit too large for the change feed (an import, or one sent ahead in parts)"
         new = [Change(URIRef(str(r["m"])), int(r["n"]), feed.decode(str(r["removed"]), self._local),
-                      feed.decode(str(r["added"]), self._local)) for r in rows]
+                      feed.decode(str(r["added"]), self._local), URIRef(str(r["w"])) if "w" in r else None)
+               for r in rows]
         return feed.replay_order(list(self._applied), new, horizon=self._horizon,
                                  numbers=[n for n in self._known.values() if n is not None])
 
@@ -592,7 +601,7 @@ class MirrorStore(OxigraphMemoryStore):
             remote = self._remote[GRAPH.asserted]
             marker, number = commit(self.backend, removes, adds, self._commits,
                                     creation_guards(remote, adds.get(remote, []), removes.get(remote, [])),
-                                    chunk=self.chunk)
+                                    chunk=self.chunk, writer=self._writer)
             self._committed(adds.get(remote, []), marker, number, removes, adds)
 
     def _committed(self, created: list[Triple], marker: URIRef, number: int | None,
@@ -608,7 +617,7 @@ class MirrorStore(OxigraphMemoryStore):
         else:
             def local(changes: Mapping[URIRef, Sequence[Triple]]) -> frozenset[Located]:
                 return frozenset((self._local[g], t) for g, ts in changes.items() for t in ts)
-            self._keep(Change(marker, number, local(removes), local(adds)))
+            self._keep(Change(marker, number, local(removes), local(adds), self._writer))
         found = doubles(self._remote[GRAPH.asserted], created) if self.shared else []
         # Committed, but when the check cannot be made, not known to be doubled: `agrikb repair` finds it.
         with suppress(AgrikbError):
@@ -641,7 +650,7 @@ class MirrorStore(OxigraphMemoryStore):
                 self._committed(created, placed, None, {}, {})
                 return
             marker, number = commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []),
-                                    chunk=self.chunk)
+                                    chunk=self.chunk, writer=self._writer)
             self._committed(created, marker, number, {}, {self._remote[g]: [triple(t) for t in ts]
                                                          for g, ts in added.items() if g in self._remote})
         except ConflictError:

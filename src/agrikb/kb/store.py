@@ -727,8 +727,7 @@ def creation_guards(graph: URIRef, added: list[Triple], removed: list[Triple]) -
     gaining = sorted({s for s, p, _ in added if p == AGK.currentValue and s not in losing}, key=str)
     guards = []
     if gaining:
-        guards.append(f"{values_block(['new'], ([s] for s in gaining))} "
-                      f"GRAPH <{graph}> {{ ?new <{AGK.currentValue}> ?any }}")
+        guards.append(_union([f"GRAPH <{graph}> {{ {s.n3()} <{AGK.currentValue}> ?any }}" for s in gaining]))
     rows = _pairs(added, {s for s, p, o in removed if p == RDF.type and o in _RELATION_CLASSES})
     if rows:
         guards.append(_twin(graph, rows))
@@ -767,5 +766,16 @@ def _pairs(added: list[Triple], unmade: set[Node]) -> list[tuple[Node, ...]]:
 
 
 def _twin(graph: URIRef, rows: list[tuple[Node, ...]]) -> str:
-    return (f"{values_block(['new', 'kind', 'a', 'b'], rows)} GRAPH <{graph}> {{ ?other a ?kind ; "
-            f"<{AGK.source}> ?a ; <{AGK.target}> ?b }} FILTER (?other != ?new)")
+    # Each row's terms written in place, not bound by VALUES: inside an update's FILTER NOT EXISTS,
+    # Oxigraph walks the pattern before it joins a VALUES block (every relation of the world).
+    return _union([f"GRAPH <{graph}> {{ ?other <{AGK.source}> {a.n3()} ; <{AGK.target}> {b.n3()} ; a {kind.n3()} }} "
+                   f"FILTER (?other != {new.n3()})" for new, kind, a, b in rows])
+
+
+def _union(patterns: Sequence[str]) -> str:
+    """The SPARQL union of group graph patterns, nested as a balanced tree: a flat chain of many
+    (an import's thousands of relations) is as deep as it is long, and overflows a server's stack."""
+    if len(patterns) == 1:
+        return patterns[0]
+    half = len(patterns) // 2
+    return f"{{ {_union(patterns[:half])} }} UNION {{ {_union(patterns[half:])} }}"

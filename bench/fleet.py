@@ -5,9 +5,9 @@ server, each committing its own detections and following the others' through its
 
 For each size and number of robots: a generated greenhouse (``agrikb generate``) is imported to a new
 ``oxigraph serve`` on 127.0.0.1, with one robot object (and its camera) per robot process. Each robot
-process opens its view (``sparql:URL``), then, ``--rounds`` times: commits a detection (a measured
-relation from itself to one truss, with its execution, through ``WorldModel.transact``), and takes
-decision steps (``refresh``, then the relations of every other robot to that truss) until it has
+process opens its view (``sparql:URL``), waits until every robot has opened its own, then,
+``--rounds`` times: commits a detection (a measured relation from itself to one truss, with its
+execution, through ``WorldModel.transact``), and takes decision steps (``refresh``, then the relations of every other robot to that truss) until it has
 seen every other robot's commit of that round, or a few seconds passed. It reports when it
 committed each value and when it first saw each of the others'.
 
@@ -44,7 +44,8 @@ ROBOT = """
 import json, logging, resource, sys, time
 from agrikb import Measured, WorldModel
 from agrikb.skills.library import SKILL
-url, me, robots, rounds, truss = sys.argv[1], sys.argv[2], sys.argv[3].split(","), int(sys.argv[4]), sys.argv[5]
+url, me, robots, rounds, truss, gate = (sys.argv[1], sys.argv[2], sys.argv[3].split(","), int(sys.argv[4]),
+                                        sys.argv[5], sys.argv[6])
 whole = []
 class Count(logging.Handler):
     def emit(self, record):
@@ -56,6 +57,10 @@ world = WorldModel.open("sparql:" + url, dataset="fleet", writer=me, timeout=120
 world.ensure_inferred()
 opened = time.perf_counter() - start
 others = [r for r in robots if r != me]
+import pathlib
+pathlib.Path(gate, me).touch()  # the rounds start once every robot has opened its view
+while not all(pathlib.Path(gate, r).exists() for r in robots):
+    time.sleep(0.05)
 committed, seen, values = [], [], []
 def detect(i):
     execution = world.record_execution(SKILL.look, truss, me, instruments=[me + "-camera"])
@@ -134,8 +139,11 @@ def measure(plants: int, robots: int, rounds: int, budget: float) -> dict[str, A
     with tempfile.TemporaryDirectory(prefix="agrikb-fleet-") as tmp, sparql_server(Path(tmp) / "db") as url:
         world = generate(Path(tmp) / "greenhouse.ttl", plants, progress=False)
         run(SETUP, url, str(world), ",".join(names), timeout=max(1.0, deadline - time.monotonic()))
-        procs = [subprocess.Popen([sys.executable, "-c", ROBOT, url, r, ",".join(names), str(rounds), "truss-p0-0"],
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for r in names]
+        gate = Path(tmp) / "opened"
+        gate.mkdir()
+        procs = [subprocess.Popen([sys.executable, "-c", ROBOT, url, r, ",".join(names), str(rounds), "truss-p0-0",
+                                   str(gate)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for r in names]
         reports = []
         for p in procs:
             out, err = p.communicate(timeout=max(1.0, deadline - time.monotonic()))

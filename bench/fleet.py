@@ -3,13 +3,14 @@ server, each committing its own detections and following the others' through its
 
     python -m bench.fleet [--plants 1000,10000] [--robots 2,4,8] [--rounds 20] [--budget 1200] [--json]
 
-For each size and number of robots: a generated greenhouse (``agrikb generate``) is imported to a new
-``oxigraph serve`` on 127.0.0.1, with one robot object (and its camera) per robot process. Each robot
-process opens its view (``sparql:URL``), waits until every robot has opened its own, then,
+For each size and number of robots: a generated greenhouse (``agrikb generate``) is imported to a
+new ``oxigraph serve`` on 127.0.0.1, with one robot object (and its camera) per robot process. Each
+robot process opens its view (``sparql:URL``), waits until every robot has opened its own, then,
 ``--rounds`` times: commits a detection (a measured relation from itself to one truss, with its
-execution, through ``WorldModel.transact``), and takes decision steps (``refresh``, then the relations of every other robot to that truss) until it has
-seen every other robot's commit of that round, or a few seconds passed. It reports when it
-committed each value and when it first saw each of the others'.
+execution, through ``WorldModel.transact``), and takes decision steps (``refresh``, then the
+relations of every other robot to that truss) until it has seen every other robot's commit of that
+round, or a few seconds passed. It reports when it committed each value and when it first saw each
+of the others'.
 
 * ``remote_visible_ms``, ``remote_visible_p95_ms``: from a commit's acknowledgement to the first
   decision step of another robot that sees it (median, 95th percentile over all pairs).
@@ -78,7 +79,7 @@ for i in range(rounds):
         now = time.time()
         for other in list(want):
             rel = world.relation(other, truss)
-            if rel is not None and rel.vector is not None and abs(float(rel.vector[0]) - 0.01 * i) < 1e-9:
+            if rel is not None and rel.vector is not None and float(rel.vector[0]) > 0.01 * i - 1e-9:  # or later
                 seen.append([other, i, now])
                 want.discard(other)
         if want:

@@ -31,14 +31,15 @@ def test_two_commits_of_one_number_that_do_not_commute_cannot_be_replayed() -> N
     add, remove = change(4, added=[1], marker="urn:test:a"), change(4, removed=[1], marker="urn:test:b")
     assert isinstance(replay_order([], [add, remove]), str)
     assert isinstance(replay_order([], [remove], numbers=[4]), str) is False, "one read whole goes before it"
-    assert replay_order([], [add, change(4, added=[2], marker="urn:test:c")]) != []
+    other = change(4, added=[2], marker="urn:test:c")
+    assert replay_order([], [add, other]) == [add, other]
 
 
 def test_a_late_commit_must_commute_with_what_the_view_applied_after_it() -> None:
-    own = change(7, added=[3])
-    late = change(7, added=[4], marker="urn:test:late")  # numbered on the snapshot the view's own was
-    assert replay_order([own], [late], numbers=[7]) == [late]
-    assert isinstance(replay_order([own], [change(7, removed=[3], marker="urn:test:late")], numbers=[7]), str)
+    own = change(8, added=[3], marker="urn:test:own")
+    late = change(7, added=[4], marker="urn:test:late")  # numbered before the view's own, seen after it
+    assert replay_order([own], [late], numbers=[8]) == [late]
+    assert isinstance(replay_order([own], [change(7, removed=[3], marker="urn:test:late")], numbers=[8]), str)
 
 
 def test_a_commit_later_than_the_window_cannot_be_placed() -> None:

@@ -84,18 +84,20 @@ def guarded_update(removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URI
     """One SPARQL update: delete ``removes`` and insert ``adds`` only if every removed triple is still
     there and no pattern of ``absent`` (SPARQL group graph patterns) has a match, and record
     ``marker`` in the ``commits`` graph when it happened, with its entry of the change feed (its
-    number, its changes and its ``writer``: see :mod:`agrikb.kb.feed`)."""
+    number, its changes and its ``writer``: see :mod:`agrikb.kb.feed`). The variables
+    ``?agrikb_given``, ``?agrikb_last`` and ``?agrikb_next`` are the update's own: ``absent`` must not
+    use them."""
     deleted = " ".join(_block(g, ts) for g, ts in removes.items() if ts)
     inserted = " ".join(_block(g, ts) for g, ts in adds.items() if ts)
     c, m = _n3(commits), _n3(marker)
     added, removed = (str(ox.Literal(feed.encode(x))) for x in (adds, removes))
-    inserted += (f" GRAPH {c} {{ {m} {_n3(COMMITTED)} true ; {_n3(SEQUENCE)} ?next ; {_n3(ADDED)} {added} ; "
+    inserted += (f" GRAPH {c} {{ {m} {_n3(COMMITTED)} true ; {_n3(SEQUENCE)} ?agrikb_next ; {_n3(ADDED)} {added} ; "
                  f"{_n3(REMOVED)} {removed} {'; ' + _n3(WRITER) + ' ' + _n3(writer) if writer else ''} . "
-                 f"{_n3(COUNTER)} {_n3(LAST)} ?next . }}")
+                 f"{_n3(COUNTER)} {_n3(LAST)} ?agrikb_next . }}")
     guards = " ".join(f"FILTER NOT EXISTS {{ {pattern} }}" for pattern in absent)
-    number = (f"{{ SELECT (MAX(?given) AS ?last) WHERE {{ GRAPH {c} {{ {_n3(COUNTER)} {_n3(LAST)} ?given }} }} }} "
-              "BIND (COALESCE(?last, 0) + 1 AS ?next)")
-    return (f"DELETE {{ {deleted} GRAPH {c} {{ {_n3(COUNTER)} {_n3(LAST)} ?last }} }} INSERT {{ {inserted} }} "
+    number = (f"{{ SELECT (MAX(?agrikb_given) AS ?agrikb_last) WHERE {{ GRAPH {c} {{ {_n3(COUNTER)} {_n3(LAST)} "
+              "?agrikb_given } } } BIND (COALESCE(?agrikb_last, 0) + 1 AS ?agrikb_next)")
+    return (f"DELETE {{ {deleted} GRAPH {c} {{ {_n3(COUNTER)} {_n3(LAST)} ?agrikb_last }} }} INSERT {{ {inserted} }} "
             f"WHERE {{ {deleted} {guards} {number} }}")
 
 
@@ -151,9 +153,19 @@ def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: M
 
 
 def sequence_of(backend: Backend, marker: URIRef, commits: URIRef) -> int | None:
-    """The number the change feed gave the commit ``marker`` (None: it has none)."""
-    rows = backend.select(f"SELECT ?n WHERE {{ GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(SEQUENCE)} ?n }} }}")
+    """The number the change feed gave the commit ``marker``; None when it has none, or when the
+    backend does not answer (the commit is applied all the same: its view then reads the whole
+    world at its next refresh)."""
+    try:
+        rows = backend.select(f"SELECT ?n WHERE {{ GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(SEQUENCE)} ?n }} }}")
+    except AgrikbError:
+        return None
     return int(rows[0]["n"]) if rows else None
+
+
+def sparql_term(term: Node) -> str:
+    """``term`` as SPARQL writes it; a blank node, which a backend cannot share, is an error."""
+    return _n3(term)
 
 
 def _send_committing(backend: Backend, text: str, marker: URIRef, commits: URIRef, size: int, *,

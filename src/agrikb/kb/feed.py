@@ -47,7 +47,9 @@ class Change:
 
     def follows(self, other: Change) -> bool:
         """Whether the server applied the two in the order of their numbers for certain: one view
-        wrote both, and a view sends a commit only once the server applied its last."""
+        wrote both, and a view sends a commit only once the server applied its last (a view whose
+        commit went unanswered takes a new writer name), and never refreshes while its own commit
+        is on its way."""
         return self.writer is not None and self.writer == other.writer
 
     def commutes(self, other: Change) -> bool:

@@ -39,6 +39,7 @@ from .backends import (
     commit,
     import_in_place,
     ntriples,
+    sparql_term,
     values_block,
 )
 from .feed import Change, Located
@@ -167,8 +168,9 @@ class MemoryStore:
         return False
 
     def refreshed(self) -> Refreshed:
-        """What the last :meth:`refresh` that changed the view did (here none does)."""
-        return Refreshed(whole=False)
+        """What the last :meth:`refresh` that changed the view did (here none does; a store whose
+        refresh changes the view and says nothing more is taken to have read it whole)."""
+        return Refreshed(whole=True)
 
     def pending(self) -> list[tuple[str, URIRef, Triple]]:
         """The writes of the open transaction so far, as (``add``/``remove``, graph, triple)."""
@@ -422,7 +424,7 @@ class MirrorStore(OxigraphMemoryStore):
         self._known: dict[URIRef, int | None] = {}  # the commits the view reflects: marker -> number
         self._applied: deque[Change] = deque(maxlen=feed.WINDOW)  # since the last whole read
         self._horizon: int | None = None  # the highest number of an applied commit no longer kept
-        self._epoch: Node | None = None  # the dataset's, as the view last read it (see clear)
+        self._epoch: str | None = None  # the dataset's, as the view last read it (see clear)
         self._unplaced: str | None = None  # why the view's own last commit cannot be placed in the feed
         self._refreshed = Refreshed(whole=True, reason="the view was opened")
         self._unsettled = False
@@ -480,13 +482,15 @@ class MirrorStore(OxigraphMemoryStore):
         """What the last :meth:`refresh` that changed the view did."""
         return self._refreshed
 
-    def _head(self) -> tuple[int, Node | None]:
+    def _head(self) -> tuple[int, str | None]:
         """How many commits the dataset holds, and its epoch."""
         rows = self.backend.select(
-            f"SELECT (COUNT(?m) AS ?n) (SAMPLE(?e) AS ?epoch) WHERE {{ {{ GRAPH <{self._commits}> {{ ?m <{COMMITTED}> "
-            f"true }} }} UNION {{ GRAPH <{self._commits}> {{ <{COUNTER}> <{EPOCH}> ?e }} }} }}")
+            f"SELECT ?n ?epoch WHERE {{ {{ SELECT (COUNT(?m) AS ?n) WHERE {{ GRAPH <{self._commits}> "
+            f"{{ ?m <{COMMITTED}> true }} }} }} {{ SELECT (MAX(STR(?e)) AS ?epoch) WHERE {{ GRAPH <{self._commits}> "
+            f"{{ <{COUNTER}> <{EPOCH}> ?e }} }} }} }}")
         row = rows[0] if rows else {}
-        return int(row.get("n", 0)), row.get("epoch")
+        epoch = row.get("epoch")
+        return int(row.get("n", 0)), None if epoch is None else str(epoch)
 
     def _feed(self) -> list[Change] | str:
         """The commits the view has not applied, in the order to apply them, or why the feed cannot
@@ -549,13 +553,13 @@ class MirrorStore(OxigraphMemoryStore):
             f"BIND (<{COUNTER}> AS ?g) }} }}")
         read: dict[URIRef, list[Triple]] = {local: [] for local in self._remote}
         known: dict[URIRef, int | None] = {}
-        epoch = None
+        epoch: str | None = None
         for r in rows:
             g = r["g"]
             if g == self._commits:
                 known[URIRef(str(r["s"]))] = int(r["o"]) if "o" in r else None
-            elif g == COUNTER:
-                epoch = r.get("o")
+            elif g == COUNTER:  # two writers emptying it at once leave two: the greatest counts, as in _head
+                epoch = max(epoch or "", str(r.get("o")))
             else:
                 read[self._local[URIRef(str(g))]].append((r["s"], r["p"], r["o"]))
         for local, triples in read.items():
@@ -599,9 +603,14 @@ class MirrorStore(OxigraphMemoryStore):
                 adds.setdefault(self._remote[name], []).append(t)
         if removes or adds:
             remote = self._remote[GRAPH.asserted]
-            marker, number = commit(self.backend, removes, adds, self._commits,
-                                    creation_guards(remote, adds.get(remote, []), removes.get(remote, [])),
-                                    chunk=self.chunk, writer=self._writer)
+            try:
+                marker, number = commit(self.backend, removes, adds, self._commits,
+                                        creation_guards(remote, adds.get(remote, []), removes.get(remote, [])),
+                                        chunk=self.chunk, writer=self._writer)
+            except StoreUnavailableError as e:
+                if e.sent:  # it may still be applied, after this view's next commit: no longer "in order"
+                    self._writer = URIRef(f"urn:agrikb:writer:{uuid.uuid4()}")
+                raise
             self._committed(adds.get(remote, []), marker, number, removes, adds)
 
     def _committed(self, created: list[Triple], marker: URIRef, number: int | None,
@@ -678,7 +687,7 @@ class MirrorStore(OxigraphMemoryStore):
                             f" ; INSERT DATA {{ GRAPH <{self._commits}> {{ <{COUNTER}> <{EPOCH}> {epoch.n3()} }} }}")
         for local in self._remote:
             self.replace(local, [])
-        self._known, self._epoch, self._horizon, self._unplaced = {}, epoch, None, None
+        self._known, self._epoch, self._horizon, self._unplaced = {}, str(epoch), None, None
         self._applied.clear()
 
     def owner(self) -> str | None:
@@ -694,7 +703,7 @@ class MirrorStore(OxigraphMemoryStore):
 
 
 #: An epoch no dataset has: the view reads the whole world at its next refresh.
-_LOST = URIRef("urn:agrikb:epoch:lost")
+_LOST = "urn:agrikb:epoch:lost"
 
 
 @dataclass(frozen=True)
@@ -727,7 +736,7 @@ def creation_guards(graph: URIRef, added: list[Triple], removed: list[Triple]) -
     gaining = sorted({s for s, p, _ in added if p == AGK.currentValue and s not in losing}, key=str)
     guards = []
     if gaining:
-        guards.append(_union([f"GRAPH <{graph}> {{ {s.n3()} <{AGK.currentValue}> ?any }}" for s in gaining]))
+        guards.append(_union([f"GRAPH <{graph}> {{ {sparql_term(s)} <{AGK.currentValue}> ?any }}" for s in gaining]))
     rows = _pairs(added, {s for s, p, o in removed if p == RDF.type and o in _RELATION_CLASSES})
     if rows:
         guards.append(_twin(graph, rows))
@@ -768,8 +777,9 @@ def _pairs(added: list[Triple], unmade: set[Node]) -> list[tuple[Node, ...]]:
 def _twin(graph: URIRef, rows: list[tuple[Node, ...]]) -> str:
     # Each row's terms written in place, not bound by VALUES: inside an update's FILTER NOT EXISTS,
     # Oxigraph walks the pattern before it joins a VALUES block (every relation of the world).
-    return _union([f"GRAPH <{graph}> {{ ?other <{AGK.source}> {a.n3()} ; <{AGK.target}> {b.n3()} ; a {kind.n3()} }} "
-                   f"FILTER (?other != {new.n3()})" for new, kind, a, b in rows])
+    t = sparql_term
+    return _union([f"GRAPH <{graph}> {{ ?other <{AGK.source}> {t(a)} ; <{AGK.target}> {t(b)} ; a {t(kind)} }} "
+                   f"FILTER (?other != {t(new)})" for new, kind, a, b in rows])
 
 
 def _union(patterns: Sequence[str]) -> str:

@@ -1,65 +1,49 @@
-"""Shared fixtures: a real Oxigraph SPARQL server on a free loopback port."""
+"""Shared fixtures: real SPARQL servers on free loopback ports (see :mod:`bench.servers`).
+
+``oxigraph_server`` is Oxigraph's; ``sparql_server`` is each engine of :data:`bench.servers.ENGINES`
+in turn, for the tests every engine of the fleet mode must pass. Virtuoso's tests are skipped
+where Debian's ``virtuoso-opensource`` is not installed, unless ``AGRIKB_REQUIRE_VIRTUOSO`` is set
+(CI sets it): then its absence fails them.
+"""
 
 from __future__ import annotations
 
-import shutil
-import socket
-import subprocess
-import time
-import urllib.request
+import os
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
+from bench.servers import ENGINES, OxigraphServer, Server, VirtuosoServer, free_port, server
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+__all__ = ["ENGINES", "OxigraphServer", "Server", "VirtuosoServer", "free_port", "require_engine", "server"]
 
 
-class OxigraphServer:
-    """``oxigraph serve`` on 127.0.0.1, started and stopped by its process id."""
-
-    def __init__(self, location: Path, port: int | None = None) -> None:
-        self.location, self.port = location, port or free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.process: subprocess.Popen | None = None
-
-    def start(self) -> OxigraphServer:
-        exe = shutil.which("oxigraph")
-        assert exe, "the oxigraph server is not installed (pip install oxigraph, part of the test extra)"
-        self.process = subprocess.Popen([exe, "serve", "--location", str(self.location), "--bind",
-                                         f"127.0.0.1:{self.port}"], stdout=subprocess.DEVNULL,
-                                        stderr=subprocess.DEVNULL)
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            try:
-                req = urllib.request.Request(f"{self.url}/query", data=b"ASK {}",
-                                             headers={"Content-Type": "application/sparql-query"})
-                with urllib.request.urlopen(req, timeout=1):
-                    return self
-            except OSError:
-                if self.process.poll() is not None:
-                    raise RuntimeError("oxigraph serve exited at start") from None
-                time.sleep(0.1)
-        self.stop()
-        raise RuntimeError("oxigraph serve did not answer within 20 s")
-
-    def stop(self) -> None:
-        if self.process is not None and self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
-        self.process = None
+def require_engine(engine: str) -> None:
+    """Skip the test when ``engine`` is not installed here and CI does not require it."""
+    if engine == "virtuoso" and not VirtuosoServer.installed():
+        if os.environ.get("AGRIKB_REQUIRE_VIRTUOSO"):
+            pytest.fail("Virtuoso is required (AGRIKB_REQUIRE_VIRTUOSO) but not installed: "
+                        "apt-get install virtuoso-opensource")
+        pytest.skip("Virtuoso is not installed (apt-get install virtuoso-opensource)")
 
 
 @pytest.fixture(scope="session")
 def oxigraph_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[OxigraphServer]:
-    server = OxigraphServer(tmp_path_factory.mktemp("oxigraph")).start()
-    yield server
-    server.stop()
+    running = OxigraphServer(tmp_path_factory.mktemp("oxigraph")).start()
+    yield running
+    running.stop()
+
+
+@pytest.fixture(scope="session")
+def virtuoso_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[VirtuosoServer]:
+    require_engine("virtuoso")
+    running = VirtuosoServer(tmp_path_factory.mktemp("virtuoso")).start()
+    yield running
+    running.stop()
+
+
+@pytest.fixture(scope="session", params=ENGINES)
+def sparql_server(request: pytest.FixtureRequest) -> Server:
+    """A running server of each engine in turn (the session's ``oxigraph_server`` and
+    ``virtuoso_server``)."""
+    return request.getfixturevalue(f"{request.param}_server")

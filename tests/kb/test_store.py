@@ -29,7 +29,7 @@ from agrikb.resources import data_dir
 from agrikb.sim.scenario import load_scenario, packaged_scenarios, prepare, run_scenario
 from agrikb.skills.library import SKILL
 
-from ..conftest import OxigraphServer, free_port
+from ..conftest import ENGINES, Server, free_port, require_engine, server
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 PRIOR = SCENARIOS / "worlds" / "thesis-prior.ttl"
@@ -60,9 +60,8 @@ def test_the_suite_gives_identical_traces_on_disk(memory_traces: dict, tmp_path:
     assert traces(f"disk:{tmp_path / 'db'}") == memory_traces
 
 
-def test_the_suite_gives_identical_traces_on_a_sparql_server(memory_traces: dict,
-                                                             oxigraph_server: OxigraphServer) -> None:
-    assert traces(f"sparql:{oxigraph_server.url}") == memory_traces
+def test_the_suite_gives_identical_traces_on_a_sparql_server(memory_traces: dict, sparql_server: Server) -> None:
+    assert traces(sparql_server.spec) == memory_traces
 
 
 def invariants(world: WorldModel) -> None:
@@ -79,12 +78,12 @@ def invariants(world: WorldModel) -> None:
         assert (execution, RDF.type, AGK.SkillExecution) in p
 
 
-@pytest.fixture(params=["disk", "sparql"])
+@pytest.fixture(params=["disk", *ENGINES])
 def persistent(request: pytest.FixtureRequest, tmp_path: Path) -> str:
-    """A persistent store spec: an Oxigraph database on disk, or the live Oxigraph server."""
+    """A persistent store spec: an Oxigraph database on disk, or a live server of each engine."""
     if request.param == "disk":
         return f"disk:{tmp_path / 'db'}"
-    return f"sparql:{request.getfixturevalue('oxigraph_server').url}"
+    return str(request.getfixturevalue(f"{request.param}_server").spec)
 
 
 def fresh(store: str, dataset: str) -> WorldModel:
@@ -180,9 +179,9 @@ FLEET_WORKER = textwrap.dedent("""
 """)
 
 
-def test_four_robots_share_one_world_model_and_lose_no_update(oxigraph_server: OxigraphServer) -> None:
+def test_four_robots_share_one_world_model_and_lose_no_update(sparql_server: Server) -> None:
     robots, count = [f"robot-{k}" for k in range(4)], 8
-    setup = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="fleet")
+    setup = WorldModel.open(sparql_server.spec, dataset="fleet")
     setup.clear()
     setup.add_object("stem", "Stem")
     setup.add_object("truss", "Truss")
@@ -191,12 +190,12 @@ def test_four_robots_share_one_world_model_and_lose_no_update(oxigraph_server: O
         setup.add_object(r, "Robot")
         setup.add_object(f"{r}-camera", "Camera", part_of=r)
     setup.close()
-    procs = [subprocess.Popen([sys.executable, "-c", FLEET_WORKER, oxigraph_server.url, r, str(count)],
+    procs = [subprocess.Popen([sys.executable, "-c", FLEET_WORKER, sparql_server.url, r, str(count)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for r in robots]
     for p in procs:
         out, err = p.communicate(timeout=240)
         assert p.returncode == 0, err
-    world = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="fleet")
+    world = WorldModel.open(sparql_server.spec, dataset="fleet")
     invariants(world)
     prov = world.graph(PROVENANCE)
     executions = list(prov.subjects(RDF.type, AGK.SkillExecution))
@@ -216,27 +215,29 @@ def test_four_robots_share_one_world_model_and_lose_no_update(oxigraph_server: O
     world.close()
 
 
-def test_a_server_that_goes_away(tmp_path: Path) -> None:
-    server = OxigraphServer(tmp_path / "srv").start()
-    store = f"sparql:{server.url}"
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_server_that_goes_away(engine: str, tmp_path: Path) -> None:
+    require_engine(engine)
+    srv = server(engine, tmp_path / "srv").start()
+    store = srv.spec
     try:
         world = WorldModel.open(store, dataset="outage")
         world.clear()
         world.load(PRIOR)
         snapshot = world.snapshot()
-        server.stop()
+        srv.stop()
         with pytest.raises(StoreUnavailableError, match="no answer after 3 tries .*; nothing was written") as err:
             world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("during the outage"))
         assert not err.value.sent, "the connection was refused: nothing reached the server"
         assert world.snapshot() == snapshot, "the local view is as it was"
-        server.start()
+        srv.start()
         again = WorldModel.open(store, dataset="outage")
         assert again.snapshot()[ASSERTED] == snapshot[ASSERTED]
         assert again.relation("robot", "stem") is None
         again.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("after the outage"))
         invariants(again)
     finally:
-        server.stop()
+        srv.stop()
 
 
 def test_the_command_line_says_when_the_server_is_unreachable(capsys: pytest.CaptureFixture) -> None:
@@ -262,10 +263,10 @@ def test_json_trace_is_the_same_through_the_command_line_on_disk(tmp_path: Path,
     assert on_disk["steps"] == on_memory["steps"]
 
 
-def test_a_stale_writer_gets_a_conflict_and_transact_retries(oxigraph_server: OxigraphServer) -> None:
+def test_a_stale_writer_gets_a_conflict_and_transact_retries(sparql_server: Server) -> None:
     from agrikb.errors import ConflictError
 
-    store = f"sparql:{oxigraph_server.url}"
+    store = sparql_server.spec
     first = WorldModel.open(store, dataset="conflict", writer="first")
     first.clear()
     first.load(PRIOR)
@@ -281,8 +282,8 @@ def test_a_stale_writer_gets_a_conflict_and_transact_retries(oxigraph_server: Ox
     invariants(check)
 
 
-def test_writes_whose_sizes_cancel_out_are_still_seen(oxigraph_server: OxigraphServer) -> None:
-    store = f"sparql:{oxigraph_server.url}"
+def test_writes_whose_sizes_cancel_out_are_still_seen(sparql_server: Server) -> None:
+    store = sparql_server.spec
     first = fresh(store, "cancel")
     watcher = WorldModel.open(store, dataset="cancel")
     first.disconnect("peduncle", "stem")
@@ -400,7 +401,7 @@ class SlowProxy:
         class Handler(http.server.BaseHTTPRequestHandler):
             def do_POST(self) -> None:  # noqa: N802 - http.server's name
                 body = self.rfile.read(int(self.headers["Content-Length"]))
-                is_update = self.path.endswith("/update")
+                is_update = self.path.endswith("/update") or body.startswith(b"update=")
                 if is_update:
                     proxy.updates += 1
                 answer, status = b"", 204
@@ -433,26 +434,26 @@ class SlowProxy:
         self.server.server_close()
 
 
-def test_an_update_that_was_applied_but_answered_late_is_confirmed_not_resent(oxigraph_server) -> None:
-    fresh(f"sparql:{oxigraph_server.url}", "late").close()
-    proxy = SlowProxy(oxigraph_server.url, delay=1.5)
+def test_an_update_that_was_applied_but_answered_late_is_confirmed_not_resent(sparql_server: Server) -> None:
+    fresh(sparql_server.spec, "late").close()
+    proxy = SlowProxy(sparql_server.root, delay=1.5)
     try:
-        world = WorldModel.open(f"sparql:{proxy.url}?timeout=0.5", dataset="late")
+        world = WorldModel.open(f"sparql:{proxy.url}{sparql_server.path}?timeout=0.5", dataset="late")
         world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("over a slow link"))  # no error: it was applied
         assert proxy.updates == 1, "the update was sent once"
         world.close()
     finally:
         proxy.close()
-    again = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="late")
+    again = WorldModel.open(sparql_server.spec, dataset="late")
     assert list(again.relation("robot", "stem").vector) == [2.0, 4.0, 0.0]
     again.close()
 
 
-def test_an_update_with_no_answer_is_never_said_to_have_written_nothing(oxigraph_server) -> None:
-    fresh(f"sparql:{oxigraph_server.url}", "lost").close()
-    proxy = SlowProxy(oxigraph_server.url, delay=1.0, apply=False)
+def test_an_update_with_no_answer_is_never_said_to_have_written_nothing(sparql_server: Server) -> None:
+    fresh(sparql_server.spec, "lost").close()
+    proxy = SlowProxy(sparql_server.root, delay=1.0, apply=False)
     try:
-        world = WorldModel.open(f"sparql:{proxy.url}", dataset="lost", timeout=0.3)
+        world = WorldModel.open(f"sparql:{proxy.url}{sparql_server.path}", dataset="lost", timeout=0.3)
         before = world.snapshot()
         with pytest.raises(StoreUnavailableError) as err:
             world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("into the void"))
@@ -470,10 +471,10 @@ def test_a_bad_timeout_in_the_store_spec_is_refused(timeout: str) -> None:
         WorldModel.open(f"sparql:http://127.0.0.1:9/?timeout={timeout}")
 
 
-def test_transact_gives_up_after_its_retries_with_the_conflict(oxigraph_server: OxigraphServer) -> None:
+def test_transact_gives_up_after_its_retries_with_the_conflict(sparql_server: Server) -> None:
     from agrikb.errors import ConflictError
 
-    store = f"sparql:{oxigraph_server.url}"
+    store = sparql_server.spec
     first = fresh(store, "busy")
     rival = WorldModel.open(store, dataset="busy", writer="rival")
     tries = []
@@ -505,10 +506,10 @@ def test_a_disk_store_another_process_holds_is_a_clear_error(tmp_path: Path) -> 
     assert len(probe.stderr.strip().splitlines()) == 1
 
 
-def test_an_http_error_from_the_server_is_one_clear_line(oxigraph_server: OxigraphServer) -> None:
+def test_an_http_error_from_the_server_is_one_clear_line(sparql_server: Server) -> None:
     from agrikb.kb.backends import SparqlEndpoint
 
-    endpoint = SparqlEndpoint(oxigraph_server.url)
+    endpoint = SparqlEndpoint(sparql_server.url)
     with pytest.raises(AgrikbError, match=r"the server refused the request \(400\)"):
         endpoint.update("INSERT DATA { this is not SPARQL }")
 
@@ -567,10 +568,10 @@ def requests_of(world: WorldModel) -> list[str]:
 
 
 def test_a_large_transaction_reaches_a_server_in_bounded_parts_and_commits_whole(
-        oxigraph_server: OxigraphServer, tmp_path: Path) -> None:
+        sparql_server: Server, tmp_path: Path) -> None:
     world_file = tmp_path / "g.ttl"
     assert main(["generate", "--plants", "20", "--out", str(world_file), "--quiet"]) == 0
-    url = f"sparql:{oxigraph_server.url}"
+    url = sparql_server.spec
     whole = WorldModel.open(url, dataset="whole")
     whole.clear()
     whole.load(world_file, bulk=False)  # one transaction of the ordinary loader (a bulk import has its own way)
@@ -585,12 +586,12 @@ def test_a_large_transaction_reaches_a_server_in_bounded_parts_and_commits_whole
     assert set(again.graph(ASSERTED)) == set(whole.graph(ASSERTED)), "the same world as one update gives"
     assert len(again.graph(PROVENANCE)) == len(whole.graph(PROVENANCE))
     assert again.store.commits() == parts.store.commits() == 1, "one commit, seen by the next view"
-    assert oxigraph_server_graphs(oxigraph_server.url, "staging") == [], "nothing is left staged"
+    assert server_graphs(sparql_server.url, "staging") == [], "nothing is left staged"
     for w in (whole, parts, again):
         w.close()
 
 
-def oxigraph_server_graphs(url: str, containing: str) -> list[str]:
+def server_graphs(url: str, containing: str) -> list[str]:
     from agrikb.kb.backends import SparqlEndpoint
 
     rows = SparqlEndpoint(url).select(
@@ -598,10 +599,12 @@ def oxigraph_server_graphs(url: str, containing: str) -> list[str]:
     return sorted(str(r["g"]) for r in rows)
 
 
-def test_a_server_lost_between_the_parts_of_a_transaction_keeps_the_world_model(tmp_path: Path) -> None:
-    server = OxigraphServer(tmp_path / "server").start()
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_server_lost_between_the_parts_of_a_transaction_keeps_the_world_model(engine: str, tmp_path: Path) -> None:
+    require_engine(engine)
+    srv = server(engine, tmp_path / "server").start()
     try:
-        world = fresh(f"sparql:{server.url}?timeout=1", "lost-part")
+        world = fresh(srv.store_spec(timeout=1), "lost-part")
         before = world.snapshot()
         world.store.chunk = 5
         sent = requests_of(world)
@@ -609,7 +612,7 @@ def test_a_server_lost_between_the_parts_of_a_transaction_keeps_the_world_model(
 
         def update(text: str, **kwargs: object) -> None:
             if len(sent) == 2:
-                server.stop()  # the link drops after two parts
+                srv.stop()  # the link drops after two parts
             send(text, **kwargs)
 
         world.store.backend.update = update
@@ -619,21 +622,21 @@ def test_a_server_lost_between_the_parts_of_a_transaction_keeps_the_world_model(
         assert "the world model is as it was; what was sent ahead stays in" in str(err.value)
         assert not err.value.sent
         assert world.snapshot() == before, "the local view is undone"
-        server.start()
-        again = WorldModel.open(f"sparql:{server.url}", dataset="lost-part")
+        srv.start()
+        again = WorldModel.open(srv.spec, dataset="lost-part")
         assert again.snapshot() == before, "and the server's world model is as it was"
         again.close()
     finally:
-        server.stop()
+        srv.stop()
 
 
 def _whole_reads(caplog: pytest.LogCaptureFixture) -> list[str]:
     return [r.getMessage() for r in caplog.records if "read the whole world model again" in r.getMessage()]
 
 
-def test_a_view_follows_another_robots_commits_through_the_change_feed(oxigraph_server: OxigraphServer,
+def test_a_view_follows_another_robots_commits_through_the_change_feed(sparql_server: Server,
                                                                        caplog: pytest.LogCaptureFixture) -> None:
-    store = f"sparql:{oxigraph_server.url}"
+    store = sparql_server.spec
     writer = fresh(store, "feed")
     watcher = WorldModel.open(store, dataset="feed", writer="watcher")
     watcher.ensure_inferred()
@@ -655,9 +658,9 @@ def test_a_view_follows_another_robots_commits_through_the_change_feed(oxigraph_
     assert watcher.snapshot() == check.snapshot(), "the inferred facts included"
 
 
-def test_views_writing_in_turn_end_where_a_fresh_read_does(oxigraph_server: OxigraphServer,
+def test_views_writing_in_turn_end_where_a_fresh_read_does(sparql_server: Server,
                                                          caplog: pytest.LogCaptureFixture) -> None:
-    store = f"sparql:{oxigraph_server.url}"
+    store = sparql_server.spec
     views = [fresh(store, "turns")] + [WorldModel.open(store, dataset="turns", writer=f"robot-{k}") for k in (1, 2)]
     rnd = random.Random(11)
     objects = ["stem", "peduncle", "truss", "robot"]
@@ -684,9 +687,9 @@ def test_views_writing_in_turn_end_where_a_fresh_read_does(oxigraph_server: Oxig
     invariants(check)
 
 
-def test_a_commit_too_large_for_the_feed_is_read_whole_and_said(oxigraph_server: OxigraphServer,
+def test_a_commit_too_large_for_the_feed_is_read_whole_and_said(sparql_server: Server,
                                                                 caplog: pytest.LogCaptureFixture) -> None:
-    store = f"sparql:{oxigraph_server.url}"
+    store = sparql_server.spec
     writer = fresh(store, "large")
     watcher = WorldModel.open(store, dataset="large", writer="watcher")
     writer.store.chunk = 5  # type: ignore[attr-defined]  # sent ahead in parts: not in the feed

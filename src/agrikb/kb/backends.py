@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import time
 import urllib.error
 import urllib.parse
@@ -50,7 +51,7 @@ class Backend(Protocol):
     def count(self, graphs: Sequence[URIRef]) -> int: ...
     def update(self, text: str, *, repeatable: bool = False) -> None: ...
     def ask(self, text: str) -> bool: ...
-    def select(self, text: str) -> list[dict[str, Identifier]]: ...
+    def select(self, text: str, *, exact: bool = False) -> list[dict[str, Identifier]]: ...
     def close(self) -> None: ...
 
 
@@ -126,7 +127,7 @@ def staged_update(removes: Mapping[URIRef, Sequence[Triple]], staging: dict[URIR
 
 
 def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URIRef, Sequence[Statement]],
-           commits: URIRef, absent: Sequence[str] = (), *, chunk: int | None = None,
+           commits: URIRef, absent: Sequence[str] = (), *, chunk: int | None = None, guards: int | None = None,
            writer: URIRef | None = None) -> tuple[URIRef, int | None]:
     """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`: when a
     triple it removes is gone, or a pattern of ``absent`` has a match (another writer made first
@@ -138,7 +139,16 @@ def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: M
     The commit marker stays in the ``commits`` graph: their number only grows, so it tells other
     writers' views that something changed. Returns the marker and the commit's number in the change
     feed (None for one sent ahead in parts, which the feed does not hold: a view reads the whole
-    world again after it)."""
+    world again after it).
+
+    With ``guards``, an update carries at most that many patterns of ``absent``; with more, they
+    are all asked ahead of it (that many a query), and the update carries none: a concurrent
+    writer's creation between the question and the update is then found after the commit, as one
+    that the engine let through is (see :mod:`agrikb.kb.repair`)."""
+    if guards is not None and len(absent) > guards:
+        if any_match(backend, absent, per_query=guards):
+            raise ConflictError("another writer made first what this transaction makes; it was not applied")
+        absent = ()
     marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
     if chunk is not None and backend.shared and sum(len(ts) for ts in adds.values()) > chunk:
         staging = {g: URIRef(f"{commits}:staging:{uuid.uuid4()}") for g, ts in adds.items() if ts}
@@ -150,6 +160,16 @@ def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: M
     if not _send_committing(backend, text, marker, commits, size):
         raise ConflictError("another writer changed the same facts first; the transaction was not applied")
     return marker, sequence_of(backend, marker, commits)
+
+
+def any_match(backend: Backend, patterns: Sequence[str], *, per_query: int) -> bool:
+    """Whether any of ``patterns`` (SPARQL group graph patterns) has a match, asked ``per_query``
+    patterns a query."""
+    for k in range(0, len(patterns), max(1, per_query)):
+        part = patterns[k:k + max(1, per_query)]
+        if backend.ask("ASK { " + " UNION ".join(f"{{ {p} }}" for p in part) + " }"):
+            return True
+    return False
 
 
 def sequence_of(backend: Backend, marker: URIRef, commits: URIRef) -> int | None:
@@ -328,7 +348,7 @@ class OxigraphFile:
     def ask(self, text: str) -> bool:
         return bool(self._store.query(text))
 
-    def select(self, text: str) -> list[dict[str, Identifier]]:
+    def select(self, text: str, *, exact: bool = False) -> list[dict[str, Identifier]]:
         import pyoxigraph as ox
 
         result = self._store.query(text)
@@ -356,6 +376,43 @@ def _from_json(binding: dict) -> Identifier:
     return literal(value, binding.get("datatype"))
 
 
+#: SQLSTATE 40001 (a serialization failure or a deadlock: the transaction was rolled back), in a
+#: server's error message, as Virtuoso gives it.
+_SERIALIZATION_FAILURE = re.compile(r"\b40001\b")
+
+#: A double that six significant digits do not write.
+_PROBE = 1.2881847531554628
+
+_RESULTS = "http://www.w3.org/2005/sparql-results#"
+_SOLUTION, _BINDING = ox.NamedNode(_RESULTS + "solution"), ox.NamedNode(_RESULTS + "binding")
+_VARIABLE, _VALUE = ox.NamedNode(_RESULTS + "variable"), ox.NamedNode(_RESULTS + "value")
+
+
+def turtle_results(data: bytes) -> list[dict[str, Identifier]]:
+    """The solutions of a SPARQL result set written in Turtle in the DAWG result-set vocabulary
+    (``res:solution`` / ``res:binding`` / ``res:variable`` / ``res:value``), each a dict of its
+    bound variables."""
+    try:
+        graph = list(ox.parse(data, format=ox.RdfFormat.TURTLE))
+    except SyntaxError as e:
+        raise AgrikbError(f"the server's Turtle result set does not parse: {e}") from None
+    bindings: dict[Any, list[Any]] = {}
+    variable: dict[Any, str] = {}
+    value: dict[Any, Any] = {}
+    solutions = []
+    for t in graph:
+        if t.predicate == _SOLUTION:
+            solutions.append(t.object)
+        elif t.predicate == _BINDING:
+            bindings.setdefault(t.subject, []).append(t.object)
+        elif t.predicate == _VARIABLE:
+            variable[t.subject] = str(t.object.value)
+        elif t.predicate == _VALUE:
+            value[t.subject] = t.object
+    return [{variable[b]: from_oxigraph(value[b]) for b in bindings.get(s, ()) if b in value and b in variable}
+            for s in solutions]
+
+
 def _refused(error: Exception | None) -> bool:
     """Whether a request failed before anything reached the server (the connection was refused)."""
     reason = error.reason if isinstance(error, urllib.error.URLError) else error
@@ -365,10 +422,17 @@ def _refused(error: Exception | None) -> bool:
 class SparqlEndpoint:
     """Any SPARQL 1.1 Query/Update protocol endpoint, shared by several writers.
 
-    ``url`` is the query endpoint (``.../query``) or the server's base URL; the update endpoint is
-    ``.../update`` beside it unless given. Each request has a timeout; connection failures and
-    server errors are retried with exponential backoff, then reported as
-    :class:`StoreUnavailableError`.
+    ``url`` is the server's base URL, its query endpoint (``.../query``, the update endpoint being
+    ``.../update`` beside it unless given) or one endpoint for both (``.../sparql``, as Virtuoso
+    serves). Requests to a split endpoint carry the operation as the body; to one endpoint, as the
+    ``query`` or ``update`` field of a form, which the SPARQL 1.1 Protocol (sections 2.1.2, 2.2.1)
+    has every service accept. Each request has a timeout; connection failures and server errors
+    are retried with exponential backoff, then reported as :class:`StoreUnavailableError`.
+
+    A service whose JSON results round a double (Virtuoso's keep six digits) is asked for an exact
+    read (:meth:`select` with ``exact``) as a Turtle result set instead (the
+    ``http://www.w3.org/2005/sparql-results#`` vocabulary), which writes every digit; whether it
+    rounds is asked once, with a constant.
     """
 
     shared = True
@@ -379,15 +443,18 @@ class SparqlEndpoint:
         if parsed.scheme not in ("http", "https") or not parsed.netloc:
             raise InputError(f"{url}: not an http(s) URL of a SPARQL endpoint")
         base = url.rstrip("/")
+        #: Whether queries and updates go to one endpoint, as form fields.
+        self.one_endpoint = base.endswith("/sparql") and update_url is None
         if base.endswith("/query"):
             self.query_url, root = base, base[: -len("/query")]
-        elif base.endswith("/sparql"):
-            self.query_url, root = base, base[: -len("/sparql")]
+        elif self.one_endpoint:
+            self.query_url, root = base, base
         else:
             self.query_url, root = base + "/query", base
-        self.update_url = update_url or root + "/update"
+        self.update_url = update_url or (root if self.one_endpoint else root + "/update")
         self.location = self.query_url
         self.timeout, self.retries, self.backoff = timeout, retries, backoff
+        self._rounds: bool | None = None  # whether JSON results round a double: asked at the first select
 
     def _request(self, url: str, data: bytes, content_type: str, accept: str | None = None, *,
                  update: bool = False) -> bytes:
@@ -407,23 +474,36 @@ class SparqlEndpoint:
                 with urllib.request.urlopen(req, timeout=self.timeout) as resp:
                     return resp.read()
             except urllib.error.HTTPError as e:
+                detail = " ".join(e.read().decode("utf-8", "replace").split())[:300]
                 if e.code < 500:
-                    detail = e.read().decode("utf-8", "replace")[:300]
-                    raise AgrikbError(f"{url}: the server refused the request ({e.code}): {detail}") from None
+                    large = update and len(data) > 100_000
+                    hint = ("; a server that refuses an update this large takes it in smaller parts: add "
+                            "?chunk=STATEMENTS to the sparql: spec (Virtuoso: 1000)") if large else ""
+                    raise AgrikbError(f"{url}: the server refused the request ({e.code}): {detail}{hint}") from None
+                if update and _SERIALIZATION_FAILURE.search(detail):  # rolled back: nothing was applied
+                    raise ConflictError(f"{url}: the server rolled the update back, as it met a concurrent "
+                                        f"writer's ({detail[:160]}); nothing was written") from None
                 last = e
+                failed = f"the server failed the request ({e.code}: {detail or e.reason})"
             except (urllib.error.URLError, OSError) as e:  # refused, reset, timed out
                 last = e
+                failed = f"no answer within {self.timeout:g} s ({type(last).__name__}: {last})"
             if update and not _refused(last):
-                raise StoreUnavailableError(f"{url}: no answer within {self.timeout:g} s ({type(last).__name__}: "
-                                            f"{last}); the update may have reached the server", sent=True)
+                raise StoreUnavailableError(f"{url}: {failed}; the update may have reached the server", sent=True)
         written = "; nothing was written" if update else ""
         raise StoreUnavailableError(f"{url}: no answer after {self.retries} tries ({type(last).__name__}: {last})"
                                     f"{written}")
 
+    def _send(self, field: str, text: str, accept: str | None = None, *, update: bool = False) -> bytes:
+        url = self.update_url if field == "update" else self.query_url
+        if self.one_endpoint:
+            body, kind = urllib.parse.urlencode({field: text}).encode(), "application/x-www-form-urlencoded"
+        else:
+            body, kind = text.encode(), f"application/sparql-{field}"
+        return self._request(url, body, kind, accept, update=update)
+
     def _query(self, text: str) -> dict:
-        raw = self._request(self.query_url, text.encode(), "application/sparql-query",
-                            "application/sparql-results+json")
-        return json.loads(raw)
+        return json.loads(self._send("query", text, "application/sparql-results+json"))
 
     def triples(self, graph: URIRef) -> Iterator[Triple]:
         for row in self.select(f"SELECT ?s ?p ?o WHERE {{ GRAPH {_n3(graph)} {{ ?s ?p ?o }} }}"):
@@ -439,12 +519,23 @@ class SparqlEndpoint:
     def update(self, text: str, *, repeatable: bool = False) -> None:
         """Send an update; one that is ``repeatable`` (applying it twice is applying it once, such as
         ``INSERT DATA``) is sent again after a timeout, as a query is."""
-        self._request(self.update_url, text.encode(), "application/sparql-update", update=not repeatable)
+        self._send("update", text, update=not repeatable)
 
     def ask(self, text: str) -> bool:
         return bool(self._query(text)["boolean"])
 
-    def select(self, text: str) -> list[dict[str, Identifier]]:
+    def select(self, text: str, *, exact: bool = False) -> list[dict[str, Identifier]]:
+        """The solutions of a SELECT query, each a dict of its bound variables. With ``exact``, the
+        values of stored statements come back with every digit, from a service that rounds them in
+        JSON as a Turtle result set, whose numbers have the datatype their syntax gives (an
+        integer, a decimal, a double): select ``DATATYPE`` beside a value whose datatype matters
+        (see :func:`agrikb.kb.terms.written_form`). Only stored terms and ``DATATYPE`` go that way:
+        Virtuoso's Turtle result sets leave out a computed string (an aggregate's)."""
+        if exact and self._rounds is None:
+            probe = self._query(f"SELECT ?x WHERE {{ BIND ({_PROBE!r}e0 AS ?x) }}")["results"]["bindings"]
+            self._rounds = not probe or float(probe[0]["x"]["value"]) != _PROBE
+        if exact and self._rounds:
+            return turtle_results(self._send("query", text, "text/turtle"))
         data = self._query(text)
         return [{k: _from_json(v) for k, v in b.items()} for b in data["results"]["bindings"]]
 

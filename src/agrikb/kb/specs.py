@@ -59,8 +59,9 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
     ``memory:rdflib`` (rdflib's store and SPARQL engine, the reference), ``disk:PATH`` or ``sparql:URL``.
     A disk store (or a dataset of one) that does not exist is created only with ``create``. A SPARQL
     server's requests time out after ``timeout`` seconds, or the URL's own ``?timeout=SECONDS``
-    (default 5). A disk store or a dataset left by an import that never finished is refused, or
-    with ``drop_incomplete`` emptied of it."""
+    (default 5); a transaction larger than the URL's ``?chunk=STATEMENTS`` (default 20,000) goes to
+    it in parts of that many statements. A disk store or a dataset left by an import that never
+    finished is refused, or with ``drop_incomplete`` emptied of it."""
     parsed = StoreSpec.parse(spec)
     if parsed.kind == StoreKind.MEMORY:
         return MemoryStore() if parsed.where == "rdflib" else OxigraphMemoryStore()
@@ -75,22 +76,33 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
                 raise
             return MirrorStore(backend)
         return DiskStore(path, create=create, drop_incomplete=drop_incomplete)
-    url, given = _timeout_of(parsed.where)
-    return MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset, drop_incomplete=drop_incomplete)
+    url, given, chunk = _settings_of(parsed.where)
+    mirror = MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset, drop_incomplete=drop_incomplete)
+    if chunk is not None:
+        mirror.chunk = chunk
+    return mirror
 
 
-def _timeout_of(url: str) -> tuple[str, float | None]:
-    """``url`` without its ``timeout`` query parameter, and that parameter (seconds)."""
+def _settings_of(url: str) -> tuple[str, float | None, int | None]:
+    """``url`` without its ``timeout`` and ``chunk`` query parameters, and those parameters
+    (seconds; statements a request)."""
     parts = urlsplit(url)
     query = parse_qsl(parts.query, keep_blank_values=True)
-    given = [v for k, v in query if k == "timeout"]
+    given = {k: v for k, v in query if k in ("timeout", "chunk")}
+    seconds = chunk = None
+    if "timeout" in given:
+        try:
+            seconds = float(given["timeout"])
+        except ValueError:
+            seconds = float("nan")
+        if not math.isfinite(seconds) or seconds <= 0:
+            raise InputError(f"{url}: timeout must be a positive number of seconds, got {given['timeout']!r}")
+    if "chunk" in given:
+        text = given["chunk"]
+        if not text.isdigit() or int(text) < 1:
+            raise InputError(f"{url}: chunk must be a positive whole number of statements, got {text!r}")
+        chunk = int(text)
     if not given:
-        return url, None
-    try:
-        seconds = float(given[-1])
-    except ValueError:
-        seconds = float("nan")
-    if not math.isfinite(seconds) or seconds <= 0:
-        raise InputError(f"{url}: timeout must be a positive number of seconds, got {given[-1]!r}")
-    rest = urlencode([(k, v) for k, v in query if k != "timeout"])
-    return urlunsplit((parts.scheme, parts.netloc, parts.path, rest, parts.fragment)), seconds
+        return url, None, None
+    rest = urlencode([(k, v) for k, v in query if k not in given])
+    return urlunsplit((parts.scheme, parts.netloc, parts.path, rest, parts.fragment)), seconds, chunk

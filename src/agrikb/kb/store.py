@@ -15,7 +15,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager, contextmanager, suppress
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, TypeVar, runtime_checkable
 from urllib.parse import quote
 
 import pyoxigraph as ox
@@ -36,6 +36,7 @@ from .backends import (
     SEQUENCE,
     WRITER,
     Backend,
+    any_match,
     commit,
     import_in_place,
     ntriples,
@@ -46,7 +47,7 @@ from .feed import Change, Located
 from .namespace import AGK, GRAPH
 from .relations import RelationKind, kind_class
 from .rendering import bound, inline
-from .terms import OxTriple, Pattern, Triple, from_oxigraph, quad, to_oxigraph, triple
+from .terms import OxTriple, Pattern, Triple, from_oxigraph, quad, to_oxigraph, triple, written_form
 
 WORLD_GRAPHS = (GRAPH.asserted, GRAPH.inferred, GRAPH.provenance)
 # What a persistent or shared store keeps; the rest is derived again by each process.
@@ -443,6 +444,13 @@ class MirrorStore(OxigraphMemoryStore):
             self.backend.update(" ; ".join(f"DROP SILENT GRAPH <{g}>" for g in [*self._remote.values(), self._marks]))
         self.refresh(force=True)
 
+    @property
+    def guards(self) -> int:
+        """The most guard patterns (of :data:`GUARD_ROWS` relations each) one update carries: one
+        for each 500 statements of :attr:`chunk`. A transaction with more has them asked ahead of
+        its update (see :func:`agrikb.kb.backends.commit`)."""
+        return max(1, self.chunk // 500)
+
     def import_unfinished(self) -> bool:
         """Whether an import written in place into this dataset (its first) is not whole yet."""
         return self.backend.ask(f"ASK {{ GRAPH <{self._marks}> {{ ?s ?p ?o }} }}")
@@ -497,14 +505,17 @@ class MirrorStore(OxigraphMemoryStore):
         be replayed. One query: the count of every commit comes from the same snapshot as the new
         ones, so a commit the view neither knows nor is given is one older than what it asked for."""
         low = max((n for n in self._known.values() if n is not None), default=0) - feed.WINDOW
-        known = " ".join(f"<{m}>" for m, n in self._known.items() if n is None or n > low)
+        known = ", ".join(f"<{m}>" for m, n in self._known.items() if n is None or n > low)
+        # NOT IN, not NOT EXISTS over VALUES (Virtuoso's compiler fails on that); none, no filter
+        # (Oxigraph takes NOT IN () for false)
+        unknown = f"FILTER (?m NOT IN ({known}))" if known else ""
         rows = self.backend.select(
             f"SELECT ?m ?n ?added ?removed ?w ?total WHERE {{ {{ SELECT (COUNT(?x) AS ?total) WHERE {{ "
             f"GRAPH <{self._commits}> {{ ?x <{COMMITTED}> true }} }} }} UNION {{ "
             f"GRAPH <{self._commits}> {{ ?m <{COMMITTED}> true "
             f"OPTIONAL {{ ?m <{SEQUENCE}> ?n ; <{ADDED}> ?added ; <{REMOVED}> ?removed }} "
             f"OPTIONAL {{ ?m <{WRITER}> ?w }} }} "
-            f"FILTER (!BOUND(?n) || ?n > {low}) FILTER NOT EXISTS {{ VALUES ?m {{ {known} }} }} }} }}")
+            f"FILTER (!BOUND(?n) || ?n > {low}) {unknown} }} }}")
         count = next((int(r["total"]) for r in rows if "total" in r), 0)
         rows = [r for r in rows if "m" in r]
         if len(self._known) + len(rows) != count:
@@ -547,10 +558,11 @@ class MirrorStore(OxigraphMemoryStore):
         """Read the world graphs, the commits they reflect and the epoch in one query (one snapshot)."""
         graphs = " ".join(f"<{g}>" for g in self._remote.values())
         rows = self.backend.select(
-            f"SELECT ?g ?s ?p ?o WHERE {{ {{ VALUES ?g {{ {graphs} }} GRAPH ?g {{ ?s ?p ?o }} }} UNION "
+            f"SELECT ?g ?s ?p ?o ?t WHERE {{ {{ VALUES ?g {{ {graphs} }} GRAPH ?g {{ ?s ?p ?o }} "
+            "BIND (DATATYPE(?o) AS ?t) } UNION "
             f"{{ GRAPH <{self._commits}> {{ ?s <{COMMITTED}> true OPTIONAL {{ ?s <{SEQUENCE}> ?o }} }} "
             f"BIND (<{self._commits}> AS ?g) }} UNION {{ GRAPH <{self._commits}> {{ <{COUNTER}> <{EPOCH}> ?o }} "
-            f"BIND (<{COUNTER}> AS ?g) }} }}")
+            f"BIND (<{COUNTER}> AS ?g) }} }}", exact=True)
         read: dict[URIRef, list[Triple]] = {local: [] for local in self._remote}
         known: dict[URIRef, int | None] = {}
         epoch: str | None = None
@@ -560,8 +572,11 @@ class MirrorStore(OxigraphMemoryStore):
                 known[URIRef(str(r["s"]))] = int(r["o"]) if "o" in r else None
             elif g == COUNTER:  # two writers emptying it at once leave two: the greatest counts, as in _head
                 epoch = max(epoch or "", str(r.get("o")))
-            else:
-                read[self._local[URIRef(str(g))]].append((r["s"], r["p"], r["o"]))
+            else:  # a literal as this view would have written it, whatever form the server gives
+                o = r["o"]
+                if isinstance(o, Literal):
+                    o = written_form(o, str(r["t"]) if "t" in r else None)
+                read[self._local[URIRef(str(g))]].append((r["s"], r["p"], o))
         for local, triples in read.items():
             self.replace(local, triples)
         self._known, self._epoch, self._horizon, self._unplaced = known, epoch, None, None
@@ -606,7 +621,7 @@ class MirrorStore(OxigraphMemoryStore):
             try:
                 marker, number = commit(self.backend, removes, adds, self._commits,
                                         creation_guards(remote, adds.get(remote, []), removes.get(remote, [])),
-                                        chunk=self.chunk, writer=self._writer)
+                                        chunk=self.chunk, guards=self.guards, writer=self._writer)
             except StoreUnavailableError as e:
                 if e.sent:  # it may still be applied, after this view's next commit: no longer "in order"
                     self._writer = URIRef(f"urn:agrikb:writer:{uuid.uuid4()}")
@@ -630,8 +645,7 @@ class MirrorStore(OxigraphMemoryStore):
         found = doubles(self._remote[GRAPH.asserted], created) if self.shared else []
         # Committed, but when the check cannot be made, not known to be doubled: `agrikb repair` finds it.
         with suppress(AgrikbError):
-            self._unsettled = bool(found) and self.backend.ask(
-                f"ASK {{ {' UNION '.join('{ ' + d + ' }' for d in found)} }}")
+            self._unsettled = any_match(self.backend, found, per_query=self.guards)
 
     def commit_import(self, added: Mapping[URIRef, Sequence[OxTriple]]) -> None:
         """Commit to the backend, as one transaction, what a bulk import wrote straight into the
@@ -659,7 +673,7 @@ class MirrorStore(OxigraphMemoryStore):
                 self._committed(created, placed, None, {}, {})
                 return
             marker, number = commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []),
-                                    chunk=self.chunk, writer=self._writer)
+                                    chunk=self.chunk, guards=self.guards, writer=self._writer)
             self._committed(created, marker, number, {}, {self._remote[g]: [triple(t) for t in ts]
                                                          for g, ts in added.items() if g in self._remote})
         except ConflictError:
@@ -731,16 +745,14 @@ def creation_guards(graph: URIRef, added: list[Triple], removed: list[Triple]) -
     a current value without losing one must still have none (two writers creating the same
     relation), and a new relation must not meet another of its kind between the same objects, in
     either direction (two writers creating it from opposite ends).
+    Each pattern covers at most :data:`GUARD_ROWS` relations' ends or values, so that a server
+    compiles each one in bounded space.
     """
     losing = {s for s, p, _ in removed if p == AGK.currentValue}
     gaining = sorted({s for s, p, _ in added if p == AGK.currentValue and s not in losing}, key=str)
-    guards = []
-    if gaining:
-        guards.append(_union([f"GRAPH <{graph}> {{ {sparql_term(s)} <{AGK.currentValue}> ?any }}" for s in gaining]))
     rows = _pairs(added, {s for s, p, o in removed if p == RDF.type and o in _RELATION_CLASSES})
-    if rows:
-        guards.append(_twin(graph, rows))
-    return guards
+    return ([_union([f"GRAPH <{graph}> {{ {sparql_term(s)} <{AGK.currentValue}> ?any }}" for s in part])
+             for part in _parts(gaining)] + [_twin(graph, part) for part in _parts(rows)])
 
 
 def doubles(graph: URIRef, added: list[Triple]) -> list[str]:
@@ -748,14 +760,20 @@ def doubles(graph: URIRef, added: list[Triple]) -> list[str]:
     concurrent commit made the same as it did: a relation it gave a current value has two, or a
     relation it created has a twin of its kind between the same objects."""
     gaining = sorted({s for s, p, _ in added if p == AGK.currentValue}, key=str)
-    found = []
-    if gaining:
-        found.append(f"{values_block(['new'], ([s] for s in gaining))} GRAPH <{graph}> {{ ?new "
-                     f"<{AGK.currentValue}> ?one , ?two }} FILTER (?one != ?two)")
-    rows = _pairs(added, set())
-    if rows:
-        found.append(_twin(graph, rows))
-    return found
+    return ([f"{values_block(['new'], ([s] for s in part))} GRAPH <{graph}> {{ ?new "
+             f"<{AGK.currentValue}> ?one , ?two }} FILTER (?one != ?two)" for part in _parts(gaining)] +
+            [_twin(graph, part) for part in _parts(_pairs(added, set()))])
+
+
+_T = TypeVar("_T")
+
+#: The most relations (or values) one guard pattern of :func:`creation_guards` or :func:`doubles`
+#: names: Virtuoso's SPARQL compiler refuses a pattern of a few hundred.
+GUARD_ROWS = 50
+
+
+def _parts(rows: Sequence[_T]) -> list[Sequence[_T]]:
+    return [rows[k:k + GUARD_ROWS] for k in range(0, len(rows), GUARD_ROWS)]
 
 
 def _pairs(added: list[Triple], unmade: set[Node]) -> list[tuple[Node, ...]]:
@@ -774,7 +792,7 @@ def _pairs(added: list[Triple], unmade: set[Node]) -> list[tuple[Node, ...]]:
     return rows
 
 
-def _twin(graph: URIRef, rows: list[tuple[Node, ...]]) -> str:
+def _twin(graph: URIRef, rows: Sequence[tuple[Node, ...]]) -> str:
     # Each row's terms written in place, not bound by VALUES: inside an update's FILTER NOT EXISTS,
     # Oxigraph walks the pattern before it joins a VALUES block (every relation of the world).
     t = sparql_term

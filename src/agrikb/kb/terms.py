@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as _dt
 from collections.abc import Iterable
 from functools import lru_cache
 from typing import Any, overload
@@ -28,6 +29,46 @@ def literal(value: str, datatype: str | None) -> Literal:
     if datatype is None or datatype == _STRING:
         return Literal(value)
     return Literal(value, datatype=URIRef(datatype))
+
+
+_DOUBLES = frozenset(str(XSD[t]) for t in ("double", "float"))
+_DATETIME, _BOOLEAN = str(XSD.dateTime), str(XSD.boolean)
+
+
+def written_form(term: Identifier, datatype: str | None = None) -> Identifier:
+    """``term`` in the lexical form agrikb writes its values in, or ``term`` itself.
+
+    A server may give a value back in another lexical form than the one written, or with the
+    datatype its result format implies rather than the stored one (Virtuoso answers ``Z`` for
+    ``+00:00``, ``1`` for ``true``, and a double in Turtle as a decimal when it has no exponent).
+    With ``datatype``, the stored datatype IRI, the literal is read as of that datatype; then a
+    double or float is written as Python's shortest ``repr``, a date-time with a numeric offset as
+    ``datetime.isoformat`` writes it, a boolean as ``true`` or ``false``. A form that does not parse
+    is kept as it came.
+
+    >>> written_form(Literal("2026-01-01T08:00:02Z", datatype=XSD.dateTime))
+    rdflib.term.Literal('2026-01-01T08:00:02+00:00', datatype=rdflib.term.URIRef('http://www.w3.org/2001/XMLSchema#dateTime'))
+    >>> written_form(Literal("0.000144944560869977103"), str(XSD.double))
+    rdflib.term.Literal('0.0001449445608699771', datatype=rdflib.term.URIRef('http://www.w3.org/2001/XMLSchema#double'))
+    """
+    if not isinstance(term, Literal) or term.language:
+        return term
+    kind = datatype or (str(term.datatype) if term.datatype is not None else None)
+    if kind is None or kind == _STRING:
+        return term if datatype is None or term.datatype is None else Literal(str(term))
+    text = str(term)
+    try:
+        if kind in _DOUBLES:
+            text = repr(float(text))
+        elif kind == _DATETIME:
+            text = _dt.datetime.fromisoformat(text).isoformat()
+        elif kind == _BOOLEAN:
+            text = {"1": "true", "0": "false"}.get(text, text)
+    except ValueError:
+        pass
+    if text == str(term) and term.datatype is not None and str(term.datatype) == kind:
+        return term
+    return literal(text, kind)
 
 
 def from_oxigraph(term: object) -> Identifier:

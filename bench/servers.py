@@ -196,7 +196,7 @@ class VirtuosoServer(_Process):
         settings = {"ServerPort": None, "ResultSetMaxRows": "1000000000", "MaxQueryExecutionTime": "0",
                     "MaxQueryCostEstimationTime": "0", "NumberOfBuffers": str(self.buffers),
                     "MaxDirtyBuffers": str(self.buffers * 3 // 4), "MaxClientConnections": "64",
-                    "ServerThreads": "64", "DefaultIsolation": "8"}
+                    "ServerThreads": "64"}
         ports = iter((self.sql_port, self.http_port))  # [Parameters] comes before [HTTPServer]
 
         def setting(match: re.Match[str]) -> str:
@@ -204,8 +204,6 @@ class VirtuosoServer(_Process):
             value = f"127.0.0.1:{next(ports)}" if key == "ServerPort" else settings[key]
             return f"{key} = {value}"
 
-        text = text.replace("[Parameters]\n", "[Parameters]\nDefaultIsolation = 8\n", 1)
-        settings.pop("DefaultIsolation")
         return re.sub(rf"(?m)^({'|'.join(settings)})\s*=.*$", setting, text)
 
     def command(self) -> list[str]:

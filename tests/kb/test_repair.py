@@ -23,13 +23,13 @@ from agrikb.kb.backends import OxigraphFile
 from agrikb.kb.namespace import AGK, ID
 from agrikb.kb.world import ASSERTED, PROVENANCE
 
-from ..conftest import OxigraphServer
+from ..conftest import OxigraphServer, Server
 
 RACER = textwrap.dedent("""
     import random, sys, time
     from agrikb import Nominal, WorldModel
-    url, me, rounds, start = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
-    world = WorldModel.open("sparql:" + url, dataset="race", writer=me)
+    spec, me, rounds, start = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
+    world = WorldModel.open(spec, dataset="race", writer=me)
     for k in range(rounds):
         plan = random.Random(k)  # both writers draw the same round
         kind, reverse = plan.choice(["same", "opposite", "connect"]), me == "b"
@@ -58,10 +58,9 @@ def broken(world: WorldModel) -> tuple[list[URIRef], list[frozenset]]:
     return doubled, [ends for (_, ends), rels in pairs.items() if len(rels) > 1]
 
 
-def test_two_robots_creating_the_same_relations_at_once_leave_each_one_current_value(
-        oxigraph_server: OxigraphServer) -> None:
+def test_two_robots_creating_the_same_relations_at_once_leave_each_one_current_value(sparql_server: Server) -> None:
     rounds = 200
-    setup = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="race")
+    setup = WorldModel.open(sparql_server.spec, dataset="race")
     setup.clear()
     with setup.transaction():
         setup.add_object("stem", "Stem")
@@ -69,12 +68,12 @@ def test_two_robots_creating_the_same_relations_at_once_leave_each_one_current_v
             setup.add_object(f"obj-{k}", "Truss")
     setup.close()
     start = time.time() + 3
-    procs = [subprocess.Popen([sys.executable, "-c", RACER, oxigraph_server.url, me, str(rounds), str(start)],
+    procs = [subprocess.Popen([sys.executable, "-c", RACER, sparql_server.spec, me, str(rounds), str(start)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for me in "ab"]
     for p in procs:
         _, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
-    world = WorldModel.open(f"sparql:{oxigraph_server.url}", dataset="race")
+    world = WorldModel.open(sparql_server.spec, dataset="race")
     assert broken(world) == ([], []), "no relation has two current values, no pair two relations"
     g = world.graph(ASSERTED)
     made = {frozenset((g.value(r, AGK.source), g.value(r, AGK.target))) for r in g.subjects(AGK.source, None)}

@@ -2,14 +2,17 @@
 
 The data are W3C's own (``../shared/w3c/sparql11``, or ``$AGRIKB_W3C_DIR/sparql11``). Each test runs
 on rdflib (the memory store's engine and the engine of every local view), on an Oxigraph database
-through the disk backend, and on a live Oxigraph server through the SPARQL backend, so that a change
-of store or of library version cannot silently change what the decision loop's queries mean.
+through the disk backend, on a live Oxigraph server through the SPARQL backend, and on a live
+Virtuoso server (the second engine of the fleet mode), so that a change of store or of library
+version cannot silently change what the decision loop's queries mean.
 Known differences are listed in ``EXPECTED_FAILURES`` with the reason for each.
 """
 
 from __future__ import annotations
 
+import io
 import os
+import urllib.error
 import urllib.parse
 import urllib.request
 from collections import Counter
@@ -24,7 +27,7 @@ from rdflib.query import Result
 
 from agrikb.kb.backends import OxigraphFile, SparqlEndpoint
 
-from ..conftest import OxigraphServer
+from ..conftest import OxigraphServer, VirtuosoServer, require_engine
 
 ROOT = Path(os.environ.get("AGRIKB_W3C_DIR", Path(__file__).resolve().parents[3] / "shared" / "w3c")) / "sparql11"
 PUBLISHED = "https://w3c.github.io/rdf-tests/sparql/sparql11/"
@@ -53,6 +56,23 @@ EXPECTED_FAILURES: dict[tuple[str, str], str] = {
     **{(engine, "graph-minus"): "Oxigraph shares the GRAPH variable ?g with a MINUS inside the GRAPH pattern, so "
                                 "that MINUS, which by the spec has no variable in common with its left side, "
                                 "removes every solution" for engine in ("oxigraph-disk", "oxigraph-server")},
+    # Virtuoso 7.2.5 (Debian's virtuoso-opensource). agrikb asks a server only its own store queries
+    # (the change feed, the whole read, the guarded updates): no property path, MINUS or BIND among them.
+    **{("virtuoso-server", name): "Virtuoso refuses a zero-or-more or one-or-more path whose two ends are both "
+                                  "unbound: 'transitive start not given'"
+       for name in ("pp14", "pp16", "pp34", "pp35", "values_and_path")},
+    **{("virtuoso-server", name): "Virtuoso's parser rejects an inverse inside a negated property set"
+       for name in ("nps_inverse", "nps_a_inverse")},
+    **{("virtuoso-server", name): "Virtuoso's answer to a transitive or optional path differs from the spec's "
+                                  "(another count or other solutions where a node is reached on two paths, from a "
+                                  "constant, or through a nested closure)"
+       for name in ("pp12", "pp21", "pp23", "pp25", "pp28a", "pp36", "pp37")},
+    ("virtuoso-server", "bind10"): "Virtuoso lets a FILTER see a variable that BIND binds outside its group, which "
+                                   "the spec's scoping leaves unbound there (so no solution is expected)",
+    **{("virtuoso-server", name): "Virtuoso evaluates MINUS as FILTER NOT EXISTS, so it removes a solution whose "
+                                  "variables the right side does not bind (or binds only in an OPTIONAL), which "
+                                  "the spec keeps"
+       for name in ("full-minuend", "partial-minuend", "graph-minus")},
 }
 
 
@@ -191,7 +211,50 @@ def test_the_w3c_data_is_there() -> None:
     assert len(CASES) == 55
 
 
-ENGINES = ("rdflib", "oxigraph-disk", "oxigraph-server")
+def _virtuoso_post(server: VirtuosoServer, fields: list[tuple[str, str]], accept: str) -> bytes:
+    body = urllib.parse.urlencode(fields).encode()
+    req = urllib.request.Request(server.url, data=body, headers={"Accept": accept})
+    try:
+        with urllib.request.urlopen(req, timeout=30) as resp:
+            return resp.read()
+    except urllib.error.HTTPError as e:
+        raise AssertionError(f"Virtuoso refused it: {' '.join(e.read().decode('utf-8', 'replace').split())[:300]}") \
+            from None
+
+
+#: Where a case's default graph goes on Virtuoso, whose default graph is otherwise the union of
+#: every graph it holds (its own system graphs among them).
+_DEFAULT = URIRef("urn:agrikb:w3c:default")
+
+
+def run_virtuoso(case: Case, server: VirtuosoServer) -> bool | Counter:
+    """The case on Virtuoso: each graph written with INSERT DATA, the query asked with the
+    protocol's dataset (``default-graph-uri``, ``named-graph-uri``)."""
+    named = [URIRef(case.iri(d)) for d in case.graph_data]
+    fields = [("update", " ; ".join(f"DROP SILENT GRAPH <{g}>" for g in [_DEFAULT, *named]))]
+    _virtuoso_post(server, fields, "*/*")
+    for d, g in [*((d, _DEFAULT) for d in case.data), *((d, URIRef(case.iri(d))) for d in case.graph_data)]:
+        graph = Graph().parse(d, format="turtle", publicID=str(case.iri(d)))
+        if len(graph):
+            lines = " ".join(f"{s.n3()} {p.n3()} {o.n3()} ." for s, p, o in graph)
+            _virtuoso_post(server, [("update", f"INSERT DATA {{ GRAPH <{g}> {{ {lines} }} }}")], "*/*")
+    fields = [("query", query_text(case)), ("default-graph-uri", str(_DEFAULT)),
+              *(("named-graph-uri", str(g)) for g in named)]
+    res = Result.parse(io.BytesIO(_virtuoso_post(server, fields, "application/sparql-results+json")), format="json")
+    if res.type == "ASK":
+        return bool(res.askAnswer)
+    return normalise([{str(k): v for k, v in b.items()} for b in res.bindings])
+
+
+@pytest.fixture(scope="module")
+def w3c_virtuoso(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
+    require_engine("virtuoso")
+    server = VirtuosoServer(tmp_path_factory.mktemp("w3c-virtuoso")).start()
+    yield server
+    server.stop()
+
+
+ENGINES = ("rdflib", "oxigraph-disk", "oxigraph-server", "virtuoso-server")
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -204,6 +267,8 @@ def test_w3c_sparql(case: Case, engine: str, tmp_path: Path, request: pytest.Fix
         got = run_rdflib(case)
     elif engine == "oxigraph-disk":
         got = run_oxigraph_file(case, tmp_path)
+    elif engine == "virtuoso-server":
+        got = run_virtuoso(case, request.getfixturevalue("w3c_virtuoso"))
     else:
         got = run_sparql_server(case, request.getfixturevalue("w3c_server"))
     assert got == expected(case)

@@ -17,9 +17,9 @@ import urllib.error
 import urllib.parse
 import urllib.request
 import uuid
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 import pyoxigraph as ox
 from rdflib import BNode, Literal, URIRef
@@ -380,6 +380,11 @@ def _from_json(binding: dict) -> Identifier:
 #: server's error message, as Virtuoso gives it.
 _SERIALIZATION_FAILURE = re.compile(r"\b40001\b")
 
+#: A server's error message in the text of an answer it broke off.
+_SERVER_ERROR = re.compile(r"Virtuoso \w+ Error [^\n]*|\b[Ee]rror\b[^\n]*")
+
+_R = TypeVar("_R")
+
 #: A double that six significant digits do not write.
 _PROBE = 1.2881847531554628
 
@@ -391,11 +396,8 @@ _VARIABLE, _VALUE = ox.NamedNode(_RESULTS + "variable"), ox.NamedNode(_RESULTS +
 def turtle_results(data: bytes) -> list[dict[str, Identifier]]:
     """The solutions of a SPARQL result set written in Turtle in the DAWG result-set vocabulary
     (``res:solution`` / ``res:binding`` / ``res:variable`` / ``res:value``), each a dict of its
-    bound variables."""
-    try:
-        graph = list(ox.parse(data, format=ox.RdfFormat.TURTLE))
-    except SyntaxError as e:
-        raise AgrikbError(f"the server's Turtle result set does not parse: {e}") from None
+    bound variables; SyntaxError if ``data`` is no Turtle."""
+    graph = list(ox.parse(data, format=ox.RdfFormat.TURTLE))  # SyntaxError if it does not parse
     bindings: dict[Any, list[Any]] = {}
     variable: dict[Any, str] = {}
     value: dict[Any, Any] = {}
@@ -502,8 +504,23 @@ class SparqlEndpoint:
             body, kind = text.encode(), f"application/sparql-{field}"
         return self._request(url, body, kind, accept, update=update)
 
+    def _read(self, text: str, accept: str, parse: Callable[[bytes], _R]) -> _R:
+        """The answer to the query ``text``, parsed. An answer that does not parse (a server that
+        failed while it wrote it, as Virtuoso does on a deadlock, appending its error to what it
+        sent) is asked again, as a failed query is."""
+        for attempt in range(self.retries):
+            if attempt:
+                time.sleep(self.backoff * 2 ** (attempt - 1))
+            raw = self._send("query", text, accept)
+            try:
+                return parse(raw)
+            except (ValueError, SyntaxError) as e:
+                error = _SERVER_ERROR.search(raw.decode("utf-8", "replace"))
+                why = error.group(0)[:200] if error else f"{type(e).__name__}: {str(e)[:200]}"
+        raise StoreUnavailableError(f"{self.query_url}: the server's answer broke off {self.retries} times ({why})")
+
     def _query(self, text: str) -> dict:
-        return json.loads(self._send("query", text, "application/sparql-results+json"))
+        return self._read(text, "application/sparql-results+json", json.loads)
 
     def triples(self, graph: URIRef) -> Iterator[Triple]:
         for row in self.select(f"SELECT ?s ?p ?o WHERE {{ GRAPH {_n3(graph)} {{ ?s ?p ?o }} }}"):
@@ -535,7 +552,7 @@ class SparqlEndpoint:
             probe = self._query(f"SELECT ?x WHERE {{ BIND ({_PROBE!r}e0 AS ?x) }}")["results"]["bindings"]
             self._rounds = not probe or float(probe[0]["x"]["value"]) != _PROBE
         if exact and self._rounds:
-            return turtle_results(self._send("query", text, "text/turtle"))
+            return self._read(text, "text/turtle", turtle_results)
         data = self._query(text)
         return [{k: _from_json(v) for k, v in b.items()} for b in data["results"]["bindings"]]
 

@@ -477,7 +477,7 @@ class MirrorStore(OxigraphMemoryStore):
             elif self._unplaced is not None:
                 reason = self._unplaced
             else:
-                found = self._feed()
+                found = self._settled_feed((count, epoch))
                 if isinstance(found, str):
                     reason = found
                 else:
@@ -485,6 +485,20 @@ class MirrorStore(OxigraphMemoryStore):
                     return True
         self._read_whole(reason or "")
         return True
+
+    def _settled_feed(self, head: tuple[int, str | None]) -> list[Change] | str:
+        """:meth:`_feed`, read again until the dataset's head (``head`` before it) is the same after
+        it: a store that does not answer a query from one snapshot (Virtuoso reads what is
+        committed as it goes) may show a commit applied meanwhile in part."""
+        for _ in range(SETTLE):
+            if head[1] != self._epoch:
+                return "the dataset was emptied and written again, or the view lost track of it"
+            found = self._feed()
+            after = self._head()
+            if after == head:
+                return found
+            head = after
+        return "the dataset kept changing while the view read its change feed"
 
     def refreshed(self) -> Refreshed:
         """What the last :meth:`refresh` that changed the view did."""
@@ -522,6 +536,8 @@ class MirrorStore(OxigraphMemoryStore):
             return f"{count - len(self._known) - len(rows)} commits are older than the part of the feed this view reads"
         if any("n" not in r for r in rows):
             return "a commit too large for the change feed (an import, or one sent ahead in parts)"
+        if any("added" not in r or "removed" not in r for r in rows):
+            return "a commit read in part"
         new = [Change(URIRef(str(r["m"])), int(r["n"]), feed.decode(str(r["removed"]), self._local),
                       feed.decode(str(r["added"]), self._local), URIRef(str(r["w"])) if "w" in r else None)
                for r in rows]
@@ -555,7 +571,11 @@ class MirrorStore(OxigraphMemoryStore):
         self._known[change.marker] = change.sequence
 
     def _read_whole(self, reason: str) -> None:
-        """Read the world graphs, the commits they reflect and the epoch in one query (one snapshot)."""
+        """Read the world graphs, the commits they reflect and the epoch in one query, then replay
+        the last :data:`~agrikb.kb.feed.WINDOW` commits over what was read: a store that does not
+        answer from one snapshot may have shown one applied during the read in part, and replaying
+        a commit already there changes nothing. When the feed cannot be read settled, the view
+        reads the whole world again at its next refresh."""
         graphs = " ".join(f"<{g}>" for g in self._remote.values())
         rows = self.backend.select(
             f"SELECT ?g ?s ?p ?o ?t WHERE {{ {{ VALUES ?g {{ {graphs} }} GRAPH ?g {{ ?s ?p ?o }} "
@@ -579,8 +599,18 @@ class MirrorStore(OxigraphMemoryStore):
                 read[self._local[URIRef(str(g))]].append((r["s"], r["p"], o))
         for local, triples in read.items():
             self.replace(local, triples)
-        self._known, self._epoch, self._horizon, self._unplaced = known, epoch, None, None
+        top = max((n for n in known.values() if n is not None), default=None)
+        low = None if top is None else top - feed.WINDOW
+        self._known = {m: n for m, n in known.items() if n is None or low is None or n <= low}
+        self._epoch, self._unplaced = epoch, None
+        self._horizon = low if low is not None and len(self._known) < len(known) else None
         self._applied.clear()
+        if len(self._known) < len(known):
+            found = self._settled_feed(self._head())
+            if isinstance(found, str):
+                self._epoch = _LOST
+            else:
+                self._replay(found)
         self._refreshed = Refreshed(whole=True, reason=reason)
 
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
@@ -715,6 +745,9 @@ class MirrorStore(OxigraphMemoryStore):
     def close(self) -> None:
         self.backend.close()
 
+
+#: How many times a view reads the change feed again while the dataset changes under the read.
+SETTLE = 5
 
 #: An epoch no dataset has: the view reads the whole world at its next refresh.
 _LOST = "urn:agrikb:epoch:lost"

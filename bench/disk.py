@@ -26,20 +26,16 @@ each figure in a fresh process of its own, on one generated greenhouse file of `
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import shutil
-import socket
 import subprocess
 import sys
 import tempfile
-import time
-import urllib.request
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from agrikb.sim.generate import generate
+
+from .servers import serving
 
 MEASURE = """
 import json, resource, statistics, sys, time
@@ -107,41 +103,6 @@ def run(code: str, *args: str, timeout: float | None = None) -> Any:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-@contextlib.contextmanager
-def sparql_server(directory: Path) -> Iterator[str]:
-    """``oxigraph serve`` on a free port of 127.0.0.1 over a new store in ``directory``; its URL.
-    Raises RuntimeError when none is installed or it does not answer."""
-    exe = shutil.which("oxigraph")
-    if exe is None:
-        raise RuntimeError("no oxigraph server is installed (pip install oxigraph, part of the test extra)")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    url = f"http://127.0.0.1:{port}"
-    process = subprocess.Popen([exe, "serve", "--location", str(directory), "--bind", f"127.0.0.1:{port}"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 20
-        while True:
-            try:
-                request = urllib.request.Request(f"{url}/query", data=b"ASK {}",
-                                                 headers={"Content-Type": "application/sparql-query"})
-                with urllib.request.urlopen(request, timeout=1):
-                    break
-            except OSError:
-                if process.poll() is not None or time.monotonic() > deadline:
-                    raise RuntimeError("oxigraph serve did not answer") from None
-                time.sleep(0.1)
-        yield url
-    finally:
-        process.terminate()
-        try:
-            process.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-
-
 def measure(plants: int, repeat: int, *, sparql: bool = True, timeout: float | None = None) -> dict[str, Any]:
     """Every figure (see the module's docstring), each measuring process within ``timeout`` seconds."""
     with tempfile.TemporaryDirectory(prefix="agrikb-bench-disk-") as tmp:
@@ -156,8 +117,8 @@ def measure(plants: int, repeat: int, *, sparql: bool = True, timeout: float | N
         error = None if sparql else "not asked for"
         if sparql:
             try:
-                with sparql_server(directory / "served") as url:
-                    served = run(MEASURE, "sparql", path, url, str(repeat), timeout=timeout)["took_s"]
+                with serving("oxigraph", directory / "served") as server:
+                    served = run(MEASURE, "sparql", path, server.url, str(repeat), timeout=timeout)["took_s"]
             except RuntimeError as e:
                 error = str(e)
     out: dict[str, Any] = {"plants": plants, "ready_s": memory["took_s"], "store_floor_s": floor,

@@ -1,11 +1,13 @@
 """Benchmark of a fleet on one greenhouse: robot processes sharing one world model on a local SPARQL
 server, each committing its own detections and following the others' through its view.
 
-    python -m bench.fleet [--plants 1000,10000] [--robots 2,4,8] [--rounds 20] [--budget 1200] [--json]
+    python -m bench.fleet [--engines oxigraph,virtuoso] [--plants 1000,10000] [--robots 2,4,8]
+                          [--rounds 20] [--budget 1200] [--json]
 
-For each size and number of robots: a generated greenhouse (``agrikb generate``) is imported to a
-new ``oxigraph serve`` on 127.0.0.1, with one robot object (and its camera) per robot process. Each
-robot process opens its view (``sparql:URL``), waits until every robot has opened its own, then,
+For each engine, size and number of robots: a generated greenhouse (``agrikb generate``) is imported
+to a new server of that engine on 127.0.0.1 (``oxigraph serve``, or Debian's Virtuoso: see
+``bench/servers.py``), with one robot object (and its camera) per robot process. Each robot
+process opens its view (``sparql:URL``), waits until every robot has opened its own, then,
 ``--rounds`` times: commits a detection (a measured relation from itself to one truss, with its
 execution, through ``WorldModel.transact``), and takes decision steps (``refresh``, then the
 relations of every other robot to that truss) until it has seen every other robot's commit of that
@@ -39,14 +41,14 @@ from typing import Any
 
 from agrikb.sim.generate import generate
 
-from .disk import sparql_server
+from .servers import ENGINES, serving
 
 ROBOT = """
 import json, logging, resource, sys, time
 from agrikb import Measured, WorldModel
 from agrikb.skills.library import SKILL
-url, me, robots, rounds, truss, gate = (sys.argv[1], sys.argv[2], sys.argv[3].split(","), int(sys.argv[4]),
-                                        sys.argv[5], sys.argv[6])
+spec, me, robots, rounds, truss, gate = (sys.argv[1], sys.argv[2], sys.argv[3].split(","), int(sys.argv[4]),
+                                         sys.argv[5], sys.argv[6])
 whole = []
 class Count(logging.Handler):
     def emit(self, record):
@@ -54,7 +56,7 @@ class Count(logging.Handler):
             whole.append(record.getMessage())
 logging.getLogger("agrikb").addHandler(Count())
 start = time.perf_counter()
-world = WorldModel.open("sparql:" + url, dataset="fleet", writer=me, timeout=120)
+world = WorldModel.open(spec, dataset="fleet", writer=me, timeout=120)
 world.ensure_inferred()
 opened = time.perf_counter() - start
 others = [r for r in robots if r != me]
@@ -92,8 +94,8 @@ print(json.dumps({"robot": me, "open_s": opened, "committed": committed, "seen":
 SETUP = """
 import sys
 from agrikb import WorldModel
-url, path, robots = sys.argv[1], sys.argv[2], sys.argv[3].split(",")
-world = WorldModel.open("sparql:" + url, dataset="fleet", timeout=600, create=True)
+spec, path, robots = sys.argv[1], sys.argv[2], sys.argv[3].split(",")
+world = WorldModel.open(spec, dataset="fleet", timeout=600, create=True)
 world.load(path)
 with world.transaction():
     for r in robots:
@@ -106,8 +108,8 @@ CHECK = """
 import json, sys
 from agrikb import WorldModel
 from agrikb.kb.world import PROVENANCE
-url, values = sys.argv[1], json.loads(sys.argv[2])
-world = WorldModel.open("sparql:" + url, dataset="fleet", timeout=600)
+spec, values = sys.argv[1], json.loads(sys.argv[2])
+world = WorldModel.open(spec, dataset="fleet", timeout=600)
 rows = world.store.backend.select(
     "SELECT ?r WHERE { GRAPH ?g { ?r <https://w3id.org/agrikb/ontology#currentValue> ?v } } "
     "GROUP BY ?r HAVING (COUNT(DISTINCT ?v) > 1)")
@@ -132,12 +134,13 @@ def run(code: str, *args: str, timeout: float) -> Any:
     return json.loads(done.stdout.strip().splitlines()[-1]) if done.stdout.strip() else None
 
 
-def measure(plants: int, robots: int, rounds: int, budget: float) -> dict[str, Any]:
-    """One row: ``robots`` robot processes on a new server holding ``plants`` generated plants."""
-    row: dict[str, Any] = {"engine": "oxigraph", "plants": plants, "robots": robots}
+def measure(engine: str, plants: int, robots: int, rounds: int, budget: float) -> dict[str, Any]:
+    """One row: ``robots`` robot processes on a new server of ``engine`` holding ``plants`` generated plants."""
+    row: dict[str, Any] = {"engine": engine, "plants": plants, "robots": robots}
     deadline = time.monotonic() + budget
     names = [f"robot-{k}" for k in range(robots)]
-    with tempfile.TemporaryDirectory(prefix="agrikb-fleet-") as tmp, sparql_server(Path(tmp) / "db") as url:
+    with tempfile.TemporaryDirectory(prefix="agrikb-fleet-") as tmp, serving(engine, Path(tmp) / "db") as server:
+        url = server.spec
         world = generate(Path(tmp) / "greenhouse.ttl", plants, progress=False)
         run(SETUP, url, str(world), ",".join(names), timeout=max(1.0, deadline - time.monotonic()))
         gate = Path(tmp) / "opened"
@@ -172,6 +175,8 @@ def measure(plants: int, robots: int, rounds: int, budget: float) -> dict[str, A
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.fleet", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--engines", default=",".join(ENGINES),
+                        help=f"SPARQL engines, comma-separated (default {','.join(ENGINES)})")
     parser.add_argument("--plants", default="1000,10000", help="plants, comma-separated (default 1000,10000)")
     parser.add_argument("--robots", default="2,4,8", help="robot processes, comma-separated (default 2,4,8)")
     parser.add_argument("--rounds", type=int, default=20, help="commits of each robot (default 20)")
@@ -179,16 +184,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     rows, failed = [], False
-    for plants in (int(x) for x in args.plants.split(",") if x):
-        for robots in (int(x) for x in args.robots.split(",") if x):
-            print(f"bench.fleet: {plants} plants, {robots} robots", file=sys.stderr)
-            try:
-                row = measure(plants, robots, args.rounds, args.budget)
-            except (RuntimeError, subprocess.TimeoutExpired) as e:
-                row = {"engine": "oxigraph", "plants": plants, "robots": robots, "error": str(e).splitlines()[0]}
-                failed = True
-            print(f"bench.fleet: {json.dumps(row)}", file=sys.stderr)
-            rows.append(row)
+    grid = [(e, int(p), int(r)) for e in args.engines.split(",") if e for p in args.plants.split(",") if p
+            for r in args.robots.split(",") if r]
+    for engine, plants, robots in grid:
+        print(f"bench.fleet: {engine}, {plants} plants, {robots} robots", file=sys.stderr)
+        try:
+            row = measure(engine, plants, robots, args.rounds, args.budget)
+        except (RuntimeError, ValueError, subprocess.TimeoutExpired) as e:
+            row = {"engine": engine, "plants": plants, "robots": robots, "error": str(e).splitlines()[0]}
+            failed = True
+        print(f"bench.fleet: {json.dumps(row)}", file=sys.stderr)
+        rows.append(row)
     if args.json:
         print(json.dumps({"results": rows}, indent=2))
     else:

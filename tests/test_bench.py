@@ -19,6 +19,8 @@ import pytest
 from agrikb import Measured, WorldModel
 from agrikb.skills.library import SKILL
 
+from .conftest import ENGINES, require_engine
+
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ("triples", "ready_s", "peak_mib", "check_ms", "hop_ms", "path_ms", "step_ms", "absorb_ms", "retract_ms",
            "reference_retract_ms", "store_floor_s", "ready_vs_floor", "retract_vs_reference", "dict_step_ms",
@@ -104,13 +106,16 @@ def test_the_floor_derives_what_the_world_model_derives() -> None:
     assert floor.check("robot", "peduncle")
 
 
-def test_the_fleet_bench_has_its_contract_and_loses_nothing() -> None:
+@pytest.mark.parametrize("engine", ENGINES)
+def test_the_fleet_bench_has_its_contract_and_loses_nothing(engine: str) -> None:
+    require_engine(engine)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
-    proc = subprocess.run([sys.executable, "-m", "bench.fleet", "--json", "--plants", "5", "--robots", "2",
-                           "--rounds", "3"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run([sys.executable, "-m", "bench.fleet", "--json", "--engines", engine, "--plants", "5",
+                           "--robots", "2", "--rounds", "3"], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     [row] = json.loads(proc.stdout)["results"]
-    assert {row["engine"], row["plants"], row["robots"]} == {"oxigraph", 5, 2}
+    assert (row["engine"], row["plants"], row["robots"]) == (engine, 5, 2)
     for key in ("remote_visible_ms", "remote_visible_p95_ms", "commits_per_s", "robot_peak_mib", "open_s"):
         assert number(row[key]), key
     assert row["double_values"] == 0 and row["lost_updates"] == 0 and row["unseen"] == 0

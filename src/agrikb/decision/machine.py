@@ -115,6 +115,7 @@ class Step:
     measured: dict[str, float] | None = None  # the qualities a detection measured, by property name
     reasons: list[str] = field(default_factory=list)
     facts: list[URIRef] = field(default_factory=list)  # the relation values and failures it used
+    link: dict[str, Any] | None = None  # what waited for a shared store's server (Store.link_report)
 
     def to_json(self) -> dict[str, Any]:
         """The step as the JSON trace contract has it (docs/cli.md, "scenarios run --json"): keys only where
@@ -141,6 +142,8 @@ class Step:
             out["reasons"] = self.reasons
         if self.facts:
             out["facts"] = [str(f) for f in self.facts]
+        if self.link is not None:
+            out["link"] = self.link
         if self.text:
             out["text"] = self.text
         return out
@@ -324,6 +327,7 @@ class QueryMachine:
 
     def _record(self, query: Query, conclusion: Conclusion, **fields: Any) -> Step:
         step = Step(len(self.steps) + 1, query, conclusion, **fields)
+        step.link = self.world.store.link_report()
         self.steps.append(step)
         self._tick()
         for observe in self.observers:

@@ -13,6 +13,7 @@ from urllib.parse import parse_qsl, quote, urlencode, urlsplit, urlunsplit
 from ..errors import InputError
 from .backends import OxigraphFile, SparqlEndpoint
 from .disk import DiskStore, refuse_unfinished
+from .outbox import Outbox
 from .store import MemoryStore, MirrorStore, OxigraphMemoryStore, Store
 
 
@@ -60,7 +61,9 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
     A disk store (or a dataset of one) that does not exist is created only with ``create``. A SPARQL
     server's requests time out after ``timeout`` seconds, or the URL's own ``?timeout=SECONDS``
     (default 5); a transaction larger than the URL's ``?chunk=STATEMENTS`` (default 20,000) goes to
-    it in parts of that many statements. A disk store or a dataset left by an import that never
+    it in parts of that many statements; with ``?outbox=FILE``, a transaction the server does not
+    take (it does not answer) waits in that file and is committed when it answers again (see
+    :mod:`agrikb.kb.outbox`). A disk store or a dataset left by an import that never
     finished is refused, or with ``drop_incomplete`` emptied of it."""
     parsed = StoreSpec.parse(spec)
     if parsed.kind == StoreKind.MEMORY:
@@ -76,19 +79,18 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
                 raise
             return MirrorStore(backend)
         return DiskStore(path, create=create, drop_incomplete=drop_incomplete)
-    url, given, chunk = _settings_of(parsed.where)
-    mirror = MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset, drop_incomplete=drop_incomplete)
-    if chunk is not None:
-        mirror.chunk = chunk
+    url, given, chunk, outbox = _settings_of(parsed.where)
+    mirror = MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset, drop_incomplete=drop_incomplete,
+                         outbox=Outbox(outbox) if outbox else None, chunk=chunk)
     return mirror
 
 
-def _settings_of(url: str) -> tuple[str, float | None, int | None]:
-    """``url`` without its ``timeout`` and ``chunk`` query parameters, and those parameters
-    (seconds; statements a request)."""
+def _settings_of(url: str) -> tuple[str, float | None, int | None, str | None]:
+    """``url`` without its ``timeout``, ``chunk`` and ``outbox`` query parameters, and those
+    parameters (seconds; statements a request; a file)."""
     parts = urlsplit(url)
     query = parse_qsl(parts.query, keep_blank_values=True)
-    given = {k: v for k, v in query if k in ("timeout", "chunk")}
+    given = {k: v for k, v in query if k in ("timeout", "chunk", "outbox")}
     seconds = chunk = None
     if "timeout" in given:
         try:
@@ -102,7 +104,10 @@ def _settings_of(url: str) -> tuple[str, float | None, int | None]:
         if not text.isdigit() or int(text) < 1:
             raise InputError(f"{url}: chunk must be a positive whole number of statements, got {text!r}")
         chunk = int(text)
+    if "outbox" in given and not given["outbox"]:
+        raise InputError(f"{url}: outbox must name a file")
     if not given:
-        return url, None, None
+        return url, None, None, None
     rest = urlencode([(k, v) for k, v in query if k not in given])
-    return urlunsplit((parts.scheme, parts.netloc, parts.path, rest, parts.fragment)), seconds, chunk
+    return (urlunsplit((parts.scheme, parts.netloc, parts.path, rest, parts.fragment)), seconds, chunk,
+            given.get("outbox"))

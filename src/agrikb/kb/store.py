@@ -10,6 +10,7 @@ and a persistent store receives each transaction whole or not at all.
 
 from __future__ import annotations
 
+import time
 import uuid
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -45,6 +46,7 @@ from .backends import (
 )
 from .feed import Change, Located
 from .namespace import AGK, GRAPH
+from .outbox import Outbox
 from .relations import RelationKind, kind_class
 from .rendering import bound, inline
 from .terms import OxTriple, Pattern, Triple, from_oxigraph, quad, to_oxigraph, triple, written_form
@@ -72,8 +74,10 @@ class Store(Protocol):
     def dataset(self) -> Dataset: ...
     def refresh(self) -> bool: ...
     def refreshed(self) -> Refreshed: ...
+    def link_report(self) -> dict[str, Any] | None: ...
     def pending(self) -> list[tuple[str, URIRef, Triple]]: ...
     def unsettled(self) -> bool: ...
+    def settled(self) -> None: ...
     def clear(self) -> None: ...
     def owner(self) -> str | None: ...
     def claim(self, owner: str) -> None: ...
@@ -173,6 +177,11 @@ class MemoryStore:
         refresh changes the view and says nothing more is taken to have read it whole)."""
         return Refreshed(whole=True)
 
+    def link_report(self) -> dict[str, Any] | None:
+        """What waited for a shared store's server since the last report (see
+        :meth:`MirrorStore.link_report`); None: nothing did, or the store is not shared."""
+        return None
+
     def pending(self) -> list[tuple[str, URIRef, Triple]]:
         """The writes of the open transaction so far, as (``add``/``remove``, graph, triple)."""
         return list(self._journal or [])
@@ -181,6 +190,9 @@ class MemoryStore:
         """Whether the last commit met a concurrent writer's and left relations to repair (never,
         here: one process writes)."""
         return False
+
+    def settled(self) -> None:
+        """Note that the world model repaired what :meth:`unsettled` reported."""
 
     def clear(self) -> None:
         """Remove every world graph (not the ontology nor the skills)."""
@@ -411,7 +423,8 @@ class MirrorStore(OxigraphMemoryStore):
     one server can hold several world models.
     """
 
-    def __init__(self, backend: Backend, dataset: str | None = None, *, drop_incomplete: bool = False) -> None:
+    def __init__(self, backend: Backend, dataset: str | None = None, *, drop_incomplete: bool = False,
+                 outbox: Outbox | None = None, chunk: int | None = None) -> None:
         super().__init__()
         self.backend = backend
         self.shared = backend.shared
@@ -429,9 +442,15 @@ class MirrorStore(OxigraphMemoryStore):
         self._unplaced: str | None = None  # why the view's own last commit cannot be placed in the feed
         self._refreshed = Refreshed(whole=True, reason="the view was opened")
         self._unsettled = False
+        #: Where transactions wait while the backend does not answer (see :mod:`agrikb.kb.outbox`);
+        #: None: a transaction the backend does not take fails instead.
+        self.outbox = outbox
+        self._offline_until = 0.0  # while the backend did not answer: when to ask it again
+        self._pause = 0.0
+        self._waited: list[float] = []  # seconds each transaction committed from the outbox waited
         #: The most triples one request to a shared backend carries; a larger transaction is sent
         #: ahead in parts and committed by one last update (see :func:`agrikb.kb.backends.commit`).
-        self.chunk = 20_000
+        self.chunk = chunk or 20_000
         #: Called with a commit's number once the backend applied it, before the transaction returns
         #: (for tracing, and for tests that stop a process inside a commit).
         self.commit_hooks: list[Callable[[int], None]] = []
@@ -442,6 +461,9 @@ class MirrorStore(OxigraphMemoryStore):
                                  "under way or did not finish, so it holds no whole world; `agrikb load --store "
                                  f"sparql:{backend.location}{named} --drop-incomplete FILE` drops it and imports again")
             self.backend.update(" ; ".join(f"DROP SILENT GRAPH <{g}>" for g in [*self._remote.values(), self._marks]))
+        if self.outbox is not None and self.outbox.entries and not self._flush():  # a restarted robot's, first
+            raise StoreUnavailableError(f"{backend.location}: no answer; {len(self.outbox.entries)} transactions "
+                                        f"wait in {self.outbox.path}")
         self.refresh(force=True)
 
     @property
@@ -466,7 +488,18 @@ class MirrorStore(OxigraphMemoryStore):
             return False
         reason = "asked to read the whole world" if force else None
         if not force:
-            count, epoch = self._head()
+            if self.outbox is not None:
+                if time.monotonic() < self._offline_until or not self._flush():
+                    return False  # the link is down: the view decides on what it holds
+                try:
+                    count, epoch = self._head()
+                except StoreUnavailableError as e:
+                    if e.sent:
+                        raise
+                    self._went_offline()
+                    return False
+            else:
+                count, epoch = self._head()
             if epoch == self._epoch and count == len(self._known):
                 self._unplaced = None  # nothing came between: the view's own commits are where they are
                 return False
@@ -647,6 +680,9 @@ class MirrorStore(OxigraphMemoryStore):
             elif not was and last[key]:
                 adds.setdefault(self._remote[name], []).append(t)
         if removes or adds:
+            if self.outbox is not None and (time.monotonic() < self._offline_until or not self._flush()):
+                self.outbox.append(removes, adds)  # behind the others: they are committed in order
+                return
             remote = self._remote[GRAPH.asserted]
             try:
                 marker, number = commit(self.backend, removes, adds, self._commits,
@@ -655,8 +691,68 @@ class MirrorStore(OxigraphMemoryStore):
             except StoreUnavailableError as e:
                 if e.sent:  # it may still be applied, after this view's next commit: no longer "in order"
                     self._writer = URIRef(f"urn:agrikb:writer:{uuid.uuid4()}")
+                elif self.outbox is not None:  # nothing reached the server: it waits in the outbox
+                    self._went_offline()
+                    self.outbox.append(removes, adds)
+                    return
                 raise
             self._committed(adds.get(remote, []), marker, number, removes, adds)
+
+    def _went_offline(self) -> None:
+        """The backend did not answer: ask it again after a pause (half a second, doubling to eight)."""
+        self._pause = min(8.0, max(0.5, self._pause * 2))
+        self._offline_until = time.monotonic() + self._pause
+
+    def _flush(self) -> bool:
+        """Commit the outbox's transactions, oldest first; whether it is empty then. One whose
+        removed statements another writer changed meanwhile is merged: it removes what is still
+        there, adds what it added, and a relation left with two current values is repaired by the
+        world model as a race is (the newest value kept). A backend that does not answer leaves the
+        rest queued."""
+        assert self.outbox is not None
+        remote = self._remote[GRAPH.asserted]
+        unsettled = False
+        while self.outbox.entries:
+            entry = self.outbox.entries[0]
+            removes, adds = dict(entry.removes), dict(entry.adds)
+            created = list(adds.get(remote, []))
+            absent = creation_guards(remote, created, list(removes.get(remote, [])))
+            try:
+                for _ in range(SETTLE):
+                    try:
+                        marker, number = commit(self.backend, removes, adds, self._commits, absent, chunk=self.chunk,
+                                                guards=self.guards, writer=self._writer)
+                        break
+                    except ConflictError:  # merge: what is still there, and no guard
+                        removes = {g: [t for t in ts if self.backend.ask(
+                            f"ASK {{ GRAPH {sparql_term(g)} {{ {' '.join(sparql_term(x) for x in t)} }} }}")]
+                                   for g, ts in removes.items()}
+                        absent = []
+                else:
+                    return False  # other writers kept changing the same facts: it stays queued
+            except StoreUnavailableError as e:
+                if e.sent:
+                    self._writer = URIRef(f"urn:agrikb:writer:{uuid.uuid4()}")
+                self._went_offline()
+                return False
+            self._committed(created, marker, number, removes, adds)
+            unsettled = unsettled or self._unsettled
+            self.outbox.drop_first()
+            self._waited.append(time.time() - entry.queued_at)
+        self._unsettled, self._pause, self._offline_until = unsettled, 0.0, 0.0
+        return True
+
+    def link_report(self) -> dict[str, Any] | None:
+        """What waited for the backend since the last report: ``queued`` (transactions in the
+        outbox now), ``committed`` (taken from it since) and ``waited_s`` (the longest wait of
+        those); None when nothing waited."""
+        if self.outbox is None or (not self.outbox.entries and not self._waited):
+            return None
+        out: dict[str, Any] = {"queued": len(self.outbox.entries), "committed": len(self._waited)}
+        if self._waited:
+            out["waited_s"] = round(max(self._waited), 3)
+        self._waited = []
+        return out
 
     def _committed(self, created: list[Triple], marker: URIRef, number: int | None,
                    removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URIRef, Sequence[Triple]]) -> None:
@@ -716,8 +812,12 @@ class MirrorStore(OxigraphMemoryStore):
     def unsettled(self) -> bool:
         """Whether the last commit met a concurrent writer's: a relation it gave a current value has
         two, or a relation it created has a twin between the same objects. The engine applied both
-        updates (each guard held on its snapshot); the world model then repairs them."""
+        updates (each guard held on its snapshot), or a transaction from the outbox was merged;
+        the world model then repairs them (and says so with :meth:`settled`)."""
         return self._unsettled
+
+    def settled(self) -> None:
+        self._unsettled = False
 
     def commits(self) -> int:
         """How many transactions the store has committed, by every writer (its commit markers)."""

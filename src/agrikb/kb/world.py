@@ -333,6 +333,8 @@ class WorldModel:
             else:
                 self.note_asserted(added=[t for g, t in done.added if g == ASSERTED],
                                    removed=[t for g, t in done.removed if g == ASSERTED])
+        if self.store.unsettled():  # a transaction from the outbox met another writer's
+            self.settle()
         return changed
 
     @property
@@ -990,6 +992,7 @@ class WorldModel:
     def settle(self) -> list[Repair]:
         """After a commit that met a concurrent writer's on a shared store (see
         :meth:`~agrikb.kb.store.Store.unsettled`): look again and repair, until it holds."""
+        self.store.settled()  # before the refresh, which would settle again
         for attempt in range(8):
             self.refresh()
             try:

@@ -1,0 +1,175 @@
+"""Work through a dropped link: a robot whose server does not answer keeps deciding on its view, its
+transactions wait in a durable outbox, and once the server answers they are committed in order and
+merged with what other robots committed meanwhile (the newest value of a relation current)."""
+
+from __future__ import annotations
+
+import http.server
+import threading
+import time
+import urllib.parse
+import urllib.request
+from pathlib import Path
+
+import pytest
+from rdflib import Literal, URIRef
+from rdflib.namespace import PROV
+
+from agrikb import Nominal, WorldModel
+from agrikb.errors import InputError
+from agrikb.kb.namespace import AGK
+from agrikb.kb.outbox import Outbox
+from agrikb.kb.world import ASSERTED, PROVENANCE
+from agrikb.resources import data_dir
+from agrikb.sim.scenario import load_scenario, prepare, run_scenario
+
+from ..conftest import Server
+
+SCENARIOS = Path(str(data_dir("scenarios")))
+PRIOR = SCENARIOS / "worlds" / "thesis-prior.ttl"
+
+
+class Link:
+    """A proxy on a fixed port of 127.0.0.1 in front of a real server, that can be cut (connections
+    to it are refused, as through a dropped Wi-Fi) and restored."""
+
+    def __init__(self, upstream: str) -> None:
+        self.upstream = upstream
+        self.server: http.server.ThreadingHTTPServer | None = None
+        self.port = 0
+        self.up()
+        self.url = f"http://127.0.0.1:{self.port}"
+
+    def up(self) -> None:
+        upstream = self.upstream
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_POST(self) -> None:  # noqa: N802 - http.server's name
+                body = self.rfile.read(int(self.headers["Content-Length"]))
+                req = urllib.request.Request(upstream + self.path, data=body, method="POST",
+                                             headers={k: v for k, v in self.headers.items()
+                                                      if k.lower() in ("content-type", "accept")})
+                try:
+                    with urllib.request.urlopen(req, timeout=30) as resp:
+                        answer, status = resp.read(), resp.status
+                except urllib.error.HTTPError as e:
+                    answer, status = e.read(), e.code
+                self.send_response(status)
+                self.send_header("Content-Length", str(len(answer)))
+                self.end_headers()
+                self.wfile.write(answer)
+
+            def log_message(self, *args: object) -> None:
+                pass
+
+        http.server.ThreadingHTTPServer.allow_reuse_address = True
+        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", self.port), Handler)
+        self.port = self.server.server_address[1]
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    def down(self) -> None:
+        if self.server is not None:
+            self.server.shutdown()
+            self.server.server_close()
+            self.server = None
+
+
+def spec(server: Server, link: Link, outbox: Path) -> str:
+    return f"sparql:{link.url}{server.path}?" + urllib.parse.urlencode({**server.settings, "outbox": str(outbox)})
+
+
+def test_a_malformed_outbox_is_one_clear_error_naming_its_line(tmp_path: Path) -> None:
+    path = tmp_path / "outbox.jsonl"
+    path.write_text('{"id": "a", "queued_at": 1, "removes": "", "adds": ""}\nnot json\n')
+    with pytest.raises(InputError, match=r"outbox.jsonl:2: not a queued transaction"):
+        Outbox(path)
+
+
+def test_a_link_dropped_for_30_s_during_a_scenario(sparql_server: Server, tmp_path: Path) -> None:
+    scenario = load_scenario(SCENARIOS / "thesis-4-stem-obstruction.toml")
+    expected = [s.to_json() for s in run_scenario(scenario).run.steps]
+    link = Link(sparql_server.root)
+    outbox = tmp_path / "robot" / "outbox.jsonl"
+    try:
+        machine = prepare(scenario, spec(sparql_server, link, outbox), replace=True)
+        world = machine.world
+        dropped: list[float] = []
+
+        def cut(number: int) -> None:  # after the run's second commit, the Wi-Fi drops for 30 s
+            if not dropped and number >= first + 2:
+                dropped.append(time.monotonic())
+                link.down()
+                threading.Timer(30.0, link.up).start()
+
+        first = world.store.commits()
+        world.store.commit_hooks.append(cut)  # type: ignore[attr-defined]
+        steps = run_scenario(scenario, machine).run.steps
+        assert dropped, "the link dropped during the run"
+        assert [{k: v for k, v in s.to_json().items() if k != "link"} for s in steps] == expected, \
+            "the robot decided on its view as it would have with the link up"
+        queued = [s.link for s in steps if s.link]
+        assert queued and queued[-1]["queued"] > 0, "the trace says what waits"
+        waiting = len(Outbox(outbox))
+        assert waiting == queued[-1]["queued"], "each one on disk before its transaction returned"
+        world.close()  # the robot restarts while the link is down
+
+        deadline = time.monotonic() + 60
+        while link.server is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+        again = WorldModel.open(spec(sparql_server, link, outbox), dataset=scenario.name)  # flushes at open
+        report = again.store.link_report()
+        assert report is not None and report["committed"] == waiting and report["queued"] == 0
+        assert 25.0 <= report["waited_s"] <= 60.0, "waited about as long as the link was down"
+        assert not outbox.exists(), "nothing left to send"
+        fresh = WorldModel.open(sparql_server.spec, dataset=scenario.name)
+        assert again.snapshot()[ASSERTED] == fresh.snapshot()[ASSERTED]
+        assert fresh.relation("robot", "truss") is not None
+        assert list(fresh.relation("robot", "truss").vector) == list(machine.world.relation("robot", "truss").vector)
+    finally:
+        link.down()
+
+
+@pytest.mark.parametrize("away_at", [150.0, 110.0])
+def test_a_queued_revision_merges_with_another_robots_by_time(sparql_server: Server, tmp_path: Path,
+                                                               away_at: float) -> None:
+    newer, older_z = ([0.0, 0.0, 4.5], 3.5) if away_at > 120.0 else ([0.0, 0.0, 3.5], 4.5)
+    link = Link(sparql_server.root)
+    outbox = tmp_path / "outbox.jsonl"
+    try:
+        setup = WorldModel.open(sparql_server.spec, dataset="merge")
+        setup.clear()
+        setup.load(PRIOR)
+        setup.close()
+        away = WorldModel.open(spec(sparql_server, link, outbox), dataset="merge", writer="away")
+        near = WorldModel.open(sparql_server.spec, dataset="merge", writer="near")
+        link.down()
+        away.clock = lambda: _at(away_at)  # measured while its link is down
+        away.set_relation("stem", "peduncle", [0.0, 0.0, 4.5], Nominal("away"))
+        assert len(Outbox(outbox)) == 1
+        near.clock = lambda: _at(120.0)  # committed while the other waits
+        near.set_relation("stem", "peduncle", [0.0, 0.0, 3.5], Nominal("near"))
+        link.up()
+        time.sleep(0.6)  # past the outbox's first pause
+        away.refresh()
+        assert len(Outbox(outbox)) == 0
+        check = WorldModel.open(sparql_server.spec, dataset="merge")
+        g = check.graph(ASSERTED)
+        rel = check.relation("stem", "peduncle")
+        assert len(list(g.objects(URIRef(rel.iri), AGK.currentValue))) == 1, "one current value"
+        assert list(rel.vector) == newer, "the newer measurement is current, whoever committed last"
+        prov = check.graph(PROVENANCE)
+        older = list(prov.subjects(AGK.z, Literal(older_z)))
+        assert older and all((v, PROV.invalidatedAtTime, None) in prov for v in older), \
+            "the other robot's revision is kept in the provenance, no longer current"
+        near.refresh()
+        away.refresh()
+        for view in (near, away):
+            assert list(view.relation("stem", "peduncle").vector) == newer
+    finally:
+        link.down()
+
+
+def _at(seconds: float):  # noqa: ANN202
+    import datetime as dt
+
+    return dt.datetime(2026, 1, 1, tzinfo=dt.UTC) + dt.timedelta(seconds=seconds)

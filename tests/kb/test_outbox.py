@@ -22,6 +22,7 @@ from agrikb.kb.outbox import Outbox
 from agrikb.kb.world import ASSERTED, PROVENANCE
 from agrikb.resources import data_dir
 from agrikb.sim.scenario import load_scenario, prepare, run_scenario
+from agrikb.views.explain import explain
 
 from ..conftest import Server
 
@@ -161,6 +162,10 @@ def test_a_queued_revision_merges_with_another_robots_by_time(sparql_server: Ser
         older = list(prov.subjects(AGK.z, Literal(older_z)))
         assert older and all((v, PROV.invalidatedAtTime, None) in prov for v in older), \
             "the other robot's revision is kept in the provenance, no longer current"
+        [(concurrent, beside)] = check.concurrent_revisions("stem", "peduncle")
+        assert concurrent in older and beside == rel.value, "the merge shows as two revisions of one value"
+        text = explain(check, "stem", "peduncle")
+        assert "concurrent revisions" in text and f"beside revision {check.value_record(beside).revision}" in text
         near.refresh()
         away.refresh()
         for view in (near, away):

@@ -397,7 +397,7 @@ def turtle_results(data: bytes) -> list[dict[str, Identifier]]:
     """The solutions of a SPARQL result set written in Turtle in the DAWG result-set vocabulary
     (``res:solution`` / ``res:binding`` / ``res:variable`` / ``res:value``), each a dict of its
     bound variables; SyntaxError if ``data`` is no Turtle."""
-    graph = list(ox.parse(data, format=ox.RdfFormat.TURTLE))  # SyntaxError if it does not parse
+    graph = ox.parse(data, format=ox.RdfFormat.TURTLE)  # SyntaxError if it does not parse
     bindings: dict[Any, list[Any]] = {}
     variable: dict[Any, str] = {}
     value: dict[Any, Any] = {}

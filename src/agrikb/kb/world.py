@@ -71,7 +71,7 @@ from .rendering import plain_iri
 from .repair import Repair, resolve, resolve_twins
 from .specs import open_store
 from .store import WORLD_GRAPHS, KeepsClosure, OxigraphMemoryStore, Store
-from .terms import Triple, as_iri, as_literal, optional_iri, to_oxigraph
+from .terms import Triple, as_iri, as_literal, iris, optional_iri, to_oxigraph
 from .topology import Inconsistency, closure, inconsistencies, least_chain, reaches, shortest_chain
 
 log = logging.getLogger(__name__)
@@ -1334,6 +1334,24 @@ class WorldModel:
             out.append(v)
             v = optional_iri(self.graph(PROVENANCE).value(v, PROV.wasRevisionOf), "a revised value")
         return out
+
+    def concurrent_revisions(self, source: str, target: str, kind: str = "topographic") -> list[tuple[URIRef, URIRef]]:
+        """The values of the relation that are not in its :meth:`history` but revise a value that
+        is (two writers revised one value at once, and the newest revision was kept: see
+        :mod:`agrikb.kb.repair`), each with the revision in the history beside which it was made,
+        oldest first."""
+        rel = self.relation(source, target, kind)
+        if rel is None:
+            raise UnknownTermError(f"no {kind} relation between {source!r} and {target!r}")
+        g = self.graph(PROVENANCE)
+        chain = self.history(source, target, kind)
+        after = {optional_iri(g.value(v, PROV.wasRevisionOf), "a revised value"): v for v in chain}
+        out = []
+        for v in sorted(iris(g.subjects(AGK.valueOf, rel.iri), "a value of a relation"), key=str):
+            previous = optional_iri(g.value(v, PROV.wasRevisionOf), "a revised value")
+            if v not in chain and previous in after:
+                out.append((v, after[previous]))
+        return sorted(out, key=lambda pair: (str(provenance.generated_at(g, pair[0])), str(pair[0])))
 
     def value_record(self, value: URIRef) -> ValueRecord:
         """What the provenance says about one value: its relation, revision, vector, origin, time."""

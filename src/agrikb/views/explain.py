@@ -86,6 +86,12 @@ def explain_lines(world: WorldModel, source: str, target: str, kind: str = "topo
         if i == 1:
             lines.append("  earlier values:")
         walk(v, 1 if i == 0 else 2)
+    concurrent = world.concurrent_revisions(source, target, kind)
+    if concurrent:
+        lines.append("  concurrent revisions (each made beside a value above, from the same one; the newest was kept):")
+        for value, beside in concurrent:
+            lines.append(f"    {describe_value(world, world.value_record(value))}")
+            lines.append(f"      beside revision {world.value_record(beside).revision}, of the same value")
     conflicts = [c for c in world.conflicts() if c.relation == rel.iri]
     if conflicts:
         lines.append("  conflicts:")

@@ -86,6 +86,16 @@ def test_a_malformed_outbox_is_one_clear_error_naming_its_line(tmp_path: Path) -
         Outbox(path)
 
 
+def test_a_line_cut_short_by_a_crash_is_a_transaction_that_never_returned(tmp_path: Path) -> None:
+    path = tmp_path / "outbox.jsonl"
+    box = Outbox(path)
+    box.append({}, {URIRef("urn:g"): [(URIRef("urn:s"), URIRef("urn:p"), Literal("o"))]})
+    with open(path, "a", encoding="utf-8") as f:
+        f.write('{"id": "b", "queued_at": 2, "removes": "", "ad')  # killed while writing
+    assert [e.id for e in Outbox(path).entries] == [box.entries[0].id]
+    assert path.read_text(encoding="utf-8").endswith("\n"), "the cut line is gone from the file"
+
+
 def test_a_link_dropped_for_30_s_during_a_scenario(sparql_server: Server, tmp_path: Path) -> None:
     scenario = load_scenario(SCENARIOS / "thesis-4-stem-obstruction.toml")
     expected = [s.to_json() for s in run_scenario(scenario).run.steps]

@@ -710,3 +710,75 @@ def test_a_commit_too_large_for_the_feed_is_read_whole_and_said(sparql_server: S
         assert watcher.refresh() is True
     assert any("emptied" in m for m in _whole_reads(caplog)), "another writer emptied the dataset"
     assert not watcher.has_object("leaf-0")
+
+
+class KillingProxy:
+    """An HTTP proxy on 127.0.0.1 in front of ``server`` that passes queries on, and kills the
+    server (SIGKILL) ``after`` seconds into the first update it passes on, answering nothing."""
+
+    def __init__(self, server: Server, after: float) -> None:
+        import http.server
+        import threading
+        import urllib.request
+
+        self.killed = threading.Event()
+        proxy = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_POST(self) -> None:  # noqa: N802 - http.server's name
+                body = self.rfile.read(int(self.headers["Content-Length"]))
+                update = self.path.endswith("/update") or body.startswith(b"update=")
+                req = urllib.request.Request(server.root + self.path, data=body, method="POST",
+                                             headers={k: v for k, v in self.headers.items()
+                                                      if k.lower() in ("content-type", "accept")})
+                if update and not proxy.killed.is_set():
+                    threading.Thread(target=lambda: (time.sleep(after), server.kill(), proxy.killed.set())).start()
+                try:
+                    with urllib.request.urlopen(req, timeout=30) as resp:
+                        answer, status = resp.read(), resp.status
+                except OSError:
+                    return  # the server died under it: the client gets no answer
+                self.send_response(status)
+                self.send_header("Content-Length", str(len(answer)))
+                self.end_headers()
+                self.wfile.write(answer)
+
+            def log_message(self, *args: object) -> None:
+                pass
+
+        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.server.server_address[1]}"
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_server_killed_in_the_middle_of_a_commit_has_it_whole_or_not_at_all(engine: str, tmp_path: Path) -> None:
+    require_engine(engine)
+    srv = server(engine, tmp_path / "srv").start()
+    proxy = None
+    try:
+        fresh(srv.spec, "killed").close()
+        proxy = KillingProxy(srv, after=0.0)
+        settings = "".join(f"&{k}={v}" for k, v in srv.settings.items())
+        world = WorldModel.open(f"sparql:{proxy.url}{srv.path}?timeout=1{settings}", dataset="killed")
+        before = world.snapshot()
+        with pytest.raises(StoreUnavailableError) as err, world.transaction():
+            for k in range(50):  # one update (below either engine's chunk)
+                world.add_object(f"leaf-{k}", "Leaf", part_of="stem")
+        assert proxy.killed.is_set(), "the server was killed under the update"
+        assert err.value.sent and "nothing was written" not in str(err.value), "it may have been applied"
+        assert world.snapshot() == before, "the view keeps what it knew committed"
+        srv.start()
+        again = WorldModel.open(srv.spec, dataset="killed")
+        there = [k for k in range(50) if again.has_object(f"leaf-{k}")]
+        assert there in ([], list(range(50))), "the server applied the update whole or not at all"
+        invariants(again)
+        again.close()
+    finally:
+        if proxy is not None:
+            proxy.close()
+        srv.stop()

@@ -9,6 +9,7 @@ commit marker; a missing marker afterwards means another writer changed those tr
 
 from __future__ import annotations
 
+import http.client
 import json
 import os
 import re
@@ -128,7 +129,7 @@ def staged_update(removes: Mapping[URIRef, Sequence[Triple]], staging: dict[URIR
 
 def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URIRef, Sequence[Statement]],
            commits: URIRef, absent: Sequence[str] = (), *, chunk: int | None = None, guards: int | None = None,
-           writer: URIRef | None = None) -> tuple[URIRef, int | None]:
+           writer: URIRef | None = None, marker: URIRef | None = None) -> tuple[URIRef, int | None]:
     """Apply one transaction to ``backend`` atomically, or raise :class:`ConflictError`: when a
     triple it removes is gone, or a pattern of ``absent`` has a match (another writer made first
     what this one makes).
@@ -144,12 +145,13 @@ def commit(backend: Backend, removes: Mapping[URIRef, Sequence[Triple]], adds: M
     With ``guards``, an update carries at most that many patterns of ``absent``; with more, they
     are all asked ahead of it (that many a query), and the update carries none: a concurrent
     writer's creation between the question and the update is then found after the commit, as one
-    that the engine let through is (see :mod:`agrikb.kb.repair`)."""
+    that the engine let through is (see :mod:`agrikb.kb.repair`). ``marker`` names the commit
+    (a new one by default)."""
     if guards is not None and len(absent) > guards:
         if any_match(backend, absent, per_query=guards):
             raise ConflictError("another writer made first what this transaction makes; it was not applied")
         absent = ()
-    marker = URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
+    marker = marker or URIRef(f"urn:agrikb:commit:{uuid.uuid4()}")
     if chunk is not None and backend.shared and sum(len(ts) for ts in adds.values()) > chunk:
         staging = {g: URIRef(f"{commits}:staging:{uuid.uuid4()}") for g, ts in adds.items() if ts}
         _stage(backend, adds, staging, chunk)
@@ -378,7 +380,7 @@ def _from_json(binding: dict) -> Identifier:
 
 #: SQLSTATE 40001 (a serialization failure or a deadlock: the transaction was rolled back), in a
 #: server's error message, as Virtuoso gives it.
-_SERIALIZATION_FAILURE = re.compile(r"\b40001\b")
+_SERIALIZATION_FAILURE = re.compile(r"^Virtuoso 40001 Error")
 
 #: A server's error message in the text of an answer it broke off.
 _SERVER_ERROR = re.compile(r"Virtuoso \w+ Error [^\n]*|\b[Ee]rror\b[^\n]*")
@@ -416,9 +418,10 @@ def turtle_results(data: bytes) -> list[dict[str, Identifier]]:
 
 
 def _refused(error: Exception | None) -> bool:
-    """Whether a request failed before anything reached the server (the connection was refused)."""
-    reason = error.reason if isinstance(error, urllib.error.URLError) else error
-    return isinstance(reason, ConnectionRefusedError)
+    """Whether a request failed before it reached the server whole: urllib wraps in a URLError what
+    fails while it connects and sends (refused, unreachable, a connect that timed out), and raises
+    what fails while it waits for the answer as it is."""
+    return isinstance(error, urllib.error.URLError) and not isinstance(error, urllib.error.HTTPError)
 
 
 class SparqlEndpoint:
@@ -449,7 +452,7 @@ class SparqlEndpoint:
         self.one_endpoint = base.endswith("/sparql") and update_url is None
         if base.endswith("/query"):
             self.query_url, root = base, base[: -len("/query")]
-        elif self.one_endpoint:
+        elif base.endswith("/sparql"):
             self.query_url, root = base, base
         else:
             self.query_url, root = base + "/query", base
@@ -487,7 +490,7 @@ class SparqlEndpoint:
                                         f"writer's ({detail[:160]}); nothing was written") from None
                 last = e
                 failed = f"the server failed the request ({e.code}: {detail or e.reason})"
-            except (urllib.error.URLError, OSError) as e:  # refused, reset, timed out
+            except (urllib.error.URLError, OSError, http.client.HTTPException) as e:  # refused, reset, timed out
                 last = e
                 failed = f"no answer within {self.timeout:g} s ({type(last).__name__}: {last})"
             if update and not _refused(last):
@@ -508,6 +511,7 @@ class SparqlEndpoint:
         """The answer to the query ``text``, parsed. An answer that does not parse (a server that
         failed while it wrote it, as Virtuoso does on a deadlock, appending its error to what it
         sent) is asked again, as a failed query is."""
+        why = "no answer"
         for attempt in range(self.retries):
             if attempt:
                 time.sleep(self.backoff * 2 ** (attempt - 1))

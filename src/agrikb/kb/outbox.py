@@ -64,17 +64,20 @@ class Outbox:
         self.path = Path(path)
         self.entries: list[Entry] = []
         if self.path.exists():
-            with open(self.path, encoding="utf-8") as f:
-                for number, line in enumerate(f, 1):
-                    if not line.strip():
-                        continue
-                    try:
-                        row = json.loads(line)
-                        self.entries.append(Entry(str(row["id"]), float(row["queued_at"]),
-                                                  _decode(row["removes"]), _decode(row["adds"])))
-                    except (ValueError, KeyError, TypeError, SyntaxError) as e:
-                        raise InputError(f"{self.path}:{number}: not a queued transaction of an agrikb outbox "
-                                         f"({type(e).__name__}: {str(e)[:120]}); nothing was sent") from None
+            lines = self.path.read_text(encoding="utf-8").splitlines(keepends=True)
+            for number, line in enumerate(lines, 1):
+                if not line.strip():
+                    continue
+                try:
+                    row = json.loads(line)
+                    self.entries.append(Entry(str(row["id"]), float(row["queued_at"]),
+                                              _decode(row["removes"]), _decode(row["adds"])))
+                except (ValueError, KeyError, TypeError, SyntaxError) as e:
+                    if number == len(lines) and not line.endswith("\n"):
+                        self._rewrite(lines[:-1])  # a process killed while it wrote its last line: that
+                        break  # transaction had not returned, so it never happened
+                    raise InputError(f"{self.path}:{number}: not a queued transaction of an agrikb outbox "
+                                     f"({type(e).__name__}: {str(e)[:120]}); nothing was sent") from None
 
     def __len__(self) -> int:
         return len(self.entries)
@@ -101,10 +104,18 @@ class Outbox:
             self.path.unlink(missing_ok=True)
             return
         with open(self.path, encoding="utf-8") as f:
-            kept = [line for line in f if line.strip()][1:]
+            self._rewrite([line for line in f if line.strip()][1:])
+
+    def _rewrite(self, lines: list[str]) -> None:
+        """Put ``lines`` in place of the file, atomically, and on the disk."""
         temporary = self.path.with_name(self.path.name + ".tmp")
         with open(temporary, "w", encoding="utf-8") as f:
-            f.writelines(kept)
+            f.writelines(lines)
             f.flush()
             os.fsync(f.fileno())
         os.replace(temporary, self.path)
+        directory = os.open(self.path.parent, os.O_RDONLY)
+        try:
+            os.fsync(directory)  # the rename itself on the disk
+        finally:
+            os.close(directory)

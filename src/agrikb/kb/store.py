@@ -451,6 +451,7 @@ class MirrorStore(OxigraphMemoryStore):
         #: The most triples one request to a shared backend carries; a larger transaction is sent
         #: ahead in parts and committed by one last update (see :func:`agrikb.kb.backends.commit`).
         self.chunk = chunk or 20_000
+        self._guards = max(1, chunk // 500) if chunk else None
         #: Called with a commit's number once the backend applied it, before the transaction returns
         #: (for tracing, and for tests that stop a process inside a commit).
         self.commit_hooks: list[Callable[[int], None]] = []
@@ -467,11 +468,12 @@ class MirrorStore(OxigraphMemoryStore):
         self.refresh(force=True)
 
     @property
-    def guards(self) -> int:
+    def guards(self) -> int | None:
         """The most guard patterns (of :data:`GUARD_ROWS` relations each) one update carries: one
-        for each 500 statements of :attr:`chunk`. A transaction with more has them asked ahead of
-        its update (see :func:`agrikb.kb.backends.commit`)."""
-        return max(1, self.chunk // 500)
+        for each 500 statements of a ``chunk`` given when the store was made, no limit without
+        one. A transaction with more has them asked ahead of its update (see
+        :func:`agrikb.kb.backends.commit`)."""
+        return self._guards
 
     def import_unfinished(self) -> bool:
         """Whether an import written in place into this dataset (its first) is not whole yet."""
@@ -486,20 +488,22 @@ class MirrorStore(OxigraphMemoryStore):
                               "(WorldModel.transact does, before each attempt)")
         if not force and not self.shared:
             return False
+        if force or self.outbox is None:
+            return self._refresh(force)
+        if time.monotonic() < self._offline_until or not self._flush():
+            return False  # the link is down: the view decides on what it holds
+        try:
+            return self._refresh(force)
+        except StoreUnavailableError as e:  # raised before the view changed (see _read_whole)
+            if e.sent:
+                raise
+            self._went_offline()
+            return False
+
+    def _refresh(self, force: bool) -> bool:
         reason = "asked to read the whole world" if force else None
         if not force:
-            if self.outbox is not None:
-                if time.monotonic() < self._offline_until or not self._flush():
-                    return False  # the link is down: the view decides on what it holds
-                try:
-                    count, epoch = self._head()
-                except StoreUnavailableError as e:
-                    if e.sent:
-                        raise
-                    self._went_offline()
-                    return False
-            else:
-                count, epoch = self._head()
+            count, epoch = self._head()
             if epoch == self._epoch and count == len(self._known):
                 self._unplaced = None  # nothing came between: the view's own commits are where they are
                 return False
@@ -604,11 +608,24 @@ class MirrorStore(OxigraphMemoryStore):
         self._known[change.marker] = change.sequence
 
     def _read_whole(self, reason: str) -> None:
-        """Read the world graphs, the commits they reflect and the epoch in one query, then replay
-        the last :data:`~agrikb.kb.feed.WINDOW` commits over what was read: a store that does not
-        answer from one snapshot may have shown one applied during the read in part, and replaying
-        a commit already there changes nothing. When the feed cannot be read settled, the view
-        reads the whole world again at its next refresh."""
+        """Read the world graphs, the commits they reflect and the epoch in one query. When the
+        dataset's head changed meanwhile, replay the last :data:`~agrikb.kb.feed.WINDOW` commits
+        over what was read: a store that does not answer from one snapshot may have shown one
+        applied during the read in part, and replaying a commit already there changes nothing.
+        When that replay cannot be made, the view reads the whole world again (a few times, then
+        at its next refresh). A backend that stops answering once the view was replaced leaves it
+        to be read whole at the next refresh."""
+        for _ in range(SETTLE):
+            head = self._head()
+            if self._read_all(head):
+                break
+        else:
+            self._epoch = _LOST
+        self._refreshed = Refreshed(whole=True, reason=reason)
+
+    def _read_all(self, head: tuple[int, str | None]) -> bool:
+        """:meth:`_read_whole`'s one attempt, the dataset's head ``head`` before it; whether the
+        view is settled after it."""
         graphs = " ".join(f"<{g}>" for g in self._remote.values())
         rows = self.backend.select(
             f"SELECT ?g ?s ?p ?o ?t WHERE {{ {{ VALUES ?g {{ {graphs} }} GRAPH ?g {{ ?s ?p ?o }} "
@@ -632,19 +649,26 @@ class MirrorStore(OxigraphMemoryStore):
                 read[self._local[URIRef(str(g))]].append((r["s"], r["p"], o))
         for local, triples in read.items():
             self.replace(local, triples)
-        top = max((n for n in known.values() if n is not None), default=None)
-        low = None if top is None else top - feed.WINDOW
-        self._known = {m: n for m, n in known.items() if n is None or low is None or n <= low}
-        self._epoch, self._unplaced = epoch, None
-        self._horizon = low if low is not None and len(self._known) < len(known) else None
+        self._known, self._epoch, self._horizon, self._unplaced = known, epoch, None, None
         self._applied.clear()
-        if len(self._known) < len(known):
-            found = self._settled_feed(self._head())
+        try:
+            after = self._head()
+            if after == head == (len(known), epoch):
+                return True  # nothing was committed during the read: it saw one state
+            top = max((n for n in known.values() if n is not None), default=None)
+            if top is None:
+                return False
+            low = top - feed.WINDOW
+            self._known = {m: n for m, n in known.items() if n is None or n <= low}
+            self._horizon = low if len(self._known) < len(known) else None
+            found = self._settled_feed(after)
             if isinstance(found, str):
-                self._epoch = _LOST
-            else:
-                self._replay(found)
-        self._refreshed = Refreshed(whole=True, reason=reason)
+                return False
+            self._replay(found)
+            return True
+        except StoreUnavailableError:
+            self._epoch = _LOST
+            return True
 
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
         with self.transaction():
@@ -663,6 +687,7 @@ class MirrorStore(OxigraphMemoryStore):
                 self._push(self._journal or [])
 
     def _push(self, journal: list[tuple[str, URIRef, Triple]]) -> None:
+        merged = self._unsettled and self.outbox is not None  # an outbox transaction still to repair
         self._unsettled = False
         first: dict[tuple[URIRef, Triple], bool] = {}
         last: dict[tuple[URIRef, Triple], bool] = {}
@@ -682,6 +707,7 @@ class MirrorStore(OxigraphMemoryStore):
         if removes or adds:
             if self.outbox is not None and (time.monotonic() < self._offline_until or not self._flush()):
                 self.outbox.append(removes, adds)  # behind the others: they are committed in order
+                self._unsettled = self._unsettled or merged
                 return
             remote = self._remote[GRAPH.asserted]
             try:
@@ -697,6 +723,7 @@ class MirrorStore(OxigraphMemoryStore):
                     return
                 raise
             self._committed(adds.get(remote, []), marker, number, removes, adds)
+        self._unsettled = self._unsettled or merged
 
     def _went_offline(self) -> None:
         """The backend did not answer: ask it again after a pause (half a second, doubling to eight)."""
@@ -717,11 +744,15 @@ class MirrorStore(OxigraphMemoryStore):
             removes, adds = dict(entry.removes), dict(entry.adds)
             created = list(adds.get(remote, []))
             absent = creation_guards(remote, created, list(removes.get(remote, [])))
+            marker = URIRef(f"urn:agrikb:commit:{entry.id}")  # the entry's own: sent twice, applied once
             try:
+                if self.backend.ask(f"ASK {{ GRAPH <{self._commits}> {{ <{marker}> <{COMMITTED}> true }} }}"):
+                    self.outbox.drop_first()  # applied, but its answer or the entry's removal was lost
+                    continue
                 for _ in range(SETTLE):
                     try:
                         marker, number = commit(self.backend, removes, adds, self._commits, absent, chunk=self.chunk,
-                                                guards=self.guards, writer=self._writer)
+                                                guards=self.guards, writer=self._writer, marker=marker)
                         break
                     except ConflictError:  # merge: what is still there, and no guard
                         removes = {g: [t for t in ts if self.backend.ask(
@@ -729,7 +760,8 @@ class MirrorStore(OxigraphMemoryStore):
                                    for g, ts in removes.items()}
                         absent = []
                 else:
-                    return False  # other writers kept changing the same facts: it stays queued
+                    self._went_offline()  # other writers kept changing the same facts: later, again
+                    return False
             except StoreUnavailableError as e:
                 if e.sent:
                     self._writer = URIRef(f"urn:agrikb:writer:{uuid.uuid4()}")
@@ -771,7 +803,7 @@ class MirrorStore(OxigraphMemoryStore):
         found = doubles(self._remote[GRAPH.asserted], created) if self.shared else []
         # Committed, but when the check cannot be made, not known to be doubled: `agrikb repair` finds it.
         with suppress(AgrikbError):
-            self._unsettled = any_match(self.backend, found, per_query=self.guards)
+            self._unsettled = any_match(self.backend, found, per_query=self.guards or max(1, len(found)))
 
     def commit_import(self, added: Mapping[URIRef, Sequence[OxTriple]]) -> None:
         """Commit to the backend, as one transaction, what a bulk import wrote straight into the

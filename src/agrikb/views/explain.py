@@ -91,7 +91,9 @@ def explain_lines(world: WorldModel, source: str, target: str, kind: str = "topo
         lines.append("  concurrent revisions (each made beside a value above, from the same one; the newest was kept):")
         for value, beside in concurrent:
             lines.append(f"    {describe_value(world, world.value_record(value))}")
-            lines.append(f"      beside revision {world.value_record(beside).revision}, of the same value")
+            first = world.graph(PROVENANCE).value(beside, PROV.wasRevisionOf) is None
+            lines.append(f"      beside revision {world.value_record(beside).revision}, "
+                         + ("both first values of the relation" if first else "a revision of the same value"))
     conflicts = [c for c in world.conflicts() if c.relation == rel.iri]
     if conflicts:
         lines.append("  conflicts:")

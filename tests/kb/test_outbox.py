@@ -4,7 +4,6 @@ merged with what other robots committed meanwhile (the newest value of a relatio
 
 from __future__ import annotations
 
-import http.server
 import threading
 import time
 import urllib.parse
@@ -25,57 +24,13 @@ from agrikb.sim.scenario import load_scenario, prepare, run_scenario
 from agrikb.views.explain import explain
 
 from ..conftest import Server
+from ..proxy import Proxy
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 PRIOR = SCENARIOS / "worlds" / "thesis-prior.ttl"
 
 
-class Link:
-    """A proxy on a fixed port of 127.0.0.1 in front of a real server, that can be cut (connections
-    to it are refused, as through a dropped Wi-Fi) and restored."""
-
-    def __init__(self, upstream: str) -> None:
-        self.upstream = upstream
-        self.server: http.server.ThreadingHTTPServer | None = None
-        self.port = 0
-        self.up()
-        self.url = f"http://127.0.0.1:{self.port}"
-
-    def up(self) -> None:
-        upstream = self.upstream
-
-        class Handler(http.server.BaseHTTPRequestHandler):
-            def do_POST(self) -> None:  # noqa: N802 - http.server's name
-                body = self.rfile.read(int(self.headers["Content-Length"]))
-                req = urllib.request.Request(upstream + self.path, data=body, method="POST",
-                                             headers={k: v for k, v in self.headers.items()
-                                                      if k.lower() in ("content-type", "accept")})
-                try:
-                    with urllib.request.urlopen(req, timeout=30) as resp:
-                        answer, status = resp.read(), resp.status
-                except urllib.error.HTTPError as e:
-                    answer, status = e.read(), e.code
-                self.send_response(status)
-                self.send_header("Content-Length", str(len(answer)))
-                self.end_headers()
-                self.wfile.write(answer)
-
-            def log_message(self, *args: object) -> None:
-                pass
-
-        http.server.ThreadingHTTPServer.allow_reuse_address = True
-        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", self.port), Handler)
-        self.port = self.server.server_address[1]
-        threading.Thread(target=self.server.serve_forever, daemon=True).start()
-
-    def down(self) -> None:
-        if self.server is not None:
-            self.server.shutdown()
-            self.server.server_close()
-            self.server = None
-
-
-def spec(server: Server, link: Link, outbox: Path) -> str:
+def spec(server: Server, link: Proxy, outbox: Path) -> str:
     return f"sparql:{link.url}{server.path}?" + urllib.parse.urlencode({**server.settings, "outbox": str(outbox)})
 
 
@@ -99,7 +54,7 @@ def test_a_line_cut_short_by_a_crash_is_a_transaction_that_never_returned(tmp_pa
 def test_a_link_dropped_for_30_s_during_a_scenario(sparql_server: Server, tmp_path: Path) -> None:
     scenario = load_scenario(SCENARIOS / "thesis-4-stem-obstruction.toml")
     expected = [s.to_json() for s in run_scenario(scenario).run.steps]
-    link = Link(sparql_server.root)
+    link = Proxy(sparql_server.root)
     outbox = tmp_path / "robot" / "outbox.jsonl"
     try:
         machine = prepare(scenario, spec(sparql_server, link, outbox), replace=True)
@@ -144,7 +99,7 @@ def test_a_link_dropped_for_30_s_during_a_scenario(sparql_server: Server, tmp_pa
 def test_a_queued_revision_merges_with_another_robots_by_time(sparql_server: Server, tmp_path: Path,
                                                                away_at: float) -> None:
     newer, older_z = ([0.0, 0.0, 4.5], 3.5) if away_at > 120.0 else ([0.0, 0.0, 3.5], 4.5)
-    link = Link(sparql_server.root)
+    link = Proxy(sparql_server.root)
     outbox = tmp_path / "outbox.jsonl"
     try:
         setup = WorldModel.open(sparql_server.spec, dataset="merge")

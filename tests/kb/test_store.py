@@ -11,7 +11,7 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
+import threading
 from pathlib import Path
 
 import pytest
@@ -30,6 +30,7 @@ from agrikb.sim.scenario import load_scenario, packaged_scenarios, prepare, run_
 from agrikb.skills.library import SKILL
 
 from ..conftest import ENGINES, Server, free_port, require_engine, server
+from ..proxy import Proxy
 
 SCENARIOS = Path(str(data_dir("scenarios")))
 PRIOR = SCENARIOS / "worlds" / "thesis-prior.ttl"
@@ -386,57 +387,9 @@ def test_a_scenario_run_leaves_a_dataset_it_did_not_make_alone(persistent: str, 
     capsys.readouterr()
 
 
-class SlowProxy:
-    """An HTTP proxy on 127.0.0.1 in front of a real SPARQL server. Queries pass at once; an update
-    is passed on at once (``apply``) or never, and answered only after ``delay`` seconds."""
-
-    def __init__(self, upstream: str, delay: float, apply: bool = True) -> None:
-        import http.server
-        import threading
-        import urllib.request
-
-        self.updates = 0
-        proxy = self
-
-        class Handler(http.server.BaseHTTPRequestHandler):
-            def do_POST(self) -> None:  # noqa: N802 - http.server's name
-                body = self.rfile.read(int(self.headers["Content-Length"]))
-                is_update = self.path.endswith("/update") or body.startswith(b"update=")
-                if is_update:
-                    proxy.updates += 1
-                answer, status = b"", 204
-                if not is_update or apply:
-                    req = urllib.request.Request(upstream + self.path, data=body, method="POST",
-                                                 headers={k: v for k, v in self.headers.items()
-                                                          if k.lower() in ("content-type", "accept")})
-                    with urllib.request.urlopen(req, timeout=30) as resp:
-                        answer, status = resp.read(), resp.status
-                if is_update:
-                    time.sleep(delay)
-                try:
-                    self.send_response(status)
-                    self.send_header("Content-Type", "application/sparql-results+json")
-                    self.send_header("Content-Length", str(len(answer)))
-                    self.end_headers()
-                    self.wfile.write(answer)
-                except OSError:
-                    pass  # the client gave up waiting
-
-            def log_message(self, *args: object) -> None:
-                pass
-
-        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.url = f"http://127.0.0.1:{self.server.server_address[1]}"
-        threading.Thread(target=self.server.serve_forever, daemon=True).start()
-
-    def close(self) -> None:
-        self.server.shutdown()
-        self.server.server_close()
-
-
 def test_an_update_that_was_applied_but_answered_late_is_confirmed_not_resent(sparql_server: Server) -> None:
     fresh(sparql_server.spec, "late").close()
-    proxy = SlowProxy(sparql_server.root, delay=1.5)
+    proxy = Proxy(sparql_server.root, delay=1.5)
     try:
         world = WorldModel.open(f"sparql:{proxy.url}{sparql_server.path}?timeout=0.5", dataset="late")
         world.set_relation("robot", "stem", [2.0, 4.0, 0.0], Nominal("over a slow link"))  # no error: it was applied
@@ -451,7 +404,7 @@ def test_an_update_that_was_applied_but_answered_late_is_confirmed_not_resent(sp
 
 def test_an_update_with_no_answer_is_never_said_to_have_written_nothing(sparql_server: Server) -> None:
     fresh(sparql_server.spec, "lost").close()
-    proxy = SlowProxy(sparql_server.root, delay=1.0, apply=False)
+    proxy = Proxy(sparql_server.root, delay=1.0, apply=False)
     try:
         world = WorldModel.open(f"sparql:{proxy.url}{sparql_server.path}", dataset="lost", timeout=0.3)
         before = world.snapshot()
@@ -712,49 +665,6 @@ def test_a_commit_too_large_for_the_feed_is_read_whole_and_said(sparql_server: S
     assert not watcher.has_object("leaf-0")
 
 
-class KillingProxy:
-    """An HTTP proxy on 127.0.0.1 in front of ``server`` that passes queries on, and kills the
-    server (SIGKILL) ``after`` seconds into the first update it passes on, answering nothing."""
-
-    def __init__(self, server: Server, after: float) -> None:
-        import http.server
-        import threading
-        import urllib.request
-
-        self.killed = threading.Event()
-        proxy = self
-
-        class Handler(http.server.BaseHTTPRequestHandler):
-            def do_POST(self) -> None:  # noqa: N802 - http.server's name
-                body = self.rfile.read(int(self.headers["Content-Length"]))
-                update = self.path.endswith("/update") or body.startswith(b"update=")
-                req = urllib.request.Request(server.root + self.path, data=body, method="POST",
-                                             headers={k: v for k, v in self.headers.items()
-                                                      if k.lower() in ("content-type", "accept")})
-                if update and not proxy.killed.is_set():
-                    threading.Thread(target=lambda: (time.sleep(after), server.kill(), proxy.killed.set())).start()
-                try:
-                    with urllib.request.urlopen(req, timeout=30) as resp:
-                        answer, status = resp.read(), resp.status
-                except OSError:
-                    return  # the server died under it: the client gets no answer
-                self.send_response(status)
-                self.send_header("Content-Length", str(len(answer)))
-                self.end_headers()
-                self.wfile.write(answer)
-
-            def log_message(self, *args: object) -> None:
-                pass
-
-        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.url = f"http://127.0.0.1:{self.server.server_address[1]}"
-        threading.Thread(target=self.server.serve_forever, daemon=True).start()
-
-    def close(self) -> None:
-        self.server.shutdown()
-        self.server.server_close()
-
-
 @pytest.mark.parametrize("engine", ENGINES)
 def test_a_server_killed_in_the_middle_of_a_commit_has_it_whole_or_not_at_all(engine: str, tmp_path: Path) -> None:
     require_engine(engine)
@@ -762,14 +672,21 @@ def test_a_server_killed_in_the_middle_of_a_commit_has_it_whole_or_not_at_all(en
     proxy = None
     try:
         fresh(srv.spec, "killed").close()
-        proxy = KillingProxy(srv, after=0.0)
+        killed = threading.Event()
+
+        def kill() -> None:  # the server dies as the update reaches it
+            if not killed.is_set():
+                killed.set()
+                srv.kill()
+
+        proxy = Proxy(srv.root, on_update=kill)
         settings = "".join(f"&{k}={v}" for k, v in srv.settings.items())
         world = WorldModel.open(f"sparql:{proxy.url}{srv.path}?timeout=1{settings}", dataset="killed")
         before = world.snapshot()
         with pytest.raises(StoreUnavailableError) as err, world.transaction():
             for k in range(50):  # one update (below either engine's chunk)
                 world.add_object(f"leaf-{k}", "Leaf", part_of="stem")
-        assert proxy.killed.is_set(), "the server was killed under the update"
+        assert killed.is_set(), "the server was killed under the update"
         assert err.value.sent and "nothing was written" not in str(err.value), "it may have been applied"
         assert world.snapshot() == before, "the view keeps what it knew committed"
         srv.start()

@@ -15,7 +15,7 @@ from rdflib import Literal, URIRef
 from rdflib.namespace import PROV
 
 from agrikb import Nominal, WorldModel
-from agrikb.errors import InputError
+from agrikb.errors import InputError, StoreUnavailableError
 from agrikb.kb.namespace import AGK
 from agrikb.kb.outbox import Outbox
 from agrikb.kb.world import ASSERTED, PROVENANCE
@@ -143,3 +143,21 @@ def _at(seconds: float):  # noqa: ANN202
     import datetime as dt
 
     return dt.datetime(2026, 1, 1, tzinfo=dt.UTC) + dt.timedelta(seconds=seconds)
+
+
+def test_a_dataset_is_not_emptied_ahead_of_queued_transactions(sparql_server: Server, tmp_path: Path) -> None:
+    link = Proxy(sparql_server.root)
+    outbox = tmp_path / "outbox.jsonl"
+    try:
+        setup = WorldModel.open(sparql_server.spec, dataset="ahead")
+        setup.clear()
+        setup.load(PRIOR)
+        away = WorldModel.open(spec(sparql_server, link, outbox), dataset="ahead", writer="away")
+        link.down()
+        away.set_relation("stem", "peduncle", [0.0, 0.0, 4.5], Nominal("away"))
+        with pytest.raises(StoreUnavailableError, match=r"1 transactions wait in .*nothing was written"):
+            away.clear()
+        assert len(Outbox(outbox)) == 1 and away.has_object("stem"), "the queue and the view as they were"
+        assert setup.refresh() is False and setup.has_object("stem"), "nor was the server's dataset touched"
+    finally:
+        link.down()

@@ -816,6 +816,7 @@ class MirrorStore(OxigraphMemoryStore):
         caller removes the import from the local copy then."""
         if self._journal is not None:
             raise AgrikbError("a bulk import is committed outside a transaction")
+        self._refuse_while_queued("an import")
         self._unsettled = False
         lines = {self._remote[g]: [ntriples(t) for t in ts] for g, ts in added.items() if g in self._remote and ts}
         if not lines:
@@ -855,8 +856,15 @@ class MirrorStore(OxigraphMemoryStore):
         """How many transactions the store has committed, by every writer (its commit markers)."""
         return self._head()[0]
 
+    def _refuse_while_queued(self, what: str) -> None:
+        if self.outbox is not None and self.outbox.entries and not self._flush():
+            raise StoreUnavailableError(f"{self.backend.location}: {len(self.outbox.entries)} transactions wait in "
+                                        f"{self.outbox.path} for the server; {what} goes after them, once it "
+                                        "answers; nothing was written")
+
     def clear(self) -> None:
         """Empty the dataset, its commits with it; a new epoch tells every other view to read it again."""
+        self._refuse_while_queued("emptying the dataset")
         graphs = [*self._remote.values(), self._commits, self._marks]
         epoch = Literal(str(uuid.uuid4()))
         self.backend.update(" ; ".join(f"DROP SILENT GRAPH <{g}>" for g in graphs) +

@@ -398,23 +398,33 @@ _VARIABLE, _VALUE = ox.NamedNode(_RESULTS + "variable"), ox.NamedNode(_RESULTS +
 def turtle_results(data: bytes) -> list[dict[str, Identifier]]:
     """The solutions of a SPARQL result set written in Turtle in the DAWG result-set vocabulary
     (``res:solution`` / ``res:binding`` / ``res:variable`` / ``res:value``), each a dict of its
-    bound variables; SyntaxError if ``data`` is no Turtle."""
-    graph = ox.parse(data, format=ox.RdfFormat.TURTLE)  # SyntaxError if it does not parse
-    bindings: dict[Any, list[Any]] = {}
-    variable: dict[Any, str] = {}
+    bound variables; SyntaxError if ``data`` is no Turtle. A binding is let go of as soon as its
+    solution has it (Virtuoso writes each solution's bindings together), so that a large answer is
+    held once, as its rows."""
+    variable: dict[Any, str] = {}  # a binding node's, until its solution has it
     value: dict[Any, Any] = {}
-    solutions = []
-    for t in graph:
-        if t.predicate == _SOLUTION:
-            solutions.append(t.object)
-        elif t.predicate == _BINDING:
-            bindings.setdefault(t.subject, []).append(t.object)
-        elif t.predicate == _VARIABLE:
+    of: dict[Any, Any] = {}  # binding node -> its solution node
+    rows: dict[Any, dict[str, Identifier]] = {}
+    solutions: list[dict[str, Identifier]] = []
+
+    def settle(b: Any) -> None:
+        if b in of and b in variable and b in value:
+            rows[of.pop(b)][variable.pop(b)] = from_oxigraph(value.pop(b))
+
+    for t in ox.parse(data, format=ox.RdfFormat.TURTLE):  # SyntaxError if it does not parse
+        if t.predicate == _VARIABLE:
             variable[t.subject] = str(t.object.value)
+            settle(t.subject)
         elif t.predicate == _VALUE:
             value[t.subject] = t.object
-    return [{variable[b]: from_oxigraph(value[b]) for b in bindings.get(s, ()) if b in value and b in variable}
-            for s in solutions]
+            settle(t.subject)
+        elif t.predicate == _BINDING:
+            of[t.object] = t.subject
+            rows.setdefault(t.subject, {})
+            settle(t.object)
+        elif t.predicate == _SOLUTION:
+            solutions.append(rows.setdefault(t.object, {}))
+    return solutions
 
 
 def _refused(error: Exception | None) -> bool:

@@ -88,7 +88,7 @@ def test_a_race_the_engine_lets_through_is_repaired_by_the_writer_that_finds_it(
         oxigraph_server: OxigraphServer, monkeypatch: pytest.MonkeyPatch) -> None:
     # Without the creation guards, a stale view's creation is applied beside the other writer's: what
     # an engine that does not serialise updates does when both evaluate their guards at once.
-    monkeypatch.setattr(store_module, "creation_guards", lambda *args: [])
+    monkeypatch.setattr(store_module, "creation_guards", lambda *args, **kwargs: [])
     url = f"sparql:{oxigraph_server.url}"
     setup = WorldModel.open(url, dataset="settle")
     setup.clear()

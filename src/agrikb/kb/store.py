@@ -452,6 +452,7 @@ class MirrorStore(OxigraphMemoryStore):
         #: ahead in parts and committed by one last update (see :func:`agrikb.kb.backends.commit`).
         self.chunk = chunk or 20_000
         self._guards = max(1, chunk // 500) if chunk else None
+        self._rows = GUARD_ROWS if chunk else None  # relations a guard pattern names
         #: Called with a commit's number once the backend applied it, before the transaction returns
         #: (for tracing, and for tests that stop a process inside a commit).
         self.commit_hooks: list[Callable[[int], None]] = []
@@ -711,8 +712,8 @@ class MirrorStore(OxigraphMemoryStore):
                 return
             remote = self._remote[GRAPH.asserted]
             try:
-                marker, number = commit(self.backend, removes, adds, self._commits,
-                                        creation_guards(remote, adds.get(remote, []), removes.get(remote, [])),
+                guards = creation_guards(remote, adds.get(remote, []), removes.get(remote, []), rows=self._rows)
+                marker, number = commit(self.backend, removes, adds, self._commits, guards,
                                         chunk=self.chunk, guards=self.guards, writer=self._writer)
             except StoreUnavailableError as e:
                 if e.sent:  # it may still be applied, after this view's next commit: no longer "in order"
@@ -743,7 +744,7 @@ class MirrorStore(OxigraphMemoryStore):
             entry = self.outbox.entries[0]
             removes, adds = dict(entry.removes), dict(entry.adds)
             created = list(adds.get(remote, []))
-            absent = creation_guards(remote, created, list(removes.get(remote, [])))
+            absent = creation_guards(remote, created, list(removes.get(remote, [])), rows=self._rows)
             marker = URIRef(f"urn:agrikb:commit:{entry.id}")  # the entry's own: sent twice, applied once
             try:
                 if self.backend.ask(f"ASK {{ GRAPH <{self._commits}> {{ <{marker}> <{COMMITTED}> true }} }}"):
@@ -800,7 +801,7 @@ class MirrorStore(OxigraphMemoryStore):
             def local(changes: Mapping[URIRef, Sequence[Triple]]) -> frozenset[Located]:
                 return frozenset((self._local[g], t) for g, ts in changes.items() for t in ts)
             self._keep(Change(marker, number, local(removes), local(adds), self._writer))
-        found = doubles(self._remote[GRAPH.asserted], created) if self.shared else []
+        found = doubles(self._remote[GRAPH.asserted], created, rows=self._rows) if self.shared else []
         # Committed, but when the check cannot be made, not known to be doubled: `agrikb repair` finds it.
         with suppress(AgrikbError):
             self._unsettled = any_match(self.backend, found, per_query=self.guards or max(1, len(found)))
@@ -831,7 +832,8 @@ class MirrorStore(OxigraphMemoryStore):
             if placed is not None:
                 self._committed(created, placed, None, {}, {})
                 return
-            marker, number = commit(self.backend, {}, lines, self._commits, creation_guards(remote, created, []),
+            marker, number = commit(self.backend, {}, lines, self._commits,
+                                    creation_guards(remote, created, [], rows=self._rows),
                                     chunk=self.chunk, guards=self.guards, writer=self._writer)
             self._committed(created, marker, number, {}, {self._remote[g]: [triple(t) for t in ts]
                                                          for g, ts in added.items() if g in self._remote})
@@ -910,7 +912,8 @@ _RELATION_CLASSES = frozenset(kind_class(k) for k in RelationKind)
 _RELATIONAL = frozenset(to_oxigraph(p) for p in (RDF.type, AGK.currentValue, AGK.source, AGK.target))
 
 
-def creation_guards(graph: URIRef, added: list[Triple], removed: list[Triple]) -> list[str]:
+def creation_guards(graph: URIRef, added: list[Triple], removed: list[Triple], *,
+                    rows: int | None = None) -> list[str]:
     """What another writer must not have made meanwhile for a transaction that adds ``added`` to
     ``graph`` and removes ``removed``, as SPARQL patterns (see :func:`agrikb.kb.backends.commit`).
 
@@ -918,35 +921,38 @@ def creation_guards(graph: URIRef, added: list[Triple], removed: list[Triple]) -
     a current value without losing one must still have none (two writers creating the same
     relation), and a new relation must not meet another of its kind between the same objects, in
     either direction (two writers creating it from opposite ends).
-    Each pattern covers at most :data:`GUARD_ROWS` relations' ends or values, so that a server
-    compiles each one in bounded space.
+    With ``rows``, each pattern covers at most that many relations' ends or values, so that a
+    server compiles each one in bounded space; without, one pattern covers them all.
     """
     losing = {s for s, p, _ in removed if p == AGK.currentValue}
     gaining = sorted({s for s, p, _ in added if p == AGK.currentValue and s not in losing}, key=str)
-    rows = _pairs(added, {s for s, p, o in removed if p == RDF.type and o in _RELATION_CLASSES})
+    pairs = _pairs(added, {s for s, p, o in removed if p == RDF.type and o in _RELATION_CLASSES})
     return ([_union([f"GRAPH <{graph}> {{ {sparql_term(s)} <{AGK.currentValue}> ?any }}" for s in part])
-             for part in _parts(gaining)] + [_twin(graph, part) for part in _parts(rows)])
+             for part in _parts(gaining, rows)] + [_twin(graph, part) for part in _parts(pairs, rows)])
 
 
-def doubles(graph: URIRef, added: list[Triple]) -> list[str]:
+def doubles(graph: URIRef, added: list[Triple], *, rows: int | None = None) -> list[str]:
     """SPARQL patterns that match, after a commit that added ``added`` to ``graph``, when a
     concurrent commit made the same as it did: a relation it gave a current value has two, or a
-    relation it created has a twin of its kind between the same objects."""
+    relation it created has a twin of its kind between the same objects; ``rows`` as
+    :func:`creation_guards` has it."""
     gaining = sorted({s for s, p, _ in added if p == AGK.currentValue}, key=str)
     return ([f"{values_block(['new'], ([s] for s in part))} GRAPH <{graph}> {{ ?new "
-             f"<{AGK.currentValue}> ?one , ?two }} FILTER (?one != ?two)" for part in _parts(gaining)] +
-            [_twin(graph, part) for part in _parts(_pairs(added, set()))])
+             f"<{AGK.currentValue}> ?one , ?two }} FILTER (?one != ?two)" for part in _parts(gaining, rows)] +
+            [_twin(graph, part) for part in _parts(_pairs(added, set()), rows)])
 
 
 _T = TypeVar("_T")
 
 #: The most relations (or values) one guard pattern of :func:`creation_guards` or :func:`doubles`
-#: names: Virtuoso's SPARQL compiler refuses a pattern of a few hundred.
+#: names on a store given a chunk: Virtuoso's SPARQL compiler refuses a pattern of a few hundred.
 GUARD_ROWS = 50
 
 
-def _parts(rows: Sequence[_T]) -> list[Sequence[_T]]:
-    return [rows[k:k + GUARD_ROWS] for k in range(0, len(rows), GUARD_ROWS)]
+def _parts(rows: Sequence[_T], size: int | None) -> list[Sequence[_T]]:
+    if size is None:
+        return [rows] if rows else []
+    return [rows[k:k + size] for k in range(0, len(rows), size)]
 
 
 def _pairs(added: list[Triple], unmade: set[Node]) -> list[tuple[Node, ...]]:

@@ -30,6 +30,14 @@ SCENARIOS = Path(str(data_dir("scenarios")))
 PRIOR = SCENARIOS / "worlds" / "thesis-prior.ttl"
 
 
+def prior(server: Server, dataset: str) -> WorldModel:
+    """The thesis prior world, alone in ``dataset`` of ``server``."""
+    world = WorldModel.open(server.spec, dataset=dataset)
+    world.clear()
+    world.load(PRIOR)
+    return world
+
+
 def spec(server: Server, link: Proxy, outbox: Path) -> str:
     return f"sparql:{link.url}{server.path}?" + urllib.parse.urlencode({**server.settings, "outbox": str(outbox)})
 
@@ -102,10 +110,7 @@ def test_a_queued_revision_merges_with_another_robots_by_time(sparql_server: Ser
     link = Proxy(sparql_server.root)
     outbox = tmp_path / "outbox.jsonl"
     try:
-        setup = WorldModel.open(sparql_server.spec, dataset="merge")
-        setup.clear()
-        setup.load(PRIOR)
-        setup.close()
+        prior(sparql_server, "merge").close()
         away = WorldModel.open(spec(sparql_server, link, outbox), dataset="merge", writer="away")
         near = WorldModel.open(sparql_server.spec, dataset="merge", writer="near")
         link.down()
@@ -149,9 +154,7 @@ def test_a_dataset_is_not_emptied_ahead_of_queued_transactions(sparql_server: Se
     link = Proxy(sparql_server.root)
     outbox = tmp_path / "outbox.jsonl"
     try:
-        setup = WorldModel.open(sparql_server.spec, dataset="ahead")
-        setup.clear()
-        setup.load(PRIOR)
+        setup = prior(sparql_server, "ahead")
         away = WorldModel.open(spec(sparql_server, link, outbox), dataset="ahead", writer="away")
         link.down()
         away.set_relation("stem", "peduncle", [0.0, 0.0, 4.5], Nominal("away"))

@@ -424,6 +424,23 @@ def test_a_bad_timeout_in_the_store_spec_is_refused(timeout: str) -> None:
         WorldModel.open(f"sparql:http://127.0.0.1:9/?timeout={timeout}")
 
 
+@pytest.mark.parametrize(("setting", "said"), [("chunk=0", "chunk must be a positive whole number"),
+                                               ("chunk=ten", "chunk must be a positive whole number"),
+                                               ("outbox=", "outbox must name a file")])
+def test_a_bad_chunk_or_outbox_in_the_store_spec_is_refused(setting: str, said: str, tmp_path: Path) -> None:
+    with pytest.raises(InputError, match=said):
+        WorldModel.open(f"sparql:http://127.0.0.1:9/?{setting}")
+    assert list(tmp_path.iterdir()) == [], "nothing was written"
+
+
+def test_a_malformed_outbox_is_refused_before_the_server_is_asked(tmp_path: Path) -> None:
+    box = tmp_path / "outbox.jsonl"
+    box.write_text("not json\n", encoding="utf-8")
+    with pytest.raises(InputError, match=r"outbox.jsonl:1: not a queued transaction"):
+        WorldModel.open(f"sparql:http://127.0.0.1:9/?outbox={box}")  # nothing listens there
+    assert box.read_text(encoding="utf-8") == "not json\n", "the outbox as it was"
+
+
 def test_transact_gives_up_after_its_retries_with_the_conflict(sparql_server: Server) -> None:
     from agrikb.errors import ConflictError
 

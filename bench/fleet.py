@@ -2,12 +2,13 @@
 server, each committing its own detections and following the others' through its view.
 
     python -m bench.fleet [--engines oxigraph,virtuoso] [--plants 1000,10000] [--robots 2,4,8]
-                          [--rounds 20] [--budget 1200] [--json]
+                          [--views memory,disk] [--rounds 20] [--budget 1200] [--json]
 
 For each engine, size and number of robots: a generated greenhouse (``agrikb generate``) is imported
 to a new server of that engine on 127.0.0.1 (``oxigraph serve``, or Debian's Virtuoso: see
 ``bench/servers.py``), with one robot object (and its camera) per robot process. Each robot
-process opens its view (``sparql:URL``), waits until every robot has opened its own, then,
+process opens its view (``sparql:URL``; with ``disk`` in ``--views``, also ``sparql:URL?view=DIR``,
+its copy in an Oxigraph database of its own on disk, as a row of its own), waits until every robot has opened its own, then,
 ``--rounds`` times: commits a detection (a measured relation from itself to one truss, with its
 execution, through ``WorldModel.transact``), and takes decision steps (``refresh``, then the
 relations of every other robot to that truss) until it has seen every other robot's commit of that
@@ -134,9 +135,11 @@ def run(code: str, *args: str, timeout: float) -> Any:
     return json.loads(done.stdout.strip().splitlines()[-1]) if done.stdout.strip() else None
 
 
-def measure(engine: str, plants: int, robots: int, rounds: int, budget: float) -> dict[str, Any]:
-    """One row: ``robots`` robot processes on a new server of ``engine`` holding ``plants`` generated plants."""
-    row: dict[str, Any] = {"engine": engine, "plants": plants, "robots": robots}
+def measure(engine: str, plants: int, robots: int, rounds: int, budget: float, view: str = "memory"
+            ) -> dict[str, Any]:
+    """One row: ``robots`` robot processes on a new server of ``engine`` holding ``plants`` generated
+    plants, each with its copy of the world in ``view`` (``memory`` or ``disk``)."""
+    row: dict[str, Any] = {"engine": engine, "plants": plants, "robots": robots, "view": view}
     deadline = time.monotonic() + budget
     names = [f"robot-{k}" for k in range(robots)]
     with tempfile.TemporaryDirectory(prefix="agrikb-fleet-") as tmp, serving(engine, Path(tmp) / "db") as server:
@@ -145,8 +148,10 @@ def measure(engine: str, plants: int, robots: int, rounds: int, budget: float) -
         run(SETUP, url, str(world), ",".join(names), timeout=max(1.0, deadline - time.monotonic()))
         gate = Path(tmp) / "opened"
         gate.mkdir()
-        procs = [subprocess.Popen([sys.executable, "-c", ROBOT, url, r, ",".join(names), str(rounds), "truss-p0-0",
-                                   str(gate)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        specs = {r: url if view == "memory" else server.store_spec(view=str(Path(tmp) / f"view-{r}"))
+                 for r in names}
+        procs = [subprocess.Popen([sys.executable, "-c", ROBOT, specs[r], r, ",".join(names), str(rounds),
+                                   "truss-p0-0", str(gate)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                  for r in names]
         reports = []
         for p in procs:
@@ -179,19 +184,24 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"SPARQL engines, comma-separated (default {','.join(ENGINES)})")
     parser.add_argument("--plants", default="1000,10000", help="plants, comma-separated (default 1000,10000)")
     parser.add_argument("--robots", default="2,4,8", help="robot processes, comma-separated (default 2,4,8)")
+    parser.add_argument("--views", default="memory,disk",
+                        help="where each robot keeps its copy of the world: memory, disk (default both)")
     parser.add_argument("--rounds", type=int, default=20, help="commits of each robot (default 20)")
     parser.add_argument("--budget", type=float, default=1200, help="seconds for each row (default 1200)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     rows, failed = [], False
-    grid = [(e, int(p), int(r)) for e in args.engines.split(",") if e for p in args.plants.split(",") if p
-            for r in args.robots.split(",") if r]
-    for engine, plants, robots in grid:
-        print(f"bench.fleet: {engine}, {plants} plants, {robots} robots", file=sys.stderr)
+    grid = [(e, int(p), int(r), v) for e in args.engines.split(",") if e for p in args.plants.split(",") if p
+            for r in args.robots.split(",") if r for v in args.views.split(",") if v]
+    for engine, plants, robots, view in grid:
+        print(f"bench.fleet: {engine}, {plants} plants, {robots} robots, views in {view}", file=sys.stderr)
         try:
-            row = measure(engine, plants, robots, args.rounds, args.budget)
+            if view not in ("memory", "disk"):
+                raise ValueError(f"--views: {view!r} is neither memory nor disk")
+            row = measure(engine, plants, robots, args.rounds, args.budget, view)
         except (RuntimeError, ValueError, subprocess.TimeoutExpired) as e:
-            row = {"engine": engine, "plants": plants, "robots": robots, "error": str(e).splitlines()[0]}
+            row = {"engine": engine, "plants": plants, "robots": robots, "view": view,
+                   "error": str(e).splitlines()[0]}
             failed = True
         print(f"bench.fleet: {json.dumps(row)}", file=sys.stderr)
         rows.append(row)

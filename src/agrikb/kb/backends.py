@@ -10,9 +10,11 @@ commit marker; a missing marker afterwards means another writer changed those tr
 from __future__ import annotations
 
 import http.client
+import io
 import json
 import os
 import re
+import shutil
 import time
 import urllib.error
 import urllib.parse
@@ -20,7 +22,7 @@ import urllib.request
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Protocol, TypeVar
+from typing import Any, BinaryIO, Protocol, TypeVar
 
 import pyoxigraph as ox
 from rdflib import BNode, Literal, URIRef
@@ -53,6 +55,7 @@ class Backend(Protocol):
     def update(self, text: str, *, repeatable: bool = False) -> None: ...
     def ask(self, text: str) -> bool: ...
     def select(self, text: str, *, exact: bool = False) -> list[dict[str, Identifier]]: ...
+    def read_graph(self, graph: URIRef, into: BinaryIO) -> bool: ...
     def close(self) -> None: ...
 
 
@@ -359,6 +362,11 @@ class OxigraphFile:
         names = [v.value for v in result.variables]
         return [{n: from_oxigraph(row[n]) for n in names if row[n] is not None} for row in result]
 
+    def read_graph(self, graph: URIRef, into: BinaryIO) -> bool:
+        """Write the statements of ``graph`` to ``into`` as N-Triples, as they are stored; True."""
+        self._store.dump(into, format=ox.RdfFormat.N_TRIPLES, from_graph=ox.NamedNode(str(graph)))
+        return True
+
     def close(self) -> None:
         try:
             if not self.read_only:
@@ -389,6 +397,30 @@ _R = TypeVar("_R")
 
 #: A double that six significant digits do not write.
 _PROBE = 1.2881847531554628
+
+#: Values of each datatype agrikb writes, in the form it writes them, by a name: how a service gives
+#: them back tells whether its answers keep every value exactly.
+_VALUES = {"double": (repr(_PROBE), "double"), "small": ("1.5e-07", "double"),
+           "time": ("2026-01-01T08:00:02.500000+00:00", "dateTime"), "yes": ("true", "boolean")}
+
+
+def _values_probe() -> tuple[str, dict[str, ox.Literal]]:
+    """A ``CONSTRUCT`` of :data:`_VALUES` as constants, and the terms Oxigraph makes of them."""
+    xsd = "http://www.w3.org/2001/XMLSchema#"
+    names = " ".join("?" + k for k in _VALUES)
+    constants = " ".join(f'"{text}"^^<{xsd}{kind}>' for text, kind in _VALUES.values())
+    template = " ; ".join(f"<urn:agrikb:probe:{k}> ?{k}" for k in _VALUES)
+    expected = {k: ox.Literal(text, datatype=ox.NamedNode(xsd + kind)) for k, (text, kind) in _VALUES.items()}
+    return f"CONSTRUCT {{ <urn:agrikb:probe> {template} }} WHERE {{ VALUES ({names}) {{ ({constants}) }} }}", expected
+
+
+def same_values(given: Iterable[ox.Triple], expected: Mapping[str, ox.Literal]) -> bool:
+    """Whether the probe's answer ``given`` holds each of ``expected`` as the same term once stored
+    (Oxigraph stores a value in one canonical form: ``Z`` and ``+00:00`` are one time)."""
+    scratch = ox.Store()
+    scratch.extend(ox.Quad(t.subject, t.predicate, t.object) for t in given)
+    return all(ox.Quad(ox.NamedNode("urn:agrikb:probe"), ox.NamedNode(f"urn:agrikb:probe:{k}"), v) in scratch
+               for k, v in expected.items())
 
 _RESULTS = "http://www.w3.org/2005/sparql-results#"
 _SOLUTION, _BINDING = ox.NamedNode(_RESULTS + "solution"), ox.NamedNode(_RESULTS + "binding")
@@ -470,13 +502,16 @@ class SparqlEndpoint:
         self.location = self.query_url
         self.timeout, self.retries, self.backoff = timeout, retries, backoff
         self._rounds: bool | None = None  # whether JSON results round a double: asked at the first select
+        #: Whether a CONSTRUCT's N-Triples answer keeps every value: asked at the first read_graph.
+        self._exact_graphs: bool | None = None
 
     def _request(self, url: str, data: bytes, content_type: str, accept: str | None = None, *,
-                 update: bool = False) -> bytes:
+                 update: bool = False, sink: BinaryIO | None = None) -> bytes:
         """POST ``data``; a refused connection is retried (nothing reached the server), and so is a
         query that timed out or failed on the server; an update that may have reached the server is
         not sent again (it may be large, and may have been applied): :class:`StoreUnavailableError`
-        with ``sent`` says so at once."""
+        with ``sent`` says so at once. With ``sink``, the answer is copied into it as it comes (from
+        its start again at each try), and nothing is returned."""
         headers = {"Content-Type": content_type}
         if accept:
             headers["Accept"] = accept
@@ -487,7 +522,12 @@ class SparqlEndpoint:
             try:
                 req = urllib.request.Request(url, data=data, headers=headers, method="POST")
                 with urllib.request.urlopen(req, timeout=self.timeout) as resp:
-                    return resp.read()
+                    if sink is None:
+                        return resp.read()
+                    sink.seek(0)
+                    sink.truncate()
+                    shutil.copyfileobj(resp, sink, 1 << 20)
+                    return b""
             except urllib.error.HTTPError as e:
                 detail = " ".join(e.read().decode("utf-8", "replace").split())[:300]
                 if e.code < 500:
@@ -509,13 +549,14 @@ class SparqlEndpoint:
         raise StoreUnavailableError(f"{url}: no answer after {self.retries} tries ({type(last).__name__}: {last})"
                                     f"{written}")
 
-    def _send(self, field: str, text: str, accept: str | None = None, *, update: bool = False) -> bytes:
+    def _send(self, field: str, text: str, accept: str | None = None, *, update: bool = False,
+              sink: BinaryIO | None = None) -> bytes:
         url = self.update_url if field == "update" else self.query_url
         if self.one_endpoint:
             body, kind = urllib.parse.urlencode({field: text}).encode(), "application/x-www-form-urlencoded"
         else:
             body, kind = text.encode(), f"application/sparql-{field}"
-        return self._request(url, body, kind, accept, update=update)
+        return self._request(url, body, kind, accept, update=update, sink=sink)
 
     def _read(self, text: str, accept: str, parse: Callable[[bytes], _R]) -> _R:
         """The answer to the query ``text``, parsed. An answer that does not parse (a server that
@@ -569,6 +610,26 @@ class SparqlEndpoint:
             return self._read(text, "text/turtle", turtle_results)
         data = self._query(text)
         return [{k: _from_json(v) for k, v in b.items()} for b in data["results"]["bindings"]]
+
+    def read_graph(self, graph: URIRef, into: BinaryIO) -> bool:
+        """Write the statements of ``graph`` to ``into`` as N-Triples, the service's answer to a
+        ``CONSTRUCT`` of them, copied as it comes (no statement of it is held in Python); True. False,
+        and nothing written, from a service that does not give literals back in the form they were
+        written in (Virtuoso's): read those with :meth:`select` and ``exact``."""
+        if self._exact_graphs is None:
+            text, expected = _values_probe()
+            spool = io.BytesIO()
+            self._send("query", text, "application/n-triples", sink=spool)
+            try:
+                given = [q.triple for q in ox.parse(spool.getvalue(), format=ox.RdfFormat.N_TRIPLES)]
+            except SyntaxError:
+                given = []
+            self._exact_graphs = same_values(given, expected)
+        if not self._exact_graphs:
+            return False
+        self._send("query", f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH {_n3(graph)} {{ ?s ?p ?o }} }}",
+                   "application/n-triples", sink=into)
+        return True
 
     def close(self) -> None:
         pass

@@ -50,6 +50,8 @@ _SCHEMA_TYPES = [ox.NamedNode(str(c)) for c in sorted(SCHEMA_TYPES)]
 _VALUES = frozenset(ox.NamedNode(str(p)) for p in VALUE_PREDICATES)
 _KNOWN = frozenset({_ASSERTED, ox.NamedNode(str(GRAPH.inferred))})  # the graphs the rules read
 _THING = ox.NamedNode(str(OWL.Thing))
+#: Asserted statements a closure of a ``memory_bound`` store starts from at once.
+PART = 50_000
 
 
 class Reasoner(Protocol):
@@ -155,7 +157,9 @@ class RuleReasoner:
     since Oxigraph evaluates ``FILTER NOT EXISTS`` again for every row and joins a round's new
     statements with every statement of a property by hashing; scratch graphs left Oxigraph's
     indexes full of removed quads.) On a store without Oxigraph indexes (rdflib, the reference) the
-    world is copied into a scratch Oxigraph store and the closure copied back.
+    world is copied into a scratch Oxigraph store and the closure copied back. A store whose
+    ``memory_bound`` is true (a view whose copy is on disk) is closed through its indexes, in parts,
+    whatever its size.
     """
 
     def __init__(self, in_memory: int = 20_000) -> None:
@@ -185,6 +189,8 @@ class RuleReasoner:
         engine = _engine(store)
         if engine is None:
             return self._via_scratch(store)
+        if getattr(store, "memory_bound", False):
+            return self._close_in_parts(engine)
         with paused_gc():
             asserted = [(q.subject, q.predicate, q.object)
                         for q in engine.quads_for_pattern(None, None, None, _ASSERTED) if q.predicate not in _VALUES]
@@ -195,6 +201,24 @@ class RuleReasoner:
                 return _rounds(_IndexFacts(engine, self._lookups_of(engine, fresh=True)), tables, asserted)
             with QuadWriter(engine, bulk=getattr(store, "bulk_loads", False)) as writer:
                 return self.close_over(store, asserted, writer)
+
+    def _close_in_parts(self, engine: Any) -> int:
+        """The closure through the store's indexes, the asserted statements taken :data:`PART` at a
+        time: each part's conclusions are joined with everything the store holds, the asserted
+        statements of every part included, so the parts give the closure of the whole, and what
+        Python holds at once is one part's rounds, however large the world."""
+        engine.clear_graph(to_oxigraph(GRAPH.inferred))
+        tables = _compile(engine)
+        self._tables = (engine, tables)
+        facts = _IndexFacts(engine, self._lookups_of(engine, fresh=True))
+        total, part = 0, []
+        for q in engine.quads_for_pattern(None, None, None, _ASSERTED):
+            if q.predicate not in _VALUES:
+                part.append((q.subject, q.predicate, q.object))
+                if len(part) == PART:
+                    total += _rounds(facts, tables, part)
+                    part = []
+        return total + _rounds(facts, tables, part)
 
     def close_over(self, store: Store, asserted: list[OxTriple], writer: QuadWriter) -> int:
         """The closure of ``asserted`` (every statement of the asserted graph but the value ones, as

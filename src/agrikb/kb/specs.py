@@ -63,8 +63,10 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
     (default 5); a transaction larger than the URL's ``?chunk=STATEMENTS`` (default 20,000) goes to
     it in parts of that many statements; with ``?outbox=FILE``, a transaction the server does not
     take (it does not answer) waits in that file and is committed when it answers again (see
-    :mod:`agrikb.kb.outbox`). A disk store or a dataset left by an import that never
-    finished is refused, or with ``drop_incomplete`` emptied of it."""
+    :mod:`agrikb.kb.outbox`); with ``?view=DIR``, the view's copy of the world is an Oxigraph
+    database in that directory instead of memory (see :func:`agrikb.kb.store.open_view`). A disk
+    store or a dataset left by an import that never finished is refused, or with
+    ``drop_incomplete`` emptied of it."""
     parsed = StoreSpec.parse(spec)
     if parsed.kind == StoreKind.MEMORY:
         return MemoryStore() if parsed.where == "rdflib" else OxigraphMemoryStore()
@@ -79,18 +81,29 @@ def open_store(spec: str = "memory", *, dataset: str | None = None, create: bool
                 raise
             return MirrorStore(backend)
         return DiskStore(path, create=create, drop_incomplete=drop_incomplete)
-    url, given, chunk, outbox = _settings_of(parsed.where)
-    mirror = MirrorStore(SparqlEndpoint(url, timeout=timeout or given or 5.0), dataset, drop_incomplete=drop_incomplete,
-                         outbox=Outbox(outbox) if outbox else None, chunk=chunk)
-    return mirror
+    s = _settings_of(parsed.where)
+    return MirrorStore(SparqlEndpoint(s.url, timeout=timeout or s.timeout or 5.0), dataset,
+                       drop_incomplete=drop_incomplete, outbox=Outbox(s.outbox) if s.outbox else None, chunk=s.chunk,
+                       view=s.view)
 
 
-def _settings_of(url: str) -> tuple[str, float | None, int | None, str | None]:
-    """``url`` without its ``timeout``, ``chunk`` and ``outbox`` query parameters, and those
-    parameters (seconds; statements a request; a file)."""
+@dataclass(frozen=True)
+class _Settings:
+    """A ``sparql:`` spec's URL without agrikb's own query parameters, and those parameters."""
+
+    url: str
+    timeout: float | None = None  # seconds
+    chunk: int | None = None  # statements a request
+    outbox: str | None = None  # a file
+    view: str | None = None  # a directory
+
+
+def _settings_of(url: str) -> _Settings:
+    """``url`` without its ``timeout``, ``chunk``, ``outbox`` and ``view`` query parameters, and
+    those parameters."""
     parts = urlsplit(url)
     query = parse_qsl(parts.query, keep_blank_values=True)
-    given = {k: v for k, v in query if k in ("timeout", "chunk", "outbox")}
+    given = {k: v for k, v in query if k in ("timeout", "chunk", "outbox", "view")}
     seconds = chunk = None
     if "timeout" in given:
         try:
@@ -104,10 +117,11 @@ def _settings_of(url: str) -> tuple[str, float | None, int | None, str | None]:
         if not text.isdigit() or int(text) < 1:
             raise InputError(f"{url}: chunk must be a positive whole number of statements, got {text!r}")
         chunk = int(text)
-    if "outbox" in given and not given["outbox"]:
-        raise InputError(f"{url}: outbox must name a file")
+    for key, what in (("outbox", "a file"), ("view", "a directory")):
+        if key in given and not given[key]:
+            raise InputError(f"{url}: {key} must name {what}")
     if not given:
-        return url, None, None, None
+        return _Settings(url)
     rest = urlencode([(k, v) for k, v in query if k not in given])
-    return (urlunsplit((parts.scheme, parts.netloc, parts.path, rest, parts.fragment)), seconds, chunk,
-            given.get("outbox"))
+    return _Settings(urlunsplit((parts.scheme, parts.netloc, parts.path, rest, parts.fragment)), seconds, chunk,
+                     given.get("outbox"), given.get("view"))

@@ -10,13 +10,17 @@ and a persistent store receives each transaction whole or not at all.
 
 from __future__ import annotations
 
+import gc
+import io
+import tempfile
 import time
 import uuid
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager, contextmanager, suppress
 from dataclasses import dataclass
-from typing import Any, Protocol, TypeVar, runtime_checkable
+from pathlib import Path
+from typing import Any, BinaryIO, Protocol, TypeVar, runtime_checkable
 from urllib.parse import quote
 
 import pyoxigraph as ox
@@ -424,8 +428,14 @@ class MirrorStore(OxigraphMemoryStore):
     """
 
     def __init__(self, backend: Backend, dataset: str | None = None, *, drop_incomplete: bool = False,
-                 outbox: Outbox | None = None, chunk: int | None = None) -> None:
+                 outbox: Outbox | None = None, chunk: int | None = None, view: str | Path | None = None) -> None:
         super().__init__()
+        #: The directory the copy is kept in (an Oxigraph database, emptied at open), so that a
+        #: robot process holds in memory only what its queries read; None: the copy is in memory.
+        self.view = None if view is None else Path(view)
+        if self.view is not None:
+            self._ox = open_view(self.view)
+            self._ds = Dataset(store=rdflib_view(self._ox), default_union=True)
         self.backend = backend
         self.shared = backend.shared
         prefix = f"urn:agrikb:dataset:{quote(dataset, safe='')}:" if dataset else str(GRAPH)
@@ -467,6 +477,17 @@ class MirrorStore(OxigraphMemoryStore):
             raise StoreUnavailableError(f"{backend.location}: no answer; {len(self.outbox.entries)} transactions "
                                         f"wait in {self.outbox.path}")
         self.refresh(force=True)
+
+    @property
+    def remote_graphs(self) -> Mapping[URIRef, URIRef]:
+        """Each world graph this view shares (by its local name), by the name the backend has it under."""
+        return dict(self._remote)
+
+    @property
+    def memory_bound(self) -> bool:
+        """Whether the copy is on disk, and what reads it should hold little in memory at once (the
+        reasoner closes it in parts; see :class:`agrikb.kb.reasoning.RuleReasoner`)."""
+        return self.view is not None
 
     @property
     def guards(self) -> int | None:
@@ -609,13 +630,11 @@ class MirrorStore(OxigraphMemoryStore):
         self._known[change.marker] = change.sequence
 
     def _read_whole(self, reason: str) -> None:
-        """Read the world graphs, the commits they reflect and the epoch in one query. When the
-        dataset's head changed meanwhile, replay the last :data:`~agrikb.kb.feed.WINDOW` commits
-        over what was read: a store that does not answer from one snapshot may have shown one
-        applied during the read in part, and replaying a commit already there changes nothing.
-        When that replay cannot be made, the view reads the whole world again (a few times, then
-        at its next refresh). A backend that stops answering once the view was replaced leaves it
-        to be read whole at the next refresh."""
+        """Read the commits, the epoch and the world graphs (see :meth:`_read_all`). When the
+        commits made meanwhile cannot be replayed, the view reads the whole world again (a few
+        times, then at its next refresh). A backend that stops answering before every graph came
+        in leaves the view as it was; one that stops once the view was replaced leaves it to be
+        read whole at the next refresh."""
         for _ in range(SETTLE):
             head = self._head()
             if self._read_all(head):
@@ -626,42 +645,49 @@ class MirrorStore(OxigraphMemoryStore):
 
     def _read_all(self, head: tuple[int, str | None]) -> bool:
         """:meth:`_read_whole`'s one attempt, the dataset's head ``head`` before it; whether the
-        view is settled after it."""
-        graphs = " ".join(f"<{g}>" for g in self._remote.values())
+        view is settled after it.
+
+        The commits and the epoch are read first, then each world graph, each in a request of its
+        own (no snapshot spans them); the view changes only once every graph came in whole. Every
+        commit read first is in the graphs read after it, so what a commit applied meanwhile did
+        is made whole by replaying the feed from the commits read first, however many there are:
+        replaying a commit already there changes nothing."""
         rows = self.backend.select(
-            f"SELECT ?g ?s ?p ?o ?t WHERE {{ {{ VALUES ?g {{ {graphs} }} GRAPH ?g {{ ?s ?p ?o }} "
-            "BIND (DATATYPE(?o) AS ?t) } UNION "
-            f"{{ GRAPH <{self._commits}> {{ ?s <{COMMITTED}> true OPTIONAL {{ ?s <{SEQUENCE}> ?o }} }} "
-            f"BIND (<{self._commits}> AS ?g) }} UNION {{ GRAPH <{self._commits}> {{ <{COUNTER}> <{EPOCH}> ?o }} "
-            f"BIND (<{COUNTER}> AS ?g) }} }}", exact=True)
-        read: dict[URIRef, list[Triple]] = {local: [] for local in self._remote}
+            f"SELECT ?s ?o ?g WHERE {{ {{ GRAPH <{self._commits}> {{ ?s <{COMMITTED}> true "
+            f"OPTIONAL {{ ?s <{SEQUENCE}> ?o }} }} }} UNION {{ GRAPH <{self._commits}> {{ <{COUNTER}> <{EPOCH}> ?o }} "
+            f"BIND (<{COUNTER}> AS ?g) }} }}")
         known: dict[URIRef, int | None] = {}
         epoch: str | None = None
         for r in rows:
-            g = r["g"]
-            if g == self._commits:
-                known[URIRef(str(r["s"]))] = int(r["o"]) if "o" in r else None
-            elif g == COUNTER:  # two writers emptying it at once leave two: the greatest counts, as in _head
+            if "g" in r:  # two writers emptying it at once leave two: the greatest counts, as in _head
                 epoch = max(epoch or "", str(r.get("o")))
-            else:  # a literal as this view would have written it, whatever form the server gives
-                o = r["o"]
-                if isinstance(o, Literal):
-                    o = written_form(o, str(r["t"]) if "t" in r else None)
-                read[self._local[URIRef(str(g))]].append((r["s"], r["p"], o))
-        for local, triples in read.items():
-            self.replace(local, triples)
+            else:
+                known[URIRef(str(r["s"]))] = int(r["o"]) if "o" in r else None
+        spooled: dict[URIRef, BinaryIO] = {}
+        selected: dict[URIRef, list[Triple]] = {}
+        try:
+            for local, remote in self._remote.items():
+                spool = self._spool()
+                if self.backend.read_graph(remote, spool):
+                    spooled[local] = spool
+                else:
+                    spool.close()
+                    selected[local] = self._select_graph(remote)
+            # nothing above changed the view, and nothing below asks the backend
+            for local in self._remote:
+                if local in spooled:
+                    self._load_graph(local, spooled[local])
+                else:
+                    self.replace(local, selected.pop(local))
+        finally:
+            for spool in spooled.values():
+                spool.close()
         self._known, self._epoch, self._horizon, self._unplaced = known, epoch, None, None
         self._applied.clear()
         try:
             after = self._head()
             if after == head == (len(known), epoch):
                 return True  # nothing was committed during the read: it saw one state
-            top = max((n for n in known.values() if n is not None), default=None)
-            if top is None:
-                return False
-            low = top - feed.WINDOW
-            self._known = {m: n for m, n in known.items() if n is None or n <= low}
-            self._horizon = low if len(self._known) < len(known) else None
             found = self._settled_feed(after)
             if isinstance(found, str):
                 return False
@@ -670,6 +696,32 @@ class MirrorStore(OxigraphMemoryStore):
         except StoreUnavailableError:
             self._epoch = _LOST
             return True
+
+    def _select_graph(self, remote: URIRef) -> list[Triple]:
+        """The statements of the backend's graph ``remote``, each literal as this view would have
+        written it, whatever form the server gives it in."""
+        rows = self.backend.select(f"SELECT ?s ?p ?o ?t WHERE {{ GRAPH <{remote}> {{ ?s ?p ?o }} "
+                                   "BIND (DATATYPE(?o) AS ?t) }", exact=True)
+        return [(r["s"], r["p"], written_form(r["o"], str(r["t"]) if "t" in r else None)
+                 if isinstance(r["o"], Literal) else r["o"]) for r in rows]
+
+    def _spool(self) -> BinaryIO:
+        """Where a graph read whole waits until the others came in: beside the view on disk, or
+        in memory."""
+        return tempfile.TemporaryFile(dir=self.view) if self.view is not None else io.BytesIO()
+
+    def _load_graph(self, local: URIRef, spool: BinaryIO) -> None:
+        """Put the N-Triples in ``spool`` in place of the view's graph ``local``."""
+        g = to_oxigraph(local)
+        self._ox.clear_graph(g)
+        spool.seek(0)
+        batch: list[ox.Quad] = []
+        for q in ox.parse(spool, format=ox.RdfFormat.N_TRIPLES):
+            batch.append(ox.Quad(q.subject, q.predicate, q.object, g))
+            if len(batch) == LOAD_BATCH:
+                self._ox.extend(batch)
+                batch = []
+        self._ox.extend(batch)
 
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
         with self.transaction():
@@ -885,11 +937,47 @@ class MirrorStore(OxigraphMemoryStore):
                             f"{{ <{OWNER}> <{OWNER}By> {Literal(owner).n3()} }} }}")
 
     def close(self) -> None:
-        self.backend.close()
+        """Let go of the backend, and of a copy on disk (its lock with it): the store is not used
+        after this."""
+        try:
+            self.backend.close()
+        finally:
+            if self.view is not None:
+                self._graphs.clear()
+                del self._ox, self._ds
+                gc.collect()  # rdflib's views of the database hold it in reference cycles: free them now
+
+
+#: The file that marks a directory as a view's copy (see :func:`open_view`), which may be emptied.
+VIEW_MARK = "agrikb-view"
+
+
+def open_view(path: Path) -> ox.Store:
+    """An empty Oxigraph database in ``path`` for a view's copy: a new directory, an empty one, or
+    a view's copy left by an earlier process (emptied). Any other directory is refused with an
+    :class:`InputError`, and nothing in it is touched: it may be a disk store."""
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{path}: not a directory, so it cannot hold a view's copy")
+    if path.exists() and any(path.iterdir()) and not (path / VIEW_MARK).is_file():
+        raise InputError(f"{path}: a directory that is neither empty nor a view's copy (a disk store?); nothing "
+                         "in it was touched; give the view a directory of its own (view=DIR in the sparql: spec)")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        (path / VIEW_MARK).write_text("a copy of a shared world model, emptied whenever a view opens it\n",
+                                      encoding="utf-8")
+        store = ox.Store(str(path))
+    except OSError as e:
+        raise InputError(f"{path}: cannot open a view's copy there ({str(e).splitlines()[0]}); another process "
+                         "may have it open") from None
+    store.clear()
+    return store
 
 
 #: How many times a view reads the change feed again while the dataset changes under the read.
 SETTLE = 5
+
+#: Statements a view puts in its copy at once, when it reads a graph whole.
+LOAD_BATCH = 50_000
 
 #: An epoch no dataset has: the view reads the whole world at its next refresh.
 _LOST = "urn:agrikb:epoch:lost"

@@ -111,12 +111,14 @@ def test_the_fleet_bench_has_its_contract_and_loses_nothing(engine: str) -> None
     require_engine(engine)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
     proc = subprocess.run([sys.executable, "-m", "bench.fleet", "--json", "--engines", engine, "--plants", "5",
-                           "--robots", "2", "--rounds", "3"], cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=600)
+                           "--robots", "2", "--rounds", "3", "--views", "memory,disk"], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    [row] = json.loads(proc.stdout)["results"]
-    assert (row["engine"], row["plants"], row["robots"]) == (engine, 5, 2)
-    for key in ("remote_visible_ms", "remote_visible_p95_ms", "commits_per_s", "robot_peak_mib", "open_s"):
-        assert number(row[key]), key
-    assert row["double_values"] == 0 and row["lost_updates"] == 0 and row["unseen"] == 0
-    assert row["whole_reads"] == 0, "each robot follows the other through the change feed"
+    rows = json.loads(proc.stdout)["results"]
+    assert [(r["engine"], r["plants"], r["robots"], r["view"]) for r in rows] == [(engine, 5, 2, "memory"),
+                                                                                (engine, 5, 2, "disk")]
+    for row in rows:
+        for key in ("remote_visible_ms", "remote_visible_p95_ms", "commits_per_s", "robot_peak_mib", "open_s"):
+            assert number(row[key]), key
+        assert row["double_values"] == 0 and row["lost_updates"] == 0 and row["unseen"] == 0
+        assert row["whole_reads"] == 0, "each robot follows the other through the change feed"

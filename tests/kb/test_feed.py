@@ -42,6 +42,17 @@ def test_a_late_commit_must_commute_with_what_the_view_applied_after_it() -> Non
     assert isinstance(replay_order([own], [change(7, removed=[3], marker="urn:test:late")], numbers=[8]), str)
 
 
+def test_late_commits_of_numbers_no_other_has_go_in_their_order() -> None:
+    """Two commits of other views, later than the view's own but numbered before it, that do not
+    commute with each other: the later one's number was counted from the earlier one's, so they
+    are replayed in order; one that commutes with neither is the view's own."""
+    mine = Change(URIRef("urn:test:commit:mine"), 6, frozenset(), frozenset({FACTS[5]}), URIRef("urn:test:me"))
+    b, a = change(5, removed=[0], added=[1]), change(4, added=[0])
+    assert replay_order([mine], [b, a]) == [a, b]
+    twin = change(4, added=[2], marker="urn:test:commit:twin")  # another commit numbered 4: then no order is known
+    assert "cannot tell" in str(replay_order([mine], [b, a, twin]))
+
+
 def test_a_commit_later_than_the_window_cannot_be_placed() -> None:
     assert isinstance(replay_order([], [change(3, added=[0])], horizon=5), str)
 

@@ -90,8 +90,8 @@ def guarded_update(removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URI
     there and no pattern of ``absent`` (SPARQL group graph patterns) has a match, and record
     ``marker`` in the ``commits`` graph when it happened, with its entry of the change feed (its
     number, its changes and its ``writer``: see :mod:`agrikb.kb.feed`). The variables
-    ``?agrikb_given``, ``?agrikb_last`` and ``?agrikb_next`` are the update's own: ``absent`` must not
-    use them."""
+    ``?agrikb_given``, ``?agrikb_last``, ``?agrikb_next`` and ``?agrikb_clash`` are the update's own:
+    ``absent`` must not use them."""
     deleted = " ".join(_block(g, ts) for g, ts in removes.items() if ts)
     inserted = " ".join(_block(g, ts) for g, ts in adds.items() if ts)
     c, m = _n3(commits), _n3(marker)
@@ -99,11 +99,29 @@ def guarded_update(removes: Mapping[URIRef, Sequence[Triple]], adds: Mapping[URI
     inserted += (f" GRAPH {c} {{ {m} {_n3(COMMITTED)} true ; {_n3(SEQUENCE)} ?agrikb_next ; {_n3(ADDED)} {added} ; "
                  f"{_n3(REMOVED)} {removed} {'; ' + _n3(WRITER) + ' ' + _n3(writer) if writer else ''} . "
                  f"{_n3(COUNTER)} {_n3(LAST)} ?agrikb_next . }}")
-    guards = " ".join(f"FILTER NOT EXISTS {{ {pattern} }}" for pattern in absent)
+    guards = none_of(absent)
     number = (f"{{ SELECT (MAX(?agrikb_given) AS ?agrikb_last) WHERE {{ GRAPH {c} {{ {_n3(COUNTER)} {_n3(LAST)} "
               "?agrikb_given } } } BIND (COALESCE(?agrikb_last, 0) + 1 AS ?agrikb_next)")
     return (f"DELETE {{ {deleted} GRAPH {c} {{ {_n3(COUNTER)} {_n3(LAST)} ?agrikb_last }} }} INSERT {{ {inserted} }} "
             f"WHERE {{ {deleted} {guards} {number} }}")
+
+
+def none_of(patterns: Sequence[str]) -> str:
+    """A part of a group graph pattern that holds where none of ``patterns`` (group graph patterns)
+    has a match, or nothing for none: whether one matches is counted by a subquery (0 or 1). Not
+    ``FILTER NOT EXISTS``, which Virtuoso 7.2 lets pass in a group with no triple pattern before it,
+    and beside a subquery applies to that subquery instead of the group.
+
+    >>> none_of(["<urn:s> <urn:p> ?o"]).split("WHERE")[-1]
+    ' { { <urn:s> <urn:p> ?o } } LIMIT 1 } } } FILTER (?agrikb_clash = 0)'
+    >>> none_of([])
+    ''
+    """
+    if not patterns:
+        return ""
+    union = " UNION ".join(f"{{ {p} }}" for p in patterns)
+    return (f"{{ SELECT (COUNT(*) AS ?agrikb_clash) WHERE {{ {{ SELECT * WHERE {{ {union} }} LIMIT 1 }} }} }} "
+            "FILTER (?agrikb_clash = 0)")
 
 
 def values_block(variables: Sequence[str], rows: Iterable[Sequence[Node]]) -> str:
@@ -119,7 +137,7 @@ def staged_update(removes: Mapping[URIRef, Sequence[Triple]], staging: dict[URIR
     pending mark), each staging graph is copied into place under that mark, the mark becomes the
     commit marker, and the staging graphs are dropped whether the guards held or not."""
     deleted = " ".join(_block(g, ts) for g, ts in removes.items() if ts)
-    guards = " ".join(f"FILTER NOT EXISTS {{ {pattern} }}" for pattern in absent)
+    guards = none_of(absent)
     pending = f"GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(PENDING)} true . }}"
     done = f"GRAPH {_n3(commits)} {{ {_n3(marker)} {_n3(COMMITTED)} true . }}"
     ops = [f"INSERT {{ {pending} }} WHERE {{ {deleted} {guards} }}"]
@@ -231,7 +249,7 @@ def import_in_place(backend: Backend, adds: Mapping[URIRef, Sequence[Statement]]
     mark stays until the import is dropped (``agrikb load --drop-incomplete``)."""
     mark = URIRef(f"urn:agrikb:import:{uuid.uuid4()}")
     own = f"GRAPH {_n3(marks)} {{ {_n3(mark)} {_n3(PENDING)} true . }}"
-    empty = " ".join(f"FILTER NOT EXISTS {{ GRAPH {_n3(g)} {{ ?s ?p ?o }} }}" for g in [*adds, marks])
+    empty = none_of([f"GRAPH {_n3(g)} {{ ?s ?p ?o }}" for g in [*adds, marks]])
     backend.update(f"INSERT {{ {own} }} WHERE {{ {empty} }}", repeatable=True)  # once applied, a repeat finds a mark
     if not backend.ask(f"ASK {{ {own} }}"):
         return None

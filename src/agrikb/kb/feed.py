@@ -98,7 +98,9 @@ def replay_order(applied: Sequence[Change], new: Iterable[Change], *, horizon: i
     applied one of a higher number before it (its own, say). Each new commit that is unordered or
     late, and each applied one that is unordered, must commute with every other commit of
     ``applied`` and ``new`` whose number is at least its own and that another view wrote: the
-    server could have applied it before or after any of them. The whole world the view read last
+    server could have applied it before or after any of them. Two new commits whose numbers no
+    other commit has are the exception: the later one's number was counted from the earlier one's,
+    so the server applied them in that order, the one they are replayed in. The whole world the view read last
     holds what the server applied before it, so no new commit goes before any of those."""
     fresh = sorted(new, key=lambda c: (c.sequence, str(c.marker)))
     if not fresh:
@@ -110,14 +112,18 @@ def replay_order(applied: Sequence[Change], new: Iterable[Change], *, horizon: i
     count.update(c.sequence for c in fresh)
     top = max((c.sequence for c in applied), default=0)
     every = [*applied, *fresh]
+    new_ones = set(fresh)
     for c in every:
-        if count[c.sequence] < 2 and not (c in fresh and c.sequence < top):
+        if count[c.sequence] < 2 and not (c in new_ones and c.sequence < top):
             continue
         for d in every:
-            if d is not c and d.sequence >= c.sequence and not c.commutes(d) and not c.follows(d):
-                _, (s, p, o) = min(c.added & d.removed | c.removed & d.added, key=str)
-                return (f"commits {c.sequence} and {d.sequence} were applied by the server in an order this "
-                        f"view cannot tell, and one removes what the other adds ({s.n3()} {p.n3()} {o.n3()})")
+            if d is c or d.sequence < c.sequence or c.commutes(d) or c.follows(d):
+                continue
+            if c in new_ones and d in new_ones and count[c.sequence] == count[d.sequence] == 1:
+                continue  # replayed now in the order of their numbers, which no other commit shares: the server's
+            _, (s, p, o) = min(c.added & d.removed | c.removed & d.added, key=str)
+            return (f"commits {c.sequence} and {d.sequence} were applied by the server in an order this "
+                    f"view cannot tell, and one removes what the other adds ({s.n3()} {p.n3()} {o.n3()})")
     return fresh
 
 

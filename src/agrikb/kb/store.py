@@ -466,6 +466,10 @@ class MirrorStore(OxigraphMemoryStore):
         #: Called with a commit's number once the backend applied it, before the transaction returns
         #: (for tracing, and for tests that stop a process inside a commit).
         self.commit_hooks: list[Callable[[int], None]] = []
+        #: The number the change feed gave this view's last commit: the order the server applied
+        #: it in, where no other commit has the same (see :mod:`agrikb.kb.feed`); None: none yet,
+        #: or one not in the feed.
+        self.last_sequence: int | None = None
         if self.shared and self.import_unfinished():
             if not drop_incomplete:
                 named, which = (f" --dataset {dataset}", f", dataset {dataset}") if dataset else ("", "")
@@ -844,6 +848,7 @@ class MirrorStore(OxigraphMemoryStore):
         """Count a commit just applied (``marker``, its ``number`` in the feed, what it removed and
         added by remote graph), whose asserted additions are ``created`` (the statements of
         relations among them are enough), and check whether it met a concurrent writer's."""
+        self.last_sequence = number
         for hook in self.commit_hooks:
             hook(len(self._known) + 1)
         if number is None:

@@ -122,3 +122,16 @@ def test_the_fleet_bench_has_its_contract_and_loses_nothing(engine: str) -> None
             assert number(row[key]), key
         assert row["double_values"] == 0 and row["lost_updates"] == 0 and row["unseen"] == 0
         assert row["whole_reads"] == 0, "each robot follows the other through the change feed"
+
+
+def test_the_soak_kills_robots_and_the_server_and_loses_nothing() -> None:
+    """A short soak: three robots, kills every few seconds (the server's among them, by the seed)."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
+    proc = subprocess.run([sys.executable, "-m", "bench.soak", "--json", "--robots", "3", "--seconds", "25",
+                           "--plants", "4", "--kill-every", "4", "--seed", "3"], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    row = json.loads(proc.stdout)
+    assert row["robot_kills"] > 0 and row["server_kills"] > 0, row
+    assert row["views_equal"] == 3 and row["lost"] == 0 and row["double_values"] == 0, row
+    assert row["acknowledged"] > 0 and row["transactions"] >= row["acknowledged"], row

@@ -8,7 +8,8 @@ For each engine, size and number of robots: a generated greenhouse (``agrikb gen
 to a new server of that engine on 127.0.0.1 (``oxigraph serve``, or Debian's Virtuoso: see
 ``bench/servers.py``), with one robot object (and its camera) per robot process. Each robot
 process opens its view (``sparql:URL``; with ``disk`` in ``--views``, also ``sparql:URL?view=DIR``,
-its copy in an Oxigraph database of its own on disk, as a row of its own), waits until every robot has opened its own, then,
+its copy in an Oxigraph database of its own on disk, as a row of its own), waits until every
+robot has opened its own, then,
 ``--rounds`` times: commits a detection (a measured relation from itself to one truss, with its
 execution, through ``WorldModel.transact``), and takes decision steps (``refresh``, then the
 relations of every other robot to that truss) until it has seen every other robot's commit of that

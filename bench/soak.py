@@ -21,9 +21,12 @@ prints a digest of its world graphs (the closure included); a fresh view reads t
 computes the same digest.
 
 * ``views_equal``: robot processes whose view's digest equals the fresh read's (of ``robots``);
-* ``acknowledged``, ``lost``: acknowledged writes, and those the store does not hold at the end;
+* ``transactions``: the transactions the robots saw return, every process of each robot counted;
+* ``acknowledged``, ``lost``: the values and objects they wrote (a disconnection writes none), and
+  those the store does not hold at the end;
 * ``double_values``: relations with more than one current value at the end;
-* ``transactions``, ``robot_kills``, ``server_kills``, ``whole_reads``: what happened meanwhile.
+* ``robot_kills``, ``server_kills``, ``whole_reads``: what happened meanwhile (the whole reads of
+  the robots' last processes after they opened).
 
 Progress goes to stderr; the result to stdout, one JSON object with ``--json``. The run fails
 (exit 1) when a view differs, a write is lost or a relation has two values.
@@ -101,10 +104,9 @@ while not (work / "stop").exists():
         time.sleep(0.2)
         continue
     count += 1
-    if written is not None:
-        acks.write(written + "\n")
-        acks.flush()
-        os.fsync(acks.fileno())
+    acks.write(f"{kind} {written or '-'}\n")  # a disconnection writes nothing to look for
+    acks.flush()
+    os.fsync(acks.fileno())
     time.sleep(rnd.uniform(0.0, 0.05))
 deadline = time.monotonic() + 300
 while world.store.outbox.entries and time.monotonic() < deadline:  # its outbox sent
@@ -141,7 +143,9 @@ import hashlib, json, sys
 from rdflib import URIRef
 from agrikb import WorldModel
 from agrikb.kb.world import PROVENANCE, ASSERTED
-spec, acks = sys.argv[1], [line for p in sys.argv[2:] for line in open(p, encoding="utf-8").read().split()]
+spec = sys.argv[1]
+lines = [line.split() for p in sys.argv[2:] for line in open(p, encoding="utf-8").read().splitlines()]
+acks = [line[1] for line in lines if len(line) == 2 and line[1] != "-"]
 world = WorldModel.open(spec, dataset="soak", timeout=600)
 world.ensure_inferred()
 rows = world.store.backend.select(
@@ -152,7 +156,8 @@ lost = [a for a in acks if next(prov.triples((URIRef(a), None, None)), None) is 
         and next(asserted.triples((URIRef(a), None, None)), None) is None]
 digest = hashlib.sha256("\\n".join(sorted(f"{g} {s.n3()} {p.n3()} {o.n3()}" for g, ts in world.snapshot().items()
                                            for s, p, o in ts)).encode()).hexdigest()
-print(json.dumps({"digest": digest, "double_values": len(rows), "acknowledged": len(acks), "lost": len(lost)}))
+print(json.dumps({"digest": digest, "double_values": len(rows), "transactions": len(lines), "acknowledged": len(acks),
+                  "lost": len(lost)}))
 """
 
 
@@ -216,7 +221,7 @@ def soak(engine: str, robots: int, seconds: float, plants: int, kill_every: floa
             srv.stop()
     row.update(views_equal=sum(r["digest"] == check["digest"] for r in reports),
                acknowledged=check["acknowledged"], lost=check["lost"], double_values=check["double_values"],
-               transactions=sum(r["transactions"] for r in reports), robot_kills=robot_kills,
+               transactions=check["transactions"], robot_kills=robot_kills,
                server_kills=server_kills, whole_reads=sum(r["whole_reads"] for r in reports))
     return row
 

@@ -192,13 +192,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     rows, failed = [], False
+    unknown = [v for v in args.views.split(",") if v and v not in ("memory", "disk")]
+    if unknown:
+        parser.error(f"--views: {unknown[0]!r} is neither memory nor disk")
     grid = [(e, int(p), int(r), v) for e in args.engines.split(",") if e for p in args.plants.split(",") if p
             for r in args.robots.split(",") if r for v in args.views.split(",") if v]
     for engine, plants, robots, view in grid:
         print(f"bench.fleet: {engine}, {plants} plants, {robots} robots, views in {view}", file=sys.stderr)
         try:
-            if view not in ("memory", "disk"):
-                raise ValueError(f"--views: {view!r} is neither memory nor disk")
             row = measure(engine, plants, robots, args.rounds, args.budget, view)
         except (RuntimeError, ValueError, subprocess.TimeoutExpired) as e:
             row = {"engine": engine, "plants": plants, "robots": robots, "view": view,

@@ -26,10 +26,12 @@ computes the same digest.
   those the store does not hold at the end;
 * ``double_values``: relations with more than one current value at the end;
 * ``robot_kills``, ``server_kills``, ``whole_reads``: what happened meanwhile (the whole reads of
-  the robots' last processes after they opened).
+  the robots' last processes after they opened); ``errors``: transactions a robot gave up on (a
+  conflict after every retry, a server that did not answer without an outbox to take it), each a
+  line of its log.
 
 Progress goes to stderr; the result to stdout, one JSON object with ``--json``. The run fails
-(exit 1) when a view differs, a write is lost or a relation has two values.
+(exit 1) when a view differs, a write is lost, a relation has two values or nothing was written.
 """
 
 from __future__ import annotations
@@ -177,6 +179,7 @@ def soak(engine: str, robots: int, seconds: float, plants: int, kill_every: floa
     with tempfile.TemporaryDirectory(prefix="agrikb-soak-") as tmp:
         work = Path(tmp)
         srv = server(engine, work / "db").start()
+        procs: dict[str, subprocess.Popen] = {}
         try:
             spec = srv.spec
             _run(SETUP, spec, str(generate(work / "greenhouse.ttl", plants, progress=False)), ",".join(names),
@@ -188,7 +191,7 @@ def soak(engine: str, robots: int, seconds: float, plants: int, kill_every: floa
                 return subprocess.Popen([sys.executable, "-c", ROBOT, outbox, name, str(plants), str(seed), str(work),
                                          str(robots)], stdout=subprocess.PIPE, stderr=log, text=True)
 
-            procs = {name: start(name) for name in names}
+            procs.update((name, start(name)) for name in names)
             robot_kills = server_kills = 0
             end = time.monotonic() + seconds
             while time.monotonic() < end:
@@ -202,6 +205,10 @@ def soak(engine: str, robots: int, seconds: float, plants: int, kill_every: floa
                     srv.start()
                 else:
                     name = rnd.choice(names)
+                    if procs[name].poll() is not None:  # it ended of itself: a crash, not a kill
+                        log = (work / f"{name}.log").read_text(encoding="utf-8")
+                        raise RuntimeError(f"{name} exited ({procs[name].returncode}) before it was killed:\n"
+                                           f"{log[-2000:]}")
                     os.kill(procs[name].pid, signal.SIGKILL)
                     procs[name].wait()
                     robot_kills += 1
@@ -217,12 +224,17 @@ def soak(engine: str, robots: int, seconds: float, plants: int, kill_every: floa
                 reports.append(json.loads(out.strip().splitlines()[-1]))
             check = _run(CHECK, spec, *[str(work / f"{n}.acks") for n in names if (work / f"{n}.acks").exists()],
                          timeout=600)
+            errors = sum(len((work / f"{n}.log").read_text(encoding="utf-8").splitlines()) for n in names)
         finally:
+            for p in procs.values():
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
             srv.stop()
     row.update(views_equal=sum(r["digest"] == check["digest"] for r in reports),
                acknowledged=check["acknowledged"], lost=check["lost"], double_values=check["double_values"],
                transactions=check["transactions"], robot_kills=robot_kills,
-               server_kills=server_kills, whole_reads=sum(r["whole_reads"] for r in reports))
+               server_kills=server_kills, whole_reads=sum(r["whole_reads"] for r in reports), errors=errors)
     return row
 
 
@@ -234,12 +246,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=600, help="how long the robots write (default 600)")
     parser.add_argument("--plants", type=int, default=20, help="plants of the greenhouse (default 20)")
     parser.add_argument("--kill-every", type=float, default=15, help="seconds between kills, jittered (default 15)")
-    parser.add_argument("--seed", type=int, default=0, help="the kills' and the writes' seed (default 0)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="the kills' seed; each robot process's writes come from it and its pid (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     row = soak(args.engine, args.robots, args.seconds, args.plants, args.kill_every, args.seed)
     print(json.dumps(row, indent=2) if args.json else " ".join(f"{k}={v}" for k, v in row.items()))
-    failed = row["views_equal"] != row["robots"] or row["lost"] or row["double_values"]
+    failed = row["views_equal"] != row["robots"] or row["lost"] or row["double_values"] or not row["acknowledged"]
     return 1 if failed else 0
 
 

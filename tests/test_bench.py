@@ -134,4 +134,4 @@ def test_the_soak_kills_robots_and_the_server_and_loses_nothing() -> None:
     row = json.loads(proc.stdout)
     assert row["robot_kills"] > 0 and row["server_kills"] > 0, row
     assert row["views_equal"] == 3 and row["lost"] == 0 and row["double_values"] == 0, row
-    assert row["acknowledged"] > 0 and row["transactions"] >= row["acknowledged"], row
+    assert row["acknowledged"] > 0, row

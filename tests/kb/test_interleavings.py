@@ -147,8 +147,7 @@ def _interleavings(server: Server, schedule: list[tuple[int, bool]]) -> None:
 def test_any_interleaving_of_three_robots_ends_as_their_commits_replayed_in_order(
         sparql_server: Server, caplog: pytest.LogCaptureFixture) -> None:
     """Also: a stale creation is refused and retried, not let through to be repaired, and every
-    view follows the others through the feed (Virtuoso 7.2 let both go wrong until the guards
-    stopped using ``FILTER NOT EXISTS``: see :func:`agrikb.kb.backends.none_of`)."""
+    view follows the others through the feed, without reading the whole world again."""
     with caplog.at_level(logging.WARNING, logger="agrikb"):
         _interleavings(sparql_server)
     assert not [r for r in caplog.records if "read the whole world model again" in r.getMessage()]

@@ -11,14 +11,14 @@ from pathlib import Path
 import pytest
 
 from agrikb import Measured, WorldModel
-from agrikb.errors import InputError
+from agrikb.errors import InputError, StoreUnavailableError
 from agrikb.kb import reasoning
 from agrikb.kb.store import VIEW_MARK, MirrorStore
-from agrikb.kb.world import ASSERTED
+from agrikb.kb.world import ASSERTED, PROVENANCE
 from agrikb.sim.generate import generate
 from agrikb.skills.library import SKILL
 
-from ..conftest import Server
+from ..conftest import Server, free_port
 from .test_store import PRIOR, fresh, invariants
 
 
@@ -88,34 +88,53 @@ def test_a_view_copy_goes_only_where_it_may(sparql_server: Server, tmp_path: Pat
     with pytest.raises(InputError, match="view must name a directory"):
         WorldModel.open(sparql_server.spec + ("&" if "?" in sparql_server.spec else "?") + "view=", dataset="where")
     held = WorldModel.open(sparql_server.store_spec(view=str(tmp_path / "held")), dataset="where")
-    with pytest.raises(InputError, match="another process may have it open"):
+    with pytest.raises(InputError, match="another process has it open"):
         WorldModel.open(sparql_server.store_spec(view=str(tmp_path / "held")), dataset="where")
     assert held.has_object("truss")
+    nobody = f"sparql:http://127.0.0.1:{free_port()}?timeout=0.5&view={tmp_path / 'retried'}"
+    with pytest.raises(StoreUnavailableError):  # the server does not answer once the copy is open
+        WorldModel.open(nobody, dataset="where")
+    retried = WorldModel.open(sparql_server.store_spec(view=str(tmp_path / "retried")), dataset="where")
+    assert retried.has_object("truss"), "the failed open let go of its copy"
 
 
 def test_commits_made_while_a_view_reads_the_world_are_replayed_however_many(
         sparql_server: Server, caplog: pytest.LogCaptureFixture) -> None:
-    """More commits than the feed's window land between the read of the commits and that of the
-    graphs: the view replays them all, once, and ends where a fresh read does."""
+    """More commits than the feed's window land after the asserted graph came in and before the
+    provenance does: only the replay of every one of them makes the two agree, and the view ends
+    where a fresh read does, having read the world once."""
     writer = fresh(sparql_server.spec, "during")
     execution = writer.record_execution(SKILL.look, "truss", "robot", instruments=["camera"])
     store = WorldModel.open(sparql_server.spec, dataset="during", writer="reader").store
     assert isinstance(store, MirrorStore)
-    read_graph = store.backend.read_graph
+    asserted = store.remote_graphs[ASSERTED]
     landed = []
 
-    def commits_land_first(graph, into):  # type: ignore[no-untyped-def]
-        if not landed:
-            for k in range(70):
-                writer.set_relation("robot", "truss", [0.01 * k, 0.0, 1.0], Measured(execution))
-            writer.disconnect("peduncle", "stem")
-            landed.append(True)
-        return read_graph(graph, into)
+    def land() -> None:
+        for k in range(70):
+            writer.set_relation("robot", "truss", [0.01 * k, 0.0, 1.0], Measured(execution))
+        writer.disconnect("peduncle", "stem")
+        landed.append(True)
 
-    store.backend.read_graph = commits_land_first  # type: ignore[method-assign]
+    read_graph, select = store.backend.read_graph, store.backend.select
+
+    def after_the_asserted_graph(graph, into):  # type: ignore[no-untyped-def]
+        streamed = read_graph(graph, into)
+        if streamed and graph == asserted:
+            land()  # the asserted graph came without them, the provenance comes with them
+        return streamed
+
+    def after_its_select(text, *, exact=False):  # type: ignore[no-untyped-def]
+        rows = select(text, exact=exact)
+        if exact and f"<{asserted}>" in text:
+            land()
+        return rows
+
+    store.backend.read_graph = after_the_asserted_graph  # type: ignore[method-assign]
+    store.backend.select = after_its_select  # type: ignore[method-assign]
     with caplog.at_level(logging.WARNING, logger="agrikb"):
         store.refresh(force=True)
-    assert landed and store.refreshed().whole
+    assert landed == [True] and store.refreshed().whole
     assert not _whole_reads(caplog), "read once, the commits replayed over it"
     view = WorldModel(store, writer="reader")
     check = WorldModel.open(sparql_server.spec, dataset="during")
@@ -125,9 +144,41 @@ def test_commits_made_while_a_view_reads_the_world_are_replayed_however_many(
     invariants(view)
 
 
+def test_a_whole_read_that_fails_before_every_graph_came_in_leaves_the_view_as_it_was(
+        sparql_server: Server) -> None:
+    writer = fresh(sparql_server.spec, "broken")
+    view = WorldModel.open(sparql_server.spec, dataset="broken", writer="reader")
+    view.ensure_inferred()
+    before = view.snapshot()
+    writer.add_object("leaf-7", "Leaf", part_of="stem")
+    store = _mirror(view)
+    provenance = store.remote_graphs[PROVENANCE]
+    read_graph, select = store.backend.read_graph, store.backend.select
+
+    def fails_on_provenance(graph, into):  # type: ignore[no-untyped-def]
+        if graph == provenance:
+            raise StoreUnavailableError("the link dropped")
+        return read_graph(graph, into)
+
+    def select_fails_on_provenance(text, *, exact=False):  # type: ignore[no-untyped-def]
+        if exact and f"<{provenance}>" in text:
+            raise StoreUnavailableError("the link dropped")
+        return select(text, exact=exact)
+
+    store.backend.read_graph = fails_on_provenance  # type: ignore[method-assign]
+    store.backend.select = select_fails_on_provenance  # type: ignore[method-assign]
+    with pytest.raises(StoreUnavailableError):
+        store.refresh(force=True)
+    assert view.snapshot() == before and not view.has_object("leaf-7"), "not one graph replaced"
+    store.backend.read_graph, store.backend.select = read_graph, select  # type: ignore[method-assign]
+    view.refresh()
+    assert view.has_object("leaf-7")
+
+
 def test_a_graph_is_streamed_whole_only_from_a_server_that_keeps_every_value(sparql_server: Server) -> None:
-    """Oxigraph's N-Triples keep every digit of a double; Virtuoso's keep six, so its graphs are
-    selected exactly instead (and the copy holds the same values either way: the tests above)."""
+    """A server whose N-Triples keep every value (Oxigraph's) streams its graphs; one whose do not
+    (Virtuoso's round a double) has them selected exactly; the copy holds the same values either
+    way (the tests above)."""
     world = fresh(sparql_server.spec, "streamed")
     store = _mirror(world)
     spool = io.BytesIO()

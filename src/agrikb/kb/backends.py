@@ -637,10 +637,12 @@ class SparqlEndpoint:
         if self._exact_graphs is None:
             text, expected = _values_probe()
             spool = io.BytesIO()
-            self._send("query", text, "application/n-triples", sink=spool)
             try:
+                self._send("query", text, "application/n-triples", sink=spool)
                 given = [q.triple for q in ox.parse(spool.getvalue(), format=ox.RdfFormat.N_TRIPLES)]
-            except SyntaxError:
+            except StoreUnavailableError:
+                raise
+            except (SyntaxError, AgrikbError):  # no N-Triples, or the request refused (a 4xx): select exactly
                 given = []
             self._exact_graphs = same_values(given, expected)
         if not self._exact_graphs:

@@ -190,7 +190,7 @@ class RuleReasoner:
         if engine is None:
             return self._via_scratch(store)
         if getattr(store, "memory_bound", False):
-            return self._close_in_parts(engine)
+            return self._close_in_parts(engine, getattr(store, "written", lambda: None))
         with paused_gc():
             asserted = [(q.subject, q.predicate, q.object)
                         for q in engine.quads_for_pattern(None, None, None, _ASSERTED) if q.predicate not in _VALUES]
@@ -202,11 +202,12 @@ class RuleReasoner:
             with QuadWriter(engine, bulk=getattr(store, "bulk_loads", False)) as writer:
                 return self.close_over(store, asserted, writer)
 
-    def _close_in_parts(self, engine: Any) -> int:
+    def _close_in_parts(self, engine: Any, written: Callable[[], None]) -> int:
         """The closure through the store's indexes, the asserted statements taken :data:`PART` at a
         time: each part's conclusions are joined with everything the store holds, the asserted
         statements of every part included, so the parts give the closure of the whole, and what
-        Python holds at once is one part's rounds, however large the world."""
+        Python holds at once is one part's rounds, however large the world; ``written`` is called
+        after each part (the store flushes what it buffered)."""
         engine.clear_graph(to_oxigraph(GRAPH.inferred))
         tables = _compile(engine)
         self._tables = (engine, tables)
@@ -218,7 +219,10 @@ class RuleReasoner:
                 if len(part) == PART:
                     total += _rounds(facts, tables, part)
                     part = []
-        return total + _rounds(facts, tables, part)
+                    written()
+        total += _rounds(facts, tables, part)
+        written()
+        return total
 
     def close_over(self, store: Store, asserted: list[OxTriple], writer: QuadWriter) -> int:
         """The closure of ``asserted`` (every statement of the asserted graph but the value ones, as

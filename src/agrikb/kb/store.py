@@ -419,7 +419,8 @@ def _result(answer: Any) -> Result:
 
 
 class MirrorStore(OxigraphMemoryStore):
-    """A local in-memory copy of the world graphs kept in a :class:`~agrikb.kb.backends.Backend`.
+    """A local copy (in memory, or on disk in ``view``) of the world graphs kept in a
+    :class:`~agrikb.kb.backends.Backend`.
 
     Reads and queries run on the copy; each transaction goes to the backend as one guarded update
     (see :func:`agrikb.kb.backends.commit`). The ontology, the skills and the inferred facts stay
@@ -432,10 +433,19 @@ class MirrorStore(OxigraphMemoryStore):
         super().__init__()
         #: The directory the copy is kept in (an Oxigraph database, emptied at open), so that a
         #: robot process holds in memory only what its queries read; None: the copy is in memory.
-        self.view = None if view is None else Path(view)
+        self.view = None if view is None else Path(view).expanduser()
         if self.view is not None:
             self._ox = open_view(self.view)
             self._ds = Dataset(store=rdflib_view(self._ox), default_union=True)
+        self._flushed = time.monotonic()
+        try:
+            self._open(backend, dataset, drop_incomplete, outbox, chunk)
+        except BaseException:
+            self._release()  # a copy on disk is not left locked by a view that never opened
+            raise
+
+    def _open(self, backend: Backend, dataset: str | None, drop_incomplete: bool, outbox: Outbox | None,
+              chunk: int | None) -> None:
         self.backend = backend
         self.shared = backend.shared
         prefix = f"urn:agrikb:dataset:{quote(dataset, safe='')}:" if dataset else str(GRAPH)
@@ -621,6 +631,7 @@ class MirrorStore(OxigraphMemoryStore):
                 self._ox.add(quad(t, to_oxigraph(graph)))
             self._keep(c)
         now = {key: quad(key[1], to_oxigraph(key[0])) in self._ox for key in before}
+        self.written()
         self._refreshed = Refreshed(whole=False, commits=len(changes),
                                     added=tuple(k for k, was in before.items() if not was and now[k]),
                                     removed=tuple(k for k, was in before.items() if was and not now[k]))
@@ -672,17 +683,30 @@ class MirrorStore(OxigraphMemoryStore):
         try:
             for local, remote in self._remote.items():
                 spool = self._spool()
-                if self.backend.read_graph(remote, spool):
+                try:
+                    streamed = self.backend.read_graph(remote, spool)
+                except BaseException:
+                    spool.close()
+                    raise
+                if streamed:
                     spooled[local] = spool
                 else:
                     spool.close()
                     selected[local] = self._select_graph(remote)
             # nothing above changed the view, and nothing below asks the backend
-            for local in self._remote:
-                if local in spooled:
-                    self._load_graph(local, spooled[local])
-                else:
-                    self.replace(local, selected.pop(local))
+            try:
+                for local in self._remote:
+                    if local in spooled:
+                        self._load_graph(local, spooled[local])
+                    else:
+                        self.replace(local, selected.pop(local))
+            except BaseException as e:  # a graph replaced in part: the next refresh reads the whole world
+                self._epoch = _LOST
+                if isinstance(e, SyntaxError):
+                    raise StoreUnavailableError(f"{self.backend.location}: the server's answer broke off "
+                                                f"({str(e).splitlines()[0][:200]}); the view is read whole at its "
+                                                "next refresh", sent=True) from None
+                raise
         finally:
             for spool in spooled.values():
                 spool.close()
@@ -725,7 +749,9 @@ class MirrorStore(OxigraphMemoryStore):
             if len(batch) == LOAD_BATCH:
                 self._ox.extend(batch)
                 batch = []
+                self.written()
         self._ox.extend(batch)
+        self.written()
 
     def add(self, name: URIRef, triples: Iterable[Triple]) -> None:
         with self.transaction():
@@ -742,6 +768,8 @@ class MirrorStore(OxigraphMemoryStore):
             yield
             if outer:
                 self._push(self._journal or [])
+        if outer:
+            self.written()
 
     def _push(self, journal: list[tuple[str, URIRef, Triple]]) -> None:
         merged = self._unsettled and self.outbox is not None  # an outbox transaction still to repair
@@ -947,10 +975,21 @@ class MirrorStore(OxigraphMemoryStore):
         try:
             self.backend.close()
         finally:
-            if self.view is not None:
-                self._graphs.clear()
-                del self._ox, self._ds
-                gc.collect()  # rdflib's views of the database hold it in reference cycles: free them now
+            self._release()
+
+    def _release(self) -> None:
+        if self.view is not None and hasattr(self, "_ds"):
+            self._graphs.clear()
+            del self._ox, self._ds
+            gc.collect()  # rdflib's views of the database hold it in reference cycles: free them now
+
+    def written(self) -> None:
+        """Hand what a copy on disk holds in memory (RocksDB's write buffers, which grow to gigabytes
+        under a load) to its files, at most every :data:`FLUSH_EVERY` seconds; nothing for a copy
+        in memory. The view calls it after it writes; the reasoner between parts of a closure."""
+        if self.view is not None and time.monotonic() - self._flushed >= FLUSH_EVERY:
+            self._ox.flush()
+            self._flushed = time.monotonic()
 
 
 #: The file that marks a directory as a view's copy (see :func:`open_view`), which may be emptied.
@@ -968,12 +1007,14 @@ def open_view(path: Path) -> ox.Store:
                          "in it was touched; give the view a directory of its own (view=DIR in the sparql: spec)")
     try:
         path.mkdir(parents=True, exist_ok=True)
-        (path / VIEW_MARK).write_text("a copy of a shared world model, emptied whenever a view opens it\n",
-                                      encoding="utf-8")
+        if not (path / VIEW_MARK).is_file():
+            (path / VIEW_MARK).write_text("a copy of a shared world model, emptied whenever a view opens it\n",
+                                          encoding="utf-8")
         store = ox.Store(str(path))
     except OSError as e:
-        raise InputError(f"{path}: cannot open a view's copy there ({str(e).splitlines()[0]}); another process "
-                         "may have it open") from None
+        why = str(e).splitlines()[0]
+        held = "; another process has it open" if "lock" in why.lower() else ""
+        raise InputError(f"{path}: cannot open a view's copy there ({why}){held}") from None
     store.clear()
     return store
 
@@ -983,6 +1024,9 @@ SETTLE = 5
 
 #: Statements a view puts in its copy at once, when it reads a graph whole.
 LOAD_BATCH = 50_000
+
+#: Seconds between two flushes of a copy on disk (see :meth:`MirrorStore.written`).
+FLUSH_EVERY = 2.0
 
 #: An epoch no dataset has: the view reads the whole world at its next refresh.
 _LOST = "urn:agrikb:epoch:lost"

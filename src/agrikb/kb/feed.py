@@ -99,8 +99,10 @@ def replay_order(applied: Sequence[Change], new: Iterable[Change], *, horizon: i
     late, and each applied one that is unordered, must commute with every other commit of
     ``applied`` and ``new`` whose number is at least its own and that another view wrote: the
     server could have applied it before or after any of them. Two new commits whose numbers no
-    other commit has are the exception: the later one's number was counted from the earlier one's,
-    so the server applied them in that order, the one they are replayed in. The whole world the view read last
+    other commit has are the exception: a commit numbered ``m`` was counted from one numbered
+    ``m - 1`` the server had applied, and that one from one numbered ``m - 2``, down to any lower
+    number; a number only one commit has is that commit's, so the server applied the lower one
+    first, in the order they are replayed in. The whole world the view read last
     holds what the server applied before it, so no new commit goes before any of those."""
     fresh = sorted(new, key=lambda c: (c.sequence, str(c.marker)))
     if not fresh:

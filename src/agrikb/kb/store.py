@@ -473,8 +473,9 @@ class MirrorStore(OxigraphMemoryStore):
         self.chunk = chunk or 20_000
         self._guards = max(1, chunk // 500) if chunk else None
         self._rows = GUARD_ROWS if chunk else None  # relations a guard pattern names
-        #: Called with a commit's number once the backend applied it, before the transaction returns
-        #: (for tracing, and for tests that stop a process inside a commit).
+        #: Called once the backend applied a commit, before the transaction returns, with the number
+        #: of commits the view knows, that one included (for tracing, and for tests that stop a
+        #: process inside a commit); :attr:`last_sequence` is the commit's number in the feed.
         self.commit_hooks: list[Callable[[int], None]] = []
         #: The number the change feed gave this view's last commit: the order the server applied
         #: it in, where no other commit has the same (see :mod:`agrikb.kb.feed`); None: none yet,
@@ -647,8 +648,8 @@ class MirrorStore(OxigraphMemoryStore):
     def _read_whole(self, reason: str) -> None:
         """Read the commits, the epoch and the world graphs (see :meth:`_read_all`). When the
         commits made meanwhile cannot be replayed, the view reads the whole world again (a few
-        times, then at its next refresh). A backend that stops answering before every graph came
-        in leaves the view as it was; one that stops once the view was replaced leaves it to be
+        times, then at its next refresh). A backend that stops answering before every graph of
+        the first attempt came in leaves the view as it was; one that stops later leaves it to be
         read whole at the next refresh."""
         for _ in range(SETTLE):
             head = self._head()

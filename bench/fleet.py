@@ -45,18 +45,23 @@ from agrikb.sim.generate import generate
 
 from .servers import ENGINES, serving
 
-ROBOT = """
-import json, logging, resource, sys, time
-from agrikb import Measured, WorldModel
-from agrikb.skills.library import SKILL
-spec, me, robots, rounds, truss, gate = (sys.argv[1], sys.argv[2], sys.argv[3].split(","), int(sys.argv[4]),
-                                         sys.argv[5], sys.argv[6])
+#: Robot-process code that counts the whole reads of its view, in ``whole``.
+WHOLE_READS = """
 whole = []
 class Count(logging.Handler):
     def emit(self, record):
         if "read the whole world model again" in record.getMessage():
             whole.append(record.getMessage())
 logging.getLogger("agrikb").addHandler(Count())
+"""
+
+ROBOT = """
+import json, logging, resource, sys, time
+from agrikb import Measured, WorldModel
+from agrikb.skills.library import SKILL
+spec, me, robots, rounds, truss, gate = (sys.argv[1], sys.argv[2], sys.argv[3].split(","), int(sys.argv[4]),
+                                         sys.argv[5], sys.argv[6])
+""" + WHOLE_READS + """
 start = time.perf_counter()
 world = WorldModel.open(spec, dataset="fleet", writer=me, timeout=120)
 world.ensure_inferred()
@@ -96,8 +101,8 @@ print(json.dumps({"robot": me, "open_s": opened, "committed": committed, "seen":
 SETUP = """
 import sys
 from agrikb import WorldModel
-spec, path, robots = sys.argv[1], sys.argv[2], sys.argv[3].split(",")
-world = WorldModel.open(spec, dataset="fleet", timeout=600, create=True)
+spec, path, robots, dataset = sys.argv[1], sys.argv[2], sys.argv[3].split(","), sys.argv[4]
+world = WorldModel.open(spec, dataset=dataset, timeout=600, create=True)
 world.load(path)
 with world.transaction():
     for r in robots:
@@ -106,15 +111,17 @@ with world.transaction():
 world.close()
 """
 
-CHECK = """
+#: The relations with more than one current value, in a store's own graphs.
+DOUBLED_QUERY = ("SELECT ?r WHERE { GRAPH ?g { ?r <https://w3id.org/agrikb/ontology#currentValue> ?v } } "
+                 "GROUP BY ?r HAVING (COUNT(DISTINCT ?v) > 1)")
+
+CHECK = f"DOUBLED = {DOUBLED_QUERY!r}\n" + """
 import json, sys
 from agrikb import WorldModel
 from agrikb.kb.world import PROVENANCE
 spec, values = sys.argv[1], json.loads(sys.argv[2])
 world = WorldModel.open(spec, dataset="fleet", timeout=600)
-rows = world.store.backend.select(
-    "SELECT ?r WHERE { GRAPH ?g { ?r <https://w3id.org/agrikb/ontology#currentValue> ?v } } "
-    "GROUP BY ?r HAVING (COUNT(DISTINCT ?v) > 1)")
+rows = world.store.backend.select(DOUBLED)
 prov = world.graph(PROVENANCE)
 from rdflib import URIRef
 lost = [v for v in values if next(prov.triples((URIRef(v), None, None)), None) is None]
@@ -146,7 +153,7 @@ def measure(engine: str, plants: int, robots: int, rounds: int, budget: float, v
     with tempfile.TemporaryDirectory(prefix="agrikb-fleet-") as tmp, serving(engine, Path(tmp) / "db") as server:
         url = server.spec
         world = generate(Path(tmp) / "greenhouse.ttl", plants, progress=False)
-        run(SETUP, url, str(world), ",".join(names), timeout=max(1.0, deadline - time.monotonic()))
+        run(SETUP, url, str(world), ",".join(names), "fleet", timeout=max(1.0, deadline - time.monotonic()))
         gate = Path(tmp) / "opened"
         gate.mkdir()
         specs = {r: url if view == "memory" else server.store_spec(view=str(Path(tmp) / f"view-{r}"))

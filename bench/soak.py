@@ -27,8 +27,8 @@ computes the same digest.
 * ``double_values``: relations with more than one current value at the end;
 * ``robot_kills``, ``server_kills``, ``whole_reads``: what happened meanwhile (the whole reads of
   the robots' last processes after they opened); ``errors``: transactions a robot gave up on (a
-  conflict after every retry, a server that did not answer without an outbox to take it), each a
-  line of its log.
+  conflict after every retry, an update that may have reached a server killed meanwhile), each a
+  line of its log; ``error_kinds``: the commonest of them, their numbers and IRIs left out.
 
 Progress goes to stderr; the result to stdout, one JSON object with ``--json``. The run fails
 (exit 1) when a view differs, a write is lost, a relation has two values or nothing was written.
@@ -40,16 +40,19 @@ import argparse
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
 from agrikb.sim.generate import generate
 
+from .fleet import DOUBLED_QUERY, SETUP, WHOLE_READS, run
 from .servers import ENGINES, server
 
 ROBOT = r"""
@@ -61,12 +64,7 @@ from agrikb.skills.library import SKILL
 spec, me, plants, seed, work, robots = (sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), Path(sys.argv[5]),
                                         int(sys.argv[6]))
 acks = open(work / f"{me}.acks", "a", encoding="utf-8")
-whole = []
-class Count(logging.Handler):
-    def emit(self, record):
-        if "read the whole world model again" in record.getMessage():
-            whole.append(record.getMessage())
-logging.getLogger("agrikb").addHandler(Count())
+""" + WHOLE_READS + r"""
 while True:  # a robot started while the server is down waits for it
     try:
         world = WorldModel.open(spec, dataset="soak", writer=me, timeout=10)
@@ -127,20 +125,7 @@ digest = hashlib.sha256("\n".join(sorted(f"{g} {s.n3()} {p.n3()} {o.n3()}" for g
 print(json.dumps({"robot": me, "digest": digest, "transactions": count, "whole_reads": len(whole)}), flush=True)
 """
 
-SETUP = """
-import sys
-from agrikb import WorldModel
-spec, path, robots = sys.argv[1], sys.argv[2], sys.argv[3].split(",")
-world = WorldModel.open(spec, dataset="soak", timeout=600, create=True)
-world.load(path)
-with world.transaction():
-    for r in robots:
-        world.add_object(r, "Robot")
-        world.add_object(r + "-camera", "Camera", part_of=r)
-world.close()
-"""
-
-CHECK = """
+CHECK = f"DOUBLED = {DOUBLED_QUERY!r}\n" + """
 import hashlib, json, sys
 from rdflib import URIRef
 from agrikb import WorldModel
@@ -150,9 +135,7 @@ lines = [line.split() for p in sys.argv[2:] for line in open(p, encoding="utf-8"
 acks = [line[1] for line in lines if len(line) == 2 and line[1] != "-"]
 world = WorldModel.open(spec, dataset="soak", timeout=600)
 world.ensure_inferred()
-rows = world.store.backend.select(
-    "SELECT ?r WHERE { GRAPH ?g { ?r <https://w3id.org/agrikb/ontology#currentValue> ?v } } "
-    "GROUP BY ?r HAVING (COUNT(DISTINCT ?v) > 1)")
+rows = world.store.backend.select(DOUBLED)
 prov, asserted = world.graph(PROVENANCE), world.graph(ASSERTED)
 lost = [a for a in acks if next(prov.triples((URIRef(a), None, None)), None) is None
         and next(asserted.triples((URIRef(a), None, None)), None) is None]
@@ -161,14 +144,6 @@ digest = hashlib.sha256("\\n".join(sorted(f"{g} {s.n3()} {p.n3()} {o.n3()}" for 
 print(json.dumps({"digest": digest, "double_values": len(rows), "transactions": len(lines), "acknowledged": len(acks),
                   "lost": len(lost)}))
 """
-
-
-def _run(code: str, *args: str, timeout: float) -> Any:
-    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, check=False,
-                          timeout=timeout)
-    if done.returncode != 0:
-        raise RuntimeError(f"a soak process failed:\n{done.stderr[-2000:]}")
-    return json.loads(done.stdout.strip().splitlines()[-1]) if done.stdout.strip() else None
 
 
 def soak(engine: str, robots: int, seconds: float, plants: int, kill_every: float, seed: int) -> dict[str, Any]:
@@ -182,8 +157,8 @@ def soak(engine: str, robots: int, seconds: float, plants: int, kill_every: floa
         procs: dict[str, subprocess.Popen] = {}
         try:
             spec = srv.spec
-            _run(SETUP, spec, str(generate(work / "greenhouse.ttl", plants, progress=False)), ",".join(names),
-                 timeout=600)
+            run(SETUP, spec, str(generate(work / "greenhouse.ttl", plants, progress=False)), ",".join(names), "soak",
+                timeout=600)
 
             def start(name: str) -> subprocess.Popen:
                 outbox = srv.store_spec(outbox=str(work / f"{name}.outbox"))
@@ -222,9 +197,10 @@ def soak(engine: str, robots: int, seconds: float, plants: int, kill_every: floa
                     log = (work / f"{name}.log").read_text(encoding="utf-8")
                     raise RuntimeError(f"{name} failed:\n{log[-2000:]}")
                 reports.append(json.loads(out.strip().splitlines()[-1]))
-            check = _run(CHECK, spec, *[str(work / f"{n}.acks") for n in names if (work / f"{n}.acks").exists()],
+            check = run(CHECK, spec, *[str(work / f"{n}.acks") for n in names if (work / f"{n}.acks").exists()],
                          timeout=600)
-            errors = sum(len((work / f"{n}.log").read_text(encoding="utf-8").splitlines()) for n in names)
+            logged = [line for n in names for line in (work / f"{n}.log").read_text(encoding="utf-8").splitlines()]
+            kinds = Counter(re.sub(r"\d+|<[^>]*>|\S+://\S+", "…", line.split(": ", 2)[-1])[:100] for line in logged)
         finally:
             for p in procs.values():
                 if p.poll() is None:
@@ -234,7 +210,8 @@ def soak(engine: str, robots: int, seconds: float, plants: int, kill_every: floa
     row.update(views_equal=sum(r["digest"] == check["digest"] for r in reports),
                acknowledged=check["acknowledged"], lost=check["lost"], double_values=check["double_values"],
                transactions=check["transactions"], robot_kills=robot_kills,
-               server_kills=server_kills, whole_reads=sum(r["whole_reads"] for r in reports), errors=errors)
+               server_kills=server_kills, whole_reads=sum(r["whole_reads"] for r in reports), errors=len(logged),
+               error_kinds=dict(kinds.most_common(5)))
     return row
 
 

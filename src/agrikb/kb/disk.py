@@ -18,7 +18,6 @@ transaction does not make a closure it may have changed valid again).
 
 from __future__ import annotations
 
-import gc
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
@@ -465,9 +464,7 @@ class DiskStore(OxigraphMemoryStore):
         flush the disk cannot take is let go: what was not committed is rolled back at the next open."""
         with suppress(OSError):
             self.file.close()
-        self._graphs.clear()
-        del self._ox, self._ds
-        gc.collect()  # rdflib's views of the database hold it in reference cycles: free them now
+        self.release_database()
 
 
 

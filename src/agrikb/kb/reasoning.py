@@ -26,7 +26,7 @@ from ..resources import ontology_fingerprint, query_names, query_text
 from ..version import VERSION
 from .bulkwrite import QuadWriter, paused_gc
 from .namespace import GRAPH, VALUE_PREDICATES
-from .store import Store
+from .store import BoundedMemory, Store
 from .terms import OxTriple, Triple, quad, to_oxigraph, triple
 
 ClosureFunction = Callable[[Graph, Graph], set[Triple]]
@@ -189,8 +189,8 @@ class RuleReasoner:
         engine = _engine(store)
         if engine is None:
             return self._via_scratch(store)
-        if getattr(store, "memory_bound", False):
-            return self._close_in_parts(engine, getattr(store, "written", lambda: None))
+        if isinstance(store, BoundedMemory) and store.memory_bound:
+            return self._close_in_parts(engine, store.written)
         with paused_gc():
             asserted = [(q.subject, q.predicate, q.object)
                         for q in engine.quads_for_pattern(None, None, None, _ASSERTED) if q.predicate not in _VALUES]

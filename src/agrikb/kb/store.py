@@ -89,6 +89,16 @@ class Store(Protocol):
 
 
 @runtime_checkable
+class BoundedMemory(Protocol):
+    """A store that may keep its quads out of memory (a shared view's copy on disk): whether it
+    does, and what to call after writing many of them (it hands what it buffered to its files)."""
+
+    @property
+    def memory_bound(self) -> bool: ...
+    def written(self) -> None: ...
+
+
+@runtime_checkable
 class KeepsClosure(Protocol):
     """A persistent store that keeps the inferred graph between openings, and a record of whether
     it is the closure of the world as stored (:class:`~agrikb.kb.disk.DiskStore`)."""
@@ -325,6 +335,13 @@ class OxigraphMemoryStore(MemoryStore):
     def oxigraph(self) -> ox.Store:
         """The pyoxigraph store itself, for bulk loading and for rules run inside the engine."""
         return self._ox
+
+    def release_database(self) -> None:
+        """Drop every reference this store holds to its pyoxigraph store, so that a database on
+        disk is closed (its lock released) now: the store is not used after this."""
+        self._graphs.clear()
+        del self._ox, self._ds
+        gc.collect()  # rdflib's views of the database hold it in reference cycles: free them now
 
     def triples(self, names: Iterable[URIRef], pattern: Pattern
                 ) -> Iterator[Triple]:
@@ -980,9 +997,7 @@ class MirrorStore(OxigraphMemoryStore):
 
     def _release(self) -> None:
         if self.view is not None and hasattr(self, "_ds"):
-            self._graphs.clear()
-            del self._ox, self._ds
-            gc.collect()  # rdflib's views of the database hold it in reference cycles: free them now
+            self.release_database()
 
     def written(self) -> None:
         """Hand what a copy on disk holds in memory (RocksDB's write buffers, which grow to gigabytes
